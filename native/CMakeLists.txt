@@ -15,14 +15,18 @@ add_library(facetensor_core STATIC
   src/register/nearest_neighbours.cpp
   src/register/procrustes.cpp
   src/register/rigid_icp.cpp
+  src/register/closest_point.cpp
+  src/register/nonrigid_icp.cpp
+  src/register/fit_shape_model.cpp
   src/preprocess/clean_mesh.cpp
   src/synthesise/deformation_transfer.cpp
   src/synthesise/thin_plate_spline.cpp
   src/synthesise/walk.cpp
 )
 target_include_directories(facetensor_core PUBLIC include)
+target_include_directories(facetensor_core PRIVATE ${CHOLMOD_INCLUDE_DIR})
 find_package(Threads REQUIRED)
-target_link_libraries(facetensor_core PUBLIC Eigen3::Eigen OpenMeshCore ${OPENBLAS_LIBRARY} Threads::Threads)
+target_link_libraries(facetensor_core PUBLIC Eigen3::Eigen OpenMeshCore ${CHOLMOD_LIBRARY} ${OPENBLAS_LIBRARY} Threads::Threads)
 target_compile_definitions(facetensor_core PUBLIC _USE_MATH_DEFINES EIGEN_USE_BLAS)
 target_compile_options(facetensor_core PRIVATE -Wall -Wextra)
 

@@ -8,6 +8,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "facetensor/core/checks.h"
 #include "facetensor/core/errors.h"
 #include "facetensor/io/read_mesh.h"
 #include "facetensor/io/write_mesh.h"
@@ -18,7 +19,10 @@
 #include "facetensor/model/tensor_expression_model.h"
 #include "facetensor/model/two_class_direction.h"
 #include "facetensor/preprocess/clean_mesh.h"
+#include "facetensor/register/closest_point.h"
+#include "facetensor/register/fit_shape_model.h"
 #include "facetensor/register/nearest_neighbours.h"
+#include "facetensor/register/nonrigid_icp.h"
 #include "facetensor/register/procrustes.h"
 #include "facetensor/register/rigid_icp.h"
 #include "facetensor/synthesise/deformation_transfer.h"
@@ -77,6 +81,52 @@ MeshArrays mesh_from_arrays(const CArray<double>& V, const CArray<int32_t>& idx,
   m.face_offsets.assign(off.data(), off.data() + off.size());
   m.uvs.assign(uvs.data(), uvs.data() + uvs.size());
   return m;
+}
+
+CorrespondenceRules rules_from(double reject_distance, double reject_factor, double reject_angle, bool reject_boundary,
+                               int neighbours, int threads) {
+  CorrespondenceRules r;
+  r.reject_distance = reject_distance;
+  r.reject_factor = reject_factor;
+  r.reject_angle_degrees = reject_angle;
+  r.reject_boundary = reject_boundary;
+  r.neighbours = neighbours;
+  r.threads = threads;
+  return r;
+}
+
+// Optional landmarks: template vertex indices (L) and their points (L x 3), both or neither.
+std::pair<std::vector<int64_t>, RowMatrixXd> landmarks_from(const py::object& vertices, const py::object& points,
+                                                            const std::string& where) {
+  std::pair<std::vector<int64_t>, RowMatrixXd> out{{}, RowMatrixXd(0, 3)};
+  if (vertices.is_none() != points.is_none())
+    throw InputError(where + ": give both landmark_vertices and landmark_points, or neither");
+  if (vertices.is_none()) return out;
+  const auto idx = py::array_t<int64_t, py::array::c_style | py::array::forcecast>::ensure(vertices);
+  if (!idx || idx.ndim() != 1) throw InputError(where + ": landmark_vertices must be a 1-D integer array");
+  out.first.assign(idx.data(), idx.data() + idx.size());
+  const auto pts = CArray<double>::ensure(points);
+  if (!pts || pts.ndim() != 2) throw InputError(where + ": landmark_points must be an L x 3 array");
+  out.second = matrix_view(pts, "landmark_points");
+  return out;
+}
+
+// A similarity from optional R (3 x 3), t (3) and s.
+Similarity similarity_from(const py::object& R_obj, const py::object& t_obj, double s) {
+  Similarity T;
+  T.s = s;
+  if (!R_obj.is_none()) {
+    const auto R = CArray<double>::ensure(R_obj);
+    if (!R || R.ndim() != 2 || R.shape(0) != 3 || R.shape(1) != 3) throw InputError("initial_R must be 3 x 3");
+    T.R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(R.data());
+  }
+  if (!t_obj.is_none()) {
+    const auto t = CArray<double>::ensure(t_obj);
+    if (!t || t.size() != 3) throw InputError("initial_t must have 3 values");
+    T.t = Eigen::Map<const Eigen::Vector3d>(t.data());
+  }
+  if (!(T.s > 0) || !std::isfinite(T.s)) throw InputError("the initial scale must be > 0");
+  return T;
 }
 
 py::dict pca_dict(PCA&& p, bool float_components, bool with_sample_weights) {
@@ -497,18 +547,7 @@ PYBIND11_MODULE(_native, m) {
         const auto src = matrix_view(source, "source");
         const auto dst = matrix_view(target, "target");
         const auto nrm = matrix_view(target_normals, "target_normals");
-        Similarity init;
-        init.s = initial_s;
-        if (!initial_R.is_none()) {
-          const auto R = CArray<double>::ensure(initial_R);
-          if (!R || R.ndim() != 2 || R.shape(0) != 3 || R.shape(1) != 3) throw InputError("initial_R must be 3 x 3");
-          init.R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(R.data());
-        }
-        if (!initial_t.is_none()) {
-          const auto t = CArray<double>::ensure(initial_t);
-          if (!t || t.size() != 3) throw InputError("initial_t must have 3 values");
-          init.t = Eigen::Map<const Eigen::Vector3d>(t.data());
-        }
+        const Similarity init = similarity_from(initial_R, initial_t, initial_s);
         CArray<double> sn_array = source_normals.is_none() ? CArray<double>(std::vector<py::ssize_t>{0, 3})
                                                            : CArray<double>::ensure(source_normals);
         if (!sn_array) throw InputError("source_normals must be an n x 3 array");
@@ -733,4 +772,162 @@ PYBIND11_MODULE(_native, m) {
       py::arg("triangles"), py::arg("n_vertices"),
       "Boundary loops (edges used by one triangle, in their triangle's direction) as int32 vertex arrays, "
       "longest first.");
+
+  py::class_<SurfaceIndex>(m, "Surface",
+                           "A triangle mesh prepared once for closest-point queries and non-rigid registration: "
+                           "a kd-tree over its vertices, their triangles, boundary flags and normals.")
+      .def(py::init([](const CArray<double>& vertices, const IntArray& triangles) {
+             const auto v = vertex_view(vertices);
+             const auto t = triangle_view(triangles);
+             py::gil_scoped_release nogil;
+             return build_surface_index(v, t);
+           }),
+           py::arg("vertices"), py::arg("triangles"))
+      .def_property_readonly("n_vertices", [](const SurfaceIndex& s) { return s.vertices.rows(); })
+      .def_property_readonly("n_triangles", [](const SurfaceIndex& s) { return s.triangles.rows(); })
+      .def_property_readonly("boundary",
+                             [](const SurfaceIndex& s) {
+                               py::array_t<bool> b(py::ssize_t(s.boundary.size()));
+                               for (size_t i = 0; i < s.boundary.size(); ++i) b.mutable_at(py::ssize_t(i)) = s.boundary[i];
+                               return b;
+                             },
+                             "Per vertex: on an edge used by one triangle.")
+      .def_property_readonly("normals", [](const SurfaceIndex& s) { return give(RowMatrixXd(s.normals)); })
+      .def(
+          "closest_points",
+          [](const SurfaceIndex& s, const CArray<double>& queries, int k, int threads) {
+            const auto q = matrix_view(queries, "queries");
+            if (q.cols() != 3) throw InputError("closest_points: the queries must be q x 3");
+            ClosestPoints cp;
+            {
+              py::gil_scoped_release nogil;
+              require_finite(q, "the query points");
+              cp = closest_points(s, q, k, threads);
+            }
+            const py::ssize_t r = py::ssize_t(cp.triangle.size());
+            py::dict d;
+            d["points"] = give(std::move(cp.points));
+            d["distances"] = give(std::move(cp.distances));
+            d["triangles"] = give<int32_t>(std::move(cp.triangle), {r});
+            d["barycentric"] = give(std::move(cp.barycentric));
+            d["nearest_vertices"] = give<int32_t>(std::move(cp.nearest_vertex), {r});
+            return d;
+          },
+          py::arg("queries"), py::arg("k") = 3, py::arg("threads") = 2,
+          "dict of points (q x 3, the closest surface points), distances, triangles, barycentric (q x 3) and "
+          "nearest_vertices, searching the triangles around the k nearest vertices.");
+
+  m.def(
+      "nonrigid_icp",
+      [](const CArray<double>& template_vertices, const IntArray& template_triangles, const SurfaceIndex& scan,
+         const py::object& landmark_vertices, const py::object& landmark_points, const py::object& stages,
+         double gamma, double tolerance, double reject_distance, double reject_factor, double reject_angle,
+         bool reject_boundary, int neighbours, int threads) {
+        const auto v = vertex_view(template_vertices);
+        const auto t = triangle_view(template_triangles);
+        const auto [lv, lp] = landmarks_from(landmark_vertices, landmark_points, "nonrigid_icp");
+        NonrigidIcpOptions o;
+        if (!stages.is_none() && py::len(stages) == 0) throw InputError("nonrigid_icp: the stage list is empty");
+        if (!stages.is_none())
+          for (const auto& item : stages) {
+            const auto st = item.cast<std::tuple<double, double, int>>();
+            o.stages.push_back({std::get<0>(st), std::get<1>(st), std::get<2>(st)});
+          }
+        o.gamma = gamma;
+        o.tolerance = tolerance;
+        o.rules = rules_from(reject_distance, reject_factor, reject_angle, reject_boundary, neighbours, threads);
+        NonrigidIcp r;
+        {
+          py::gil_scoped_release nogil;
+          r = nonrigid_icp(v, t, scan, lv, lp, o);
+        }
+        const py::ssize_t n = r.residuals.size();
+        py::array_t<bool> mask(n);
+        for (py::ssize_t i = 0; i < n; ++i) mask.mutable_at(i) = r.inlier[size_t(i)];
+        py::list reports;
+        for (const auto& st : r.stages) {
+          py::dict d;
+          d["stiffness"] = st.stiffness;
+          d["landmark_weight"] = st.landmark_weight;
+          d["iterations"] = st.iterations;
+          d["rms"] = st.rms;
+          d["inliers"] = st.inliers;
+          reports.append(d);
+        }
+        py::dict d;
+        d["vertices"] = give(std::move(r.vertices));
+        d["residuals"] = give(std::move(r.residuals));
+        d["inlier_mask"] = mask;
+        d["closest"] = give(std::move(r.closest));
+        d["stages"] = reports;
+        d["iterations"] = r.iterations;
+        d["factorisations"] = r.factorisations;
+        d["landmark_rms"] = r.landmark_rms;
+        return d;
+      },
+      py::arg("template_vertices"), py::arg("template_triangles"), py::arg("scan"),
+      py::arg("landmark_vertices") = py::none(), py::arg("landmark_points") = py::none(),
+      py::arg("stages") = py::none(), py::arg("gamma") = 1.0, py::arg("tolerance") = 0.02,
+      py::arg("reject_distance") = std::numeric_limits<double>::infinity(),
+      py::arg("reject_factor") = std::numeric_limits<double>::infinity(), py::arg("reject_angle") = 60.0,
+      py::arg("reject_boundary") = true, py::arg("neighbours") = 3, py::arg("threads") = 1,
+      "Optimal-step non-rigid ICP (Amberg 2007) of a rigidly aligned template (n x 3, m x 3 triangles) onto "
+      "a Surface. stages: (stiffness, landmark_weight, max_iterations) from stiff to soft (None: the default "
+      "schedule). dict of vertices, residuals (distance to the scan surface), inlier_mask, closest (n x 3), "
+      "stages (a report per stage), iterations, landmark_rms.");
+  m.def(
+      "fit_shape_model",
+      [](const CArray<double>& mean, const CArray<float>& basis, const CArray<double>& sd, const IntArray& triangles,
+         const SurfaceIndex& scan, const py::object& landmark_vertices, const py::object& landmark_points,
+         const py::object& initial_R, const py::object& initial_t, double initial_s, int iterations,
+         double regularisation_start, double regularisation_end, double landmark_weight, bool with_scale,
+         int64_t max_points, double reject_distance, double reject_factor, double reject_angle, bool reject_boundary,
+         int neighbours, int threads) {
+        const auto v = vertex_view(mean);
+        const auto t = triangle_view(triangles);
+        const auto B = matrix_view(basis, "basis");
+        if (sd.ndim() != 1) throw InputError("fit_shape_model: sd must be 1-D");
+        const Eigen::Map<const Eigen::VectorXd> s(sd.data(), sd.shape(0));
+        const auto [lv, lp] = landmarks_from(landmark_vertices, landmark_points, "fit_shape_model");
+        const Similarity init = similarity_from(initial_R, initial_t, initial_s);
+        ShapeModelFitOptions o;
+        o.iterations = iterations;
+        o.regularisation_start = regularisation_start;
+        o.regularisation_end = regularisation_end;
+        o.landmark_weight = landmark_weight;
+        o.with_scale = with_scale;
+        o.max_points = max_points;
+        o.rules = rules_from(reject_distance, reject_factor, reject_angle, reject_boundary, neighbours, threads);
+        ShapeModelFit r;
+        {
+          py::gil_scoped_release nogil;
+          r = fit_shape_model(v, B, s, t, scan, lv, lp, init, o);
+        }
+        py::dict d;
+        d["coefficients"] = give(std::move(r.coefficients));
+        d["R"] = give(RowMatrixXd(r.pose.R));
+        d["s"] = r.pose.s;
+        d["t"] = give(Eigen::VectorXd(r.pose.t));
+        d["model_vertices"] = give(std::move(r.model_vertices));
+        d["vertices"] = give(std::move(r.vertices));
+        d["rms"] = give(Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(r.rms.data(), Eigen::Index(r.rms.size()))));
+        d["iterations"] = r.iterations;
+        return d;
+      },
+      py::arg("mean"), py::arg("basis"), py::arg("sd"), py::arg("triangles"), py::arg("scan"),
+      py::arg("landmark_vertices") = py::none(), py::arg("landmark_points") = py::none(),
+      py::arg("initial_R") = py::none(), py::arg("initial_t") = py::none(), py::arg("initial_s") = 1.0,
+      py::arg("iterations") = 12, py::arg("regularisation_start") = 1.0, py::arg("regularisation_end") = 1e-3,
+      py::arg("landmark_weight") = 1.0, py::arg("with_scale") = true, py::arg("max_points") = 3000,
+      py::arg("reject_distance") = std::numeric_limits<double>::infinity(), py::arg("reject_factor") = 3.0,
+      py::arg("reject_angle") = 60.0, py::arg("reject_boundary") = true, py::arg("neighbours") = 3,
+      py::arg("threads") = 1,
+      "Model-based ICP: a similarity pose and coefficients c (prior sd per shape) so that s R (mean + basis^T c) "
+      "+ t fits the Surface (basis: k x 3n float32). dict of coefficients, R, s, t, model_vertices (model frame), "
+      "vertices (scan frame), rms (per iteration), iterations.");
+  m.attr("DEFAULT_NONRIGID_STAGES") = [] {
+    py::list l;
+    for (const auto& st : default_nonrigid_stages()) l.append(py::make_tuple(st.stiffness, st.landmark_weight, st.max_iterations));
+    return l;
+  }();
 }

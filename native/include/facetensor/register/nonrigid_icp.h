@@ -1,0 +1,75 @@
+#pragma once
+// Optimal-step non-rigid ICP (Amberg, Romdhani & Vetter, CVPR 2007).
+//
+// Every template vertex i carries its own affine transform X_i (4 x 3, acting
+// on [x_i 1]). For a fixed set of correspondences u_i (the closest points of
+// the scan surface to the deformed vertices) and a stiffness alpha, the
+// transforms minimise, exactly, in one sparse linear solve:
+//
+//   alpha^2 sum_edges |G (X_i - X_j)|^2 + sum_i w_i^2 |X_i^T [x_i 1] - u_i|^2
+//     + beta^2 sum_landmarks |X_l^T [x_l 1] - p_l|^2,        G = diag(1, 1, 1, gamma)
+//
+// Correspondences are re-found after each solve; a stage stops when the
+// vertices move less than a tolerance, and the stages run from stiff (nearly
+// one global affine map) to soft. A correspondence is dropped (w_i = 0) when
+// its scan point lies on the scan's boundary, when the normals disagree by more
+// than an angle, or when it is too far. The system matrix keeps one sparsity
+// pattern throughout, so its symbolic factorisation (AMD ordering and
+// elimination tree) is computed once and only the numeric one is repeated.
+//
+// Coordinates are centred and scaled to unit RMS radius inside, so the
+// weights do not depend on the data's units.
+#include <limits>
+#include <vector>
+
+#include "facetensor/core/types.h"
+#include "facetensor/register/closest_point.h"
+
+namespace facetensor {
+
+struct NonrigidStage {
+  double stiffness = 1;        // alpha
+  double landmark_weight = 0;  // beta (used only with landmarks)
+  int max_iterations = 5;
+};
+
+// The default schedule: stiffness from 100 down to 0.5, landmark weight fading with it.
+std::vector<NonrigidStage> default_nonrigid_stages();
+
+struct NonrigidIcpOptions {
+  std::vector<NonrigidStage> stages;  // empty: default_nonrigid_stages()
+  double gamma = 1;                   // weight of the translation part in the stiffness term
+  // A stage ends when the RMS vertex move of an iteration is below tolerance x the mean template edge.
+  double tolerance = 0.02;
+  CorrespondenceRules rules;          // normals: the deformed template's; threads: for the queries only
+};
+
+struct NonrigidStageReport {
+  double stiffness = 0, landmark_weight = 0;
+  int iterations = 0;
+  double rms = 0;             // of the inlier distances after the stage (the data's units)
+  Eigen::Index inliers = 0;
+};
+
+struct NonrigidIcp {
+  RowMatrixXd vertices;          // n x 3, the deformed template
+  Eigen::VectorXd residuals;     // n: distance of each vertex to the scan surface
+  std::vector<bool> inlier;      // n: its correspondence was kept by the rejection rules (final state)
+  RowMatrixXd closest;           // n x 3: the closest scan surface points
+  std::vector<NonrigidStageReport> stages;
+  int iterations = 0;            // solves in all
+  int factorisations = 0;        // numeric factorisations (the weights changed)
+  double landmark_rms = 0;       // of |deformed landmark - target landmark|, 0 without landmarks
+};
+
+// template_vertices n x 3 (already rigidly aligned to the scan), template_triangles m x 3;
+// scan: a prepared SurfaceIndex; landmark_vertices: L template vertex indices with landmark_points
+// L x 3 on the scan (L may be 0). Throws InputError for bad shapes, indices, non-finite values, bad
+// options, or when too few correspondences survive the rejection to fix the transforms.
+NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& template_vertices,
+                         const Eigen::Ref<const TriangleIndices>& template_triangles, const SurfaceIndex& scan,
+                         const std::vector<int64_t>& landmark_vertices,
+                         const Eigen::Ref<const RowMatrixXd>& landmark_points,
+                         const NonrigidIcpOptions& options = NonrigidIcpOptions());
+
+}  // namespace facetensor

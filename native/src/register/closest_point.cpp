@@ -1,0 +1,167 @@
+#include "facetensor/register/closest_point.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "facetensor/core/checks.h"
+#include "facetensor/preprocess/clean_mesh.h"  // validate_triangle_mesh
+
+namespace facetensor {
+
+Eigen::Vector3d closest_point_barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                          const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  // Voronoi regions of the vertices, then of the edges, else the face (Ericson, Real-Time Collision Detection).
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {1 - v, v, 0};
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {1 - w, 0, w};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {0, 1 - w, w};
+  }
+  const double denom = va + vb + vc;
+  if (!(denom > 0)) return {1, 0, 0};  // a degenerate triangle: its first vertex
+  const double v = vb / denom, w = vc / denom;
+  return {1 - v - w, v, w};
+}
+
+SurfaceIndex build_surface_index(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T) {
+  validate_triangle_mesh(V, T, "the surface");
+  SurfaceIndex s;
+  s.vertices = V;
+  s.triangles = T;
+  const Eigen::Index n = V.rows(), m = T.rows();
+  s.tree = build_kd_tree(V);
+  s.vertex_triangle_offsets.assign(size_t(n) + 1, 0);
+  for (Eigen::Index f = 0; f < m; ++f)
+    for (int c = 0; c < 3; ++c) ++s.vertex_triangle_offsets[size_t(T(f, c)) + 1];
+  for (Eigen::Index v = 0; v < n; ++v) s.vertex_triangle_offsets[size_t(v) + 1] += s.vertex_triangle_offsets[size_t(v)];
+  s.vertex_triangles.resize(size_t(s.vertex_triangle_offsets.back()));
+  std::vector<int32_t> fill(s.vertex_triangle_offsets.begin(), s.vertex_triangle_offsets.end() - 1);
+  for (Eigen::Index f = 0; f < m; ++f)
+    for (int c = 0; c < 3; ++c) s.vertex_triangles[size_t(fill[size_t(T(f, c))]++)] = int32_t(f);
+  s.boundary.assign(size_t(n), false);
+  // Edges used by exactly one triangle, whatever the orientation of their neighbours.
+  std::vector<std::pair<int64_t, int64_t>> edges;
+  edges.reserve(size_t(3 * m));
+  for (Eigen::Index f = 0; f < m; ++f)
+    for (int c = 0; c < 3; ++c) {
+      const int64_t a = T(f, c), b = T(f, (c + 1) % 3);
+      edges.emplace_back(std::min(a, b), std::max(a, b));
+    }
+  std::sort(edges.begin(), edges.end());
+  for (size_t i = 0; i < edges.size();) {
+    size_t j = i;
+    while (j < edges.size() && edges[j] == edges[i]) ++j;
+    if (j - i == 1) s.boundary[size_t(edges[i].first)] = s.boundary[size_t(edges[i].second)] = true;
+    i = j;
+  }
+  s.normals = vertex_normals(V, T);
+  return s;
+}
+
+ClosestPoints closest_points(const SurfaceIndex& s, const Eigen::Ref<const RowMatrixXd>& Q, int k, int threads) {
+  if (k < 1) throw InputError("closest_points: k must be at least 1");
+  const Eigen::Index q = Q.rows();
+  const int kk = int(std::min<Eigen::Index>(k, s.tree.size()));
+  const Neighbours nn = nearest_neighbours(s.tree, Q, kk, std::numeric_limits<double>::infinity(), threads);
+  ClosestPoints out;
+  out.points.resize(q, 3);
+  out.distances.resize(q);
+  out.triangle.assign(size_t(q), -1);
+  out.barycentric.resize(q, 3);
+  out.nearest_vertex.resize(size_t(q));
+  for (Eigen::Index r = 0; r < q; ++r) {
+    const Eigen::Vector3d p = Q.row(r).transpose();
+    out.nearest_vertex[size_t(r)] = int32_t(nn.indices(r, 0));
+    // The nearest vertex itself, in case it is on no triangle.
+    double best = nn.squared_distances(r, 0);
+    Eigen::Vector3d best_point = s.vertices.row(nn.indices(r, 0)).transpose();
+    Eigen::Vector3d best_bary(1, 0, 0);
+    int32_t best_triangle = -1;
+    for (int j = 0; j < kk; ++j) {
+      const int64_t v = nn.indices(r, j);
+      if (v < 0) break;
+      for (int32_t t = s.vertex_triangle_offsets[size_t(v)]; t < s.vertex_triangle_offsets[size_t(v) + 1]; ++t) {
+        const int32_t f = s.vertex_triangles[size_t(t)];
+        const Eigen::Vector3d a = s.vertices.row(s.triangles(f, 0)).transpose(),
+                              b = s.vertices.row(s.triangles(f, 1)).transpose(),
+                              c = s.vertices.row(s.triangles(f, 2)).transpose();
+        const Eigen::Vector3d bary = closest_point_barycentric(p, a, b, c);
+        const Eigen::Vector3d x = bary(0) * a + bary(1) * b + bary(2) * c;
+        const double d2 = (x - p).squaredNorm();
+        if (d2 < best || (best_triangle < 0 && d2 <= best)) {
+          best = d2;
+          best_point = x;
+          best_bary = bary;
+          best_triangle = f;
+        }
+      }
+    }
+    out.points.row(r) = best_point.transpose();
+    out.distances(r) = std::sqrt(best);
+    out.triangle[size_t(r)] = best_triangle;
+    out.barycentric.row(r) = best_bary.transpose();
+  }
+  return out;
+}
+
+void check_rules(const CorrespondenceRules& o, const char* where) {
+  const std::string w(where);
+  if (!(o.reject_distance > 0)) throw InputError(w + ": reject_distance must be > 0 (or infinity)");
+  if (!(o.reject_factor > 0)) throw InputError(w + ": reject_factor must be > 0 (or infinity)");
+  if (!(o.reject_angle_degrees > 0)) throw InputError(w + ": the rejection angle must be > 0 degrees");
+  if (o.neighbours < 1) throw InputError(w + ": neighbours must be >= 1");
+  if (o.threads < 1) throw InputError(w + ": threads must be >= 1");
+}
+
+Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& V,
+                                  const Eigen::Ref<const RowMatrixXd>& normals, const CorrespondenceRules& o,
+                                  ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch) {
+  cp = closest_points(scan, V, o.neighbours, o.threads);
+  const Eigen::Index n = V.rows();
+  double limit = o.reject_distance;
+  if (std::isfinite(o.reject_factor)) {
+    scratch.assign(cp.distances.data(), cp.distances.data() + n);
+    auto mid = scratch.begin() + scratch.size() / 2;
+    std::nth_element(scratch.begin(), mid, scratch.end());
+    limit = std::min(limit, o.reject_factor * *mid);
+  }
+  const double cos_limit = std::cos(o.reject_angle_degrees * M_PI / 180);
+  keep.assign(size_t(n), false);
+  Eigen::Index count = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const int32_t q = cp.nearest_vertex[size_t(i)];
+    if (cp.distances(i) > limit) continue;
+    if (o.reject_boundary && scan.boundary[size_t(q)]) continue;
+    if (o.reject_angle_degrees < 180) {
+      const Eigen::RowVector3d ns = scan.normals.row(q), nt = normals.row(i);
+      if (ns.squaredNorm() == 0 || nt.squaredNorm() == 0 || ns.dot(nt) < cos_limit) continue;
+    }
+    keep[size_t(i)] = true;
+    ++count;
+  }
+  return count;
+}
+
+}  // namespace facetensor

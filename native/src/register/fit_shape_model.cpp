@@ -1,0 +1,148 @@
+#include "facetensor/register/fit_shape_model.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <string>
+
+#include "facetensor/core/checks.h"
+#include "facetensor/preprocess/clean_mesh.h"  // validate_triangle_mesh
+#include "facetensor/register/rigid_icp.h"     // vertex_normals
+
+namespace facetensor {
+
+namespace {
+
+RowMatrixXd posed(const Similarity& T, const RowMatrixXd& Y) {
+  RowMatrixXd P(Y.rows(), 3);
+  const Eigen::Matrix3d A = T.s * T.R;
+  for (Eigen::Index i = 0; i < Y.rows(); ++i) P.row(i) = (A * Y.row(i).transpose() + T.t).transpose();
+  return P;
+}
+
+}  // namespace
+
+ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const Eigen::Ref<const RowMatrixXf>& basis,
+                              const Eigen::Ref<const Eigen::VectorXd>& sd,
+                              const Eigen::Ref<const TriangleIndices>& F, const SurfaceIndex& scan,
+                              const std::vector<int64_t>& landmark_vertices,
+                              const Eigen::Ref<const RowMatrixXd>& landmark_points, const Similarity& initial,
+                              const ShapeModelFitOptions& o) {
+  validate_triangle_mesh(mean, F, "fit_shape_model: the template");
+  const Eigen::Index n = mean.rows(), k = basis.rows();
+  if (basis.cols() != 3 * n)
+    throw InputError("fit_shape_model: the basis must be k x " + std::to_string(3 * n) + " (3 per vertex), got " +
+                     std::to_string(basis.rows()) + " x " + std::to_string(basis.cols()));
+  if (sd.size() != k)
+    throw InputError("fit_shape_model: " + std::to_string(sd.size()) + " prior sds for " + std::to_string(k) + " shapes");
+  require_finite(basis, "fit_shape_model: the basis");
+  for (Eigen::Index j = 0; j < k; ++j)
+    if (!(sd(j) > 0) || !std::isfinite(sd(j)))
+      throw InputError("fit_shape_model: prior sd " + std::to_string(j) + " must be > 0");
+  const size_t L = landmark_vertices.size();
+  if (landmark_points.rows() != Eigen::Index(L) || (L > 0 && landmark_points.cols() != 3))
+    throw InputError("fit_shape_model: " + std::to_string(L) + " landmark vertices but " +
+                     std::to_string(landmark_points.rows()) + " landmark points");
+  for (size_t l = 0; l < L; ++l)
+    if (landmark_vertices[l] < 0 || landmark_vertices[l] >= n)
+      throw InputError("fit_shape_model: landmark " + std::to_string(l) + " is vertex " +
+                       std::to_string(landmark_vertices[l]) + ", outside [0, " + std::to_string(n) + ")");
+  if (L > 0) require_finite(landmark_points, "fit_shape_model: the landmark points");
+  if (o.iterations < 1) throw InputError("fit_shape_model: iterations must be >= 1");
+  if (!(o.regularisation_start > 0) || !(o.regularisation_end > 0))
+    throw InputError("fit_shape_model: the regularisation must be > 0");
+  if (!(o.landmark_weight >= 0)) throw InputError("fit_shape_model: the landmark weight must be >= 0");
+  if (o.max_points < 1) throw InputError("fit_shape_model: max_points must be >= 1");
+  check_rules(o.rules, "fit_shape_model");
+
+  // An even subsample of the vertices (every stride-th), plus the landmarks with their weight.
+  const Eigen::Index stride = std::max<Eigen::Index>(1, (n + o.max_points - 1) / o.max_points);
+  std::vector<Eigen::Index> sample;
+  for (Eigen::Index i = 0; i < n; i += stride) sample.push_back(i);
+  const Eigen::Index ns = Eigen::Index(sample.size());
+  RowMatrixXd mean_s(ns, 3);
+  for (Eigen::Index r = 0; r < ns; ++r) mean_s.row(r) = mean.row(sample[size_t(r)]);
+
+  ShapeModelFit out;
+  out.coefficients = Eigen::VectorXd::Zero(k);
+  out.pose = initial;
+  RowMatrixXd Y = mean;  // model frame
+  ClosestPoints cp;
+  std::vector<bool> keep;
+  std::vector<double> scratch;
+  const Eigen::VectorXd prior = sd.cwiseInverse().cwiseAbs2();
+  for (int it = 0; it < o.iterations; ++it) {
+    // Pairs: the sampled vertices of the posed model and their closest scan points.
+    RowMatrixXd Ys(ns, 3);
+    for (Eigen::Index r = 0; r < ns; ++r) Ys.row(r) = Y.row(sample[size_t(r)]);
+    const RowMatrixXd normals_all = vertex_normals(Y, F);
+    RowMatrixXd normals(ns, 3);
+    for (Eigen::Index r = 0; r < ns; ++r) normals.row(r) = (out.pose.R * normals_all.row(sample[size_t(r)]).transpose()).transpose();
+    const RowMatrixXd P = posed(out.pose, Ys);
+    const Eigen::Index count = find_correspondences(scan, P, normals, o.rules, cp, keep, scratch);
+    if (count < 4)
+      throw InputError("fit_shape_model: only " + std::to_string(count) + " pairs survive the rejection at iteration " +
+                       std::to_string(it) + "; is the initial pose close enough?");
+    double sum = 0;
+    for (Eigen::Index r = 0; r < ns; ++r)
+      if (keep[size_t(r)]) sum += cp.distances(r) * cp.distances(r);
+    out.rms.push_back(std::sqrt(sum / double(count)));
+
+    // One Gauss-Newton step on pose and coefficients together: point-to-plane rows for the pairs (the
+    // scan vertex normal at the pair), point-to-point rows for the landmarks. Unknowns: a small rotation
+    // w, a relative scale change (with_scale), a translation, then the k coefficient changes.
+    const double t = o.iterations > 1 ? double(it) / double(o.iterations - 1) : 1.0;
+    const double lambda = o.regularisation_start * std::pow(o.regularisation_end / o.regularisation_start, t);
+    const Eigen::Index q = 7, unknowns = q + k;
+    const Eigen::Index rows = count + 3 * Eigen::Index(L);
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(rows, unknowns);
+    Eigen::VectorXd res(rows);
+    const Eigen::Matrix3d sR = out.pose.s * out.pose.R;
+    Eigen::Index at = 0;
+    // d p / d (w, scale, t) at p = sR y + t: [-[sRy]_x, sRy, I]; d p / d c = sR B_v.
+    auto row = [&](Eigen::Index v, const Eigen::Vector3d& p, const Eigen::Vector3d& dir, double target_offset, double w) {
+      const Eigen::Vector3d a = p - out.pose.t;  // sR y
+      J.block<1, 3>(at, 0) = w * a.cross(dir).transpose();
+      J(at, 3) = o.with_scale ? w * a.dot(dir) : 0.0;
+      J.block<1, 3>(at, 4) = w * dir.transpose();
+      const Eigen::Vector3d g = sR.transpose() * dir;  // basis columns of vertex v, projected on dir
+      for (int c = 0; c < 3; ++c)
+        if (g(c) != 0) J.block(at, q, 1, k) += w * g(c) * basis.col(3 * v + c).transpose().cast<double>();
+      res(at++) = w * (dir.dot(p) - target_offset);
+    };
+    for (Eigen::Index r = 0; r < ns; ++r)
+      if (keep[size_t(r)]) {
+        const Eigen::Vector3d nq = scan.normals.row(cp.nearest_vertex[size_t(r)]).transpose();
+        row(sample[size_t(r)], P.row(r).transpose(), nq, nq.dot(cp.points.row(r).transpose()), 1.0);
+      }
+    for (size_t l = 0; l < L; ++l) {
+      const Eigen::Vector3d p = sR * Y.row(landmark_vertices[l]).transpose() + out.pose.t;
+      for (int c = 0; c < 3; ++c)
+        row(landmark_vertices[l], p, Eigen::Vector3d::Unit(c), landmark_points(Eigen::Index(l), c), o.landmark_weight);
+    }
+    Eigen::MatrixXd A = J.transpose() * J;
+    Eigen::VectorXd g = -(J.transpose() * res);
+    A.diagonal().tail(k) += lambda * prior;
+    g.tail(k) -= lambda * prior.cwiseProduct(out.coefficients);
+    if (!o.with_scale) A(3, 3) += 1;  // the scale column is zero: keep the system regular
+    const Eigen::VectorXd step = A.ldlt().solve(g);
+    require_finite(step, "fit_shape_model: the step");
+    const Eigen::Vector3d w = step.head<3>();
+    const double angle = w.norm();
+    const Eigen::Matrix3d dR = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    // p' = t + dt + (1 + ds) dR sR y: new R = dR R, s = (1 + ds) s, t = t + dt.
+    out.pose.R = Eigen::Quaterniond(dR * out.pose.R).normalized().toRotationMatrix();
+    out.pose.s *= 1 + (o.with_scale ? step(3) : 0.0);
+    if (!(out.pose.s > 0)) throw InputError("fit_shape_model: the scale collapsed; is the initial pose close enough?");
+    out.pose.t += step.segment<3>(4);
+    out.coefficients += step.tail(k);
+    const Eigen::VectorXd flat = mean.reshaped<Eigen::RowMajor>() + basis.transpose().cast<double>() * out.coefficients;
+    Y = flat.reshaped<Eigen::RowMajor>(n, 3);
+    ++out.iterations;
+  }
+  out.model_vertices = Y;
+  out.vertices = posed(out.pose, Y);
+  return out;
+}
+
+}  // namespace facetensor

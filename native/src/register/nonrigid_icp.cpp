@@ -1,0 +1,235 @@
+#include "facetensor/register/nonrigid_icp.h"
+
+#include <Eigen/CholmodSupport>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <string>
+#include <utility>
+
+#include "facetensor/core/checks.h"
+#include "facetensor/preprocess/clean_mesh.h"  // validate_triangle_mesh
+
+namespace facetensor {
+
+std::vector<NonrigidStage> default_nonrigid_stages() {
+  std::vector<NonrigidStage> stages;
+  for (double a : {100.0, 50.0, 20.0, 10.0, 5.0, 2.0, 1.0, 0.5}) stages.push_back({a, a / 10, 5});
+  return stages;
+}
+
+namespace {
+
+// relative to the stiffness term, whose null space it closes
+constexpr double kAnchor = 1e-9;
+
+using SparseMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
+
+// The system K = alpha^2 S + sum_i w_i^2 d_i d_i^T + beta^2 sum_l d_l d_l^T, d_i = [x_i 1] in block i,
+// stored as its lower triangle with one pattern for every iteration. S = (graph Laplacian) kron G^2.
+struct System {
+  SparseMatrix K;
+  std::vector<double> stiffness_values;        // S, aligned with K's values
+  std::vector<std::array<int, 10>> block;      // per vertex: the value slots of its 4 x 4 lower block
+};
+
+int slot(const SparseMatrix& K, int row, int col) {
+  const int* begin = K.innerIndexPtr() + K.outerIndexPtr()[col];
+  const int* end = K.innerIndexPtr() + K.outerIndexPtr()[col + 1];
+  const int* it = std::lower_bound(begin, end, row);
+  return int(it - K.innerIndexPtr());
+}
+
+System build_system(Eigen::Index n, const std::vector<std::pair<int, int>>& edges, double gamma) {
+  const double g2[4] = {1, 1, 1, gamma * gamma};
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(size_t(n) * 10 + edges.size() * 4);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (int c = 0; c < 4; ++c)
+      for (int r = c; r < 4; ++r) entries.emplace_back(int(4 * i + r), int(4 * i + c), 0.0);
+  for (const auto& [a, b] : edges)  // a > b: the lower triangle holds (4a + r, 4b + r)
+    for (int r = 0; r < 4; ++r) entries.emplace_back(4 * a + r, 4 * b + r, 0.0);
+  System s;
+  s.K.resize(int(4 * n), int(4 * n));
+  s.K.setFromTriplets(entries.begin(), entries.end());
+  s.K.makeCompressed();
+  s.stiffness_values.assign(size_t(s.K.nonZeros()), 0.0);
+  std::vector<double> degree(size_t(n), 0.0);
+  for (const auto& [a, b] : edges) {
+    degree[size_t(a)] += 1;
+    degree[size_t(b)] += 1;
+    for (int r = 0; r < 4; ++r) s.stiffness_values[size_t(slot(s.K, 4 * a + r, 4 * b + r))] = -g2[r];
+  }
+  s.block.resize(size_t(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    int k = 0;
+    for (int c = 0; c < 4; ++c)
+      for (int r = c; r < 4; ++r) {
+        const int at = slot(s.K, int(4 * i + r), int(4 * i + c));
+        s.block[size_t(i)][size_t(k++)] = at;
+        if (r == c) s.stiffness_values[size_t(at)] = degree[size_t(i)] * g2[r];
+      }
+  }
+  return s;
+}
+
+void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>& stages) {
+  if (stages.empty()) throw InputError("nonrigid_icp: the stage list is empty");
+  for (size_t k = 0; k < stages.size(); ++k) {
+    const auto& st = stages[k];
+    if (!(st.stiffness > 0) || !std::isfinite(st.stiffness))
+      throw InputError("nonrigid_icp: stage " + std::to_string(k) + " has stiffness " + std::to_string(st.stiffness) +
+                       " (must be > 0)");
+    if (!(st.landmark_weight >= 0) || !std::isfinite(st.landmark_weight))
+      throw InputError("nonrigid_icp: stage " + std::to_string(k) + " has a landmark weight below 0");
+    if (st.max_iterations < 1)
+      throw InputError("nonrigid_icp: stage " + std::to_string(k) + " has max_iterations < 1");
+  }
+  if (!(o.gamma > 0) || !std::isfinite(o.gamma)) throw InputError("nonrigid_icp: gamma must be > 0");
+  if (!(o.tolerance >= 0)) throw InputError("nonrigid_icp: the tolerance must be >= 0");
+  check_rules(o.rules, "nonrigid_icp");
+}
+
+}  // namespace
+
+NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::Ref<const TriangleIndices>& F,
+                         const SurfaceIndex& scan, const std::vector<int64_t>& landmark_vertices,
+                         const Eigen::Ref<const RowMatrixXd>& landmark_points, const NonrigidIcpOptions& o) {
+  validate_triangle_mesh(V0, F, "nonrigid_icp: the template");
+  const std::vector<NonrigidStage> stages = o.stages.empty() ? default_nonrigid_stages() : o.stages;
+  check_options(o, stages);
+  const Eigen::Index n = V0.rows();
+  const size_t L = landmark_vertices.size();
+  if (landmark_points.rows() != Eigen::Index(L) || (L > 0 && landmark_points.cols() != 3))
+    throw InputError("nonrigid_icp: " + std::to_string(L) + " landmark vertices but " +
+                     std::to_string(landmark_points.rows()) + " x " + std::to_string(landmark_points.cols()) +
+                     " landmark points (need L x 3)");
+  for (size_t l = 0; l < L; ++l)
+    if (landmark_vertices[l] < 0 || landmark_vertices[l] >= n)
+      throw InputError("nonrigid_icp: landmark " + std::to_string(l) + " is template vertex " +
+                       std::to_string(landmark_vertices[l]) + ", outside [0, " + std::to_string(n) + ")");
+  if (L > 0) require_finite(landmark_points, "nonrigid_icp: the landmark points");
+
+  // Unique edges (a > b) of the template, and its mean edge length for the tolerance.
+  std::vector<std::pair<int, int>> edges;
+  edges.reserve(size_t(3 * F.rows()));
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    for (int c = 0; c < 3; ++c) {
+      const int a = F(f, c), b = F(f, (c + 1) % 3);
+      if (a != b) edges.emplace_back(std::max(a, b), std::min(a, b));
+    }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  double edge_sum = 0;
+  for (const auto& [a, b] : edges) edge_sum += (V0.row(a) - V0.row(b)).norm();
+  const double mean_edge = edge_sum / double(std::max<size_t>(1, edges.size()));
+
+  // Normalised template coordinates (the transforms act on them): centred, unit RMS radius.
+  const Eigen::RowVector3d centre = V0.colwise().mean();
+  const double radius = std::sqrt((V0.rowwise() - centre).rowwise().squaredNorm().mean());
+  if (!(radius > 0)) throw InputError("nonrigid_icp: the template's vertices all coincide");
+  const RowMatrixXd Vn = (V0.rowwise() - centre) / radius;
+  auto to_normalised = [&](const Eigen::RowVector3d& p) -> Eigen::RowVector3d { return (p - centre) / radius; };
+
+  System sys = build_system(n, edges, o.gamma);
+  Eigen::CholmodSupernodalLLT<SparseMatrix, Eigen::Lower> solver;
+  solver.cholmod().print = 0;  // failures become exceptions below, not messages on stdout
+  solver.analyzePattern(sys.K);  // once: the pattern never changes
+
+  RowMatrixXd X(4 * n, 3);  // the identity transforms
+  for (Eigen::Index i = 0; i < n; ++i) X.block<4, 3>(4 * i, 0) << Eigen::Matrix3d::Identity(), Eigen::RowVector3d::Zero();
+  RowMatrixXd V = V0;  // deformed, original units
+  NonrigidIcp out;
+  ClosestPoints cp;
+  std::vector<bool> keep;
+  std::vector<double> scratch;
+  RowMatrixXd rhs(4 * n, 3);
+  const Eigen::Index need = 4;  // points in general position fix one affine map
+
+  for (const NonrigidStage& stage : stages) {
+    NonrigidStageReport report;
+    report.stiffness = stage.stiffness;
+    report.landmark_weight = L > 0 ? stage.landmark_weight : 0;
+    const double a2 = stage.stiffness * stage.stiffness, b2 = report.landmark_weight * report.landmark_weight;
+    std::vector<bool> factored;  // the inlier set of the current factorisation
+    for (int it = 0; it < stage.max_iterations; ++it) {
+      const RowMatrixXd normals = vertex_normals(V, F);
+      const Eigen::Index count = find_correspondences(scan, V, normals, o.rules, cp, keep, scratch);
+      if (count + Eigen::Index(b2 > 0 ? L : 0) < need)
+        throw InputError("nonrigid_icp: only " + std::to_string(count) + " correspondences survive the rejection at " +
+                         "stiffness " + std::to_string(stage.stiffness) +
+                         "; is the template rigidly aligned to the scan, and the rejection distance large enough?");
+      // The matrix depends only on the weights: refactor when more than 1% of the pairs changed their
+      // inlier status, else keep the factorisation (and its weights) and update the targets only.
+      Eigen::Index changed = 0;
+      if (!factored.empty())
+        for (Eigen::Index i = 0; i < n; ++i) changed += keep[size_t(i)] != factored[size_t(i)];
+      const bool refactor = factored.empty() || changed > n / 100;
+      if (refactor) factored = keep;
+      // K = alpha^2 S + data blocks; rhs = sum w_i d_i u_i^T (+ landmarks), all in normalised units.
+      double* values = sys.K.valuePtr();
+      if (refactor)
+        for (Eigen::Index k = 0; k < sys.K.nonZeros(); ++k) values[k] = a2 * sys.stiffness_values[size_t(k)];
+      auto add = [&](Eigen::Index i, const Eigen::RowVector3d& target, double weight) {
+        const double d[4] = {Vn(i, 0), Vn(i, 1), Vn(i, 2), 1.0};
+        if (refactor) {
+          const auto& b = sys.block[size_t(i)];
+          int k = 0;
+          for (int c = 0; c < 4; ++c)
+            for (int r = c; r < 4; ++r) values[b[size_t(k++)]] += weight * d[r] * d[c];
+        }
+        for (int r = 0; r < 4; ++r) rhs.row(4 * i + r) += weight * d[r] * target;
+      };
+      // A tiny pull towards the current transforms keeps K positive definite where data leave a direction
+      // free (a flat template says nothing about its normal column); it shrinks a step by about 1e-9 x alpha^2.
+      const double anchor = kAnchor * std::max(1.0, a2);
+      if (refactor)
+        for (Eigen::Index i = 0; i < n; ++i)
+          for (int d = 0, k = 0; d < 4; k += 4 - d, ++d) values[sys.block[size_t(i)][size_t(k)]] += anchor;
+      rhs = anchor * X;
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (factored[size_t(i)]) add(i, to_normalised(cp.points.row(i)), 1.0);
+      if (b2 > 0)
+        for (size_t l = 0; l < L; ++l) add(landmark_vertices[l], to_normalised(landmark_points.row(Eigen::Index(l))), b2);
+      if (refactor) {
+        solver.factorize(sys.K);
+        ++out.factorisations;
+        if (solver.info() != Eigen::Success)
+          throw InputError("nonrigid_icp: the system is singular at stiffness " + std::to_string(stage.stiffness) +
+                           " (too few correspondences, or all on a plane)");
+      }
+      X = solver.solve(rhs);
+      RowMatrixXd next(n, 3);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const Eigen::RowVector4d d(Vn(i, 0), Vn(i, 1), Vn(i, 2), 1.0);
+        next.row(i) = (d * X.block<4, 3>(4 * i, 0)) * radius + centre;
+      }
+      require_finite(next, "nonrigid_icp: the deformed template");
+      const double move = std::sqrt((next - V).rowwise().squaredNorm().mean());
+      V = std::move(next);
+      ++report.iterations;
+      ++out.iterations;
+      if (move < o.tolerance * mean_edge) break;
+    }
+    // The stage's fit, at its final vertices.
+    const RowMatrixXd normals = vertex_normals(V, F);
+    report.inliers = find_correspondences(scan, V, normals, o.rules, cp, keep, scratch);
+    double sum = 0;
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (keep[size_t(i)]) sum += cp.distances(i) * cp.distances(i);
+    report.rms = report.inliers > 0 ? std::sqrt(sum / double(report.inliers)) : 0;
+    out.stages.push_back(report);
+  }
+  out.vertices = V;
+  out.residuals = cp.distances;
+  out.inlier = keep;
+  out.closest = cp.points;
+  if (L > 0) {
+    double sum = 0;
+    for (size_t l = 0; l < L; ++l) sum += (V.row(landmark_vertices[l]) - landmark_points.row(Eigen::Index(l))).squaredNorm();
+    out.landmark_rms = std::sqrt(sum / double(L));
+  }
+  return out;
+}
+
+}  // namespace facetensor
