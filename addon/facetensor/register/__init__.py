@@ -1,0 +1,12 @@
+"""Registration: every raw scan onto the template's topology (plain Python over the native core).
+
+- ``units``: a scan's length unit, given or detected (``units_of``);
+- ``template``: the template with its landmarks and shape model (``RegistrationTemplate``,
+  ``ict_template``);
+- ``scan_registration``: one scan, cleaned, posed, cropped, rigidly then non-rigidly
+  registered (``register_scan``, ``RegistrationOptions``, ``Registration``);
+- ``batch``: a data set in parallel over processes or a Dask cluster (``register_dataset``).
+"""
+from .scan_registration import Registration, RegistrationOptions, register_scan
+from .template import RegistrationTemplate, ict_template
+from .units import units_of

@@ -1,0 +1,279 @@
+"""One raw scan onto the template's topology: the paper's section 3 pipeline.
+
+1. units: given or detected, the scan converted to the template's (cm);
+2. cleaning: degenerate faces, spikes, small pieces, small holes (native core);
+3. initial pose: Procrustes (with scale) of the template's landmark vertices onto
+   the scan's landmarks, or without landmarks, the best of rigid ICPs started
+   from a set of orientations around the scan's centroid and size;
+4. crop: the scan beyond ``crop_radius`` of the posed template's nose tip goes
+   (hair, shoulders, clothing);
+5. rigid point-to-plane ICP with scale and outlier rejection;
+6. with a shape model in the template: the model-based ICP (pose + shape
+   coefficients), so the vertices slide to where the model puts them;
+7. optimal-step non-rigid ICP (Amberg 2007) with the landmark term.
+
+The result is the template deformed onto the scan in the scan's frame and
+units, the same face with pose (and scale) removed in the template's frame,
+per-vertex residuals in mm, and a report (JSON-ready) of every step.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .. import _native
+from ..io.mesh import Mesh
+from .template import RegistrationTemplate
+from .units import units_of
+
+MM_PER_CM = 10.0
+
+
+@dataclass(frozen=True)
+class RegistrationOptions:
+    """Lengths in the template's units (cm). ``crop_radius`` None: 1.15 x the
+    template's largest distance from its nose tip; 0: no crop. ``stages``:
+    non-rigid ICP (stiffness, landmark weight, iterations), None for the default
+    (a short soft schedule after a model fit, the full one without)."""
+    units: Optional[str] = None
+    clean: bool = True
+    crop_radius: Optional[float] = None
+    rigid_iterations: int = 40
+    reject_factor: float = 3.0
+    reject_angle: float = 60.0
+    model_fit: bool = True
+    model_iterations: int = 12
+    landmark_weight: float = 1.0
+    stages: Optional[Tuple[Tuple[float, float, int], ...]] = None
+    normalise_scale: bool = True
+    threads: int = 1
+
+    def validate(self) -> "RegistrationOptions":
+        if self.crop_radius is not None and not self.crop_radius >= 0:
+            raise ValueError(f"crop_radius={self.crop_radius!r} must be >= 0 or None")
+        for name in ("rigid_iterations", "model_iterations", "threads"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1")
+        if not self.reject_factor > 1:
+            raise ValueError("reject_factor must be > 1")
+        return self
+
+
+# After a model fit the shape is already close: a short soft schedule refines it.
+STAGES_AFTER_MODEL_FIT = ((5.0, 0.5, 3), (2.0, 0.2, 3), (1.0, 0.1, 3))
+
+
+@dataclass
+class Registration:
+    """vertices : (n, 3) the registered template in the scan's frame and units.
+    normalised : (n, 3) the same face in the template's frame (cm): the pose (and,
+    with ``normalise_scale``, the scale) removed; what the statistical models take.
+    residuals_mm : (n,) distance of each vertex to the cleaned scan surface (mm).
+    inlier : (n,) bool, its correspondence passed the rejection rules.
+    rotation, translation, scale : template frame (cm) -> scan frame (cm):
+    x = scale R y + t; divide by ``report['units']['cm_per_unit']`` for the scan's units.
+    report : what each step did and measured (units, cleaning counts, errors in mm, times)."""
+    vertices: np.ndarray
+    normalised: np.ndarray
+    residuals_mm: np.ndarray
+    inlier: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    scale: float
+    report: Dict[str, object] = field(default_factory=dict)
+
+
+def _mm_summary(values_cm: np.ndarray) -> Dict[str, float]:
+    v = np.asarray(values_cm, np.float64) * MM_PER_CM
+    if v.size == 0:
+        return {"n": 0}
+    return {"mean": float(v.mean()), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
+            "max": float(v.max()), "n": int(v.size)}
+
+
+def _posed(R, s, t, X):
+    return s * X @ np.asarray(R).T + np.asarray(t)
+
+
+def _rotation(axis: int, degrees: float) -> np.ndarray:
+    c, s = np.cos(np.deg2rad(degrees)), np.sin(np.deg2rad(degrees))
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    R = np.eye(3)
+    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    return R
+
+
+def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List[Dict]]:
+    """The best rigid ICP (with scale) over starting orientations: the identity and
+    +-30 degrees about each axis, each with the template's centroid and RMS size moved
+    onto the scan's. Best: the lowest inlier RMS among starts keeping half the points."""
+    tc = template_V.mean(0)
+    size = lambda X: np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
+    s0 = size(scan_V) / size(template_V)
+    starts = [np.eye(3)] + [_rotation(a, d) for a in range(3) for d in (-30, 30)]
+    tried = []
+    for R0 in starts:
+        t0 = scan_V.mean(0) - s0 * R0 @ tc
+        try:
+            r = _native.rigid_icp(template_V, scan_V, scan_N, R0, t0, s0, max_iterations=options.rigid_iterations,
+                                  reject_factor=options.reject_factor, with_scale=True, threads=options.threads)
+        except ValueError:
+            continue
+        tried.append({"R": r["R"], "t": r["t"], "s": r["s"], "rms": r["final_rms"],
+                      "inlier_fraction": r["inliers"] / len(template_V)})
+    good = [c for c in tried if c["inlier_fraction"] >= 0.5] or tried
+    if not good:
+        raise ValueError("no starting orientation aligned the template to the scan")
+    return min(good, key=lambda c: c["rms"]), tried
+
+
+def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
+                  options: Optional[RegistrationOptions] = None, landmark_set: str = "ibug68") -> Registration:
+    """Register ``template`` onto ``scan`` (any units; see ``options.units``).
+
+    ``scan_landmarks``: (L, 3) points on the scan, in the scan's units, matching
+    ``template.landmarks[landmark_set]`` in order; rows of NaN mark landmarks
+    that are missing. Raises ValueError naming the scan for an empty or
+    non-finite mesh, a wrong landmark count, or a registration that cannot
+    start (too little overlap)."""
+    o = (options or RegistrationOptions()).validate()
+    where = scan.source or "the scan"
+    times: Dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name):
+        nonlocal clock
+        now = time.perf_counter()
+        times[name] = round(now - clock, 4)
+        clock = now
+
+    if scan.n_vertices == 0 or scan.n_faces == 0:
+        raise ValueError(f"{where}: the scan mesh is empty")
+    if not np.isfinite(scan.vertices).all():
+        raise ValueError(f"{where}: the scan has NaN or infinite vertex coordinates")
+    report: Dict[str, object] = {"scan": where, "template": template.name,
+                                 "scan_vertices": scan.n_vertices, "scan_faces": scan.n_faces}
+
+    # Landmarks: which template vertices they belong to, which are present.
+    lm_idx = np.zeros(0, np.int64)
+    lm_pts = np.zeros((0, 3))
+    if scan_landmarks is not None:
+        if landmark_set not in template.landmarks:
+            raise ValueError(f"{where}: the template has no landmark set {landmark_set!r} "
+                             f"(it has {sorted(template.landmarks) or 'none'})")
+        want = template.landmarks[landmark_set]
+        pts = np.asarray(scan_landmarks, np.float64)
+        if pts.ndim != 2 or pts.shape != (len(want), 3):
+            raise ValueError(f"{where}: {landmark_set} needs {len(want)} landmarks of 3 coordinates, got "
+                             f"shape {pts.shape}")
+        present = np.isfinite(pts).all(1)
+        if present.sum() < 4:
+            raise ValueError(f"{where}: only {int(present.sum())} of {len(want)} landmarks are finite (need 4)")
+        lm_idx, lm_pts = want[present], pts[present]
+        report["landmarks"] = {"set": landmark_set, "given": int(len(want)), "used": int(present.sum())}
+
+    # 1. Units.
+    units = units_of(scan.vertices, o.units, pts if scan_landmarks is not None and present.all() else None, where)
+    f = units.cm_per_unit
+    report["units"] = {"name": units.name, "cm_per_unit": f, "detected": units.detected, "reason": units.reason}
+    V = scan.vertices * f
+    lm_pts = lm_pts * f
+    T = scan.triangles()
+
+    # 2. Cleaning.
+    if o.clean:
+        cleaned = _native.clean_mesh(V, T)
+        V, T = cleaned["vertices"], cleaned["triangles"]
+        report["cleaning"] = {k: int(v) for k, v in cleaned["counts"].items()}
+    lap("units_and_cleaning")
+
+    tV = template.mesh.vertices
+    tT = template.triangles()
+    surf0 = _native.Surface(V, T)
+    # 3. Initial pose.
+    if len(lm_idx) >= 4:
+        p = _native.procrustes(tV[lm_idx], lm_pts, True)
+        pose = {"R": p["R"], "t": p["t"], "s": p["s"]}
+        report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p["rms"] * MM_PER_CM)}
+    else:
+        pose, tried = _landmark_free_pose(tV, V, surf0.normals, o)
+        report["initial_pose"] = {"method": "landmark-free: best of rigid ICP from 7 orientations",
+                                  "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
+                                             for c in tried]}
+    lap("initial_pose")
+
+    # 4. Crop around the posed template's nose tip.
+    radius = o.crop_radius
+    if radius is None:
+        radius = 1.15 * float(np.linalg.norm(tV - tV[template.nose_tip], axis=1).max())
+    if radius > 0:
+        centre = _posed(pose["R"], pose["s"], pose["t"], tV[template.nose_tip])
+        keep = np.linalg.norm(V - centre, axis=1) <= radius * pose["s"]
+        if keep.sum() < 0.5 * len(V) and keep.sum() < len(tV) // 4:
+            raise ValueError(f"{where}: only {int(keep.sum())} scan vertices lie within the crop radius "
+                             f"({radius:.3g} cm) of the template's nose tip; is the pose right?")
+        if not keep.all():
+            keep_face = keep[T].all(1)
+            new_index = np.cumsum(keep) - 1
+            V, T = V[keep], new_index[T[keep_face]].astype(np.int32)
+            surf0 = None
+        report["crop"] = {"radius_cm": radius, "removed_vertices": int((~keep).sum())}
+    if len(T) == 0:
+        raise ValueError(f"{where}: no scan triangle is left after cleaning and cropping")
+    surf = surf0 if surf0 is not None else _native.Surface(V, T)
+    lap("crop")
+
+    # 5. Rigid ICP.
+    rigid = _native.rigid_icp(tV, V, surf.normals, pose["R"], pose["t"], pose["s"],
+                              source_normals=_native.vertex_normals(tV, tT),
+                              max_iterations=o.rigid_iterations, reject_factor=o.reject_factor,
+                              reject_angle=o.reject_angle, with_scale=True, threads=o.threads)
+    pose = {"R": rigid["R"], "t": rigid["t"], "s": rigid["s"]}
+    report["rigid_icp"] = {"iterations": int(rigid["iterations"]), "rms_mm": float(rigid["final_rms"] * MM_PER_CM),
+                           "inlier_fraction": float(rigid["inliers"] / len(tV)), "scale": float(rigid["s"])}
+    lap("rigid_icp")
+
+    # 6. Model-based ICP.
+    start = _posed(pose["R"], pose["s"], pose["t"], tV)
+    lmv = lm_idx if len(lm_idx) else None
+    lmp = lm_pts if len(lm_idx) else None
+    fitted = o.model_fit and template.basis is not None
+    if fitted:
+        fit = _native.fit_shape_model(tV, template.basis, template.sd, tT, surf, lmv, lmp, pose["R"], pose["t"],
+                                      pose["s"], iterations=o.model_iterations, landmark_weight=o.landmark_weight,
+                                      reject_factor=o.reject_factor, reject_angle=o.reject_angle,
+                                      threads=o.threads)
+        pose = {"R": fit["R"], "t": fit["t"], "s": float(fit["s"])}
+        start = fit["vertices"]
+        report["model_fit"] = {"iterations": int(fit["iterations"]), "rms_mm": float(fit["rms"][-1] * MM_PER_CM),
+                               "shapes": int(template.basis.shape[0])}
+    lap("model_fit")
+
+    # 7. Non-rigid ICP.
+    stages = o.stages if o.stages is not None else (STAGES_AFTER_MODEL_FIT if fitted else None)
+    nr = _native.nonrigid_icp(start, tT, surf, lmv, lmp, stages=None if stages is None else list(stages),
+                              reject_angle=o.reject_angle, threads=o.threads)
+    lap("nonrigid_icp")
+    X = nr["vertices"]
+    inlier = nr["inlier_mask"]
+    report["nonrigid_icp"] = {"iterations": int(nr["iterations"]), "factorisations": int(nr["factorisations"]),
+                              "stages": [{"stiffness": s["stiffness"], "landmark_weight": s["landmark_weight"],
+                                          "iterations": s["iterations"], "rms_mm": s["rms"] * MM_PER_CM,
+                                          "inliers": s["inliers"]} for s in nr["stages"]]}
+    report["surface_distance_mm"] = {"inliers": _mm_summary(nr["residuals"][inlier]),
+                                     "all": _mm_summary(nr["residuals"])}
+    report["inlier_fraction"] = float(inlier.mean())
+    if len(lm_idx):
+        report["landmark_error_mm"] = _mm_summary(np.linalg.norm(X[lm_idx] - lm_pts, axis=1))
+
+    # Back to the scan's units, and into the template's frame.
+    R, t, s = np.asarray(pose["R"]), np.asarray(pose["t"]), float(pose["s"])
+    normalised = ((X - t) @ R) / (s if o.normalise_scale else 1.0)
+    report["pose"] = {"scale": s, "normalise_scale": o.normalise_scale}
+    report["seconds"] = times
+    report["seconds_total"] = round(sum(times.values()), 4)
+    return Registration(vertices=X / f, normalised=normalised, residuals_mm=nr["residuals"] * MM_PER_CM,
+                        inlier=inlier, rotation=R, translation=t, scale=s, report=report)
