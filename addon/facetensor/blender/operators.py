@@ -17,6 +17,7 @@ from ..model.two_class import TwoClassModel
 from .controls import ASM_MODE, EXPRESSION, TRANSITION, add_controls_from_file, add_expression_control
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
 from .objects import mesh_to_object
+from . import registration
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
 
@@ -239,5 +240,63 @@ class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class FACETENSOR_OT_register_scan(bpy.types.Operator):
+    """Fit the face template to the active scan (rigid, model and non-rigid ICP) as a new object on the template's topology, with its residuals as attributes"""
+    bl_idname = "facetensor.register_scan"
+    bl_label = "Register Template to Scan"
+    bl_options = {"REGISTER", "UNDO"}
+
+    landmarks_path: StringProperty(name="Landmarks", subtype="FILE_PATH", default="",
+                                   description="Optional: the 68 iBUG landmarks on the scan (.ljson, or CSV/"
+                                               "text/JSON of x y z or scan vertex indices), in the scan "
+                                               "object's local coordinates; empty to register without")
+    units: EnumProperty(name="Units", default="AUTO",
+                        items=[("AUTO", "Auto", "Detect the scan's length unit from its size"),
+                               ("mm", "Millimetres", "The scan's coordinates are millimetres"),
+                               ("cm", "Centimetres", "The scan's coordinates are centimetres"),
+                               ("m", "Metres", "The scan's coordinates are metres")],
+                        description="The length unit of the scan object's local coordinates")
+    result_name: StringProperty(name="Name", default="",
+                                description="The new object's name (default: <scan>_registered)")
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        for name in ("landmarks_path", "units", "result_name"):
+            self.layout.prop(self, name)
+
+    def execute(self, context):
+        scan = context.active_object
+        # Check everything before changing anything.
+        try:
+            mesh = registration.scan_mesh(scan, context.evaluated_depsgraph_get())
+            path = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else ""
+            if path:
+                registration.read_scan_landmarks(path, mesh.vertices)
+        except (OSError, ValueError) as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        try:
+            obj = registration.register_scan_object(scan, path or None,
+                                                    None if self.units == "AUTO" else self.units,
+                                                    name=self.result_name or None)
+        except Exception as e:  # the API removed whatever it had made
+            self.report({"ERROR"}, f"registration of {scan.name} failed: {e}")
+            return {"CANCELLED"}
+        for o in context.view_layer.objects.selected:
+            o.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        rep = registration.short_report_of(obj)
+        lm = rep.get("landmark_error_mm", {}).get("mean")
+        sd = rep.get("surface_distance_mm_inliers", {}).get("mean")
+        parts = [f"surface distance {sd:.3g} mm (mean, inliers)" if sd is not None else "",
+                 f"landmark error {lm:.3g} mm (mean)" if lm is not None else "",
+                 f"units {rep.get('units', {}).get('name')}", f"{rep.get('seconds')} s"]
+        self.report({"INFO"}, f"{obj.name}: " + ", ".join(p for p in parts if p))
+        return {"FINISHED"}
+
+
 classes = (FACETENSOR_OT_import_face, FACETENSOR_OT_add_expression_control, FACETENSOR_OT_add_model_controls,
-           FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer)
+           FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer, FACETENSOR_OT_register_scan)

@@ -1,5 +1,5 @@
-"""The sidebar panel (3D View > N > facetensor): import, add controls, landmark
-sets and transfer, and the active face's controls in sub-panels: expressions,
+"""The sidebar panel (3D View > N > facetensor): import, register the template
+to a scan, add controls, landmark sets and transfer, and the active face's controls in sub-panels: expressions,
 transitions, ASM modes, landmark transfers."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import bpy
 
 from .controls import ASM_MODE, EXPRESSION, LANDMARK, PROPERTY_PREFIX, TRANSITION, controls_by_group
 from .operators import (FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer,
-                        FACETENSOR_OT_add_model_controls, FACETENSOR_OT_import_face)
+                        FACETENSOR_OT_add_model_controls, FACETENSOR_OT_import_face, FACETENSOR_OT_register_scan)
 
 
 def _face(context):
@@ -41,6 +41,7 @@ class FACETENSOR_PT_controls(bpy.types.Panel):
         if obj is None:
             layout.label(text="Select a face mesh")
             return
+        layout.operator(FACETENSOR_OT_register_scan.bl_idname, icon="MOD_SHRINKWRAP")
         layout.operator(FACETENSOR_OT_add_model_controls.bl_idname, icon="SHAPEKEY_DATA")
         row = layout.row(align=True)
         row.operator(FACETENSOR_OT_add_landmark_groups.bl_idname, icon="GROUP_VERTEX")

@@ -1,0 +1,274 @@
+"""Registration in Blender: the template fitted to a scan object, as a new object.
+
+``register_scan_object(scan_obj, landmarks_path)`` reads the scan object's
+evaluated mesh (modifiers applied, object-local coordinates), runs
+``facetensor.register.register_scan`` and adds a new object on the template's
+topology (its faces and UVs) at the scan's place (same ``matrix_world``, same
+collections). The new object carries:
+
+- ``ft_residual_mm``: a float point attribute, each vertex's distance to the
+  cleaned scan surface in mm;
+- ``ft_residual``: a colour point attribute showing it, blue (0 mm) to red
+  (``RESIDUAL_RED_MM`` and above), the active colour attribute;
+- ``facetensor_registration``: a custom property, a short JSON string of the
+  report (units, errors in mm, seconds).
+
+Nothing is left behind when a step fails: what was created is removed.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import sys
+import types
+from dataclasses import replace
+from typing import Optional
+
+import bpy
+import numpy as np
+
+from ..io.landmarks import read_bnd, read_landmarks, read_ljson
+from ..io.mesh import Mesh
+from .objects import mesh_to_object
+
+
+def _import_register_package():
+    """The add-on's ``register`` subpackage, without losing the add-on's ``register()``.
+
+    Importing ``<addon>.register`` binds the subpackage to the package's name
+    ``register``, over the ``register()`` function Blender calls when the add-on
+    is enabled again (it would fail: 'module' object is not callable). Done here,
+    once, while the add-on loads, and the function is put back; code reaches the
+    subpackage through ``from ..register import ...`` (sys.modules), which still works."""
+    parent = sys.modules[__name__.rsplit(".", 2)[0]]
+    hook = parent.__dict__.get("register")
+    module = importlib.import_module(parent.__name__ + ".register")
+    if callable(hook) and not isinstance(hook, types.ModuleType) and parent.__dict__.get("register") is not hook:
+        parent.register = hook
+    return module
+
+
+_register = _import_register_package()
+
+RESIDUAL_ATTRIBUTE = "ft_residual_mm"
+COLOR_ATTRIBUTE = "ft_residual"
+REPORT_PROPERTY = "facetensor_registration"
+RESIDUAL_RED_MM = 2.0  # residuals at or above this are fully red
+UNITS = ("mm", "cm", "m")
+LANDMARK_COUNT = 68  # the iBUG / Multi-PIE points the template knows
+
+_template = None
+
+
+def default_template():
+    """The ICT face-area template (loaded from ``$FACETENSOR_ICT`` once, then cached)."""
+    global _template
+    if _template is None:
+        _template = _register.ict_template()
+    return _template
+
+
+def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
+    """The object's evaluated mesh (modifiers and shape keys applied) as a Mesh, in
+    object-local coordinates. Raises ValueError for a non-mesh or an empty mesh."""
+    if obj is None or obj.type != "MESH":
+        raise ValueError(f"need a mesh object, got {obj.name!r} ({obj.type.lower()})" if obj is not None
+                         else "need a mesh object, got nothing (select the scan)")
+    depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(depsgraph)
+    me = ev.to_mesh()
+    try:
+        nv, nf, nl = len(me.vertices), len(me.polygons), len(me.loops)
+        if nv == 0 or nf == 0:
+            raise ValueError(f"{obj.name}: the mesh has {nv} vertices and {nf} faces; a scan needs faces")
+        co = np.empty(nv * 3, np.float32)
+        me.vertices.foreach_get("co", co)
+        idx = np.empty(nl, np.int32)
+        me.loops.foreach_get("vertex_index", idx)
+        start = np.empty(nf, np.int32)
+        me.polygons.foreach_get("loop_start", start)
+        total = np.empty(nf, np.int32)
+        me.polygons.foreach_get("loop_total", total)
+    finally:
+        ev.to_mesh_clear()
+    # Corners in face order (Blender keeps them so, but loop_start is the contract).
+    order = np.argsort(start, kind="stable")
+    start, total = start[order], total[order]
+    offsets = np.zeros(nf + 1, np.int32)
+    np.cumsum(total, out=offsets[1:])
+    corners = np.concatenate([np.arange(s, s + t) for s, t in zip(start, total)]) \
+        if not np.array_equal(start, offsets[:-1]) else np.arange(nl)
+    return Mesh(co.reshape(-1, 3).astype(np.float64), np.ascontiguousarray(idx[corners], np.int32), offsets,
+                source=obj.name)
+
+
+# The iBUG 68 groups in index order, with their sizes; menpo names them jaw, left_eyebrow, ...
+# ("left" is the image's left, the subject's right); some files use the short names.
+IBUG68_GROUPS = (("jaw", 17, ("chin",)), ("left_eyebrow", 5, ("leyebrow",)), ("right_eyebrow", 5, ("reyebrow",)),
+                 ("nose", 9, ()), ("left_eye", 6, ("leye",)), ("right_eye", 6, ("reye",)), ("mouth", 20, ()))
+
+
+def ibug68_order(labels: dict, n_points: int) -> np.ndarray:
+    """Indices putting a labelled 68-point file's points in iBUG order.
+
+    A menpo .ljson's labels name each point's group; most files store the
+    groups in iBUG order (jaw, brows, nose, eyes, mouth), but some (menpo3d's
+    james.ljson: chin, eyes, left brow, nose, right brow, mouth) do not. When
+    all seven groups are there with their iBUG sizes and cover the 68 points
+    once, the points are taken group by group in iBUG order; otherwise the
+    file's order is kept."""
+    keep = np.arange(n_points)
+    if n_points != LANDMARK_COUNT:
+        return keep
+    lower = {str(k).lower(): v for k, v in labels.items()}
+    parts = []
+    for name, size, aliases in IBUG68_GROUPS:
+        mask = next((lower[a] for a in (name,) + aliases if a in lower), None)
+        if mask is None or len(mask) != size:
+            return keep
+        parts.append(np.asarray(mask, np.int64))
+    order = np.concatenate(parts)
+    return order if np.array_equal(np.sort(order), keep) else keep
+
+
+def read_scan_landmarks(path: str, scan_vertices: Optional[np.ndarray] = None) -> np.ndarray:
+    """(68, 3) float64 landmark points from a file, in the scan's units.
+
+    ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug68_order``), ``.bnd`` (rejected: 83 BU-3DFE points, not the 68
+    iBUG ones), else CSV / text / JSON (``read_landmarks``): 68 rows of x y z,
+    or 68 vertex indices into ``scan_vertices``. Raises FileNotFoundError or
+    ValueError naming the file."""
+    path = bpy.path.abspath(path) if path.startswith("//") else path
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: no such landmark file")
+    lower = path.lower()
+    if lower.endswith(".ljson"):
+        lms = read_ljson(path)
+        pts = lms.points[ibug68_order(lms.labels, len(lms.points))]
+    elif lower.endswith(".bnd"):
+        pts = read_bnd(path).points
+    elif lower.endswith(".pts"):
+        raise ValueError(f"{path}: .pts files hold 2D image points; registration needs 3D points on the scan")
+    else:
+        pts = read_landmarks(path)
+        if pts.ndim == 1:  # vertex indices into the scan
+            if scan_vertices is None:
+                raise ValueError(f"{path}: holds vertex indices; give the scan to look them up")
+            if pts.size and pts.max() >= len(scan_vertices):
+                raise ValueError(f"{path}: vertex index {int(pts.max())} is outside the scan's "
+                                 f"{len(scan_vertices)} vertices")
+            pts = np.asarray(scan_vertices, np.float64)[pts]
+    pts = np.asarray(pts, np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"{path}: landmarks must be 3D points (x y z); got shape {pts.shape}")
+    if len(pts) != LANDMARK_COUNT:
+        raise ValueError(f"{path}: has {len(pts)} landmarks; registration needs the {LANDMARK_COUNT} "
+                         f"iBUG points, in their order")
+    return pts
+
+
+def residual_colors(residuals_mm: np.ndarray, red_mm: float = RESIDUAL_RED_MM) -> np.ndarray:
+    """(n, 4) float32 RGBA, blue at 0 mm to red at ``red_mm`` and above (NaN: grey)."""
+    r = np.asarray(residuals_mm, np.float64)
+    t = np.clip(np.nan_to_num(r, nan=0.0) / red_mm, 0.0, 1.0)
+    rgba = np.empty((len(r), 4), np.float32)
+    rgba[:, 0] = t
+    rgba[:, 1] = 0.15 * (1.0 - np.abs(2.0 * t - 1.0))
+    rgba[:, 2] = 1.0 - t
+    rgba[:, 3] = 1.0
+    rgba[~np.isfinite(r), :3] = 0.5
+    return rgba
+
+
+def short_report(report: dict) -> dict:
+    """The few numbers worth keeping on the object (the full report is large)."""
+    out = {"scan": report.get("scan"), "template": report.get("template")}
+    units = report.get("units", {})
+    out["units"] = {k: units.get(k) for k in ("name", "cm_per_unit", "detected")}
+    if "initial_pose" in report:
+        out["initial_pose"] = report["initial_pose"].get("method")
+    for key in ("landmark_error_mm",):
+        if key in report:
+            out[key] = {k: round(v, 4) if isinstance(v, float) else v for k, v in report[key].items()}
+    sd = report.get("surface_distance_mm", {})
+    for part in ("inliers", "all"):
+        if part in sd:
+            out[f"surface_distance_mm_{part}"] = {k: round(v, 4) if isinstance(v, float) else v
+                                                  for k, v in sd[part].items()}
+    if "inlier_fraction" in report:
+        out["inlier_fraction"] = round(float(report["inlier_fraction"]), 4)
+    if "seconds_total" in report:
+        out["seconds"] = report["seconds_total"]
+    return out
+
+
+def short_report_of(obj) -> dict:
+    """The report stored on a registered object (empty if none)."""
+    try:
+        return json.loads(obj.get(REPORT_PROPERTY, "{}"))
+    except (TypeError, ValueError):
+        return {}
+
+
+def _add_attributes(me, residuals_mm: np.ndarray) -> None:
+    res = np.ascontiguousarray(residuals_mm, np.float32)
+    attr = me.attributes.new(RESIDUAL_ATTRIBUTE, "FLOAT", "POINT")
+    attr.data.foreach_set("value", res)
+    col = me.attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+    col.data.foreach_set("color", residual_colors(res).ravel())
+    colors = getattr(me, "color_attributes", None)  # 3.2+: the viewport shows the active one
+    if colors is not None:
+        try:
+            colors.active_color = col
+        except (AttributeError, TypeError):
+            pass
+        if hasattr(colors, "render_color_index"):
+            try:
+                colors.render_color_index = colors.active_color_index
+            except (AttributeError, TypeError):
+                pass
+
+
+def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[str] = None,
+                         units: Optional[str] = None, template=None, name: Optional[str] = None,
+                         options=None) -> bpy.types.Object:
+    """Register the template onto ``scan_obj``'s evaluated mesh; return the new object.
+
+    ``landmarks_path``: optional file of the 68 iBUG points on the scan, in the
+    scan object's local coordinates (see ``read_scan_landmarks``); ``units``:
+    the scan's length unit ("mm", "cm", "m"; None detects it); ``template``: a
+    RegistrationTemplate (default: the ICT face area, cached); ``name``: the new
+    object's (default "<scan>_registered"); ``options``: RegistrationOptions
+    (``units`` overrides its field). Raises ValueError / OSError before
+    anything is created for bad input; on any failure later, what was created
+    is removed before the exception propagates."""
+    if units is not None and units not in UNITS:
+        raise ValueError(f"units={units!r}: use one of {', '.join(UNITS)}, or None to detect them")
+    mesh = scan_mesh(scan_obj)
+    points = read_scan_landmarks(landmarks_path, mesh.vertices) if landmarks_path else None
+    template = default_template() if template is None else template
+    options = options or _register.RegistrationOptions()
+    if units is not None:
+        options = replace(options, units=units)
+    result = _register.register_scan(mesh, template, points, options)
+
+    out_mesh = template.mesh.with_vertices(result.vertices, source=f"{scan_obj.name} (registered)")
+    collections = list(scan_obj.users_collection) or [bpy.context.scene.collection]
+    obj = me = None
+    try:
+        obj = mesh_to_object(out_mesh, name or f"{scan_obj.name}_registered", collections[0])
+        me = obj.data
+        obj.matrix_world = scan_obj.matrix_world.copy()
+        for extra in collections[1:]:
+            extra.objects.link(obj)
+        _add_attributes(me, result.residuals_mm)
+        obj[REPORT_PROPERTY] = json.dumps(short_report(result.report), separators=(",", ":"))
+    except BaseException:
+        if obj is not None:
+            me = obj.data
+            bpy.data.objects.remove(obj)
+        if me is not None and me.users == 0:
+            bpy.data.meshes.remove(me)
+        raise
+    return obj
