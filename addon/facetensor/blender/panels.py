@@ -1,6 +1,6 @@
 """The sidebar panel (3D View > N > facetensor): import, register the template
-to a scan, add controls, landmark sets and transfer, and the active face's controls in sub-panels: expressions,
-transitions, ASM modes, landmark transfers."""
+to a scan, add controls, landmark sets and transfer, and the active face's
+controls in sub-panels: expressions, transitions, ASM modes, landmark transfers."""
 from __future__ import annotations
 
 import bpy
