@@ -1,0 +1,249 @@
+"""A data set of face scans: which file is which subject, expression and level.
+
+``read_dataset(folder)`` reads a manifest (``manifest.csv`` or
+``manifest.json`` in the folder, or one given by path) or, without one,
+finds every mesh file under the folder whose name follows BU-3DFE's naming
+(``F0001_AN01WH_F3D.wrl``, ``S0001_HA04.ply``). Landmarks are found beside a
+scan under the same stem. Formats: docs/dataset.md. bpy-free.
+"""
+from __future__ import annotations
+
+import csv
+import fnmatch
+import json
+import os
+from dataclasses import dataclass
+from typing import Iterable, List, Optional
+
+from ..data import facs
+from ..data.bu3dfe_names import parse_face_name
+
+MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")  # what read_mesh reads
+LANDMARK_EXTENSIONS = (".bnd", ".ljson", ".pts", ".csv", ".json")    # searched beside a scan, in this order
+UNITS = ("mm", "cm", "m")
+MANIFEST_NAMES = ("manifest.csv", "manifest.json")
+MANIFEST_FORMAT = "facetensor-dataset"
+MANIFEST_VERSION = 1
+COLUMNS = ("file", "subject", "expression", "level", "landmarks", "units")
+
+
+@dataclass(frozen=True)
+class ScanRecord:
+    path: str                              # the mesh file
+    subject: str
+    expression: str                        # BU-3DFE code: NE AN DI FE HA SA SU
+    level: int                             # 0 for neutral, 1-4
+    landmarks_path: Optional[str] = None
+    units: Optional[str] = None            # "mm", "cm", "m", or None: detect later
+
+
+class Dataset(list):
+    """A list of ScanRecord; ``skipped`` holds the mesh files (folder scans only)
+    left out because their names do not parse, ``source`` the folder or manifest."""
+
+    def __init__(self, records: Iterable[ScanRecord] = (), skipped: Iterable[str] = (), source: str = ""):
+        super().__init__(records)
+        self.skipped: List[str] = list(skipped)
+        self.source = source
+
+
+def read_dataset(path: str | os.PathLike, manifest: str | os.PathLike | None = None,
+                 pattern: str | None = None, strict: bool = False) -> Dataset:
+    """The scans of the data set in folder ``path``, sorted as listed (manifest) or by path.
+
+    ``manifest``: a manifest file (CSV or JSON), relative to ``path`` or absolute; by
+    default ``path``/manifest.csv or manifest.json when there is one. ``path`` may
+    also be a manifest file itself. ``pattern``: keep only files whose name matches
+    this glob pattern (e.g. ``"*_F3D.wrl"``). Without a manifest, files whose names do
+    not parse are skipped (listed in ``.skipped``), or with ``strict`` raise.
+    Raises FileNotFoundError / ValueError naming the file (and manifest line) at fault.
+    """
+    path = os.fspath(path)
+    if os.path.isfile(path) and manifest is None and path.lower().endswith((".csv", ".json")):
+        path, manifest = os.path.dirname(os.path.abspath(path)), path
+    if not os.path.isdir(path):
+        raise FileNotFoundError(f"{path}: no such data-set folder")
+    folder = os.path.abspath(path)
+    if manifest is None:
+        found = [os.path.join(folder, n) for n in MANIFEST_NAMES if os.path.isfile(os.path.join(folder, n))]
+        if len(found) > 1:
+            raise ValueError(f"{folder}: has both manifest.csv and manifest.json; pass manifest= to choose one")
+        manifest = found[0] if found else None
+    if manifest is not None:
+        manifest = os.path.join(folder, os.fspath(manifest))
+        if not os.path.isfile(manifest):
+            raise FileNotFoundError(f"{manifest}: no such manifest file")
+        return _from_manifest(folder, manifest, pattern)
+    return _from_folder(folder, pattern, strict)
+
+
+# --- without a manifest ----------------------------------------------------------
+
+def _mesh_files(folder: str) -> List[str]:
+    out = []
+    for root, dirs, files in os.walk(folder):
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        out += [os.path.join(root, f) for f in files
+                if f.lower().endswith(MESH_EXTENSIONS) and not f.startswith(".")]
+    return sorted(out, key=lambda p: os.path.relpath(p, folder))
+
+
+def _from_folder(folder: str, pattern: Optional[str], strict: bool) -> Dataset:
+    records, skipped, seen = [], [], {}
+    for file in _mesh_files(folder):
+        if pattern and not fnmatch.fnmatch(os.path.basename(file), pattern):
+            continue
+        try:
+            name = parse_face_name(file)
+        except ValueError as e:
+            if strict:
+                raise ValueError(f"{e} (strict=True: every mesh file in {folder} must have such a name)") from None
+            skipped.append(file)
+            continue
+        key = tuple(name)
+        if key in seen:
+            raise ValueError(f"{file}: duplicate scan of {_describe(key)}, already given by {seen[key]} "
+                             f"(choose one with pattern=, e.g. '*_F3D.wrl', or a manifest)")
+        seen[key] = file
+        records.append(ScanRecord(file, name.subject, name.expression, name.level, _landmarks_beside(file)))
+    if not records:
+        why = f" ({len(skipped)} mesh files skipped: names not like F0001_AN01WH_F3D.wrl)" if skipped else ""
+        raise ValueError(f"{folder}: empty data set, no mesh files with BU-3DFE-style names"
+                         f"{' matching ' + repr(pattern) if pattern else ''}{why}")
+    return Dataset(records, skipped, folder)
+
+
+def _landmarks_beside(file: str) -> Optional[str]:
+    stem = os.path.splitext(file)[0]
+    for ext in LANDMARK_EXTENSIONS:
+        for candidate in (stem + ext, stem + ext.upper()):
+            if os.path.isfile(candidate):
+                return candidate
+    return None
+
+
+def _describe(key) -> str:
+    subject, expression, level = key
+    return f"subject {subject}, {expression} level {level}"
+
+
+# --- manifests -------------------------------------------------------------------
+
+def _from_manifest(folder: str, manifest: str, pattern: Optional[str]) -> Dataset:
+    if manifest.lower().endswith(".json"):
+        rows = _json_rows(manifest)
+    elif manifest.lower().endswith(".csv"):
+        rows = _csv_rows(manifest)
+    else:
+        raise ValueError(f"{manifest}: a manifest must be .csv or .json")
+    records, seen = [], {}
+    for where, row in rows:
+        def fail(problem, error=ValueError):
+            raise error(f"{manifest}: {where}: {problem}")
+        file = row.get("file")
+        if not file:
+            fail("no 'file' given")
+        if pattern and not fnmatch.fnmatch(os.path.basename(file), pattern):
+            continue
+        full = os.path.normpath(os.path.join(folder, file))
+        if not os.path.isfile(full):
+            fail(f"no such file {file!r} (looked for {full})", FileNotFoundError)
+        if not full.lower().endswith(MESH_EXTENSIONS):
+            fail(f"{file!r} is not a mesh file read_mesh reads ({', '.join(MESH_EXTENSIONS)})")
+        subject, expression, level = row.get("subject"), row.get("expression"), row.get("level")
+        if not subject or not expression or level in (None, ""):
+            try:
+                parsed = parse_face_name(file)
+            except ValueError as e:
+                missing = [k for k, v in (("subject", subject), ("expression", expression), ("level", level))
+                           if v in (None, "")]
+                fail(f"no {'/'.join(missing)} given, and the file name cannot tell: {e}")
+            subject = subject or parsed.subject
+            expression = expression or parsed.expression
+            level = parsed.level if level in (None, "") else level
+        expression = str(expression).strip()
+        code = expression.upper()
+        if code not in facs.EXPRESSIONS:
+            by_name = {v: k for k, v in facs.EXPRESSIONS.items()}
+            code = by_name.get(expression.lower(), "")
+        if not code:
+            fail(f"unknown expression code {expression!r} for {file!r} "
+                 f"(known: {', '.join(facs.EXPRESSIONS)})")
+        try:
+            if isinstance(level, bool) or (isinstance(level, float) and level != int(level)):
+                raise ValueError
+            level = int(str(level).strip()) if not isinstance(level, (int, float)) else int(level)
+        except ValueError:
+            fail(f"bad level {level!r} for {file!r} (a whole number: 0 for neutral, 1-4 for the others)")
+        if (code == facs.NEUTRAL) != (level == 0) or not 0 <= level <= 4:
+            fail(f"bad level {level} for {file!r}: {code} cannot be at level {level} "
+                 f"(neutral is 0, the others 1-4)")
+        landmarks = row.get("landmarks")
+        if landmarks:
+            lm = os.path.normpath(os.path.join(folder, landmarks))
+            if not os.path.isfile(lm):
+                fail(f"no such landmark file {landmarks!r} (looked for {lm})", FileNotFoundError)
+        else:
+            lm = _landmarks_beside(full)
+        units = row.get("units") or None
+        if units is not None and str(units).strip().lower() not in UNITS:
+            fail(f"unknown units {units!r} for {file!r} (use mm, cm or m, or leave it empty to detect)")
+        units = None if units is None else str(units).strip().lower()
+        key = (str(subject).strip(), code, level)
+        if key in seen:
+            fail(f"duplicate scan of {_describe(key)}: {file!r} and {seen[key]}")
+        seen[key] = f"{file!r} ({where})"
+        records.append(ScanRecord(full, key[0], code, level, lm, units))
+    if not records:
+        fail_where = f" matching {pattern!r}" if pattern else ""
+        raise ValueError(f"{manifest}: empty data set, the manifest lists no scans{fail_where}")
+    return Dataset(records, (), manifest)
+
+
+def _csv_rows(manifest: str):
+    with open(manifest, newline="", encoding="utf-8-sig") as fh:
+        reader = csv.DictReader(fh)
+        header = [h.strip().lower() for h in (reader.fieldnames or [])]
+        if "file" not in header:
+            raise ValueError(f"{manifest}: line 1: the header needs a 'file' column "
+                             f"(columns: {', '.join(COLUMNS)}), it has {reader.fieldnames}")
+        unknown = [h for h in header if h not in COLUMNS]
+        if unknown:
+            raise ValueError(f"{manifest}: line 1: unknown column(s) {', '.join(map(repr, unknown))} "
+                             f"(known: {', '.join(COLUMNS)})")
+        reader.fieldnames = header
+        rows = []
+        for row in reader:
+            if None in row:
+                raise ValueError(f"{manifest}: line {reader.line_num}: more cells than the header has columns")
+            values = {k: (v or "").strip() for k, v in row.items()}
+            if not any(values.values()):
+                continue  # a blank line
+            rows.append((f"line {reader.line_num}", values))
+    return rows
+
+
+def _json_rows(manifest: str):
+    try:
+        with open(manifest, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{manifest}: not valid JSON ({e})") from None
+    if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
+        raise ValueError(f"{manifest}: not a data-set manifest (needs \"format\": \"{MANIFEST_FORMAT}\")")
+    if data.get("version") != MANIFEST_VERSION:
+        raise ValueError(f"{manifest}: manifest version {data.get('version')!r}; this reader knows version "
+                         f"{MANIFEST_VERSION}")
+    scans = data.get("scans")
+    if not isinstance(scans, list):
+        raise ValueError(f"{manifest}: \"scans\" must be a list of {{\"file\": ...}} objects")
+    rows = []
+    for i, scan in enumerate(scans):
+        if not isinstance(scan, dict):
+            raise ValueError(f"{manifest}: scans[{i}]: not an object with a \"file\"")
+        unknown = [k for k in scan if k not in COLUMNS]
+        if unknown:
+            raise ValueError(f"{manifest}: scans[{i}]: unknown key(s) {', '.join(map(repr, unknown))} "
+                             f"(known: {', '.join(COLUMNS)})")
+        rows.append((f"scans[{i}]", {k: ("" if v is None else v) for k, v in scan.items()}))
+    return rows
