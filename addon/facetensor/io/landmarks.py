@@ -36,9 +36,22 @@ class Landmarks:
     source: str = ""
 
 
+MAX_BYTES = 64 * 2**20  # far more than any landmark file; a bigger one is not landmarks
+
+
 def _require_file(path: str, what: str) -> None:
+    """The file exists and looks like text: a landmark file is small, and never holds NUL bytes
+    (checked on its start, so that a huge or all-zero file fails at once)."""
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path}: no such {what} file")
+    size = os.path.getsize(path)
+    if size > MAX_BYTES:
+        raise ValueError(f"{path}: {size} bytes, too large for a {what} file (at most {MAX_BYTES})")
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    nul = head.find(b"\0")
+    if nul >= 0:
+        raise ValueError(f"{path}: binary data (a NUL byte at byte {nul}), not a text {what} file")
 
 
 def read_pts(path: str | os.PathLike) -> Landmarks:
@@ -75,7 +88,7 @@ def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
     try:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
         raise ValueError(f"{path}: not valid JSON ({e})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not a menpo .ljson file")
@@ -94,7 +107,11 @@ def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
         raise ValueError(f"{path}: points must all be 2D or all 3D")
     labels = {}
     for lab in data.get("labels", []):
-        mask = [int(i) for i in lab.get("mask", [])]
+        try:
+            mask = [int(i) for i in lab.get("mask", [])]
+        except (AttributeError, TypeError, ValueError):
+            raise ValueError(f"{path}: a label is not {{\"label\": name, \"mask\": [point indices]}}: "
+                             f"{str(lab)[:60]}") from None
         if any(i < 0 or i >= len(points) for i in mask):
             raise ValueError(f"{path}: label {lab.get('label')!r} refers to a point the file does not have")
         labels[str(lab.get("label"))] = mask
@@ -130,8 +147,7 @@ def read_bnd(path: str | os.PathLike) -> Landmarks:
 def read_landmarks(path: str | os.PathLike) -> np.ndarray:
     """(L,) int64 vertex indices or (L, 3) float64 points; errors name the file and line."""
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{path}: no such landmark file")
+    _require_file(path, "landmark")
     if path.lower().endswith(".json"):
         return _from_json(path)
     rows = []
@@ -154,7 +170,7 @@ def _from_json(path: str) -> np.ndarray:
     try:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
         raise ValueError(f"{path}: not valid JSON ({e})") from None
     if isinstance(data, dict):
         data = data.get("vertices", data.get("points"))

@@ -15,6 +15,18 @@
 namespace facetensor {
 namespace {
 
+// Bytes outside printable ASCII, escaped, so that a message quoting the file is valid UTF-8.
+std::string printable(const std::string& s) {
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (unsigned char c : s) {
+    if (c >= 0x20 && c < 0x7f) out += char(c);
+    else if (c == '\t') out += ' ';
+    else out += std::string("\\x") + hex[c >> 4] + hex[c & 15];
+  }
+  return out;
+}
+
 enum class Tok { End, Word, Open, Close, OpenList, CloseList, String };
 
 struct Token {
@@ -81,9 +93,9 @@ class Parser {
   int64_t n_ifs_ = 0;
 
   [[noreturn]] void fail(int64_t line, const std::string& what) const {
-    throw InputError(path_ + ": line " + std::to_string(line) + ": " + what);
+    throw InputError(path_ + ": line " + std::to_string(line) + ": " + printable(what));
   }
-  [[noreturn]] void fail_file(const std::string& what) const { throw InputError(path_ + ": " + what); }
+  [[noreturn]] void fail_file(const std::string& what) const { throw InputError(path_ + ": " + printable(what)); }
 
   void check_header() {
     if (e_ - p_ >= 3 && std::memcmp(p_, "\xEF\xBB\xBF", 3) == 0) p_ += 3;  // a UTF-8 byte-order mark
@@ -523,6 +535,14 @@ class Parser {
 MeshArrays read_vrml(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw FileError(path, "cannot be opened");
+  // Check the first line before reading a file of any size into memory.
+  char first[16] = {0};
+  in.read(first, 16);
+  const std::string start(first, size_t(in.gcount()));
+  if (start.find('\0') != std::string::npos)
+    throw InputError(path + ": binary data (a NUL byte at byte " + std::to_string(start.find('\0')) +
+                     "), not a VRML 2.0 text file");
+  in.clear();
   std::string text;
   in.seekg(0, std::ios::end);
   const auto size = in.tellg();
