@@ -16,6 +16,7 @@ runs = [
     [sys.executable, script("bench_statistics.py")],  # BU-3DFE size, peers in their own processes: minutes
     [sys.executable, script("bench_landmark_transfer.py")],
     [sys.executable, script("bench_rigid_icp.py")],
+    [sys.executable, script("bench_nonrigid_icp.py")],  # trimesh's nricp_amberg runs twice: about 2 minutes
     [sys.executable, script("bench_shape_keys.py")],  # Blender as a module (bpy 5.0)
     [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_shape_keys.py")],
 ]
@@ -29,7 +30,7 @@ for cmd in runs:
     env = os.environ if cmd[0] == sys.executable else blender_env
     out = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True, env=env)
     lines = [l for l in out.stdout.splitlines()
-             if ":" in l and ("ms" in l or "MB" in l or "modes" in l or "Blender" in l or "not" in l)]
+             if ":" in l and ("ms" in l or "mm" in l or "MB" in l or "modes" in l or "Blender" in l or "not" in l)]
     print("\n".join(lines) or out.stdout[-2000:], flush=True)
     if out.returncode:
         failed += 1
