@@ -8,6 +8,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "facetensor/core/blas_threads.h"
 #include "facetensor/core/checks.h"
 #include "facetensor/core/errors.h"
 #include "facetensor/io/read_mesh.h"
@@ -925,6 +926,14 @@ PYBIND11_MODULE(_native, m) {
       "Model-based ICP: a similarity pose and coefficients c (prior sd per shape) so that s R (mean + basis^T c) "
       "+ t fits the Surface (basis: k x 3n float32). dict of coefficients, R, s, t, model_vertices (model frame), "
       "vertices (scan frame), rms (per iteration), iterations.");
+  m.def("blas_threads", &blas_threads, "OpenBLAS's thread count (dense and sparse factorisations).");
+  m.def(
+      "set_blas_threads",
+      [](int n) {
+        if (n < 1) throw InputError("set_blas_threads: n must be >= 1");
+        set_blas_threads(n);
+      },
+      py::arg("n"), "Sets OpenBLAS's thread count for the whole process.");
   m.attr("DEFAULT_NONRIGID_STAGES") = [] {
     py::list l;
     for (const auto& st : default_nonrigid_stages()) l.append(py::make_tuple(st.stiffness, st.landmark_weight, st.max_iterations));

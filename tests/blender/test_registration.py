@@ -17,7 +17,7 @@ N_TEMPLATE = 9409
 def mods(ft):
     class M:
         registration = importlib.import_module(f"{ft.name}.blender.registration")
-        register = importlib.import_module(f"{ft.name}.register")
+        pipeline = importlib.import_module(f"{ft.name}.registration")
         sim = importlib.import_module(f"{ft.name}.preprocess.scan_simulator")
         ict = importlib.import_module(f"{ft.name}.data.ict")
     return M
@@ -28,7 +28,7 @@ def data(mods, ict_path, tmp_path_factory):
     """The ICT template (put in the add-on's cache), a simulated scan with holes and
     noise (cm, posed), and a CSV of its 68 true landmark positions."""
     model = mods.ict.load_ict(ict_path)
-    tmpl = mods.register.ict_template(model)
+    tmpl = mods.pipeline.ict_template(model)
     mods.registration._template = tmpl  # what the operator uses: no second load
     rng = np.random.default_rng(21)
     V = model.compose(0.7 * rng.normal(size=model.n_identity),
@@ -200,12 +200,12 @@ def test_landmark_files_in_ibug_order(ft, mods, data, tmp_path):
                                scan.mesh.vertices[:680:10])
 
 
-def test_the_addon_register_function_survives_the_register_subpackage(ft, mods):
-    """Importing <addon>.register must not hide the add-on's register(), which Blender
-    calls when the add-on is enabled again."""
+def test_the_addon_register_function_survives_the_registration_subpackage(ft, mods):
+    """The add-on's register(), which Blender calls when the add-on is enabled again, is
+    not hidden by a subpackage of that name (the pipeline lives in <addon>.registration)."""
     import types
     assert callable(ft.package.register) and not isinstance(ft.package.register, types.ModuleType)
-    assert mods.register.register_scan is mods.registration._register.register_scan
+    assert mods.pipeline.register_scan is mods.registration._register.register_scan
 
 
 def test_panel_offers_the_operator(ft, scan_obj):

@@ -2,7 +2,7 @@
 
 ``register_scan_object(scan_obj, landmarks_path)`` reads the scan object's
 evaluated mesh (modifiers applied, object-local coordinates), runs
-``facetensor.register.register_scan`` and adds a new object on the template's
+``facetensor.registration.register_scan`` and adds a new object on the template's
 topology (its faces and UVs) at the scan's place (same ``matrix_world``, same
 collections). The new object carries:
 
@@ -17,10 +17,8 @@ Nothing is left behind when a step fails: what was created is removed.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import os
-import sys
 import types
 from dataclasses import replace
 from typing import Optional
@@ -30,26 +28,10 @@ import numpy as np
 
 from ..io.landmarks import read_bnd, read_landmarks, read_ljson
 from ..io.mesh import Mesh
+from .. import registration as _register
 from .objects import mesh_to_object
 
 
-def _import_register_package():
-    """The add-on's ``register`` subpackage, without losing the add-on's ``register()``.
-
-    Importing ``<addon>.register`` binds the subpackage to the package's name
-    ``register``, over the ``register()`` function Blender calls when the add-on
-    is enabled again (it would fail: 'module' object is not callable). Done here,
-    once, while the add-on loads, and the function is put back; code reaches the
-    subpackage through ``from ..register import ...`` (sys.modules), which still works."""
-    parent = sys.modules[__name__.rsplit(".", 2)[0]]
-    hook = parent.__dict__.get("register")
-    module = importlib.import_module(parent.__name__ + ".register")
-    if callable(hook) and not isinstance(hook, types.ModuleType) and parent.__dict__.get("register") is not hook:
-        parent.register = hook
-    return module
-
-
-_register = _import_register_package()
 
 RESIDUAL_ATTRIBUTE = "ft_residual_mm"
 COLOR_ATTRIBUTE = "ft_residual"

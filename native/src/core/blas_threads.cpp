@@ -16,6 +16,8 @@ namespace facetensor {
 
 int blas_threads() { return std::max(openblas_get_num_threads(), 1); }
 
+void set_blas_threads(int n) { openblas_set_num_threads(std::max(n, 1)); }
+
 void parallel_tasks(int n, const std::function<void(int)>& task) {
   const int before = blas_threads();
   const int workers = std::min(before, n);

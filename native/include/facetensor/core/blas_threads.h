@@ -10,6 +10,9 @@ namespace facetensor {
 // How many threads OpenBLAS uses (its default: one per core, or OPENBLAS_NUM_THREADS).
 int blas_threads();
 
+// Sets it (n >= 1) for the whole process: e.g. 1 in each worker of a batch that runs one job per core.
+void set_blas_threads(int n);
+
 // Runs task(0) ... task(n - 1) on up to blas_threads() threads, OpenBLAS single-threaded
 // meanwhile (restored afterwards). Each task must be independent of the others; the
 // first exception a task throws is rethrown once all have finished. With one thread,

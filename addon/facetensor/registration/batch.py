@@ -1,0 +1,226 @@
+"""A whole data set onto the template: in parallel over local processes, or on
+a Dask cluster when a scheduler address is given, with progress reporting.
+
+Each worker builds (or receives) the template once, then registers scans one
+after another with a single-threaded BLAS, so N workers use N cores. A scan
+that fails (a malformed file, too little overlap) is reported with its file
+and message; the others go on. The result, a ``RegisteredSet``, is the
+hand-off to the statistical models: faces (N, n, 3) in the template's frame
+with their subject, expression and level labels, saved as a versioned .npz.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .scan_registration import RegistrationOptions, register_scan
+from .template import RegistrationTemplate, ict_template
+
+SET_FORMAT = "facetensor-registered-set"
+SET_VERSION = 1
+
+Progress = Callable[[int, int, str, Optional[str]], None]  # done, total, file, error (None when it worked)
+
+
+@dataclass
+class RegisteredSet:
+    """faces : (N, n, 3) float32, the registered faces in the template's frame (cm).
+    files, subjects, expressions (BU-3DFE codes), levels : one per face.
+    residual_mm : (N, n) float32 distance of each vertex to its scan surface.
+    reports : the per-scan reports (dicts). failed : (file, message) of scans that did not register.
+    template : its description; template_vertices : n."""
+    faces: np.ndarray
+    files: List[str]
+    subjects: List[str]
+    expressions: List[str]
+    levels: List[int]
+    residual_mm: np.ndarray
+    reports: List[dict] = field(default_factory=list)
+    failed: List[Tuple[str, str]] = field(default_factory=list)
+    template: str = ""
+    seconds: float = 0.0  # wall time of the batch
+
+    @property
+    def template_vertices(self) -> int:
+        return int(self.faces.shape[1])
+
+    def save(self, path: str | os.PathLike) -> None:
+        """A .npz without object arrays (loads with allow_pickle=False): see docs/registration.md."""
+        np.savez(os.fspath(path), format=np.array(SET_FORMAT), version=np.array(SET_VERSION),
+                 faces=self.faces, residual_mm=self.residual_mm, files=np.array(self.files, dtype=str),
+                 subjects=np.array(self.subjects, dtype=str), expressions=np.array(self.expressions, dtype=str),
+                 levels=np.array(self.levels, np.int64), reports=np.array(json.dumps(self.reports)),
+                 failed=np.array(json.dumps(self.failed)), template=np.array(self.template))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "RegisteredSet":
+        path = os.fspath(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if str(z.get("format", "")) != SET_FORMAT:
+                    raise ValueError(f"{path}: not a facetensor registered set (format {SET_FORMAT!r})")
+                if int(z["version"]) > SET_VERSION:
+                    raise ValueError(f"{path}: registered-set version {int(z['version'])} is newer than this "
+                                     f"facetensor reads ({SET_VERSION})")
+                return cls(faces=z["faces"], files=[str(s) for s in z["files"]],
+                           subjects=[str(s) for s in z["subjects"]],
+                           expressions=[str(s) for s in z["expressions"]], levels=[int(v) for v in z["levels"]],
+                           residual_mm=z["residual_mm"], reports=json.loads(str(z["reports"])),
+                           failed=[tuple(f) for f in json.loads(str(z["failed"]))], template=str(z["template"]))
+        except (OSError, KeyError, ValueError) as e:
+            if isinstance(e, ValueError) and str(e).startswith(path):
+                raise
+            raise ValueError(f"{path}: cannot read the registered set ({e})") from None
+
+
+def read_landmark_points(path: str) -> np.ndarray:
+    """(L, 3) landmark points from .ljson, .bnd, .csv/.txt/.json (3D points)."""
+    from ..io import landmarks as lmio
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".ljson":
+        pts = lmio.read_ljson(path).points
+    elif ext == ".bnd":
+        pts = lmio.read_bnd(path).points
+    else:
+        pts = lmio.read_landmarks(path)
+    pts = np.asarray(pts, np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"{path}: need 3D landmark points (L x 3), got shape {pts.shape}")
+    return pts
+
+
+# --- the worker side ------------------------------------------------------------------
+
+_WORKER: Dict[str, object] = {}
+
+
+def _init_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
+    from .. import _native
+    _native.set_blas_threads(blas_threads)
+    _WORKER["template"] = template
+
+
+def _worker_template(template: Optional[RegistrationTemplate]) -> RegistrationTemplate:
+    if template is not None:
+        return template
+    if _WORKER.get("template") is None:
+        _WORKER["template"] = ict_template()
+    return _WORKER["template"]
+
+
+def register_record(record, template: Optional[RegistrationTemplate] = None,
+                    options: Optional[RegistrationOptions] = None) -> dict:
+    """Register one data-set record (a ScanRecord-like object with path, landmarks_path, units).
+    Returns a dict with 'normalised' (n, 3) float32, 'residual_mm', 'report', or 'error' (message)."""
+    from ..io.mesh import read_mesh
+    try:
+        tmpl = _worker_template(template)
+        scan = read_mesh(record.path)
+        lm = read_landmark_points(record.landmarks_path) if getattr(record, "landmarks_path", None) else None
+        if lm is not None and "ibug68" in tmpl.landmarks and len(lm) != len(tmpl.landmarks["ibug68"]):
+            raise ValueError(f"{record.landmarks_path}: {len(lm)} landmarks; the template's set has "
+                             f"{len(tmpl.landmarks['ibug68'])} (iBUG 68)")
+        opts = options or RegistrationOptions()
+        units = getattr(record, "units", None)
+        if units and opts.units is None:
+            opts = RegistrationOptions(**{**opts.__dict__, "units": units})
+        r = register_scan(scan, tmpl, lm, opts)
+        return {"normalised": r.normalised.astype(np.float32), "residual_mm": r.residuals_mm.astype(np.float32),
+                "report": r.report}
+    except (ValueError, OSError) as e:
+        return {"error": str(e) if record.path in str(e) else f"{record.path}: {e}"}
+
+
+def _print_progress(done: int, total: int, path: str, error: Optional[str]) -> None:
+    status = f"FAILED: {error}" if error else "ok"
+    print(f"registered {done}/{total} {os.path.basename(path)} {status}", file=sys.stderr, flush=True)
+
+
+def register_dataset(records: Sequence, template: Optional[RegistrationTemplate] = None,
+                     options: Optional[RegistrationOptions] = None, workers: Optional[int] = None,
+                     scheduler: Optional[str] = None, progress: Optional[Progress] = _print_progress,
+                     client=None) -> RegisteredSet:
+    """Register every record (from ``facetensor.io.dataset.read_dataset``).
+
+    ``template``: default the ICT face; it goes to each worker once. ``workers``:
+    local processes (default: the number of cores; 1 runs in this process).
+    ``scheduler``: a Dask scheduler address ("tcp://host:8786"), or ``client``:
+    a dask.distributed Client; then the scans run on that cluster instead.
+    ``progress(done, total, file, error)`` is called as each scan finishes."""
+    records = list(records)
+    if not records:
+        raise ValueError("register_dataset: the data set is empty")
+    template = template if template is not None else ict_template()  # here, so a missing model fails once
+    total = len(records)
+    results: List[Optional[dict]] = [None] * total
+    report = progress or (lambda *a: None)
+    start = time.perf_counter()
+
+    def finished(i: int, res: dict, done: int) -> None:
+        results[i] = res
+        report(done, total, records[i].path, res.get("error"))
+
+    if scheduler is not None or client is not None:
+        _run_dask(records, template, options, scheduler, client, finished)
+    else:
+        n = (os.cpu_count() or 1) if workers is None else int(workers)
+        if n < 1:
+            raise ValueError(f"register_dataset: workers={workers} must be >= 1")
+        if n == 1:
+            _init_worker(template, 1)
+            for i, rec in enumerate(records):
+                finished(i, register_record(rec, template, options), i + 1)
+        else:
+            # Spawned, not forked: a fork copies the parent's OpenMP/BLAS thread pools in whatever
+            # state they are, and can deadlock. The template goes to each worker once.
+            with ProcessPoolExecutor(max_workers=min(n, total), mp_context=multiprocessing.get_context("spawn"),
+                                     initializer=_init_worker, initargs=(template, 1)) as pool:
+                futures = {pool.submit(register_record, rec, None, options): i for i, rec in enumerate(records)}
+                for done, fut in enumerate(as_completed(futures), 1):
+                    finished(futures[fut], fut.result(), done)
+    return _collect(records, results, template, time.perf_counter() - start)
+
+
+def _run_dask(records, template, options, scheduler, client, finished) -> None:
+    try:
+        from dask.distributed import Client, as_completed as dask_completed
+    except ImportError:
+        raise ImportError("register_dataset: a Dask scheduler was given but dask.distributed is not "
+                          "installed (pip install 'dask[distributed]')") from None
+    own = client is None
+    client = Client(scheduler) if own else client
+    try:
+        client.run(_init_worker, None, 1)  # single-threaded BLAS in every worker
+        tmpl = client.scatter(template, broadcast=True)
+        futures = [client.submit(register_record, rec, tmpl, options, pure=False) for rec in records]
+        index = {f.key: i for i, f in enumerate(futures)}
+        for done, fut in enumerate(dask_completed(futures), 1):
+            finished(index[fut.key], fut.result(), done)
+    finally:
+        if own:
+            client.close()
+
+
+def _collect(records, results, template, seconds) -> RegisteredSet:
+    ok = [i for i, r in enumerate(results) if "error" not in r]
+    failed = [(records[i].path, results[i]["error"]) for i, r in enumerate(results) if "error" in r]
+    if not ok:
+        raise ValueError("register_dataset: no scan registered; first failure: " + failed[0][1])
+    faces = np.stack([results[i]["normalised"] for i in ok])
+    residual = np.stack([results[i]["residual_mm"] for i in ok])
+    reports = [dict(results[i]["report"], file=records[i].path) for i in ok]
+    name = template.name
+    out = RegisteredSet(faces=faces, files=[records[i].path for i in ok],
+                        subjects=[records[i].subject for i in ok], expressions=[records[i].expression for i in ok],
+                        levels=[int(records[i].level) for i in ok], residual_mm=residual, reports=reports,
+                        failed=failed, template=name)
+    out.seconds = round(seconds, 3)
+    return out
