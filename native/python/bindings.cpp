@@ -823,7 +823,8 @@ PYBIND11_MODULE(_native, m) {
       [](const CArray<double>& template_vertices, const IntArray& template_triangles, const SurfaceIndex& scan,
          const py::object& landmark_vertices, const py::object& landmark_points, const py::object& stages,
          double gamma, double tolerance, double reject_distance, double reject_factor, double reject_angle,
-         bool reject_boundary, int neighbours, int threads) {
+         bool reject_boundary, int neighbours, int threads, double refactor_fraction, const std::string& solver,
+         double cg_tolerance) {
         const auto v = vertex_view(template_vertices);
         const auto t = triangle_view(template_triangles);
         const auto [lv, lp] = landmarks_from(landmark_vertices, landmark_points, "nonrigid_icp");
@@ -836,6 +837,14 @@ PYBIND11_MODULE(_native, m) {
           }
         o.gamma = gamma;
         o.tolerance = tolerance;
+        o.refactor_fraction = refactor_fraction;
+        if (solver == "direct")
+          o.solver = NonrigidSolver::Direct;
+        else if (solver == "iterative")
+          o.solver = NonrigidSolver::Iterative;
+        else
+          throw InputError("nonrigid_icp: solver must be 'direct' or 'iterative', not '" + solver + "'");
+        o.cg_tolerance = cg_tolerance;
         o.rules = rules_from(reject_distance, reject_factor, reject_angle, reject_boundary, neighbours, threads);
         NonrigidIcp r;
         {
@@ -863,6 +872,7 @@ PYBIND11_MODULE(_native, m) {
         d["stages"] = reports;
         d["iterations"] = r.iterations;
         d["factorisations"] = r.factorisations;
+        d["cg_iterations"] = r.cg_iterations;
         d["landmark_rms"] = r.landmark_rms;
         return d;
       },
@@ -872,6 +882,7 @@ PYBIND11_MODULE(_native, m) {
       py::arg("reject_distance") = std::numeric_limits<double>::infinity(),
       py::arg("reject_factor") = std::numeric_limits<double>::infinity(), py::arg("reject_angle") = 60.0,
       py::arg("reject_boundary") = true, py::arg("neighbours") = 3, py::arg("threads") = 1,
+      py::arg("refactor_fraction") = 0.05, py::arg("solver") = "iterative", py::arg("cg_tolerance") = 3e-3,
       "Optimal-step non-rigid ICP (Amberg 2007) of a rigidly aligned template (n x 3, m x 3 triangles) onto "
       "a Surface. stages: (stiffness, landmark_weight, max_iterations) from stiff to soft (None: the default "
       "schedule). dict of vertices, residuals (distance to the scan surface), inlier_mask, closest (n x 3), "

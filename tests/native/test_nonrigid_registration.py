@@ -190,3 +190,22 @@ def test_fit_shape_model_recovers_pose_and_coefficients(ict):
         _native.fit_shape_model(mean, basis[:, :-3], np.ones(k), T, surf)
     with pytest.raises(ValueError, match="sd"):
         _native.fit_shape_model(mean, basis, np.ones(k - 1), T, surf)
+
+
+def test_nonrigid_icp_direct_and_iterative_solvers_agree():
+    V, T = grid(25)
+    target_V, target_T = grid(40)
+    surf = _native.Surface(bent(target_V), target_T)
+    stages = [(20, 0, 3), (5, 0, 3), (1, 0, 3)]
+    direct = _native.nonrigid_icp(V, T, surf, stages=stages, solver="direct", reject_boundary=False)
+    iterative = _native.nonrigid_icp(V, T, surf, stages=stages, solver="iterative", cg_tolerance=1e-8,
+                                     reject_boundary=False)
+    assert np.abs(direct["vertices"] - iterative["vertices"]).max() < 1e-4
+    assert direct["cg_iterations"] == 0 and iterative["cg_iterations"] > 0
+    # the default, looser CG tolerance: inexact steps, nearly the same fit (0.3% of the grid at most)
+    loose = _native.nonrigid_icp(V, T, surf, stages=stages, reject_boundary=False)
+    gap = np.linalg.norm(loose["vertices"] - direct["vertices"], axis=1)
+    assert np.median(gap) < 0.005 and gap.max() < 0.03, (np.median(gap), gap.max())
+    assert np.median(loose["residuals"]) < 0.01
+    with pytest.raises(ValueError, match="solver"):
+        _native.nonrigid_icp(V, T, surf, solver="magic")

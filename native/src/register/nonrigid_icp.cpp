@@ -3,6 +3,8 @@
 #include <Eigen/CholmodSupport>
 #include <algorithm>
 #include <array>
+#include <limits>
+#include <memory>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -24,6 +26,7 @@ namespace {
 constexpr double kAnchor = 1e-9;
 
 using SparseMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
+using RowSparse = Eigen::SparseMatrix<double, Eigen::RowMajor, int>;
 
 // The system K = alpha^2 S + sum_i w_i^2 d_i d_i^T + beta^2 sum_l d_l d_l^T, d_i = [x_i 1] in block i,
 // stored as its lower triangle with one pattern for every iteration. S = (graph Laplacian) kron G^2.
@@ -31,7 +34,11 @@ struct System {
   SparseMatrix K;
   std::vector<double> stiffness_values;        // S, aligned with K's values
   std::vector<std::array<int, 10>> block;      // per vertex: the value slots of its 4 x 4 lower block
+  std::vector<std::array<int, 4>> edge;        // per edge (a > b): the slots of (4a + r, 4b + r)
 };
+
+// The slot of component c's diagonal entry within a vertex block (columns c, rows c..3 in order).
+constexpr int kDiagonal[4] = {0, 4, 7, 9};
 
 int slot(const SparseMatrix& K, int row, int col) {
   const int* begin = K.innerIndexPtr() + K.outerIndexPtr()[col];
@@ -58,8 +65,14 @@ System build_system(Eigen::Index n, const std::vector<std::pair<int, int>>& edge
   for (const auto& [a, b] : edges) {
     degree[size_t(a)] += 1;
     degree[size_t(b)] += 1;
-    for (int r = 0; r < 4; ++r) s.stiffness_values[size_t(slot(s.K, 4 * a + r, 4 * b + r))] = -g2[r];
   }
+  s.edge.resize(edges.size());
+  for (size_t e = 0; e < edges.size(); ++e)
+    for (int r = 0; r < 4; ++r) {
+      const int at = slot(s.K, 4 * edges[e].first + r, 4 * edges[e].second + r);
+      s.edge[e][size_t(r)] = at;
+      s.stiffness_values[size_t(at)] = -g2[r];
+    }
   s.block.resize(size_t(n));
   for (Eigen::Index i = 0; i < n; ++i) {
     int k = 0;
@@ -71,6 +84,83 @@ System build_system(Eigen::Index n, const std::vector<std::pair<int, int>>& edge
       }
   }
   return s;
+}
+
+// Preconditioned conjugate gradients on K X = B (3 columns at once, each its own CG), from X as
+// given. The preconditioner: K without the couplings between the four components of each vertex's
+// transform (the x, y, z and translation rows), i.e. four n x n sparse matrices, each a weighted graph
+// Laplacian plus a diagonal, factorised exactly (their symbolic factorisation is done once). It holds
+// all of the stiffness term, where the conditioning is hard, and most of the data term.
+class ComponentPreconditioner {
+ public:
+  ComponentPreconditioner(Eigen::Index n, const std::vector<std::pair<int, int>>& edges) : n_(n) {
+    std::vector<Eigen::Triplet<double>> entries;
+    for (Eigen::Index i = 0; i < n; ++i) entries.emplace_back(int(i), int(i), 1.0);
+    for (const auto& [a, b] : edges) entries.emplace_back(a, b, 1.0);
+    M_.resize(int(n), int(n));
+    M_.setFromTriplets(entries.begin(), entries.end());
+    M_.makeCompressed();
+    diagonal_.resize(size_t(n));
+    for (Eigen::Index i = 0; i < n; ++i) diagonal_[size_t(i)] = slot(M_, int(i), int(i));
+    edge_.resize(edges.size());
+    for (size_t e = 0; e < edges.size(); ++e) edge_[e] = slot(M_, edges[e].first, edges[e].second);
+    for (auto& c : chol_) {
+      c.cholmod().print = 0;
+      c.analyzePattern(M_);
+    }
+    part_.resize(n, 3);
+  }
+
+  void factorise(const System& sys) {
+    const double* K = sys.K.valuePtr();
+    for (int c = 0; c < 4; ++c) {
+      double* m = M_.valuePtr();
+      for (Eigen::Index i = 0; i < n_; ++i) m[diagonal_[size_t(i)]] = K[sys.block[size_t(i)][size_t(kDiagonal[c])]];
+      for (size_t e = 0; e < edge_.size(); ++e) m[edge_[e]] = K[sys.edge[e][size_t(c)]];
+      chol_[size_t(c)].factorize(M_);
+      if (chol_[size_t(c)].info() != Eigen::Success) throw InputError("nonrigid_icp: the preconditioner is singular");
+    }
+  }
+
+  void apply(const RowMatrixXd& R, RowMatrixXd& Z) const {
+    for (int c = 0; c < 4; ++c) {
+      for (Eigen::Index i = 0; i < n_; ++i) part_.row(i) = R.row(4 * i + c);
+      part_ = chol_[size_t(c)].solve(part_);
+      for (Eigen::Index i = 0; i < n_; ++i) Z.row(4 * i + c) = part_.row(i);
+    }
+  }
+
+ private:
+  Eigen::Index n_;
+  SparseMatrix M_;
+  std::vector<int> diagonal_, edge_;
+  mutable Eigen::MatrixXd part_;  // n x 3 scratch
+  std::array<Eigen::CholmodSimplicialLLT<SparseMatrix, Eigen::Lower>, 4> chol_;
+};
+
+// A: the full symmetric matrix (both triangles: a plain product is faster than a self-adjoint view).
+int conjugate_gradients(const RowSparse& A, const ComponentPreconditioner& M, const RowMatrixXd& B, RowMatrixXd& X,
+                        double tolerance, int max_iterations) {
+  RowMatrixXd R = B - A * X, Z(B.rows(), 3), P, Q;
+  M.apply(R, Z);
+  P = Z;
+  Eigen::Array3d rz = (R.array() * Z.array()).colwise().sum().transpose();
+  const Eigen::Array3d limit = tolerance * B.colwise().norm().transpose().array();
+  int it = 0;
+  for (; it < max_iterations; ++it) {
+    if ((R.colwise().norm().transpose().array() <= limit).all()) break;
+    Q = A * P;
+    const Eigen::Array3d pq = (P.array() * Q.array()).colwise().sum().transpose();
+    const Eigen::Array3d step = (pq > 0).select(rz / pq, 0.0);
+    X += P * step.matrix().asDiagonal();
+    R -= Q * step.matrix().asDiagonal();
+    M.apply(R, Z);
+    const Eigen::Array3d rz_next = (R.array() * Z.array()).colwise().sum().transpose();
+    const Eigen::Array3d beta = (rz > 0).select(rz_next / rz, 0.0);
+    P = Z + P * beta.matrix().asDiagonal();
+    rz = rz_next;
+  }
+  return it;
 }
 
 void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>& stages) {
@@ -87,6 +177,7 @@ void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>
   }
   if (!(o.gamma > 0) || !std::isfinite(o.gamma)) throw InputError("nonrigid_icp: gamma must be > 0");
   if (!(o.tolerance >= 0)) throw InputError("nonrigid_icp: the tolerance must be >= 0");
+  if (!(o.refactor_fraction >= 0)) throw InputError("nonrigid_icp: refactor_fraction must be >= 0");
   check_rules(o.rules, "nonrigid_icp");
 }
 
@@ -132,9 +223,17 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
   auto to_normalised = [&](const Eigen::RowVector3d& p) -> Eigen::RowVector3d { return (p - centre) / radius; };
 
   System sys = build_system(n, edges, o.gamma);
+  const bool direct = o.solver == NonrigidSolver::Direct;
   Eigen::CholmodSupernodalLLT<SparseMatrix, Eigen::Lower> solver;
-  solver.cholmod().print = 0;  // failures become exceptions below, not messages on stdout
-  solver.analyzePattern(sys.K);  // once: the pattern never changes
+  std::unique_ptr<ComponentPreconditioner> preconditioner;
+  RowSparse full;  // both triangles of K, for the products of the iterative solver
+  double preconditioned_stiffness = std::numeric_limits<double>::infinity();
+  if (direct) {
+    solver.cholmod().print = 0;  // failures become exceptions below, not messages on stdout
+    solver.analyzePattern(sys.K);  // once: the pattern never changes
+  } else {
+    preconditioner = std::make_unique<ComponentPreconditioner>(n, edges);
+  }
 
   RowMatrixXd X(4 * n, 3);  // the identity transforms
   for (Eigen::Index i = 0; i < n; ++i) X.block<4, 3>(4 * i, 0) << Eigen::Matrix3d::Identity(), Eigen::RowVector3d::Zero();
@@ -159,12 +258,15 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
         throw InputError("nonrigid_icp: only " + std::to_string(count) + " correspondences survive the rejection at " +
                          "stiffness " + std::to_string(stage.stiffness) +
                          "; is the template rigidly aligned to the scan, and the rejection distance large enough?");
-      // The matrix depends only on the weights: refactor when more than 1% of the pairs changed their
-      // inlier status, else keep the factorisation (and its weights) and update the targets only.
+      // The matrix depends only on the weights: refactor when more than refactor_fraction of the pairs
+      // changed their inlier status, else keep the factorisation (and its weights), update the targets.
       Eigen::Index changed = 0;
       if (!factored.empty())
         for (Eigen::Index i = 0; i < n; ++i) changed += keep[size_t(i)] != factored[size_t(i)];
-      const bool refactor = factored.empty() || changed > n / 100;
+      // The iterative solver always takes the exact matrix (building it is cheap) and keeps the stage's
+      // preconditioner; the direct one refactors only when enough weights changed.
+      const bool stage_start = factored.empty();
+      const bool refactor = !direct || stage_start || double(changed) > o.refactor_fraction * double(n);
       if (refactor) factored = keep;
       // K = alpha^2 S + data blocks; rhs = sum w_i d_i u_i^T (+ landmarks), all in normalised units.
       double* values = sys.K.valuePtr();
@@ -191,14 +293,26 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
         if (factored[size_t(i)]) add(i, to_normalised(cp.points.row(i)), 1.0);
       if (b2 > 0)
         for (size_t l = 0; l < L; ++l) add(landmark_vertices[l], to_normalised(landmark_points.row(Eigen::Index(l))), b2);
-      if (refactor) {
-        solver.factorize(sys.K);
+      // The preconditioner stays good while the stiffness is within a factor 2.5 of the one it was made
+      // for (the eigenvalues of M^-1 K stay within about that factor): refactor it less often.
+      const bool precondition = !direct && stage_start && !(stage.stiffness * 2.5 > preconditioned_stiffness);
+      if (precondition) preconditioned_stiffness = stage.stiffness;
+      if ((direct && refactor) || precondition) {
         ++out.factorisations;
-        if (solver.info() != Eigen::Success)
-          throw InputError("nonrigid_icp: the system is singular at stiffness " + std::to_string(stage.stiffness) +
-                           " (too few correspondences, or all on a plane)");
+        if (direct) {
+          solver.factorize(sys.K);
+          if (solver.info() != Eigen::Success)
+            throw InputError("nonrigid_icp: the system is singular at stiffness " + std::to_string(stage.stiffness) +
+                             " (too few correspondences, or all on a plane)");
+        } else {
+          preconditioner->factorise(sys);
+        }
       }
-      X = solver.solve(rhs);
+      if (!direct) full = sys.K.selfadjointView<Eigen::Lower>();
+      if (direct)
+        X = solver.solve(rhs);
+      else
+        out.cg_iterations += conjugate_gradients(full, *preconditioner, rhs, X, o.cg_tolerance, o.cg_max_iterations);
       RowMatrixXd next(n, 3);
       for (Eigen::Index i = 0; i < n; ++i) {
         const Eigen::RowVector4d d(Vn(i, 0), Vn(i, 1), Vn(i, 2), 1.0);

@@ -36,11 +36,24 @@ struct NonrigidStage {
 // The default schedule: stiffness from 100 down to 0.5, landmark weight fading with it.
 std::vector<NonrigidStage> default_nonrigid_stages();
 
+// How each step's sparse system is solved. Direct: CHOLMOD's supernodal Cholesky of the 4n x 4n
+// system (symbolic factorisation once, numeric whenever the weights change). Iterative: conjugate
+// gradients from the previous transforms on the exact system, preconditioned by the four n x n
+// per-component systems (CHOLMOD, symbolic factorisation once, numeric when the stiffness has fallen
+// 2.5x since the last); 64x fewer flops per factorisation, one or two CG steps per ICP iteration.
+enum class NonrigidSolver { Direct, Iterative };
+
 struct NonrigidIcpOptions {
+  NonrigidSolver solver = NonrigidSolver::Iterative;
+  double cg_tolerance = 3e-3;  // relative residual of each column (the ICP loop re-solves anyway)
+  int cg_max_iterations = 500;
   std::vector<NonrigidStage> stages;  // empty: default_nonrigid_stages()
   double gamma = 1;                   // weight of the translation part in the stiffness term
   // A stage ends when the RMS vertex move of an iteration is below tolerance x the mean template edge.
   double tolerance = 0.02;
+  // Within a stage the matrix changes only with the inlier set: it is factorised again when more than
+  // this fraction of the pairs changed status since the last factorisation, else only the targets move.
+  double refactor_fraction = 0.05;
   CorrespondenceRules rules;          // normals: the deformed template's; threads: for the queries only
 };
 
@@ -59,6 +72,7 @@ struct NonrigidIcp {
   std::vector<NonrigidStageReport> stages;
   int iterations = 0;            // solves in all
   int factorisations = 0;        // numeric factorisations (the weights changed)
+  int cg_iterations = 0;         // conjugate-gradient steps in all (iterative solver)
   double landmark_rms = 0;       // of |deformed landmark - target landmark|, 0 without landmarks
 };
 
