@@ -206,6 +206,6 @@ def test_nonrigid_icp_direct_and_iterative_solvers_agree():
     loose = _native.nonrigid_icp(V, T, surf, stages=stages, reject_boundary=False)
     gap = np.linalg.norm(loose["vertices"] - direct["vertices"], axis=1)
     assert np.median(gap) < 0.005 and gap.max() < 0.03, (np.median(gap), gap.max())
-    assert np.median(loose["residuals"]) < 0.01
+    assert np.median(loose["residuals"]) < 1.2 * np.median(direct["residuals"])
     with pytest.raises(ValueError, match="solver"):
         _native.nonrigid_icp(V, T, surf, solver="magic")
