@@ -166,7 +166,7 @@ def test_failure_inside_registration_changes_nothing(ft, mods, data, scan_obj, m
     def broken(*args, **kwargs):
         raise ValueError("Scan: only 3 scan vertices lie within the crop radius")
 
-    monkeypatch.setattr(mods.register, "register_scan", broken)
+    monkeypatch.setattr(mods.pipeline, "register_scan", broken)
     expect_cancelled("registration of Scan failed: Scan: only 3 scan vertices")
 
 

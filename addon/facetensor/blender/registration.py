@@ -26,7 +26,7 @@ from typing import Optional
 import bpy
 import numpy as np
 
-from ..io.landmarks import read_bnd, read_landmarks, read_ljson
+from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
 from .. import registration as _register
 from .objects import mesh_to_object
@@ -38,7 +38,6 @@ COLOR_ATTRIBUTE = "ft_residual"
 REPORT_PROPERTY = "facetensor_registration"
 RESIDUAL_RED_MM = 2.0  # residuals at or above this are fully red
 UNITS = ("mm", "cm", "m")
-LANDMARK_COUNT = 68  # the iBUG / Multi-PIE points the template knows
 
 _template = None
 
@@ -85,69 +84,10 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
                 source=obj.name)
 
 
-# The iBUG 68 groups in index order, with their sizes; menpo names them jaw, left_eyebrow, ...
-# ("left" is the image's left, the subject's right); some files use the short names.
-IBUG68_GROUPS = (("jaw", 17, ("chin",)), ("left_eyebrow", 5, ("leyebrow",)), ("right_eyebrow", 5, ("reyebrow",)),
-                 ("nose", 9, ()), ("left_eye", 6, ("leye",)), ("right_eye", 6, ("reye",)), ("mouth", 20, ()))
-
-
-def ibug68_order(labels: dict, n_points: int) -> np.ndarray:
-    """Indices putting a labelled 68-point file's points in iBUG order.
-
-    A menpo .ljson's labels name each point's group; most files store the
-    groups in iBUG order (jaw, brows, nose, eyes, mouth), but some (menpo3d's
-    james.ljson: chin, eyes, left brow, nose, right brow, mouth) do not. When
-    all seven groups are there with their iBUG sizes and cover the 68 points
-    once, the points are taken group by group in iBUG order; otherwise the
-    file's order is kept."""
-    keep = np.arange(n_points)
-    if n_points != LANDMARK_COUNT:
-        return keep
-    lower = {str(k).lower(): v for k, v in labels.items()}
-    parts = []
-    for name, size, aliases in IBUG68_GROUPS:
-        mask = next((lower[a] for a in (name,) + aliases if a in lower), None)
-        if mask is None or len(mask) != size:
-            return keep
-        parts.append(np.asarray(mask, np.int64))
-    order = np.concatenate(parts)
-    return order if np.array_equal(np.sort(order), keep) else keep
-
-
 def read_scan_landmarks(path: str, scan_vertices: Optional[np.ndarray] = None) -> np.ndarray:
-    """(68, 3) float64 landmark points from a file, in the scan's units.
-
-    ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug68_order``), ``.bnd`` (rejected: 83 BU-3DFE points, not the 68
-    iBUG ones), else CSV / text / JSON (``read_landmarks``): 68 rows of x y z,
-    or 68 vertex indices into ``scan_vertices``. Raises FileNotFoundError or
-    ValueError naming the file."""
+    """``facetensor.io.landmarks.read_scan_landmarks`` with Blender's //relative paths."""
     path = bpy.path.abspath(path) if path.startswith("//") else path
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{path}: no such landmark file")
-    lower = path.lower()
-    if lower.endswith(".ljson"):
-        lms = read_ljson(path)
-        pts = lms.points[ibug68_order(lms.labels, len(lms.points))]
-    elif lower.endswith(".bnd"):
-        pts = read_bnd(path).points
-    elif lower.endswith(".pts"):
-        raise ValueError(f"{path}: .pts files hold 2D image points; registration needs 3D points on the scan")
-    else:
-        pts = read_landmarks(path)
-        if pts.ndim == 1:  # vertex indices into the scan
-            if scan_vertices is None:
-                raise ValueError(f"{path}: holds vertex indices; give the scan to look them up")
-            if pts.size and pts.max() >= len(scan_vertices):
-                raise ValueError(f"{path}: vertex index {int(pts.max())} is outside the scan's "
-                                 f"{len(scan_vertices)} vertices")
-            pts = np.asarray(scan_vertices, np.float64)[pts]
-    pts = np.asarray(pts, np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"{path}: landmarks must be 3D points (x y z); got shape {pts.shape}")
-    if len(pts) != LANDMARK_COUNT:
-        raise ValueError(f"{path}: has {len(pts)} landmarks; registration needs the {LANDMARK_COUNT} "
-                         f"iBUG points, in their order")
-    return pts
+    return _read_scan_landmarks(path, scan_vertices)
 
 
 def residual_colors(residuals_mm: np.ndarray, red_mm: float = RESIDUAL_RED_MM) -> np.ndarray:

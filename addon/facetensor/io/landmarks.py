@@ -23,6 +23,7 @@ import json
 import os
 import re
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -204,3 +205,71 @@ def _checked(path: str, rows, what: str = "line") -> np.ndarray:
     n, r = next((n, r) for n, r in rows if len(r) != len(rows[0][1]))
     raise ValueError(f"{path}: {what} {n} has {len(r)} values; every landmark needs 1 (a vertex index) "
                      f"or 3 (x y z), like the first")
+
+
+IBUG68_POINTS = 68  # the iBUG / Multi-PIE points a registration template knows
+
+
+# The iBUG 68 groups in index order, with their sizes; menpo names them jaw, left_eyebrow, ...
+# ("left" is the image's left, the subject's right); some files use the short names.
+IBUG68_GROUPS = (("jaw", 17, ("chin",)), ("left_eyebrow", 5, ("leyebrow",)), ("right_eyebrow", 5, ("reyebrow",)),
+                 ("nose", 9, ()), ("left_eye", 6, ("leye",)), ("right_eye", 6, ("reye",)), ("mouth", 20, ()))
+
+
+def ibug68_order(labels: dict, n_points: int) -> np.ndarray:
+    """Indices putting a labelled 68-point file's points in iBUG order.
+
+    A menpo .ljson's labels name each point's group; most files store the
+    groups in iBUG order (jaw, brows, nose, eyes, mouth), but some (menpo3d's
+    james.ljson: chin, eyes, left brow, nose, right brow, mouth) do not. When
+    all seven groups are there with their iBUG sizes and cover the 68 points
+    once, the points are taken group by group in iBUG order; otherwise the
+    file's order is kept."""
+    keep = np.arange(n_points)
+    if n_points != IBUG68_POINTS:
+        return keep
+    lower = {str(k).lower(): v for k, v in labels.items()}
+    parts = []
+    for name, size, aliases in IBUG68_GROUPS:
+        mask = next((lower[a] for a in (name,) + aliases if a in lower), None)
+        if mask is None or len(mask) != size:
+            return keep
+        parts.append(np.asarray(mask, np.int64))
+    order = np.concatenate(parts)
+    return order if np.array_equal(np.sort(order), keep) else keep
+
+
+def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndarray] = None) -> np.ndarray:
+    """(68, 3) float64 landmark points from a file, in the scan's units.
+
+    ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug68_order``), ``.bnd`` (rejected: 83 BU-3DFE points, not the 68
+    iBUG ones), else CSV / text / JSON (``read_landmarks``): 68 rows of x y z,
+    or 68 vertex indices into ``scan_vertices``. Raises FileNotFoundError or
+    ValueError naming the file."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: no such landmark file")
+    lower = path.lower()
+    if lower.endswith(".ljson"):
+        lms = read_ljson(path)
+        pts = lms.points[ibug68_order(lms.labels, len(lms.points))]
+    elif lower.endswith(".bnd"):
+        pts = read_bnd(path).points
+    elif lower.endswith(".pts"):
+        raise ValueError(f"{path}: .pts files hold 2D image points; registration needs 3D points on the scan")
+    else:
+        pts = read_landmarks(path)
+        if pts.ndim == 1:  # vertex indices into the scan
+            if scan_vertices is None:
+                raise ValueError(f"{path}: holds vertex indices; give the scan to look them up")
+            if pts.size and pts.max() >= len(scan_vertices):
+                raise ValueError(f"{path}: vertex index {int(pts.max())} is outside the scan's "
+                                 f"{len(scan_vertices)} vertices")
+            pts = np.asarray(scan_vertices, np.float64)[pts]
+    pts = np.asarray(pts, np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"{path}: landmarks must be 3D points (x y z); got shape {pts.shape}")
+    if len(pts) != IBUG68_POINTS:
+        raise ValueError(f"{path}: has {len(pts)} landmarks; registration needs the {IBUG68_POINTS} "
+                         f"iBUG points, in their order")
+    return pts

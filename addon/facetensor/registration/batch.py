@@ -81,22 +81,6 @@ class RegisteredSet:
             raise ValueError(f"{path}: cannot read the registered set ({e})") from None
 
 
-def read_landmark_points(path: str) -> np.ndarray:
-    """(L, 3) landmark points from .ljson, .bnd, .csv/.txt/.json (3D points)."""
-    from ..io import landmarks as lmio
-    ext = os.path.splitext(path)[1].lower()
-    if ext == ".ljson":
-        pts = lmio.read_ljson(path).points
-    elif ext == ".bnd":
-        pts = lmio.read_bnd(path).points
-    else:
-        pts = lmio.read_landmarks(path)
-    pts = np.asarray(pts, np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"{path}: need 3D landmark points (L x 3), got shape {pts.shape}")
-    return pts
-
-
 # --- the worker side ------------------------------------------------------------------
 
 _WORKER: Dict[str, object] = {}
@@ -120,16 +104,14 @@ def register_record(record, template: Optional[RegistrationTemplate] = None,
                     options: Optional[RegistrationOptions] = None) -> dict:
     """Register one data-set record (a ScanRecord-like object with path, landmarks_path, units).
     Returns a dict with 'normalised' (n, 3) float32, 'residual_mm', 'report', or 'error' (message)."""
+    from ..io.landmarks import read_scan_landmarks
     from ..io.mesh import read_mesh
     try:
         tmpl = _worker_template(template)
         scan = read_mesh(record.path)
-        lm = read_landmark_points(record.landmarks_path) if getattr(record, "landmarks_path", None) else None
-        if lm is not None and "ibug68" in tmpl.landmarks and len(lm) != len(tmpl.landmarks["ibug68"]):
-            raise ValueError(f"{record.landmarks_path}: {len(lm)} landmarks; the template's set has "
-                             f"{len(tmpl.landmarks['ibug68'])} (iBUG 68)")
+        lm = read_scan_landmarks(record.landmarks_path, scan.vertices) if record.landmarks_path else None
         opts = options or RegistrationOptions()
-        units = getattr(record, "units", None)
+        units = record.units
         if units and opts.units is None:
             opts = RegistrationOptions(**{**opts.__dict__, "units": units})
         r = register_scan(scan, tmpl, lm, opts)
