@@ -151,3 +151,22 @@ def test_registered_set_bad_files(tmp_path):
     (tmp_path / "y.npz").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="y.npz"):
         RegisteredSet.load(tmp_path / "y.npz")
+
+
+def test_the_real_james_scan(template):
+    """menpo3d's james: a REAL raw scan (millimetres, holes, 68 landmarks in a non-iBUG group order)."""
+    from facetensor.io.landmarks import read_scan_landmarks
+    from facetensor.io.mesh import read_mesh
+    from tests.data_paths import shared_data
+    folder = shared_data() / "scans" / "james"
+    scan = read_mesh(folder / "james.obj")
+    lm = read_scan_landmarks(folder / "james.ljson")
+    # iBUG order: the nose tip (30) is the landmark farthest in front of the eye corners (36, 45)
+    assert lm[30, 2] > lm[[36, 45], 2].max()
+    r = register_scan(scan, template, lm)
+    rep = r.report
+    assert rep["units"]["name"] == "mm" and rep["units"]["detected"]
+    assert rep["landmark_error_mm"]["mean"] < 4.0, rep["landmark_error_mm"]
+    assert rep["surface_distance_mm"]["inliers"]["median"] < 0.5, rep["surface_distance_mm"]
+    assert rep["inlier_fraction"] > 0.6
+    assert r.vertices.shape == (template.n_vertices, 3)
