@@ -4,6 +4,8 @@
     train-two-class  learn a PCA + mLDA direction between two classes of a written set
     train-tensor     learn the tensor model (HOSVD, pairwise directions, personalisation)
     train-asm        learn the active shape model (PCA modes within ±3 sqrt(lambda))
+    register         register the template to every scan of a data set (-> a registered set .npz,
+                     which the train-* commands take as --data)
     info             describe a model file (any kind)
 """
 from __future__ import annotations
@@ -79,10 +81,15 @@ def train_two_class(argv: Sequence[str]) -> int:
 
 
 def _written_set(path: str, train_subjects: Optional[int], default_fraction: float = 1.0):
-    """A written data set, its training subjects (the first N) and the held-out rest."""
+    """A written data set (a folder from ``simulate``, or a registered set .npz from ``register``),
+    its training subjects (the first N) and the held-out rest."""
     from .data.simulate import load_written
 
-    data = load_written(path)
+    if str(path).lower().endswith(".npz"):
+        from .registration.batch import RegisteredSet
+        data = RegisteredSet.load(path).face_set(source=str(path))
+    else:
+        data = load_written(path)
     subjects = list(dict.fromkeys(data.subject))
     n = max(2, int(len(subjects) * default_fraction)) if train_subjects is None else train_subjects
     if not 2 <= n <= len(subjects):
@@ -161,10 +168,39 @@ def info(argv: Sequence[str]) -> int:
     return 0
 
 
+def register(argv: Sequence[str]) -> int:
+    ap = argparse.ArgumentParser(prog="python -m facetensor register",
+                                 description="Register the ICT face template to every scan of a data set "
+                                             "(BU-3DFE names or a manifest; see docs/dataset.md).")
+    ap.add_argument("--data", required=True, help="folder of scans (BU-3DFE naming, or with manifest.csv/.json)")
+    ap.add_argument("--manifest", default=None, help="a manifest elsewhere (default: the folder's, if any)")
+    ap.add_argument("--units", choices=["mm", "cm", "m"], default=None, help="the scans' units (default: detect)")
+    ap.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
+    ap.add_argument("--scheduler", default=None, help="a Dask scheduler address: run the batch on that cluster")
+    ap.add_argument("--ict", default=None, help="the ICT Face Model folder (default: $FACETENSOR_ICT)")
+    ap.add_argument("--out", required=True, help="registered set to write (.npz)")
+    args = ap.parse_args(argv)
+    from .data.ict import load_ict
+    from .io.dataset import read_dataset
+    from .registration import RegistrationOptions, ict_template
+    from .registration.batch import register_dataset
+
+    records = read_dataset(args.data, manifest=args.manifest)
+    result = register_dataset(records, ict_template(load_ict(args.ict)), RegistrationOptions(units=args.units),
+                              workers=args.workers, scheduler=args.scheduler)
+    result.save(args.out)
+    errors = [r["surface_distance_mm"]["inliers"]["median"] for r in result.reports]
+    print(f"registered {len(result.files)} of {len(records)} scans in {result.seconds:.1f} s "
+          f"(median surface distance {np.median(errors):.2f} mm); {len(result.failed)} failed; wrote {args.out}")
+    for path, message in result.failed:
+        print(f"  failed: {message}", file=sys.stderr)
+    return 0
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"train-two-class": train_two_class, "train-tensor": train_tensor, "train-asm": train_asm,
-                "info": info}
+                "register": register, "info": info}
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0 if argv else 2

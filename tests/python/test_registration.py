@@ -170,3 +170,18 @@ def test_the_real_james_scan(template):
     assert rep["surface_distance_mm"]["inliers"]["median"] < 0.5, rep["surface_distance_mm"]
     assert rep["inlier_fraction"] > 0.6
     assert r.vertices.shape == (template.n_vertices, 3)
+
+
+def test_command_line_register_then_train(dataset_folder, ict_path, tmp_path, capsys):
+    """`python -m facetensor register` writes a registered set that `train-asm` reads as --data."""
+    from facetensor.cli import main
+    out = tmp_path / "registered.npz"
+    assert main(["register", "--data", str(dataset_folder), "--ict", ict_path, "--workers", "1",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr()
+    assert "registered 3 of 4 scans" in text.out and "S0003_NE00.ply" in text.err
+    back = RegisteredSet.load(out)
+    assert back.template_mesh is not None and back.template_mesh.n_vertices == 9409
+    model = tmp_path / "asm.npz"
+    assert main(["train-asm", "--data", str(out), "--out", str(model)]) == 0
+    assert model.is_file()

@@ -21,6 +21,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..io.mesh import Mesh
 from .scan_registration import RegistrationOptions, register_scan
 from .template import RegistrationTemplate, ict_template
 
@@ -47,10 +48,23 @@ class RegisteredSet:
     failed: List[Tuple[str, str]] = field(default_factory=list)
     template: str = ""
     seconds: float = 0.0  # wall time of the batch
+    template_mesh: Optional[Mesh] = None  # the topology of the faces (saved with them)
 
     @property
     def template_vertices(self) -> int:
         return int(self.faces.shape[1])
+
+    def face_set(self, source: str = ""):
+        """The faces as the models' input (``facetensor.data.simulate.SimulatedSet``, without the
+        simulation's weights; ``params['simulated']`` False): ``select``, ``vertices``, labels."""
+        from ..data.simulate import SimulatedSet
+        subjects = list(dict.fromkeys(self.subjects))
+        return SimulatedSet(vertices=self.faces, subject=np.array(self.subjects), expression=np.array(self.expressions),
+                            level=np.array(self.levels, np.int64), subjects=subjects,
+                            subject_index=np.array([subjects.index(s) for s in self.subjects], np.int64),
+                            identity_weights=None, au_names=[], au_weights=None, shape_names=[], shape_weights=None,
+                            mesh=self.template_mesh, params={"simulated": False, "registered": True,
+                                                             "template": self.template, "source": source})
 
     def save(self, path: str | os.PathLike) -> None:
         """A .npz without object arrays (loads with allow_pickle=False): see docs/registration.md."""
@@ -58,7 +72,11 @@ class RegisteredSet:
                  faces=self.faces, residual_mm=self.residual_mm, files=np.array(self.files, dtype=str),
                  subjects=np.array(self.subjects, dtype=str), expressions=np.array(self.expressions, dtype=str),
                  levels=np.array(self.levels, np.int64), reports=np.array(json.dumps(self.reports)),
-                 failed=np.array(json.dumps(self.failed)), template=np.array(self.template))
+                 failed=np.array(json.dumps(self.failed)), template=np.array(self.template),
+                 **({} if self.template_mesh is None else {
+                     "template_vertices": self.template_mesh.vertices,
+                     "template_face_indices": self.template_mesh.face_indices,
+                     "template_face_offsets": self.template_mesh.face_offsets}))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "RegisteredSet":
@@ -70,7 +88,11 @@ class RegisteredSet:
                 if int(z["version"]) > SET_VERSION:
                     raise ValueError(f"{path}: registered-set version {int(z['version'])} is newer than this "
                                      f"facetensor reads ({SET_VERSION})")
-                return cls(faces=z["faces"], files=[str(s) for s in z["files"]],
+                mesh = None
+                if "template_vertices" in z:
+                    mesh = Mesh(z["template_vertices"], z["template_face_indices"], z["template_face_offsets"],
+                                source=f"{path} (template)")
+                return cls(faces=z["faces"], files=[str(s) for s in z["files"]], template_mesh=mesh,
                            subjects=[str(s) for s in z["subjects"]],
                            expressions=[str(s) for s in z["expressions"]], levels=[int(v) for v in z["levels"]],
                            residual_mm=z["residual_mm"], reports=json.loads(str(z["reports"])),
@@ -203,6 +225,6 @@ def _collect(records, results, template, seconds) -> RegisteredSet:
     out = RegisteredSet(faces=faces, files=[records[i].path for i in ok],
                         subjects=[records[i].subject for i in ok], expressions=[records[i].expression for i in ok],
                         levels=[int(records[i].level) for i in ok], residual_mm=residual, reports=reports,
-                        failed=failed, template=name)
+                        failed=failed, template=name, template_mesh=template.mesh)
     out.seconds = round(seconds, 3)
     return out
