@@ -214,3 +214,26 @@ def test_panel_offers_the_operator(ft, scan_obj):
     assert ("operator", "facetensor.register_scan") in draw_panel(panels.FACETENSOR_PT_controls, bpy.context)
     options = draw_panel(addon_module(ft, "blender.operators").FACETENSOR_OT_register_scan, bpy.context)
     assert [item[1] for item in options] == ["landmarks_path", "units", "result_name"]
+
+
+def test_dataset_batch_from_blender(ft, mods, data, ict_path, tmp_path, monkeypatch):
+    """The headless batch: a folder of scans -> a registered set and one object per face."""
+    _, scan, _, _ = data
+    mesh_io = importlib.import_module(f"{ft.name}.io.mesh")
+    folder = tmp_path / "scans"
+    folder.mkdir()
+    for name in ("S0001_NE00", "S0002_NE00"):
+        mesh_io.write_mesh(str(folder / f"{name}.ply"), scan.mesh)
+    monkeypatch.setenv("FACETENSOR_ICT", ict_path)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    lines = []
+    objects = mods.registration.register_dataset_objects(str(folder), str(tmp_path / "set.npz"), workers=1,
+                                                         log=lines.append)
+    assert [o.name for o in objects] == ["S0001_NE00", "S0002_NE00"]
+    assert all(len(o.data.vertices) == 9409 for o in objects)
+    assert objects[0].data.attributes.get(mods.registration.RESIDUAL_ATTRIBUTE) is not None
+    assert (tmp_path / "set.npz").is_file() and any("registered 2 of 2 scans" in l for l in lines)
+    with pytest.raises(RuntimeError, match="failed"):
+        mods.registration.register_dataset_objects(str(tmp_path / "missing"), str(tmp_path / "x.npz"), workers=1,
+                                                   log=lines.append)
+    assert "facetensor_registered.001" not in bpy.data.collections

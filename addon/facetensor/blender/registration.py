@@ -194,3 +194,52 @@ def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[st
             bpy.data.meshes.remove(me)
         raise
     return obj
+
+
+def register_dataset_objects(data: str, out: str, workers: Optional[int] = None, scheduler: Optional[str] = None,
+                             units: Optional[str] = None, collection_name: str = "facetensor_registered",
+                             log=print) -> list:
+    """Register every scan of a data set (``facetensor.io.dataset`` layout) and add one object
+    per registered face (template topology, the template's frame, laid out in a row) to a new
+    collection; the registered set is written to ``out`` (.npz), for the models.
+
+    The batch runs as ``python -m facetensor register`` in a child process of plain Python
+    (Blender's own interpreter, ``sys.executable``), because its worker processes must import
+    the package by a plain name (an extension lives under ``bl_ext.*``). Progress lines go to
+    ``log``. Raises RuntimeError naming the data set if the batch fails; nothing is added then."""
+    import subprocess
+    import sys
+
+    from ..registration.batch import RegisteredSet
+
+    package_dir = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if os.path.basename(package_dir) != "facetensor":
+        raise RuntimeError(f"{package_dir}: the add-on folder must be named 'facetensor' for the batch")
+    cmd = [sys.executable, "-m", "facetensor", "register", "--data", data, "--out", out]
+    for flag, value in (("--workers", workers), ("--scheduler", scheduler), ("--units", units)):
+        if value is not None:
+            cmd += [flag, str(value)]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [os.path.dirname(package_dir)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    for line in proc.stdout:
+        lines.append(line.rstrip())
+        log(line.rstrip())
+    if proc.wait() != 0:
+        raise RuntimeError(f"registering {data} failed: " + " | ".join(lines[-5:]))
+    result = RegisteredSet.load(out)
+    if result.template_mesh is None:
+        raise RuntimeError(f"{out}: the registered set has no template mesh")
+    collection = bpy.data.collections.new(collection_name)
+    bpy.context.scene.collection.children.link(collection)
+    objects = []
+    width = float(np.ptp(result.faces[0][:, 0])) * 1.2
+    for i, path in enumerate(result.files):
+        mesh = result.template_mesh.with_vertices(result.faces[i].astype(np.float64), source=path)
+        obj = mesh_to_object(mesh, os.path.splitext(os.path.basename(path))[0], collection)
+        obj.location.x = i * width
+        _add_attributes(obj.data, result.residual_mm[i])
+        obj[REPORT_PROPERTY] = json.dumps(short_report(result.reports[i]), separators=(",", ":"))
+        objects.append(obj)
+    return objects

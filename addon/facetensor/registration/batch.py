@@ -11,11 +11,9 @@ with their subject, expression and level labels, saved as a versioned .npz.
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -183,6 +181,10 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
             for i, rec in enumerate(records):
                 finished(i, register_record(rec, template, options), i + 1)
         else:
+            # Imported here: Blender 3.4 (on Python 3.11) crashes at exit once multiprocessing was
+            # imported in its process, and the Blender layer only needs RegisteredSet from here.
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
             # Spawned, not forked: a fork copies the parent's OpenMP/BLAS thread pools in whatever
             # state they are, and can deadlock. The template goes to each worker once.
             with ProcessPoolExecutor(max_workers=min(n, total), mp_context=multiprocessing.get_context("spawn"),
