@@ -56,6 +56,15 @@ eval: build
 	PYTHONPATH=addon $(PYTHON) scripts/eval.py --subjects $(EVAL_SUBJECTS) --train $(EVAL_TRAIN) \
 	    --seed $(EVAL_SEED) --out $(OUT)/eval --blender $(BLENDER)
 
+# Registration on simulated raw scans (docs/registration.md): correspondence error in mm per kind
+# of corruption and method, as Markdown and CSV under $(OUT)/registration.
+REG_SUBJECTS ?= 4
+.PHONY: eval-registration
+eval-registration: build
+	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
+	PYTHONPATH=addon $(PYTHON) scripts/eval_registration.py --subjects $(REG_SUBJECTS) --seed $(EVAL_SEED) \
+	    --out $(OUT)/registration
+
 # Benchmarks compare against peers on pip's numpy (OpenBLAS); these two variables,
 # set on these machines for old OpenBLAS builds, slow a current one: unset for the runs only.
 bench: build
