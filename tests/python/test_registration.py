@@ -185,3 +185,24 @@ def test_command_line_register_then_train(dataset_folder, ict_path, tmp_path, ca
     model = tmp_path / "asm.npz"
     assert main(["train-asm", "--data", str(out), "--out", str(model)]) == 0
     assert model.is_file()
+
+
+def test_crop_around_landmarks_and_the_43_landmark_set(model, template):
+    """A scan with a wide border (a 14 cm crop radius) cropped around its landmarks; the paper's
+    43-landmark set drives the pose."""
+    scan = simulate_scan(subject_face(model, template, 5), corruption_presets(SCAN_VERTICES)["noise"], seed=2)
+    lm = template.landmarks["set43"]
+    assert len(lm) == 43 and len(template.landmarks["set33"]) == 33
+    pts = scan.to_scan(scan.template.vertices[lm])
+    r = register_scan(scan.mesh, template, pts, RegistrationOptions(units="cm", crop_around="landmarks",
+                                                                    crop_margin=1.2),
+                      landmark_set="set43")
+    assert r.report["crop"]["around"] == "landmarks" and r.report["crop"]["removed_vertices"] > 100
+    assert r.report["landmarks"]["given"] == 43
+    err, idx = correspondence_error_mm(r.vertices, scan)
+    near = np.linalg.norm(template.mesh.vertices[idx] - template.mesh.vertices[template.nose_tip], axis=1) < 6
+    assert err[near].mean() < 0.5, err[near].mean()  # the face inside the crop is registered
+    with pytest.raises(ValueError, match="needs landmarks"):
+        register_scan(scan.mesh, template, None, RegistrationOptions(crop_around="landmarks"))
+    with pytest.raises(ValueError, match="no landmark set"):
+        register_scan(scan.mesh, template, pts, landmark_set="set99")

@@ -35,12 +35,16 @@ MM_PER_CM = 10.0
 @dataclass(frozen=True)
 class RegistrationOptions:
     """Lengths in the template's units (cm). ``crop_radius`` None: 1.15 x the
-    template's largest distance from its nose tip; 0: no crop. ``stages``:
+    template's largest distance from its nose tip; 0: no crop. ``crop_around``:
+    "nose_tip" (the posed template's) or "landmarks" (their centroid; the radius
+    then defaults to ``crop_margin`` x their largest distance from it). ``stages``:
     non-rigid ICP (stiffness, landmark weight, iterations), None for the default
     (a short soft schedule after a model fit, the full one without)."""
     units: Optional[str] = None
     clean: bool = True
     crop_radius: Optional[float] = None
+    crop_around: str = "nose_tip"
+    crop_margin: float = 1.6
     rigid_iterations: int = 40
     reject_factor: float = 3.0
     reject_angle: float = 60.0
@@ -57,6 +61,10 @@ class RegistrationOptions:
         for name in ("rigid_iterations", "model_iterations", "threads"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1")
+        if self.crop_around not in ("nose_tip", "landmarks"):
+            raise ValueError(f"crop_around={self.crop_around!r}: use 'nose_tip' or 'landmarks'")
+        if not self.crop_margin > 0:
+            raise ValueError("crop_margin must be > 0")
         if not self.reject_factor > 1:
             raise ValueError("reject_factor must be > 1")
         return self
@@ -114,16 +122,17 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List
     size = lambda X: np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
     s0 = size(scan_V) / size(template_V)
     starts = [np.eye(3)] + [_rotation(a, d) for a in range(3) for d in (-30, 30)]
+    sample = template_V[:: max(1, len(template_V) // 1500)]  # the trials only rank the starts
     tried = []
     for R0 in starts:
         t0 = scan_V.mean(0) - s0 * R0 @ tc
         try:
-            r = _native.rigid_icp(template_V, scan_V, scan_N, R0, t0, s0, max_iterations=options.rigid_iterations,
+            r = _native.rigid_icp(sample, scan_V, scan_N, R0, t0, s0, max_iterations=20,
                                   reject_factor=options.reject_factor, with_scale=True, threads=options.threads)
         except ValueError:
             continue
         tried.append({"R": r["R"], "t": r["t"], "s": r["s"], "rms": r["final_rms"],
-                      "inlier_fraction": r["inliers"] / len(template_V)})
+                      "inlier_fraction": r["inliers"] / len(sample)})
     good = [c for c in tried if c["inlier_fraction"] >= 0.5] or tried
     if not good:
         raise ValueError("no starting orientation aligned the template to the scan")
@@ -205,12 +214,19 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
                                              for c in tried]}
     lap("initial_pose")
 
-    # 4. Crop around the posed template's nose tip.
+    # 4. Crop around the posed template's nose tip, or around the landmarks.
     radius = o.crop_radius
-    if radius is None:
-        radius = 1.15 * float(np.linalg.norm(tV - tV[template.nose_tip], axis=1).max())
-    if radius > 0:
+    if o.crop_around == "landmarks":
+        if len(lm_idx) < 4:
+            raise ValueError(f"{where}: crop_around='landmarks' needs landmarks")
+        centre = lm_pts.mean(0)
+        if radius is None:
+            radius = o.crop_margin * float(np.linalg.norm(lm_pts - centre, axis=1).max()) / pose["s"]
+    else:
         centre = _posed(pose["R"], pose["s"], pose["t"], tV[template.nose_tip])
+        if radius is None:
+            radius = 1.15 * float(np.linalg.norm(tV - tV[template.nose_tip], axis=1).max())
+    if radius > 0:
         keep = np.linalg.norm(V - centre, axis=1) <= radius * pose["s"]
         if keep.sum() < 0.5 * len(V) and keep.sum() < len(tV) // 4:
             raise ValueError(f"{where}: only {int(keep.sum())} scan vertices lie within the crop radius "
@@ -220,7 +236,7 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
             new_index = np.cumsum(keep) - 1
             V, T = V[keep], new_index[T[keep_face]].astype(np.int32)
             surf0 = None
-        report["crop"] = {"radius_cm": radius, "removed_vertices": int((~keep).sum())}
+        report["crop"] = {"around": o.crop_around, "radius_cm": radius, "removed_vertices": int((~keep).sum())}
     if len(T) == 0:
         raise ValueError(f"{where}: no scan triangle is left after cleaning and cropping")
     surf = surf0 if surf0 is not None else _native.Surface(V, T)

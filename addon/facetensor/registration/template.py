@@ -14,7 +14,8 @@ from ..io.mesh import Mesh
 @dataclass(frozen=True)
 class RegistrationTemplate:
     """mesh : the template (its units are ``units``); landmarks : name -> (L,) vertex
-    indices (``"ibug68"``: the 68 iBUG / Multi-PIE points, in their order);
+    indices (``"ibug68"``: the 68 iBUG / Multi-PIE points, in their order; the ICT
+    template also has ``"set33"`` and ``"set43"``, the paper's sets);
     nose_tip : a vertex (crop centre); basis : (k, 3n) float32 shape displacements
     or None; sd : (k,) their prior standard deviations."""
     mesh: Mesh
@@ -68,8 +69,13 @@ def ict_template(model=None, n_vertices: Optional[int] = None, n_identity: Optio
     parts = [model.identity_deltas[:ni, :n].reshape(ni, 3 * n), model.expression_deltas[:ne, :n].reshape(ne, 3 * n)]
     basis = np.ascontiguousarray(np.concatenate(parts), np.float32) if ni + ne else None
     sd = np.r_[np.ones(ni), np.full(ne, float(expression_sd))] if ni + ne else None
+    from ..data.landmark_sets import LANDMARK_SETS, landmark_indices
     lm = np.asarray(model.landmarks68, np.int64)
     landmarks = {"ibug68": lm} if lm.size == 68 and lm.max() < n else {}
+    for name in LANDMARK_SETS:  # the paper's 33 and 43 (docs/landmarks.md), face-area vertices
+        idx = np.asarray(landmark_indices(name), np.int64)
+        if idx.max() < n:
+            landmarks[f"set{name}"] = idx
     from ..preprocess.scan_simulator import NOSE_TIP
     return RegistrationTemplate(mesh, landmarks, NOSE_TIP if NOSE_TIP < n else 0, basis, sd, "cm",
                                 f"ICT face ({n} vertices, {ni} identity + {ne} expression shapes)")
