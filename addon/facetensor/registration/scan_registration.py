@@ -117,7 +117,8 @@ def _rotation(axis: int, degrees: float) -> np.ndarray:
 def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List[Dict]]:
     """The best rigid ICP (with scale) over starting orientations: the identity and
     +-30 degrees about each axis, each with the template's centroid and RMS size moved
-    onto the scan's. Best: the lowest inlier RMS among starts keeping half the points."""
+    onto the scan's. Best: the lowest inlier RMS over scale among starts keeping half the points
+    at a scale within 2x of the size ratio."""
     tc = template_V.mean(0)
     size = lambda X: np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
     s0 = size(scan_V) / size(template_V)
@@ -133,10 +134,13 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List
             continue
         tried.append({"R": r["R"], "t": r["t"], "s": r["s"], "rms": r["final_rms"],
                       "inlier_fraction": r["inliers"] / len(sample)})
-    good = [c for c in tried if c["inlier_fraction"] >= 0.5] or tried
+    # A scale ICP can shrink the template into a small patch of the scan (a cropped scan especially):
+    # such starts are out, and the others are ranked by their RMS relative to the template's size.
+    good = [c for c in tried if c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["s"] <= 2 * s0]
     if not good:
-        raise ValueError("no starting orientation aligned the template to the scan")
-    return min(good, key=lambda c: c["rms"]), tried
+        raise ValueError("no starting orientation aligned the template to the scan "
+                         "(give landmarks, or check that the scan is a face)")
+    return min(good, key=lambda c: c["rms"] / c["s"]), tried
 
 
 def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
