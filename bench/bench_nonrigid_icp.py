@@ -14,7 +14,9 @@ scan by similarity Procrustes on the visible ibug68 landmarks.
 
 Ours: facetensor._native.nonrigid_icp (Amberg 2007 optimal-step NICP) from that rigid
 start with the landmark term and the default stage schedule
-_native.DEFAULT_NONRIGID_STAGES; the time includes building the scan's Surface.
+_native.DEFAULT_NONRIGID_STAGES (and a short one: the same 8 stiffnesses, 3 iterations each);
+the time includes building the scan's Surface. Its solver is the default, iterative one
+(conjugate gradients preconditioned by the per-component systems, CHOLMOD).
 Peer: trimesh.registration.nricp_amberg, the same algorithm, from the same start with
 the same landmarks: once with its default steps, once with a schedule like ours (our
 stiffness values scaled to trimesh's edge-length-weighted, bounding-box-normalised
@@ -74,15 +76,23 @@ print(f"template {n:,} vertices -> simulated scan {n_scan:,} vertices, {len(lm_i
       f"rigid start error (mean / p95 mm) {fmt(e_start)} over {e_start['n']:,} vertices with truth")
 
 
-def ours():
+SHORT = [(a, b, 3) for a, b, _ in _native.DEFAULT_NONRIGID_STAGES]  # the same stiffnesses, 3 iterations each
+
+
+def ours(stages=None):
     surf = _native.Surface(scan_V, scan_T)
-    return _native.nonrigid_icp(start, T, surf, lm_idx, lm_pts, threads=1)
+    return _native.nonrigid_icp(start, T, surf, lm_idx, lm_pts, stages=stages, threads=1)
 
 
 r = ours()  # also the warm-up
 e_ours = errors(r["vertices"])
 t_ours = median_time(ours, repeat=3, warmup=0)
 print(f"ours: {len(r['stages'])} stages, {r['iterations']} iterations, error (mean / p95 mm) {fmt(e_ours)}")
+r_short = ours(SHORT)
+e_short = errors(r_short["vertices"])
+t_short = median_time(lambda: ours(SHORT), repeat=3, warmup=0)
+print(f"ours, short schedule (8 stages x 3 iterations): {r_short['iterations']} iterations, "
+      f"error (mean / p95 mm) {fmt(e_short)}, {t_short * 1e3:.0f} ms")
 
 options = RegistrationOptions(units="cm")
 reg = register_scan(scan.mesh, tmpl, scan.template_truth[lm], options)
@@ -123,6 +133,11 @@ for label, seconds, e in peers:
     report(name, t_ours, seconds, f"trimesh nricp_amberg ({label})", target=TARGET)
 report(f"pipeline register_scan with the ICT shape model (simulated scan in its span: optimistic), {n:,} -> "
        f"{n_scan:,} vertices", t_pipe)
+for label, seconds, e in peers:  # every pairing: the ratio, and whether our error is no larger
+    for mine, t, em in (("default", t_ours, e_ours), ("short", t_short, e_short)):
+        lower = em["mean"] <= e["mean"] and em["p95"] <= e["p95"]
+        print(f"ours ({mine}) vs trimesh ({label}): {seconds / t:.1f}x faster, error {fmt(em)} vs {fmt(e)} mm: "
+              f"{'<= peer' if lower else 'HIGHER than peer'}{'; 30x at <= error: met' if lower and seconds / t >= 30 else ''}")
 if peers:
     best = min(peers, key=lambda p: p[2]["mean"])
     ok = e_ours["mean"] <= best[2]["mean"] and e_ours["p95"] <= best[2]["p95"]
