@@ -59,11 +59,19 @@ eval: build
 # Registration on simulated raw scans (docs/registration.md): correspondence error in mm per kind
 # of corruption and method, as Markdown and CSV under $(OUT)/registration.
 REG_SUBJECTS ?= 4
+JAMES ?= $(abspath $(CURDIR)/../shared/data/scans/james)
 .PHONY: eval-registration
 eval-registration: build
 	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
 	PYTHONPATH=addon $(PYTHON) scripts/eval_registration.py --subjects $(REG_SUBJECTS) --seed $(EVAL_SEED) \
 	    --out $(OUT)/registration
+	@# the real james scan: registered, reported, rendered (scan | template before | result) to PNG
+	@test -f "$(JAMES)/james.obj" || { echo "james scan not found at $(JAMES): see README, Data"; exit 1; }
+	tmp=$$(mktemp -d) && BLENDER_USER_CONFIG=$$tmp/config BLENDER_USER_SCRIPTS=$$tmp/scripts \
+	    BLENDER_USER_EXTENSIONS=$$tmp/extensions $(BLENDER) -b --factory-startup --python-exit-code 1 \
+	    --python scripts/register_scan_blender.py -- --scan $(JAMES)/james.obj --landmarks $(JAMES)/james.ljson \
+	    --out $(OUT)/registration/james.blend --png $(OUT)/registration/james.png | grep -v '^Fra:'; \
+	    rc=$${PIPESTATUS[0]}; rm -rf $$tmp; exit $$rc
 
 # Benchmarks compare against peers on pip's numpy (OpenBLAS); these two variables,
 # set on these machines for old OpenBLAS builds, slow a current one: unset for the runs only.

@@ -10,7 +10,8 @@ the texture beside the file if the OBJ's .mtl names one), runs the
 objects in metres (the scan's units, given or detected, set the scale) with the
 face looking down -y, and saves the .blend: the registered object sits on
 the scan, carrying the ``ft_residual_mm`` / ``ft_residual`` attributes and the
-``facetensor_registration`` report. ``--png`` also renders the scan (left)
+``facetensor_registration`` report. ``--png`` also renders the scan (left), the template
+before the non-rigid fit (middle)
 and the registered template coloured by its residual, blue 0 mm to red 2 mm
 (right), side by side (Cycles on the CPU, no denoising); the shift is for the
 picture only, the saved file keeps them aligned.
@@ -99,7 +100,8 @@ def textured(obj, image_path):
     mat.node_tree.links.new(tex.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
 
 
-def render(scene, scan, result, args):
+def render(scene, scan, before, result, args):
+    """Left to right: the scan, the template before the non-rigid fit (its rigid pose), the result."""
     dress(scene, scan, args.samples, args.size)  # skin, world, lights, 85 mm camera, Cycles CPU
     if args.texture:
         textured(scan, args.texture)
@@ -107,16 +109,17 @@ def render(scene, scan, result, args):
     bpy.context.view_layer.update()
     S = world_vertices(scan)
     width = float(np.ptp(S[:, 0]))
-    result.location.x += 1.1 * width  # side by side, for the picture only
+    before.location.x += 1.1 * width  # side by side, for the picture only
+    result.location.x += 2.2 * width
     bpy.context.view_layer.update()
-    both = np.concatenate([S, world_vertices(result)])
+    both = np.concatenate([S, world_vertices(before), world_vertices(result)])
     lo, hi = both.min(0), both.max(0)
     centre = (lo + hi) / 2
     cam = scene.camera
-    scene.render.resolution_x = int(args.size * 1.6)
+    scene.render.resolution_x = int(args.size * 2.2)
     scene.render.resolution_y = args.size
     half_fov = math.atan(cam.data.sensor_width / 2 / cam.data.lens)  # the horizontal one (wider image)
-    half_w = max((hi[0] - lo[0]) / 2, (hi[2] - lo[2]) / 2 * 1.6) * 1.1
+    half_w = max((hi[0] - lo[0]) / 2, (hi[2] - lo[2]) / 2 * 2.2) * 1.1
     cam.location = (centre[0], lo[1] - half_w / math.tan(half_fov), centre[2])
     for light in (o for o in scene.objects if o.type == "LIGHT"):
         light.location.x += centre[0]
@@ -124,7 +127,8 @@ def render(scene, scan, result, args):
     start = time.perf_counter()
     bpy.ops.render.render(write_still=True)
     say(f"rendered {args.png} in {time.perf_counter() - start:.1f} s")
-    result.location.x -= 1.1 * width  # aligned again for the saved file
+    before.location.x -= 1.1 * width  # aligned again for the saved file
+    result.location.x -= 2.2 * width
 
 
 def main():
@@ -148,14 +152,21 @@ def main():
     report = registration.short_report_of(result)
     print("report: " + json.dumps(report), flush=True)
 
-    # Both in metres, y-up scan data turned z-up, the face looking to -y, centred at the origin.
+    # The template before the non-rigid fit: its mean shape in the final rigid pose (scan units).
+    objects = importlib.import_module(ft + ".blender.objects")
+    template = registration.default_template()
+    pose = report["pose"]
+    posed = (pose["scale"] * template.mesh.vertices @ np.array(pose["rotation"]).T
+             + np.array(pose["translation_cm"])) / report["units"]["cm_per_unit"]
+    before = objects.mesh_to_object(template.mesh.with_vertices(posed), "template_before", scene.collection)
+    # All in metres, y-up scan data turned z-up, the face looking to -y, centred at the origin.
     s = report["units"]["cm_per_unit"] * 0.01
-    for obj in (scan, result):
+    for obj in (scan, before, result):
         obj.scale = (s, s, s)
         obj.rotation_euler = (math.radians(90), 0, 0)
     bpy.context.view_layer.update()
     centre = world_vertices(result).mean(0)
-    for obj in (scan, result):
+    for obj in (scan, before, result):
         obj.location = tuple(-centre)
     bpy.context.view_layer.update()
     assert np.allclose(np.array(scan.matrix_world), np.array(result.matrix_world))
@@ -165,7 +176,7 @@ def main():
     args.texture = texture_of(args.scan) if scan.data.uv_layers else None
     if args.png:
         os.makedirs(os.path.dirname(os.path.abspath(args.png)), exist_ok=True)
-        render(scene, scan, result, args)
+        render(scene, scan, before, result, args)
     bpy.ops.wm.save_as_mainfile(filepath=out)
     say(f"saved {out}")
 

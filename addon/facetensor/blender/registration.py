@@ -122,6 +122,8 @@ def short_report(report: dict) -> dict:
         out["inlier_fraction"] = round(float(report["inlier_fraction"]), 4)
     if "seconds_total" in report:
         out["seconds"] = report["seconds_total"]
+    if "pose" in report:  # template frame (cm) -> scan frame (cm): x = scale R y + t
+        out["pose"] = {k: report["pose"][k] for k in ("scale", "rotation", "translation_cm") if k in report["pose"]}
     return out
 
 

@@ -292,7 +292,8 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
     # Back to the scan's units, and into the template's frame.
     R, t, s = np.asarray(pose["R"]), np.asarray(pose["t"]), float(pose["s"])
     normalised = ((X - t) @ R) / (s if o.normalise_scale else 1.0)
-    report["pose"] = {"scale": s, "normalise_scale": o.normalise_scale}
+    report["pose"] = {"scale": s, "rotation": R.tolist(), "translation_cm": t.tolist(),
+                      "normalise_scale": o.normalise_scale}
     report["seconds"] = times
     report["seconds_total"] = round(sum(times.values()), 4)
     return Registration(vertices=X / f, normalised=normalised, residuals_mm=nr["residuals"] * MM_PER_CM,
