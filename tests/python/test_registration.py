@@ -75,6 +75,18 @@ def test_register_without_landmarks_and_in_millimetres(scan, template):
     assert err.mean() < 1.0, err.mean()
 
 
+def test_rigid_pose_without_scale(model, template):
+    from dataclasses import replace
+    params = replace(corruption_presets(SCAN_VERTICES)["noise"], scale_range=(1.0, 1.0))  # a scan at true size
+    scan = simulate_scan(subject_face(model, template, 7), params, seed=1)
+    lm = template.landmarks["ibug68"]
+    r = register_scan(scan.mesh, template, scan.to_scan(scan.template.vertices[lm]),
+                      RegistrationOptions(units="cm", with_scale=False))
+    assert r.scale == 1.0 and r.report["rigid_icp"]["scale"] == 1.0
+    err, _ = correspondence_error_mm(r.vertices, scan)
+    assert err.mean() < 0.5
+
+
 def test_register_bad_input(scan, template):
     lm = template.landmarks["ibug68"]
     with pytest.raises(ValueError, match="68 landmarks"):

@@ -53,6 +53,7 @@ class RegistrationOptions:
     landmark_weight: float = 1.0
     stages: Optional[Tuple[Tuple[float, float, int], ...]] = None
     normalise_scale: bool = True
+    with_scale: bool = True   # the pose has a uniform scale (Procrustes, ICP, model fit); False: rigid
     threads: int = 1
 
     def validate(self) -> "RegistrationOptions":
@@ -121,7 +122,7 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List
     at a scale within 2x of the size ratio."""
     tc = template_V.mean(0)
     size = lambda X: np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
-    s0 = size(scan_V) / size(template_V)
+    s0 = size(scan_V) / size(template_V) if options.with_scale else 1.0
     starts = [np.eye(3)] + [_rotation(a, d) for a in range(3) for d in (-30, 30)]
     sample = template_V[:: max(1, len(template_V) // 1500)]  # the trials only rank the starts
     tried = []
@@ -129,7 +130,8 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List
         t0 = scan_V.mean(0) - s0 * R0 @ tc
         try:
             r = _native.rigid_icp(sample, scan_V, scan_N, R0, t0, s0, max_iterations=20,
-                                  reject_factor=options.reject_factor, with_scale=True, threads=options.threads)
+                                  reject_factor=options.reject_factor, with_scale=options.with_scale,
+                                  threads=options.threads)
         except ValueError:
             continue
         tried.append({"R": r["R"], "t": r["t"], "s": r["s"], "rms": r["final_rms"],
@@ -208,7 +210,7 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
     surf0 = _native.Surface(V, T)
     # 3. Initial pose.
     if len(lm_idx) >= 4:
-        p = _native.procrustes(tV[lm_idx], lm_pts, True)
+        p = _native.procrustes(tV[lm_idx], lm_pts, o.with_scale)
         pose = {"R": p["R"], "t": p["t"], "s": p["s"]}
         report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p["rms"] * MM_PER_CM)}
     else:
@@ -250,7 +252,7 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
     rigid = _native.rigid_icp(tV, V, surf.normals, pose["R"], pose["t"], pose["s"],
                               source_normals=_native.vertex_normals(tV, tT),
                               max_iterations=o.rigid_iterations, reject_factor=o.reject_factor,
-                              reject_angle=o.reject_angle, with_scale=True, threads=o.threads)
+                              reject_angle=o.reject_angle, with_scale=o.with_scale, threads=o.threads)
     pose = {"R": rigid["R"], "t": rigid["t"], "s": rigid["s"]}
     report["rigid_icp"] = {"iterations": int(rigid["iterations"]), "rms_mm": float(rigid["final_rms"] * MM_PER_CM),
                            "inlier_fraction": float(rigid["inliers"] / len(tV)), "scale": float(rigid["s"])}
@@ -265,7 +267,7 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
         fit = _native.fit_shape_model(tV, template.basis, template.sd, tT, surf, lmv, lmp, pose["R"], pose["t"],
                                       pose["s"], iterations=o.model_iterations, landmark_weight=o.landmark_weight,
                                       reject_factor=o.reject_factor, reject_angle=o.reject_angle,
-                                      threads=o.threads)
+                                      with_scale=o.with_scale, threads=o.threads)
         pose = {"R": fit["R"], "t": fit["t"], "s": float(fit["s"])}
         start = fit["vertices"]
         report["model_fit"] = {"iterations": int(fit["iterations"]), "rms_mm": float(fit["rms"][-1] * MM_PER_CM),
