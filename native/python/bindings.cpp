@@ -96,6 +96,12 @@ CorrespondenceRules rules_from(double reject_distance, double reject_factor, dou
   return r;
 }
 
+py::array_t<bool> bool_array(const std::vector<bool>& flags) {
+  py::array_t<bool> out(py::ssize_t(flags.size()));
+  for (size_t i = 0; i < flags.size(); ++i) out.mutable_at(py::ssize_t(i)) = flags[i];
+  return out;
+}
+
 // Optional landmarks: template vertex indices (L) and their points (L x 3), both or neither.
 std::pair<std::vector<int64_t>, RowMatrixXd> landmarks_from(const py::object& vertices, const py::object& points,
                                                             const std::string& where) {
@@ -566,9 +572,7 @@ PYBIND11_MODULE(_native, m) {
           py::gil_scoped_release nogil;
           r = rigid_icp(src, dst, nrm, sn, init, o);
         }
-        const py::ssize_t n = r.residuals.size();
-        py::array_t<bool> mask(n);
-        for (py::ssize_t i = 0; i < n; ++i) mask.mutable_at(i) = r.inlier[size_t(i)];
+        py::array_t<bool> mask = bool_array(r.inlier);
         py::dict d;
         d["R"] = py::array_t<double>(py::cast(RowMatrixXd(r.transform.R)));
         d["s"] = r.transform.s;
@@ -787,11 +791,7 @@ PYBIND11_MODULE(_native, m) {
       .def_property_readonly("n_vertices", [](const SurfaceIndex& s) { return s.vertices.rows(); })
       .def_property_readonly("n_triangles", [](const SurfaceIndex& s) { return s.triangles.rows(); })
       .def_property_readonly("boundary",
-                             [](const SurfaceIndex& s) {
-                               py::array_t<bool> b(py::ssize_t(s.boundary.size()));
-                               for (size_t i = 0; i < s.boundary.size(); ++i) b.mutable_at(py::ssize_t(i)) = s.boundary[i];
-                               return b;
-                             },
+                             [](const SurfaceIndex& s) { return bool_array(s.boundary); },
                              "Per vertex: on an edge used by one triangle.")
       .def_property_readonly("normals", [](const SurfaceIndex& s) { return give(RowMatrixXd(s.normals)); })
       .def(
@@ -851,9 +851,7 @@ PYBIND11_MODULE(_native, m) {
           py::gil_scoped_release nogil;
           r = nonrigid_icp(v, t, scan, lv, lp, o);
         }
-        const py::ssize_t n = r.residuals.size();
-        py::array_t<bool> mask(n);
-        for (py::ssize_t i = 0; i < n; ++i) mask.mutable_at(i) = r.inlier[size_t(i)];
+        py::array_t<bool> mask = bool_array(r.inlier);
         py::list reports;
         for (const auto& st : r.stages) {
           py::dict d;

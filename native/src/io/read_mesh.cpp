@@ -22,18 +22,6 @@ namespace {
 
 using namespace OpenMesh;
 
-// Bytes outside printable ASCII, escaped, so that an error message quoting a
-// file's content is valid UTF-8 for Python.
-std::string printable(const std::string& s) {
-  static const char* hex = "0123456789abcdef";
-  std::string out;
-  for (unsigned char c : s) {
-    if (c >= 0x20 && c < 0x7f) out += char(c);
-    else if (c == '\t') out += ' ';
-    else out += std::string("\\x") + hex[c >> 4] + hex[c & 15];
-  }
-  return out;
-}
 
 
 // Collects exactly what the file says, in file order: no halfedge structure,

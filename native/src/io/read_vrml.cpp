@@ -15,17 +15,6 @@
 namespace facetensor {
 namespace {
 
-// Bytes outside printable ASCII, escaped, so that a message quoting the file is valid UTF-8.
-std::string printable(const std::string& s) {
-  static const char* hex = "0123456789abcdef";
-  std::string out;
-  for (unsigned char c : s) {
-    if (c >= 0x20 && c < 0x7f) out += char(c);
-    else if (c == '\t') out += ' ';
-    else out += std::string("\\x") + hex[c >> 4] + hex[c & 15];
-  }
-  return out;
-}
 
 enum class Tok { End, Word, Open, Close, OpenList, CloseList, String };
 

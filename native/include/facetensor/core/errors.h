@@ -19,4 +19,17 @@ struct FileError : std::runtime_error {
   bool missing;
 };
 
+// Bytes outside printable ASCII, escaped (\xNN), so that a message quoting a file's content is
+// valid UTF-8 for Python.
+inline std::string printable(const std::string& s) {
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (unsigned char c : s) {
+    if (c >= 0x20 && c < 0x7f) out += char(c);
+    else if (c == '\t') out += ' ';
+    else out += std::string("\\x") + hex[c >> 4] + hex[c & 15];
+  }
+  return out;
+}
+
 }  // namespace facetensor
