@@ -218,3 +218,13 @@ def test_crop_around_landmarks_and_the_43_landmark_set(model, template):
         register_scan(scan.mesh, template, None, RegistrationOptions(crop_around="landmarks"))
     with pytest.raises(ValueError, match="no landmark set"):
         register_scan(scan.mesh, template, pts, landmark_set="set99")
+
+
+def test_native_failures_name_the_scan(scan, template):
+    # a rejection distance nothing survives: the native step's error, named after the scan file
+    far = Mesh(scan.mesh.vertices + [500.0, 0, 0], scan.mesh.face_indices, scan.mesh.face_offsets,
+               source="far_away.ply")
+    lm = template.landmarks["ibug68"]
+    with pytest.raises(ValueError, match="far_away.ply: "):
+        register_scan(far, template, template.mesh.vertices[lm],  # landmarks 5 m from the scan
+                      RegistrationOptions(units="cm", crop_radius=0))

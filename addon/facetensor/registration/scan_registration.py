@@ -156,6 +156,15 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
     start (too little overlap)."""
     o = (options or RegistrationOptions()).validate()
     where = scan.source or "the scan"
+    try:
+        return _register(scan, template, scan_landmarks, o, landmark_set, where)
+    except ValueError as e:  # the native steps' messages, named after the scan
+        if str(e).startswith(where):
+            raise
+        raise ValueError(f"{where}: {e}") from e
+
+
+def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registration:
     times: Dict[str, float] = {}
     clock = time.perf_counter()
 
@@ -236,7 +245,7 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
         keep = np.linalg.norm(V - centre, axis=1) <= radius * pose["s"]
         if keep.sum() < 0.5 * len(V) and keep.sum() < len(tV) // 4:
             raise ValueError(f"{where}: only {int(keep.sum())} scan vertices lie within the crop radius "
-                             f"({radius:.3g} cm) of the template's nose tip; is the pose right?")
+                             f"({radius:.3g} cm) of the crop centre ({o.crop_around}); is the pose right?")
         if not keep.all():
             keep_face = keep[T].all(1)
             new_index = np.cumsum(keep) - 1
