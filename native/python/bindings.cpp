@@ -879,7 +879,7 @@ PYBIND11_MODULE(_native, m) {
       py::arg("stages") = py::none(), py::arg("gamma") = 1.0, py::arg("tolerance") = 0.02,
       py::arg("reject_distance") = std::numeric_limits<double>::infinity(),
       py::arg("reject_factor") = std::numeric_limits<double>::infinity(), py::arg("reject_angle") = 60.0,
-      py::arg("reject_boundary") = true, py::arg("neighbours") = 3, py::arg("threads") = 1,
+      py::arg("reject_boundary") = true, py::arg("neighbours") = 1, py::arg("threads") = 1,
       py::arg("refactor_fraction") = 0.05, py::arg("solver") = "iterative", py::arg("cg_tolerance") = 3e-3,
       "Optimal-step non-rigid ICP (Amberg 2007) of a rigidly aligned template (n x 3, m x 3 triangles) onto "
       "a Surface. stages: (stiffness, landmark_weight, max_iterations) from stiff to soft (None: the default "
@@ -930,7 +930,7 @@ PYBIND11_MODULE(_native, m) {
       py::arg("iterations") = 12, py::arg("regularisation_start") = 1.0, py::arg("regularisation_end") = 1e-3,
       py::arg("landmark_weight") = 1.0, py::arg("with_scale") = true, py::arg("max_points") = 3000,
       py::arg("reject_distance") = std::numeric_limits<double>::infinity(), py::arg("reject_factor") = 3.0,
-      py::arg("reject_angle") = 60.0, py::arg("reject_boundary") = true, py::arg("neighbours") = 3,
+      py::arg("reject_angle") = 60.0, py::arg("reject_boundary") = true, py::arg("neighbours") = 1,
       py::arg("threads") = 1,
       "Model-based ICP: a similarity pose and coefficients c (prior sd per shape) so that s R (mean + basis^T c) "
       "+ t fits the Surface (basis: k x 3n float32). dict of coefficients, R, s, t, model_vertices (model frame), "

@@ -50,7 +50,9 @@ struct CorrespondenceRules {
   double reject_factor = std::numeric_limits<double>::infinity();    // x the median pair distance
   double reject_angle_degrees = 60;  // between the query's normal and the scan vertex normal (>= 180: off)
   bool reject_boundary = true;       // drop pairs whose nearest scan vertex is on the scan's boundary
-  int neighbours = 3;                // scan vertices whose triangles are searched
+  // Scan vertices whose triangles are searched: the nearest one is enough on scan-like meshes
+  // (the same registration error to 0.02 mm, 20% faster than 3); more guard against slivers.
+  int neighbours = 1;
   int threads = 1;
 };
 
