@@ -21,7 +21,7 @@ Peer: trimesh.registration.nricp_amberg, the same algorithm, from the same start
 the same landmarks: once with its default steps, once with a schedule like ours (our
 stiffness values scaled to trimesh's edge-length-weighted, bounding-box-normalised
 stiffness term, our landmark weights, normal weight 0.5, 5 iterations a stage). Each
-peer run takes about a minute, so each runs once; ours is the median of 3.
+peer run takes about half a minute, so each runs once; ours is the median of 5.
 Error: distance to the ground-truth correspondence per template vertex (mm).
 
 A second row: the full pipeline, register_scan (rigid ICP, the ICT shape-model fit,
@@ -86,11 +86,11 @@ def ours(stages=None):
 
 r = ours()  # also the warm-up
 e_ours = errors(r["vertices"])
-t_ours = median_time(ours, repeat=3, warmup=0)
+t_ours = median_time(ours, repeat=5, warmup=0)
 print(f"ours: {len(r['stages'])} stages, {r['iterations']} iterations, error (mean / p95 mm) {fmt(e_ours)}")
 r_short = ours(SHORT)
 e_short = errors(r_short["vertices"])
-t_short = median_time(lambda: ours(SHORT), repeat=3, warmup=0)
+t_short = median_time(lambda: ours(SHORT), repeat=5, warmup=0)
 print(f"ours, short schedule (8 stages x 3 iterations): {r_short['iterations']} iterations, "
       f"error (mean / p95 mm) {fmt(e_short)}, {t_short * 1e3:.0f} ms")
 
