@@ -22,8 +22,6 @@ namespace {
 
 using namespace OpenMesh;
 
-
-
 // Collects exactly what the file says, in file order: no halfedge structure,
 // so non-manifold faces neither fail nor duplicate vertices.
 class ArrayImporter final : public IO::BaseImporter {
@@ -197,7 +195,6 @@ void check_obj_counts(const std::string& path, size_t n_vertices, size_t n_faces
                      " face lines, but " + std::to_string(n_vertices) + " vertices and " +
                      std::to_string(n_faces) + " faces could be read");
 }
-
 
 std::string head_of(const std::string& path, size_t n) {
   std::ifstream in(path, std::ios::binary);

@@ -15,7 +15,6 @@
 namespace facetensor {
 namespace {
 
-
 enum class Tok { End, Word, Open, Close, OpenList, CloseList, String };
 
 struct Token {
