@@ -67,6 +67,7 @@ def test_landmarks_found_beside_scans(tmp_path):
     mesh_file(tmp_path, "S0001_HA04.ply")
     (tmp_path / "S0001_HA04.ljson").write_text("{}")
     (tmp_path / "S0001_HA04.csv").write_text("1\n2\n")  # .ljson comes first
+    (tmp_path / "S0001_HA04.bnd").write_text("0 0 0\n" * 83)  # after the 3D point files
     mesh_file(tmp_path, "S0002_HA04.obj")
     (tmp_path / "S0002_HA04.pts").write_text("")
     mesh_file(tmp_path, "S0003_HA04.obj")

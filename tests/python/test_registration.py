@@ -112,7 +112,10 @@ def dataset_folder(tmp_path_factory, model, template):
         s = simulate_scan(subject_face(model, template, 10 + i // 2, smile),
                           corruption_presets(8000)["holes_noise"], seed=i)
         write_mesh(folder / f"{name}.ply", s.mesh)
-        np.savetxt(folder / f"{name}.csv", s.to_scan(s.template.vertices[lm]), delimiter=",")  # true positions
+        if name == "S0002_NE00":  # BU-3DFE's 83 points only: registered without landmarks
+            (folder / f"{name}.bnd").write_text("".join("1 2 3\n" for _ in range(83)))
+        else:
+            np.savetxt(folder / f"{name}.csv", s.to_scan(s.template.vertices[lm]), delimiter=",")  # true positions
     (folder / "S0003_NE00.ply").write_text("ply\nformat ascii 1.0\nelement vertex 3\n")  # truncated
     return folder
 
@@ -123,6 +126,8 @@ def check_set(result, n_ok=3):
     assert result.expressions == ["HA", "NE", "NE"] and result.levels == [4, 0, 0]  # sorted by name
     assert len(result.failed) == 1 and "S0003_NE00.ply" in result.failed[0][0]
     assert np.isfinite(result.faces).all()
+    # the .bnd beside S0002_NE00 cannot be used (83 BU-3DFE points): registered without, and said so
+    assert "not used" in result.reports[2].get("landmarks_skipped", "")
     # the same subject's two scans agree away from the mouth far better than two subjects do
     same = np.linalg.norm(result.faces[0] - result.faces[1], axis=1)
     other = np.linalg.norm(result.faces[0] - result.faces[2], axis=1)

@@ -19,7 +19,9 @@ from ..data import facs
 from ..data.bu3dfe_names import parse_face_name
 
 MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")  # what read_mesh reads
-LANDMARK_EXTENSIONS = (".bnd", ".ljson", ".pts", ".csv", ".json")    # searched beside a scan, in this order
+# Searched beside a scan, in this order: 3D point files the registration can use first, then
+# BU-3DFE's .bnd (83 points) and iBUG's 2D .pts, kept as the record's landmarks for other uses.
+LANDMARK_EXTENSIONS = (".ljson", ".csv", ".json", ".bnd", ".pts")
 UNITS = ("mm", "cm", "m")
 MANIFEST_NAMES = ("manifest.csv", "manifest.json")
 MANIFEST_FORMAT = "facetensor-dataset"

@@ -14,7 +14,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -104,6 +104,7 @@ class RegisteredSet:
 # --- the worker side ------------------------------------------------------------------
 
 _WORKER: Dict[str, object] = {}
+UNUSABLE_LANDMARKS = (".bnd", ".pts")  # found beside scans, but not 68 3D iBUG points
 
 
 def _init_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
@@ -129,12 +130,19 @@ def register_record(record, template: Optional[RegistrationTemplate] = None,
     try:
         tmpl = _worker_template(template)
         scan = read_mesh(record.path)
-        lm = read_scan_landmarks(record.landmarks_path, scan.vertices) if record.landmarks_path else None
+        lm, skipped = None, None
+        if record.landmarks_path:
+            if record.landmarks_path.lower().endswith(UNUSABLE_LANDMARKS):
+                skipped = (f"{record.landmarks_path}: not used (BU-3DFE's 83 .bnd points and 2D .pts points "
+                           f"have no template vertices); registered without landmarks")
+            else:
+                lm = read_scan_landmarks(record.landmarks_path, scan.vertices)
         opts = options or RegistrationOptions()
-        units = record.units
-        if units and opts.units is None:
-            opts = RegistrationOptions(**{**opts.__dict__, "units": units})
+        if record.units and opts.units is None:
+            opts = replace(opts, units=record.units)
         r = register_scan(scan, tmpl, lm, opts)
+        if skipped:
+            r.report["landmarks_skipped"] = skipped
         return {"normalised": r.normalised.astype(np.float32), "residual_mm": r.residuals_mm.astype(np.float32),
                 "report": r.report}
     except (ValueError, OSError) as e:
