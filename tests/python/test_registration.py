@@ -233,3 +233,16 @@ def test_native_failures_name_the_scan(scan, template):
     with pytest.raises(ValueError, match="far_away.ply: "):
         register_scan(far, template, template.mesh.vertices[lm],  # landmarks 5 m from the scan
                       RegistrationOptions(units="cm", crop_radius=0))
+
+
+def test_landmark_free_registration_of_a_scan_in_any_orientation(model, template):
+    """Without landmarks, a scan turned far from the template's orientation (more than 90
+    degrees) still registers: the starts cover the 24 axis-aligned orientations."""
+    from dataclasses import replace
+    params = replace(corruption_presets(SCAN_VERTICES)["holes_noise"], max_rotation_deg=180)
+    scan = simulate_scan(subject_face(model, template, 9), params, seed=0)
+    angle = np.degrees(np.arccos(np.clip((np.trace(scan.rotation) - 1) / 2, -1, 1)))
+    assert angle > 90, angle  # the case the near-identity starts alone got wrong
+    r = register_scan(scan.mesh, template, options=RegistrationOptions(units="cm"))
+    err, _ = correspondence_error_mm(r.vertices, scan)
+    assert err.mean() < 1.0, err.mean()

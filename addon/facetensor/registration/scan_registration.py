@@ -115,21 +115,36 @@ def _rotation(axis: int, degrees: float) -> np.ndarray:
     return R
 
 
+def _axis_rotations() -> List[np.ndarray]:
+    """The 24 rotations that map the coordinate axes onto themselves, the identity first."""
+    out = []
+    for perm in ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)):
+        for signs in np.ndindex(2, 2, 2):
+            R = np.zeros((3, 3))
+            R[range(3), perm] = [1 - 2 * b for b in signs]
+            if np.linalg.det(R) > 0:
+                out.append(R)
+    return out
+
+
 def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List[Dict]]:
-    """The best rigid ICP (with scale) over starting orientations: the identity and
-    +-30 degrees about each axis, each with the template's centroid and RMS size moved
+    """The best rigid ICP (with scale) over starting orientations: the identity,
+    +-30 degrees about each axis and the other 23 axis-aligned rotations, each with
+    the template's centroid and RMS size moved
     onto the scan's. Best: the lowest inlier RMS over scale among starts keeping half the points
     at a scale within 2x of the size ratio."""
     tc = template_V.mean(0)
     size = lambda X: np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
     s0 = size(scan_V) / size(template_V) if options.with_scale else 1.0
-    starts = [np.eye(3)] + [_rotation(a, d) for a in range(3) for d in (-30, 30)]
-    sample = template_V[:: max(1, len(template_V) // 1500)]  # the trials only rank the starts
+    # Near the template's own orientation (scans usually face the same way), then the 23 other
+    # axis-aligned orientations (a scan lying on its side or upside down).
+    starts = [np.eye(3)] + [_rotation(a, d) for a in range(3) for d in (-30, 30)] + _axis_rotations()[1:]
+    sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
     tried = []
     for R0 in starts:
         t0 = scan_V.mean(0) - s0 * R0 @ tc
         try:
-            r = _native.rigid_icp(sample, scan_V, scan_N, R0, t0, s0, max_iterations=20,
+            r = _native.rigid_icp(sample, scan_V, scan_N, R0, t0, s0, max_iterations=15,
                                   reject_factor=options.reject_factor, with_scale=options.with_scale,
                                   threads=options.threads)
         except ValueError:
@@ -224,7 +239,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p["rms"] * MM_PER_CM)}
     else:
         pose, tried = _landmark_free_pose(tV, V, surf0.normals, o)
-        report["initial_pose"] = {"method": "landmark-free: best of rigid ICP from 7 orientations",
+        report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {len(tried)} orientations",
                                   "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
                                              for c in tried]}
     lap("initial_pose")
