@@ -163,7 +163,8 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     ``template``: default the ICT face; it goes to each worker once. ``workers``:
     local processes (default: the number of cores; 1 runs in this process).
     ``scheduler``: a Dask scheduler address ("tcp://host:8786"), or ``client``:
-    a dask.distributed Client; then the scans run on that cluster instead.
+    a dask.distributed Client; then the scans run on that cluster instead (its
+    workers must import facetensor and read the scan paths).
     ``progress(done, total, file, error)`` is called as each scan finishes."""
     records = list(records)
     if not records:
@@ -184,8 +185,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
         n = (os.cpu_count() or 1) if workers is None else int(workers)
         if n < 1:
             raise ValueError(f"register_dataset: workers={workers} must be >= 1")
-        if n == 1:
-            _init_worker(template, 1)
+        if n == 1:  # in this process, with its own BLAS threads
             for i, rec in enumerate(records):
                 finished(i, register_record(rec, template, options), i + 1)
         else:
