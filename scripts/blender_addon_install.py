@@ -3,7 +3,12 @@
 Shared by the Blender tests and the demo: an extension on Blender 4.2+, a
 legacy add-on before. Returns the package's import name.
 """
+import glob
+import os
+
 import bpy
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def install(zip_path: str) -> str:
@@ -19,3 +24,11 @@ def install(zip_path: str) -> str:
     if result != {"FINISHED"}:
         raise RuntimeError(f"installing {zip_path} failed: {result}")
     return name
+
+
+def install_built() -> str:
+    """Install the newest dist/facetensor-*.zip (from `make build`); its import name."""
+    zips = sorted(glob.glob(os.path.join(ROOT, "dist", "facetensor-*.zip")))
+    if not zips:
+        raise SystemExit("no dist/facetensor-*.zip: run `make build`")
+    return install(zips[-1])

@@ -9,7 +9,6 @@ saves out/demo.blend and renders out/demo.png, a strip at several intensities
 (Cycles on the CPU).
 """
 import argparse
-import glob
 import importlib
 import os
 import sys
@@ -21,7 +20,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from blender_addon_install import install  # noqa: E402
+from blender_addon_install import install_built  # noqa: E402
 from blender_studio import dress, frame, render_tile, save_grid  # noqa: E402
 
 STRIP_INTENSITIES = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -107,10 +106,7 @@ def main():
     args = parse()
     args.out = os.path.abspath(args.out)
     os.makedirs(args.out, exist_ok=True)
-    zips = sorted(glob.glob(os.path.join(ROOT, "dist", "facetensor-*.zip")))
-    if not zips:
-        raise SystemExit("no dist/facetensor-*.zip: run `make build`")
-    ft = install(zips[-1])
+    ft = install_built()
     scene, head, prop = build_scene(ft, args)
     render_strip(scene, head, prop, args)
 

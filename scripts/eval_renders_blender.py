@@ -12,7 +12,6 @@ grid says). faces.npz (loaded without pickle): ``names``, and per name
 ``<name>__labels`` (k,) for the log. The scene's look is scripts/blender_studio.py's, as in the demo.
 """
 import argparse
-import glob
 import os
 import sys
 import time
@@ -23,7 +22,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from blender_addon_install import install  # noqa: E402
+from blender_addon_install import install_built  # noqa: E402
 from blender_studio import dress, frame, render_tile, save_grid  # noqa: E402
 
 DISTANCE = 0.55   # metres from the face area's centre: forehead to chin fill the frame
@@ -94,10 +93,7 @@ def render_strip(scene, head, cam, name, faces, rows, cols, labels, args):
 def main():
     args = parse()
     args.out = os.path.abspath(args.out)
-    zips = sorted(glob.glob(os.path.join(ROOT, "dist", "facetensor-*.zip")))
-    if not zips:
-        raise SystemExit("no dist/facetensor-*.zip: run `make build`")
-    install(zips[-1])
+    install_built()
     strips = load_strips(args.faces)
     scene, head, cam = build_scene(args.template, args)
     for name, (faces, rows, cols, labels) in strips.items():

@@ -9,7 +9,6 @@ registered set OUT.npz (for `python -m facetensor train-*`), and with --blend sa
 with one object per registered face (residual attributes, report property).
 """
 import argparse
-import glob
 import importlib
 import os
 import sys
@@ -19,7 +18,7 @@ import bpy
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from blender_addon_install import install  # noqa: E402
+from blender_addon_install import install_built  # noqa: E402
 
 
 def main():
@@ -32,10 +31,7 @@ def main():
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--units", choices=["mm", "cm", "m"], default=None)
     args = ap.parse_args(argv)
-    zips = sorted(glob.glob(os.path.join(ROOT, "dist", "facetensor-*.zip")))
-    if not zips:
-        raise SystemExit("no dist/facetensor-*.zip: run `python3 build_addon.py` first")
-    ft = install(zips[-1])
+    ft = install_built()
     registration = importlib.import_module(ft + ".blender.registration")
     bpy.ops.wm.read_homefile(use_empty=True)
     objects = registration.register_dataset_objects(os.path.abspath(args.data), os.path.abspath(args.out),

@@ -18,7 +18,6 @@ picture only, the saved file keeps them aligned.
 Prints the registration report (JSON) on a line starting with ``report:``.
 """
 import argparse
-import glob
 import importlib
 import json
 import math
@@ -33,7 +32,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from blender_addon_install import install  # noqa: E402
+from blender_addon_install import install_built  # noqa: E402
 from blender_studio import dress  # noqa: E402
 
 
@@ -133,10 +132,7 @@ def render(scene, scan, before, result, args):
 
 def main():
     args = parse()
-    zips = sorted(glob.glob(os.path.join(ROOT, "dist", "facetensor-*.zip")))
-    if not zips:
-        raise SystemExit("no dist/facetensor-*.zip: run `make build`")
-    ft = install(zips[-1])
+    ft = install_built()
     registration = importlib.import_module(ft + ".blender.registration")
 
     bpy.ops.wm.read_homefile(use_empty=True)
