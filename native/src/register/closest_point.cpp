@@ -135,6 +135,20 @@ void check_rules(const CorrespondenceRules& o, const char* where) {
   if (o.threads < 1) throw InputError(w + ": threads must be >= 1");
 }
 
+void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<const RowMatrixXd>& points,
+                     Eigen::Index n, const char* where) {
+  const std::string w(where);
+  const size_t L = vertices.size();
+  if (points.rows() != Eigen::Index(L) || (L > 0 && points.cols() != 3))
+    throw InputError(w + ": " + std::to_string(L) + " landmark vertices but " + std::to_string(points.rows()) + " x " +
+                     std::to_string(points.cols()) + " landmark points (need L x 3)");
+  for (size_t l = 0; l < L; ++l)
+    if (vertices[l] < 0 || vertices[l] >= n)
+      throw InputError(w + ": landmark " + std::to_string(l) + " is template vertex " + std::to_string(vertices[l]) +
+                       ", outside [0, " + std::to_string(n) + ")");
+  if (L > 0) require_finite(points, w + ": the landmark points");
+}
+
 Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& V,
                                   const Eigen::Ref<const RowMatrixXd>& normals, const CorrespondenceRules& o,
                                   ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch) {

@@ -11,17 +11,6 @@
 
 namespace facetensor {
 
-namespace {
-
-RowMatrixXd posed(const Similarity& T, const RowMatrixXd& Y) {
-  RowMatrixXd P(Y.rows(), 3);
-  const Eigen::Matrix3d A = T.s * T.R;
-  for (Eigen::Index i = 0; i < Y.rows(); ++i) P.row(i) = (A * Y.row(i).transpose() + T.t).transpose();
-  return P;
-}
-
-}  // namespace
-
 ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const Eigen::Ref<const RowMatrixXf>& basis,
                               const Eigen::Ref<const Eigen::VectorXd>& sd,
                               const Eigen::Ref<const TriangleIndices>& F, const SurfaceIndex& scan,
@@ -39,15 +28,8 @@ ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const E
   for (Eigen::Index j = 0; j < k; ++j)
     if (!(sd(j) > 0) || !std::isfinite(sd(j)))
       throw InputError("fit_shape_model: prior sd " + std::to_string(j) + " must be > 0");
+  check_landmarks(landmark_vertices, landmark_points, n, "fit_shape_model");
   const size_t L = landmark_vertices.size();
-  if (landmark_points.rows() != Eigen::Index(L) || (L > 0 && landmark_points.cols() != 3))
-    throw InputError("fit_shape_model: " + std::to_string(L) + " landmark vertices but " +
-                     std::to_string(landmark_points.rows()) + " landmark points");
-  for (size_t l = 0; l < L; ++l)
-    if (landmark_vertices[l] < 0 || landmark_vertices[l] >= n)
-      throw InputError("fit_shape_model: landmark " + std::to_string(l) + " is vertex " +
-                       std::to_string(landmark_vertices[l]) + ", outside [0, " + std::to_string(n) + ")");
-  if (L > 0) require_finite(landmark_points, "fit_shape_model: the landmark points");
   if (o.iterations < 1) throw InputError("fit_shape_model: iterations must be >= 1");
   if (!(o.regularisation_start > 0) || !(o.regularisation_end > 0))
     throw InputError("fit_shape_model: the regularisation must be > 0");
@@ -78,7 +60,7 @@ ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const E
     const RowMatrixXd normals_all = vertex_normals(Y, F);
     RowMatrixXd normals(ns, 3);
     for (Eigen::Index r = 0; r < ns; ++r) normals.row(r) = (out.pose.R * normals_all.row(sample[size_t(r)]).transpose()).transpose();
-    const RowMatrixXd P = posed(out.pose, Ys);
+    const RowMatrixXd P = apply(out.pose, Ys);
     const Eigen::Index count = find_correspondences(scan, P, normals, o.rules, cp, keep, scratch);
     if (count < 4)
       throw InputError("fit_shape_model: only " + std::to_string(count) + " pairs survive the rejection at iteration " +
@@ -141,7 +123,7 @@ ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const E
     ++out.iterations;
   }
   out.model_vertices = Y;
-  out.vertices = posed(out.pose, Y);
+  out.vertices = apply(out.pose, Y);
   return out;
 }
 

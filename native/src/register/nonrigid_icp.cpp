@@ -190,16 +190,8 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
   const std::vector<NonrigidStage> stages = o.stages.empty() ? default_nonrigid_stages() : o.stages;
   check_options(o, stages);
   const Eigen::Index n = V0.rows();
+  check_landmarks(landmark_vertices, landmark_points, n, "nonrigid_icp");
   const size_t L = landmark_vertices.size();
-  if (landmark_points.rows() != Eigen::Index(L) || (L > 0 && landmark_points.cols() != 3))
-    throw InputError("nonrigid_icp: " + std::to_string(L) + " landmark vertices but " +
-                     std::to_string(landmark_points.rows()) + " x " + std::to_string(landmark_points.cols()) +
-                     " landmark points (need L x 3)");
-  for (size_t l = 0; l < L; ++l)
-    if (landmark_vertices[l] < 0 || landmark_vertices[l] >= n)
-      throw InputError("nonrigid_icp: landmark " + std::to_string(l) + " is template vertex " +
-                       std::to_string(landmark_vertices[l]) + ", outside [0, " + std::to_string(n) + ")");
-  if (L > 0) require_finite(landmark_points, "nonrigid_icp: the landmark points");
 
   // Unique edges (a > b) of the template, and its mean edge length for the tolerance.
   std::vector<std::pair<int, int>> edges;

@@ -8,6 +8,14 @@
 
 namespace facetensor {
 
+RowMatrixXd apply(const Similarity& T, const Eigen::Ref<const RowMatrixXd>& X) {
+  // A plain loop: an n x 3 by 3 x 3 product is not worth a BLAS call (nor its threads).
+  const Eigen::Matrix3d A = T.s * T.R;
+  RowMatrixXd P(X.rows(), 3);
+  for (Eigen::Index i = 0; i < X.rows(); ++i) P.row(i) = (A * X.row(i).transpose() + T.t).transpose();
+  return P;
+}
+
 Similarity procrustes(const Eigen::Ref<const RowMatrixXd>& src, const Eigen::Ref<const RowMatrixXd>& dst,
                       bool with_scale) {
   if (src.cols() != 3 || dst.cols() != 3 || src.rows() != dst.rows())

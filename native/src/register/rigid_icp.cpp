@@ -46,14 +46,6 @@ void check_points(const Eigen::Ref<const RowMatrixXd>& X, const std::string& wha
   require_finite(X, what);
 }
 
-RowMatrixXd apply(const Similarity& T, const Eigen::Ref<const RowMatrixXd>& X) {
-  // A plain loop: an n x 3 by 3 x 3 product is not worth a BLAS call (nor its threads).
-  const Eigen::Matrix3d A = T.s * T.R;
-  RowMatrixXd P(X.rows(), 3);
-  for (Eigen::Index i = 0; i < X.rows(); ++i) P.row(i) = (A * X.row(i).transpose() + T.t).transpose();
-  return P;
-}
-
 // Marks the pairs kept by the rules; returns their count.
 Eigen::Index select_pairs(const Neighbours& nn, const Eigen::Ref<const RowMatrixXd>& target_normals,
                           const Eigen::Ref<const RowMatrixXd>& source_normals, const Similarity& T,

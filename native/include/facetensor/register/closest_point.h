@@ -59,6 +59,11 @@ struct CorrespondenceRules {
 // Throws InputError for rules out of range (where names the caller).
 void check_rules(const CorrespondenceRules& rules, const char* where);
 
+// Landmark pairs of a registration: L template vertex indices in [0, n) and L x 3 finite points on
+// the scan (L may be 0). Throws InputError naming where and the first bad landmark.
+void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<const RowMatrixXd>& points,
+                     Eigen::Index n, const char* where);
+
 // The closest scan points to the rows of points (with their unit normals, n x 3) into cp, and which
 // pairs the rules keep; returns the kept count. scratch: reusable memory.
 Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& points,

@@ -14,6 +14,9 @@ struct Similarity {
   Eigen::Vector3d apply(const Eigen::Vector3d& p) const { return s * R * p + t; }
 };
 
+// s R x + t for every row x of X (n x 3).
+RowMatrixXd apply(const Similarity& T, const Eigen::Ref<const RowMatrixXd>& X);
+
 // src, dst: L x 3, L >= 3 points, not all collinear. with_scale false fixes s = 1.
 Similarity procrustes(const Eigen::Ref<const RowMatrixXd>& src, const Eigen::Ref<const RowMatrixXd>& dst,
                       bool with_scale = true);
