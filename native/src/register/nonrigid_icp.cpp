@@ -237,6 +237,7 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
   RowMatrixXd rhs(4 * n, 3);
   const Eigen::Index need = 4;  // points in general position fix one affine map
 
+  Eigen::Index matched = -1;  // >= 0: cp and keep hold V's correspondences (that many kept)
   for (const NonrigidStage& stage : stages) {
     NonrigidStageReport report;
     report.stiffness = stage.stiffness;
@@ -244,8 +245,10 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
     const double a2 = stage.stiffness * stage.stiffness, b2 = report.landmark_weight * report.landmark_weight;
     std::vector<bool> factored;  // the inlier set of the current factorisation
     for (int it = 0; it < stage.max_iterations; ++it) {
-      const RowMatrixXd normals = vertex_normals(V, F);
-      const Eigen::Index count = find_correspondences(scan, V, normals, o.rules, cp, keep, scratch);
+      // The correspondences of V: the previous stage's report found them already at a stage's start.
+      const Eigen::Index count =
+          matched >= 0 ? matched : find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+      matched = -1;  // V moves below
       if (count + Eigen::Index(b2 > 0 ? L : 0) < need)
         throw InputError("nonrigid_icp: only " + std::to_string(count) + " correspondences survive the rejection at " +
                          "stiffness " + std::to_string(stage.stiffness) +
@@ -318,8 +321,7 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
       if (move < o.tolerance * mean_edge) break;
     }
     // The stage's fit, at its final vertices.
-    const RowMatrixXd normals = vertex_normals(V, F);
-    report.inliers = find_correspondences(scan, V, normals, o.rules, cp, keep, scratch);
+    report.inliers = matched = find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
     double sum = 0;
     for (Eigen::Index i = 0; i < n; ++i)
       if (keep[size_t(i)]) sum += cp.distances(i) * cp.distances(i);
