@@ -231,14 +231,13 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
 
     tV = template.mesh.vertices
     tT = template.triangles()
-    surf0 = _native.Surface(V, T)
     # 3. Initial pose.
     if len(lm_idx) >= 4:
         p = _native.procrustes(tV[lm_idx], lm_pts, o.with_scale)
         pose = {"R": p["R"], "t": p["t"], "s": p["s"]}
         report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p["rms"] * MM_PER_CM)}
     else:
-        pose, tried = _landmark_free_pose(tV, V, surf0.normals, o)
+        pose, tried = _landmark_free_pose(tV, V, _native.vertex_normals(V, T), o)
         report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {len(tried)} orientations",
                                   "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
                                              for c in tried]}
@@ -265,11 +264,10 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
             keep_face = keep[T].all(1)
             new_index = np.cumsum(keep) - 1
             V, T = V[keep], new_index[T[keep_face]].astype(np.int32)
-            surf0 = None
         report["crop"] = {"around": o.crop_around, "radius_cm": radius, "removed_vertices": int((~keep).sum())}
     if len(T) == 0:
         raise ValueError(f"{where}: no scan triangle is left after cleaning and cropping")
-    surf = surf0 if surf0 is not None else _native.Surface(V, T)
+    surf = _native.Surface(V, T)  # once, on the cropped scan
     lap("crop")
 
     # 5. Rigid ICP.
