@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import types
 from dataclasses import replace
 from typing import Optional
 
@@ -30,8 +29,6 @@ from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
 from .. import registration as _register
 from .objects import mesh_to_object
-
-
 
 RESIDUAL_ATTRIBUTE = "ft_residual_mm"
 COLOR_ATTRIBUTE = "ft_residual"

@@ -19,8 +19,8 @@ per-vertex residuals in mm, and a report (JSON-ready) of every step.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
-from typing import Dict, List, Optional, Sequence, Tuple
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
