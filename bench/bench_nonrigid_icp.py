@@ -39,7 +39,7 @@ from common import median_time, report  # noqa: E402
 
 from facetensor import _native  # noqa: E402
 from facetensor.data import ict as ictmod  # noqa: E402
-from facetensor.preprocess.scan_simulator import (  # noqa: E402
+from facetensor_lab.scan_simulator import (  # noqa: E402
     corruption_presets, correspondence_error_mm, error_summary, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
 

@@ -226,7 +226,7 @@ def make_data(folder):
     from common import ict_folder
 
     from facetensor.data.ict import load_ict
-    from facetensor.data.simulate import simulate
+    from facetensor_lab.simulate import simulate
     from facetensor.model.asm import fit_pca
 
     faces = simulate(load_ict(ict_folder()), n_subjects=100, crop="face")

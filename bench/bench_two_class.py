@@ -9,7 +9,7 @@ import numpy as np
 from common import ict_folder, median_time, report
 
 from facetensor.data.ict import load_ict
-from facetensor.data.simulate import simulate
+from facetensor_lab.simulate import simulate
 from facetensor.model.two_class import fit_two_class
 
 faces = simulate(load_ict(ict_folder()), n_subjects=40, expressions=["HA"], levels=(4,))

@@ -35,7 +35,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 
-from facetensor import evaluation as ev  # noqa: E402
+from facetensor_lab import evaluation as ev  # noqa: E402
 from facetensor.data import facs  # noqa: E402
 
 FACE_AREA = "face"
@@ -79,7 +79,7 @@ def say(text):
 
 
 def table_stage(ict, args, timings):
-    from facetensor.data.simulate import simulate
+    from facetensor_lab.simulate import simulate
 
     t0 = time.perf_counter()
     codes = facs.EMOTIONS if args.expressions is None else ev.expression_codes(args.expressions)
@@ -187,7 +187,7 @@ def landmark_strips(full, train, test):
 
 
 def render_stage(ict, train, test, args, timings):
-    from facetensor.data.simulate import simulate
+    from facetensor_lab.simulate import simulate
     from facetensor.io.mesh import write_mesh
 
     t0 = time.perf_counter()

@@ -41,7 +41,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 
 from facetensor import _native  # noqa: E402
-from facetensor.preprocess.scan_simulator import (  # noqa: E402
+from facetensor_lab.scan_simulator import (  # noqa: E402
     corruption_presets, correspondence_error_mm, error_summary, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
 

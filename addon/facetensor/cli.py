@@ -18,7 +18,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .data import facs
-from .evaluation import two_class_report
+from facetensor_lab.evaluation import two_class_report
 from .model import load_model
 from .model.asm import ShapeModel, fit_asm
 from .model.tensor import TensorModel, fit_tensor
@@ -83,7 +83,7 @@ def train_two_class(argv: Sequence[str]) -> int:
 def _written_set(path: str, train_subjects: Optional[int], default_fraction: float = 1.0):
     """A written data set (a folder from ``simulate``, or a registered set .npz from ``register``),
     its training subjects (the first N) and the held-out rest."""
-    from .data.simulate import load_written
+    from facetensor_lab.simulate import load_written
 
     if str(path).lower().endswith(".npz"):
         from .registration.batch import RegisteredSet
@@ -206,7 +206,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 0 if argv else 2
     cmd, rest = argv[0], argv[1:]
     if cmd == "simulate":
-        from .data.simulate import main as simulate_main
+        from facetensor_lab.simulate import main as simulate_main
         return simulate_main(rest)
     if cmd not in commands:
         print(f"unknown command {cmd!r}\n{__doc__}", file=sys.stderr)

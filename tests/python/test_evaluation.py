@@ -9,9 +9,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from facetensor import evaluation as ev
+from facetensor_lab import evaluation as ev
 from facetensor.data.ict import load_ict
-from facetensor.data.simulate import simulate
+from facetensor_lab.simulate import simulate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 EMOTIONS = ("HA", "SU")

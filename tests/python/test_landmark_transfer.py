@@ -5,7 +5,7 @@ import pytest
 from facetensor import _native
 from facetensor.data.ict import load_ict
 from facetensor.data.landmark_sets import LANDMARK_SETS, RIM_ANCHORS, SET_33, SET_43, landmark_indices
-from facetensor.data.simulate import simulate
+from facetensor_lab.simulate import simulate
 from facetensor.synthesise.landmark_transfer import LandmarkTransfer, dense_transfer_field
 
 from ..data_paths import shared_data

@@ -10,7 +10,7 @@ import pytest
 
 from facetensor.data import facs
 from facetensor.data import ict as ictmod
-from facetensor.data import simulate as sim
+from facetensor_lab import simulate as sim
 
 from ..data_paths import ict_folder
 

@@ -5,7 +5,7 @@ import pytest
 
 from facetensor.data import facs
 from facetensor.data.ict import load_ict
-from facetensor.data.simulate import simulate
+from facetensor_lab.simulate import simulate
 from facetensor.model.tensor import TensorModel, fit_tensor
 
 from ..native.reference import pca as ref_pca

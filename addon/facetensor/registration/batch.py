@@ -55,7 +55,7 @@ class RegisteredSet:
     def face_set(self, source: str = ""):
         """The faces as the models' input (``facetensor.data.simulate.SimulatedSet``, without the
         simulation's weights; ``params['simulated']`` False): ``select``, ``vertices``, labels."""
-        from ..data.simulate import SimulatedSet
+        from facetensor_lab.simulate import SimulatedSet
         subjects = list(dict.fromkeys(self.subjects))
         return SimulatedSet(vertices=self.faces, subject=np.array(self.subjects), expression=np.array(self.expressions),
                             level=np.array(self.levels, np.int64), subjects=subjects,

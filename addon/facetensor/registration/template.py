@@ -76,6 +76,6 @@ def ict_template(model=None, n_vertices: Optional[int] = None, n_identity: Optio
         idx = np.asarray(landmark_indices(name), np.int64)
         if idx.max() < n:
             landmarks[f"set{name}"] = idx
-    from ..preprocess.scan_simulator import NOSE_TIP
+    from facetensor_lab.scan_simulator import NOSE_TIP
     return RegistrationTemplate(mesh, landmarks, NOSE_TIP if NOSE_TIP < n else 0, basis, sd, "cm",
                                 f"ICT face ({n} vertices, {ni} identity + {ne} expression shapes)")

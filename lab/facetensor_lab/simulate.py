@@ -38,8 +38,8 @@ from typing import Iterable, List, Optional, Sequence, Union
 
 import numpy as np
 
-from . import facs
-from .ict import ICTModel, REGIONS, load_ict
+from facetensor.data import facs
+from facetensor.data.ict import ICTModel, REGIONS, load_ict
 
 FORMAT_NAME = "facetensor-simulated-bu3dfe"
 FORMAT_VERSION = 1
@@ -345,7 +345,7 @@ def _prepare_folder(folder, overwrite: bool) -> Path:
 
 
 def _write_meshes(ss: SimulatedSet, folder: Path, format: str) -> List[tuple]:
-    from ..io.mesh import write_mesh  # needs the native core
+    from facetensor.io.mesh import write_mesh  # needs the native core
 
     if format not in ("ply", "obj"):
         raise ValueError(f"format must be 'ply' or 'obj', not {format!r}")
@@ -429,7 +429,7 @@ def write_simulated(ict: ICTModel, folder: Union[str, os.PathLike], n_subjects: 
 # --- reading back ------------------------------------------------------------------
 
 def _reader():
-    from ..io import mesh as meshio  # needs the native core
+    from facetensor.io import mesh as meshio  # needs the native core
 
     read_any = getattr(meshio, "read_mesh", None)
 

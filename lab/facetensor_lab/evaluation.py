@@ -100,7 +100,7 @@ class LabelledFaces:
         """From anything with ``vertices``, ``subject``, ``expression`` and ``level`` (a SimulatedSet)."""
         if isinstance(data, cls):
             return data
-        from .model.inputs import faces_array, labels_array
+        from facetensor.model.inputs import faces_array, labels_array
         v = faces_array(data.vertices)
         n = v.shape[0]
         s, e = labels_array(data.subject, n, "subject labels"), labels_array(data.expression, n, "expression labels")
@@ -151,8 +151,8 @@ class Training:
     def tensor(self):
         """The tensor model of the training faces (neutral + the emotions, the levels), fitted once."""
         if "tensor" not in self.cache:
-            from .data import facs
-            from .model.tensor import fit_tensor
+            from facetensor.data import facs
+            from facetensor.model.tensor import fit_tensor
             keep = np.isin(self.faces.subject, self.subjects) & (
                 (self.faces.expression == NEUTRAL_CODE)
                 | (np.isin(self.faces.expression, self.emotions) & np.isin(self.faces.level, self.levels)))
@@ -187,7 +187,7 @@ def register(method: Method) -> Method:
 
 
 def _expression_name(code: str) -> str:
-    from .data import facs
+    from facetensor.data import facs
     return facs.EXPRESSIONS[code]
 
 
@@ -206,7 +206,7 @@ def _fit_mean_displacement(training: Training):
 
 
 def _fit_two_class(training: Training):
-    from .model.two_class import fit_two_class
+    from facetensor.model.two_class import fit_two_class
     f = training.faces
     models, positions = {}, {}
     for e in training.emotions:
@@ -299,7 +299,7 @@ def _mean_source(training: Training):
 
 def _landmark_fit(landmarks: str, anchors=None):
     def fit(training: Training):
-        from .synthesise.landmark_transfer import LandmarkTransfer
+        from facetensor.synthesise.landmark_transfer import LandmarkTransfer
         src_neutral, src_expr = _mean_source(training)
         transfer = _per_face(lambda x: LandmarkTransfer(x, landmarks, anchors=anchors))
 
@@ -314,7 +314,7 @@ def _landmark_fit(landmarks: str, anchors=None):
 
 
 def _fit_dense_transfer(training: Training):
-    from .synthesise.landmark_transfer import dense_transfer_field
+    from facetensor.synthesise.landmark_transfer import dense_transfer_field
     src_neutral, src_expr = _mean_source(training)
 
     def predict(neutrals, code, level):
@@ -324,7 +324,7 @@ def _fit_dense_transfer(training: Training):
 
 
 def _fit_deformation_transfer(training: Training):
-    from .synthesise.landmark_transfer import DeformationTransfer
+    from facetensor.synthesise.landmark_transfer import DeformationTransfer
     if training.faces.triangles is None:
         raise ValueError("deformation transfer needs the faces' topology (a data set with a mesh)")
     src_neutral, src_expr = _mean_source(training)
@@ -440,7 +440,7 @@ def split_subjects(subjects, n_train: int):
 def expression_codes(expressions) -> tuple:
     """BU-3DFE codes of emotions given as codes or names ("HA", "happiness"); ValueError on
     anything else, and on the neutral (the methods start from it)."""
-    from .data import facs
+    from facetensor.data import facs
     by_name = {v: k for k, v in facs.EXPRESSIONS.items()}
     out = []
     for e in expressions:
@@ -457,7 +457,7 @@ def expression_codes(expressions) -> tuple:
 
 
 def _check_codes(emotions, data: LabelledFaces):
-    from .data import facs
+    from facetensor.data import facs
     present = [c for c in facs.EXPRESSIONS if c != NEUTRAL_CODE and c in set(data.expression.tolist())]
     if emotions is None:
         if not present:

@@ -34,7 +34,7 @@ from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ..io.mesh import Mesh
+from facetensor.io.mesh import Mesh
 
 NOSE_TIP = 4857  # ICT vertex of the pronasale (Multi-PIE 30), docs/landmarks.md
 EYE_LANDMARKS = ((36, 37, 38, 39, 40, 41), (42, 43, 44, 45, 46, 47))  # Multi-PIE 68, 0-based
@@ -408,7 +408,7 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
     ``landmarks68`` (default the ICT's Multi-PIE 68) locate the eye and nostril holes;
     ``nose_tip`` centres the crop.  Same template, parameters and seed: same scan.
     """
-    from ..data.ict import LANDMARKS68
+    from facetensor.data.ict import LANDMARKS68
 
     if not isinstance(template, Mesh):
         raise ValueError(f"template must be a facetensor Mesh, not {type(template).__name__}")
@@ -614,7 +614,7 @@ def _params_json(params: ScanParams) -> str:
 def write_scan(scan: SimulatedScan, mesh_path: Union[str, os.PathLike],
                truth_path: Optional[Union[str, os.PathLike]] = None) -> None:
     """Write the scan mesh (.ply or .obj, by its ending) and, if asked, its truth (.npz)."""
-    from ..io.mesh import write_mesh
+    from facetensor.io.mesh import write_mesh
     write_mesh(mesh_path, scan.mesh)
     if truth_path is not None:
         write_truth(scan, truth_path)
