@@ -35,9 +35,9 @@ test-blender:  # the same tests in the Blender binary (Debian's 3.4)
 
 demo: build
 	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
-	PYTHONPATH=addon $(PYTHON) -m facetensor simulate --out $(OUT)/simulated --subjects $(DEMO_SUBJECTS) \
+	PYTHONPATH=addon:lab $(PYTHON) -m facetensor simulate --out $(OUT)/simulated --subjects $(DEMO_SUBJECTS) \
 	    --expressions HA --overwrite
-	PYTHONPATH=addon $(PYTHON) -m facetensor train-two-class --data $(OUT)/simulated --classes NE HA \
+	PYTHONPATH=addon:lab $(PYTHON) -m facetensor train-two-class --data $(OUT)/simulated --classes NE HA \
 	    --levels 4 --train-subjects $(DEMO_TRAIN) --out $(OUT)/happiness.npz
 	tmp=$$(mktemp -d) && BLENDER_USER_CONFIG=$$tmp/config BLENDER_USER_SCRIPTS=$$tmp/scripts \
 	    BLENDER_USER_EXTENSIONS=$$tmp/extensions $(BLENDER) -b --factory-startup --python-exit-code 1 \
@@ -53,7 +53,7 @@ EVAL_SEED ?= 0
 .PHONY: eval
 eval: build
 	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
-	PYTHONPATH=addon $(PYTHON) scripts/eval.py --subjects $(EVAL_SUBJECTS) --train $(EVAL_TRAIN) \
+	PYTHONPATH=addon:lab $(PYTHON) scripts/eval.py --subjects $(EVAL_SUBJECTS) --train $(EVAL_TRAIN) \
 	    --seed $(EVAL_SEED) --out $(OUT)/eval --blender $(BLENDER)
 
 # Registration on simulated raw scans (docs/registration.md): correspondence error in mm per kind
@@ -63,7 +63,7 @@ JAMES ?= $(abspath $(CURDIR)/../shared/data/scans/james)
 .PHONY: eval-registration
 eval-registration: build
 	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
-	PYTHONPATH=addon $(PYTHON) scripts/eval_registration.py --subjects $(REG_SUBJECTS) --seed $(EVAL_SEED) \
+	PYTHONPATH=addon:lab $(PYTHON) scripts/eval_registration.py --subjects $(REG_SUBJECTS) --seed $(EVAL_SEED) \
 	    --out $(OUT)/registration
 	@# the real james scan: registered, reported, rendered (scan | template before | result) to PNG
 	@test -f "$(JAMES)/james.obj" || { echo "james scan not found at $(JAMES): see README, Data"; exit 1; }
@@ -77,7 +77,7 @@ eval-registration: build
 # set on these machines for old OpenBLAS builds, slow a current one: unset for the runs only.
 bench: build
 	@bash scripts/install_deps.sh --bench
-	env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE PYTHONPATH=$(CURDIR)/addon $(PYTHON) bench/run_all.py
+	env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE PYTHONPATH=$(CURDIR)/addon:$(CURDIR)/lab $(PYTHON) bench/run_all.py
 
 clean:
 	rm -rf build dist $(OUT) addon/facetensor/_native*.so addon/facetensor/lib*.so*

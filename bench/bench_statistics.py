@@ -21,7 +21,7 @@ inputs are loaded) is printed against the float64 data matrix (2,500 x 28,227 x 
 Synthesis from a model: medians over many calls, after the one-off costs, which are
 printed too.
 
-    env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE PYTHONPATH=addon python3 bench/bench_statistics.py
+    env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE PYTHONPATH=addon:lab python3 bench/bench_statistics.py
         [--repeat 3] [--peer-repeat 1] [--no-peers]
 """
 import argparse

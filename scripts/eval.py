@@ -1,6 +1,6 @@
 """`make eval`: the paper's claims as numbers, on the SIMULATED expression set.
 
-    PYTHONPATH=addon python3 scripts/eval.py [--subjects 100] [--train 80] [--seed 0] [--out out/eval]
+    PYTHONPATH=addon:lab python3 scripts/eval.py [--subjects 100] [--train 80] [--seed 0] [--out out/eval]
 
 Simulates the BU-3DFE twin (face area, vertices 0-9408), trains every method
 of ``facetensor.evaluation.METHODS`` on the first ``--train`` subjects and,
@@ -33,7 +33,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path.insert(0, os.path.join(ROOT, "addon"))
+sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
 from facetensor_lab import evaluation as ev  # noqa: E402
 from facetensor.data import facs  # noqa: E402

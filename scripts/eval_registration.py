@@ -1,6 +1,6 @@
 """`make eval-registration`: correspondence error (mm) of scan registration, per kind of corruption.
 
-    PYTHONPATH=addon python3 scripts/eval_registration.py [--subjects 4] [--seed 0] [--out out/registration]
+    PYTHONPATH=addon:lab python3 scripts/eval_registration.py [--subjects 4] [--seed 0] [--out out/registration]
         [--kinds clean holes_noise ...] [--methods nicp landmarks no-landmarks reduced]
 
 For each kind of corruption (``corruption_presets()``) and each of ``--subjects``
@@ -38,7 +38,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path.insert(0, os.path.join(ROOT, "addon"))
+sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
 from facetensor import _native  # noqa: E402
 from facetensor_lab.scan_simulator import (  # noqa: E402

@@ -207,7 +207,7 @@ def test_mode_grouping_tells_subject_modes_from_expression_modes():
 
 
 def test_eval_script_help_and_argument_errors():
-    env = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "addon"))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]))
     script = os.path.join(ROOT, "scripts", "eval.py")
     out = subprocess.run([sys.executable, script, "--help"], capture_output=True, text=True, env=env)
     assert out.returncode == 0
