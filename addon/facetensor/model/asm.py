@@ -13,9 +13,9 @@ import numpy as np
 from .. import _native
 from . import model_file
 from .inputs import faces_array, sample_matrix
+from .limits import LIMIT_SD
 
 KIND = "asm"
-LIMIT_SD = 3.0
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import numpy as np
 from .. import _native
 from . import model_file
 from .inputs import faces_array, labels_array, sample_matrix
+from .limits import LIMIT_SD
 
 KIND = "two_class_direction"
 
@@ -54,8 +55,8 @@ class TwoClassModel:
     @property
     def control_range(self) -> tuple[float, float]:
         """The paper's limits, class 0 mean - 3 sd to class 1 mean + 3 sd, in control units."""
-        return (-3.0 * self.class_sds[0] / self.separation,
-                1.0 + 3.0 * self.class_sds[1] / self.separation)
+        return (-LIMIT_SD * self.class_sds[0] / self.separation,
+                1.0 + LIMIT_SD * self.class_sds[1] / self.separation)
 
     def project(self, faces: np.ndarray) -> np.ndarray:
         """Control-unit coordinate of each face (…, n, 3): 0 at class 0's mean, 1 at class 1's."""
