@@ -15,6 +15,7 @@ runs = [
     [sys.executable, script("bench_two_class.py")],
     [sys.executable, script("bench_statistics.py")],  # BU-3DFE size, peers in their own processes: minutes
     [sys.executable, script("bench_landmark_transfer.py")],
+    [sys.executable, script("bench_nearest_neighbours.py")],
     [sys.executable, script("bench_rigid_icp.py")],
     [sys.executable, script("bench_nonrigid_icp.py")],  # trimesh's nricp_amberg runs twice: about 2 minutes
     [sys.executable, script("bench_shape_keys.py")],  # Blender as a module (bpy 5.0)

@@ -1,6 +1,5 @@
 """The native mesh reader and writers, against the ICT OBJ and hand-made bad files."""
 import os
-import time
 
 import numpy as np
 import pytest
@@ -32,9 +31,7 @@ def reference_obj(path):
 
 
 def test_reads_ict_obj_as_the_file_says(neutral_path):
-    start = time.perf_counter()
     mesh = read_mesh(neutral_path)
-    elapsed = time.perf_counter() - start
     V, VT, fi, ft, sizes = reference_obj(neutral_path)
     assert mesh.vertices.shape == (26719, 3) and mesh.vertices.dtype == np.float64
     assert mesh.n_faces == 26384
@@ -43,7 +40,6 @@ def test_reads_ict_obj_as_the_file_says(neutral_path):
     np.testing.assert_array_equal(mesh.face_indices, fi)
     np.testing.assert_array_equal(mesh.face_sizes(), sizes)
     np.testing.assert_allclose(mesh.uvs, VT[ft], atol=1e-6)
-    assert elapsed < 5.0  # a sanity bound only; the speed figure lives in bench/
 
 
 def test_triangulate_keeps_area_and_uvs(neutral_path):

@@ -1,6 +1,5 @@
 """The kd-tree nearest neighbours, vertex normals and rigid point-to-plane ICP (issue 4's rigid step)."""
 import os
-import time
 
 import numpy as np
 import pytest
@@ -73,17 +72,6 @@ def test_kd_tree_radius_threads_and_small_sets():
     # Fewer points than k: the rest is -1 / inf.
     idx, dist = _native.NearestNeighbours(points[:2]).query(queries[:3], k=3)
     assert (idx[:, 2] == -1).all() and np.isinf(dist[:, 2]).all() and (idx[:, :2] >= 0).all()
-
-
-def test_kd_tree_speed():
-    rng = np.random.default_rng(0)
-    points, queries = rng.random((30000, 3)), rng.random((10000, 3))
-    best = np.inf
-    for _ in range(3):
-        start = time.perf_counter()
-        _native.NearestNeighbours(points).query(queries)
-        best = min(best, time.perf_counter() - start)
-    assert best < 0.05, f"build over 30,000 + 10,000 queries took {best * 1e3:.1f} ms"  # about 10 ms here
 
 
 def test_kd_tree_bad_input():
