@@ -40,8 +40,9 @@ from common import median_time, report  # noqa: E402
 from facetensor import _native  # noqa: E402
 from facetensor.data import ict as ictmod  # noqa: E402
 from facetensor_lab.scan_simulator import (  # noqa: E402
-    corruption_presets, correspondence_error_mm, error_summary, simulate_scan)
+    corruption_presets, correspondence_error_mm, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
+from facetensor.units import mm_summary  # noqa: E402
 
 TARGET = 3.0  # s
 
@@ -64,7 +65,7 @@ n_scan = len(scan_V)
 
 
 def errors(vertices):
-    return error_summary(correspondence_error_mm(vertices, scan)[0])
+    return mm_summary(correspondence_error_mm(vertices, scan)[0])
 
 
 def fmt(e):

@@ -42,8 +42,9 @@ sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
 from facetensor import _native  # noqa: E402
 from facetensor_lab.scan_simulator import (  # noqa: E402
-    corruption_presets, correspondence_error_mm, error_summary, simulate_scan)
+    corruption_presets, correspondence_error_mm, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
+from facetensor.units import mm_summary  # noqa: E402
 
 METHODS = {
     "nicp": "NICP only",
@@ -156,7 +157,7 @@ def run(args, model, timings):
                        "expression": " ".join(f"{k}={w:.2f}" for k, w in weights.items()),
                        "scan_vertices": scan.mesh.n_vertices}
                 if X is not None:
-                    row.update(error_summary(correspondence_error_mm(X, scan)[0]))
+                    row.update(mm_summary(correspondence_error_mm(X, scan)[0]))
                 rows.append(row)
                 summary = (f"mean {row['mean']:.3f} p95 {row['p95']:.3f} mm" if error is None
                            else f"FAILED: {error}")

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
+from ..units import UNITS
 from .. import registration as _register
 from .objects import mesh_to_object
 
@@ -34,7 +35,6 @@ RESIDUAL_ATTRIBUTE = "ft_residual_mm"
 COLOR_ATTRIBUTE = "ft_residual"
 REPORT_PROPERTY = "facetensor_registration"
 RESIDUAL_RED_MM = 2.0  # residuals at or above this are fully red
-UNITS = ("mm", "cm", "m")
 
 _template = None
 

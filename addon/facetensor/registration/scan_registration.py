@@ -27,9 +27,10 @@ import numpy as np
 from .. import _native
 from ..io.mesh import Mesh
 from .template import RegistrationTemplate
+from ..units import MM_PER, mm_summary, to_mm
 from .units import units_of
 
-MM_PER_CM = 10.0
+MM_PER_CM = MM_PER["cm"]
 
 
 @dataclass(frozen=True)
@@ -96,11 +97,7 @@ class Registration:
 
 
 def _mm_summary(values_cm: np.ndarray) -> Dict[str, float]:
-    v = np.asarray(values_cm, np.float64) * MM_PER_CM
-    if v.size == 0:
-        return {"n": 0}
-    return {"mean": float(v.mean()), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
-            "max": float(v.max()), "n": int(v.size)}
+    return mm_summary(to_mm(values_cm, "cm"))
 
 
 def _posed(R, s, t, X):

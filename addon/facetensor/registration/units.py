@@ -13,7 +13,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-CM_PER = {"mm": 0.1, "cm": 1.0, "m": 100.0}
+from ..units import CM_PER
 _EYE_CORNERS_CM = 9.5  # iBUG 36-45, adult faces (anthropometric tables: 8.5-10.5 cm)
 _RMS_RADIUS_CM = 8.0   # face scans: 5-10 cm; whole heads about 10-12
 
