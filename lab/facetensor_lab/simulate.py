@@ -21,37 +21,33 @@ and in ``_style`` / ``_au_weights`` below.
 
 Command line::
 
-    python -m facetensor.data.simulate --out DIR [--subjects N] [--seed S]
+    python -m facetensor_lab.simulate --out DIR [--subjects N] [--seed S]
         [--crop face|narrow] [--format ply|obj] [--ict PATH]
 """
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import os
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Iterable, List, Optional, Sequence, Union
 
 import numpy as np
 
 from facetensor.data import facs
+from facetensor.data.face_set import (MANIFEST, PARAMS_JSON, WEIGHTS_NPZ, FaceSet, prepare_folder,
+                                      write_index, write_meshes)
 from facetensor.data.ict import ICTModel, REGIONS, load_ict
 
 FORMAT_NAME = "facetensor-simulated-bu3dfe"
-FORMAT_VERSION = 1
-MANIFEST = "manifest.csv"
-PARAMS_JSON = "simulation.json"
-WEIGHTS_NPZ = "weights.npz"
-MANIFEST_COLUMNS = ("subject", "expression", "level", "path")
+FORMAT_VERSION = 2  # 2: manifest.csv in the data-set schema (file, subject, expression, level, units)
 
 SIMULATED_NOTE = (
     "SIMULATED data: every face is a linear combination of the ICT Face Model Light's "
     "identity and expression shapes (built by USC ICT from light-stage scans of real "
-    "people), composed by facetensor.data.simulate. No face is a real scan, and the "
+    "people), composed by facetensor_lab.simulate. No face is a real scan, and the "
     "dependence of expression style on identity is an assumption of the simulation.")
 
 # --- the generator's constants (documented in docs/simulated-dataset.md) ------
@@ -115,125 +111,6 @@ def subject_id(k: int) -> str:
     return f"S{k + 1:04d}"
 
 
-@dataclass
-class SimulatedSet:
-    """Faces in correspondence plus their labels: the hand-off to the models.
-
-    ``vertices`` float32 (n_faces, n_vertices, 3), centimetres; ``subject``,
-    ``expression`` (str arrays, BU-3DFE codes), ``level`` (int, 0 for
-    neutral) and ``subject_index`` (into ``subjects``) per face;
-    ``identity_weights`` (n_subjects, n_identity); ``au_weights`` float32
-    (n_faces, n_au, 2) left/right weights of the AUs ``au_names``;
-    ``shape_weights`` float32 (n_faces, n_shapes) the ICT expression weights
-    of ``shape_names`` actually used; ``style`` per-subject arrays
-    (``log_gain``, ``asymmetry`` (n_subjects, n_au), ``ramp_exponent``);
-    ``mesh`` the template (the ICT neutral, cropped); ``params`` how it was
-    made.  Sets read back by ``load_written`` may lack the weights (None).
-    """
-
-    vertices: Optional[np.ndarray]
-    subject: np.ndarray
-    expression: np.ndarray
-    level: np.ndarray
-    subjects: List[str]
-    subject_index: np.ndarray
-    identity_weights: Optional[np.ndarray]
-    au_names: List[str]
-    au_weights: Optional[np.ndarray]
-    shape_names: List[str]
-    shape_weights: Optional[np.ndarray]
-    mesh: object
-    params: dict = field(default_factory=dict)
-    style: dict = field(default_factory=dict)
-
-    def __len__(self) -> int:
-        return int(self.subject.shape[0])
-
-    @property
-    def n_faces(self) -> int:
-        return len(self)
-
-    @property
-    def n_vertices(self) -> int:
-        return int(self.mesh.n_vertices)
-
-    def __repr__(self) -> str:
-        return (f"SimulatedSet({len(self)} faces, {len(self.subjects)} subjects, "
-                f"{self.n_vertices} vertices, SIMULATED)")
-
-    def names(self) -> List[str]:
-        """BU-3DFE-style names: ``S0001_HA04``, neutral ``S0001_NE00``."""
-        return [f"{s}_{e}{int(l):02d}" for s, e, l in zip(self.subject, self.expression, self.level)]
-
-    def select(self, expression=None, level=None, subjects=None) -> np.ndarray:
-        """Indices of the faces matching all the given criteria, in order.
-
-        Each criterion is one value or several: ``expression`` codes
-        (``"HA"``), ``level`` ints, ``subjects`` ids (``"S0001"``) or
-        subject indices (ints).
-        """
-        keep = np.ones(len(self), bool)
-        if expression is not None:
-            codes = [expression] if isinstance(expression, str) else list(expression)
-            unknown = [c for c in codes if c not in facs.EXPRESSIONS]
-            if unknown:
-                raise KeyError(f"unknown expression codes {unknown}; known: "
-                               f"{', '.join(facs.EXPRESSIONS)}")
-            keep &= np.isin(self.expression, codes)
-        if level is not None:
-            levels = [level] if np.ndim(level) == 0 else list(level)
-            keep &= np.isin(self.level, levels)
-        if subjects is not None:
-            subs = [subjects] if isinstance(subjects, (str, int, np.integer)) else list(subjects)
-            ids = []
-            for s in subs:
-                if isinstance(s, (int, np.integer)):
-                    if not 0 <= s < len(self.subjects):
-                        raise IndexError(f"subject index {s} outside 0..{len(self.subjects) - 1}")
-                    ids.append(self.subjects[s])
-                elif s in self.subjects:
-                    ids.append(s)
-                else:
-                    raise KeyError(f"no subject {s!r} in this set")
-            keep &= np.isin(self.subject, ids)
-        return np.flatnonzero(keep)
-
-    def subset(self, indices) -> "SimulatedSet":
-        """The faces ``indices`` (e.g. from ``select``), as a new set."""
-        idx = np.asarray(indices)
-        if idx.dtype == bool:
-            idx = np.flatnonzero(idx)
-        used = sorted(set(self.subject_index[idx].tolist()))
-        remap = {old: new for new, old in enumerate(used)}
-
-        def rows(a, i):
-            return None if a is None else a[i]
-
-        return replace(
-            self,
-            vertices=rows(self.vertices, idx),
-            subject=self.subject[idx], expression=self.expression[idx], level=self.level[idx],
-            subjects=[self.subjects[i] for i in used],
-            subject_index=np.array([remap[i] for i in self.subject_index[idx].tolist()], np.int64),
-            identity_weights=rows(self.identity_weights, used),
-            au_weights=rows(self.au_weights, idx), shape_weights=rows(self.shape_weights, idx),
-            style={k: v[used] for k, v in self.style.items()},
-            params=dict(self.params),
-        )
-
-    def write(self, folder: Union[str, os.PathLike], format: str = "ply",
-              overwrite: bool = False) -> Path:
-        """Write one mesh per face, ``manifest.csv``, ``simulation.json`` and
-        ``weights.npz`` into ``folder``; returns the manifest's path.
-
-        Meshes go to ``<folder>/<subject>/<name>.<format>`` (``ply``: binary,
-        no UVs; ``obj``: text with UVs, about 2.5 MB per full head).
-        """
-        folder = _prepare_folder(folder, overwrite)
-        rows = _write_meshes(self, folder, format)
-        return _write_index(folder, self, rows, format)
-
-
 # --- simulation ----------------------------------------------------------------
 
 def _check_args(expressions, levels, crop, n_subjects, seed):
@@ -257,7 +134,7 @@ def _check_args(expressions, levels, crop, n_subjects, seed):
 def simulate(ict: ICTModel, n_subjects: int = 100, seed: int = 0,
              expressions: Sequence[str] = facs.EMOTIONS,
              levels: Sequence[int] = facs.LEVELS,
-             crop: Optional[str] = None) -> SimulatedSet:
+             crop: Optional[str] = None) -> FaceSet:
     """The simulated BU-3DFE twin, in memory.
 
     Per subject: neutral (level 0), then each of ``expressions`` (BU-3DFE
@@ -271,7 +148,7 @@ def simulate(ict: ICTModel, n_subjects: int = 100, seed: int = 0,
 
 
 def _simulate(ict: ICTModel, ks: Iterable[int], seed: int, expressions, levels, crop,
-              n_subjects: Optional[int] = None) -> SimulatedSet:
+              n_subjects: Optional[int] = None) -> FaceSet:
     ks = list(ks)
     n_total = len(ks) if n_subjects is None else n_subjects
     expressions, levels = _check_args(expressions, levels, crop, n_total, seed)
@@ -320,7 +197,7 @@ def _simulate(ict: ICTModel, ks: Iterable[int], seed: int, expressions, levels, 
             "prototypes": {e: dict(facs.EMOTION_PROTOTYPES[e]) for e in facs.EMOTIONS},
         },
     }
-    return SimulatedSet(
+    return FaceSet(
         vertices=vertices,
         subject=np.array([subjects[i] for i in subject_index], dtype="<U5").reshape(F),
         expression=np.array([e for _ in ks for e, _l in plan], dtype="<U2").reshape(F),
@@ -335,55 +212,7 @@ def _simulate(ict: ICTModel, ks: Iterable[int], seed: int, expressions, levels, 
 
 # --- writing ---------------------------------------------------------------------
 
-def _prepare_folder(folder, overwrite: bool) -> Path:
-    folder = Path(os.fspath(folder))
-    if (folder / MANIFEST).exists() and not overwrite:
-        raise FileExistsError(f"{folder / MANIFEST} exists; pass overwrite=True (--overwrite) "
-                              f"to write over it")
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
-
-
-def _write_meshes(ss: SimulatedSet, folder: Path, format: str) -> List[tuple]:
-    from facetensor.io.mesh import write_mesh  # needs the native core
-
-    if format not in ("ply", "obj"):
-        raise ValueError(f"format must be 'ply' or 'obj', not {format!r}")
-    if ss.vertices is None:
-        raise ValueError("this set has no vertices to write")
-    rows = []
-    for i, name in enumerate(ss.names()):
-        rel = f"{ss.subject[i]}/{name}.{format}"
-        path = folder / rel
-        path.parent.mkdir(exist_ok=True)
-        write_mesh(path, ss.mesh.with_vertices(ss.vertices[i], source=str(path)))
-        rows.append((str(ss.subject[i]), str(ss.expression[i]), int(ss.level[i]), rel))
-    return rows
-
-
-def _write_index(folder: Path, ss: SimulatedSet, rows, format: str) -> Path:
-    manifest = folder / MANIFEST
-    with open(manifest, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(MANIFEST_COLUMNS)
-        w.writerows(rows)
-    params = dict(ss.params, mesh_format=format, n_faces=len(rows),
-                  manifest=MANIFEST, weights=WEIGHTS_NPZ)
-    with open(folder / PARAMS_JSON, "w", encoding="utf-8") as f:
-        json.dump(params, f, indent=2)
-        f.write("\n")
-    arrays = {
-        "subjects": np.array(ss.subjects, dtype="<U5"),
-        "identity_weights": ss.identity_weights,
-        "au_names": np.array(ss.au_names), "au_weights": ss.au_weights,
-        "shape_names": np.array(ss.shape_names), "shape_weights": ss.shape_weights,
-    }
-    arrays.update({f"style_{k}": v for k, v in ss.style.items()})
-    np.savez(folder / WEIGHTS_NPZ, **{k: v for k, v in arrays.items() if v is not None})
-    return manifest
-
-
-def _concat(parts: List[SimulatedSet]) -> SimulatedSet:
+def _concat(parts: List[FaceSet]) -> FaceSet:
     """The labels and weights of several sets of disjoint subjects (no vertices)."""
     first = parts[0]
     offsets = np.cumsum([0] + [len(p.subjects) for p in parts[:-1]])
@@ -415,153 +244,22 @@ def write_simulated(ict: ICTModel, folder: Union[str, os.PathLike], n_subjects: 
     _check_args(expressions, levels, crop, n_subjects, seed)
     if format not in ("ply", "obj"):
         raise ValueError(f"format must be 'ply' or 'obj', not {format!r}")
-    folder = _prepare_folder(folder, overwrite)
+    folder = prepare_folder(folder, overwrite)
     parts, rows = [], []
     for a in range(0, int(n_subjects), subjects_per_chunk):
         part = _simulate(ict, range(a, min(int(n_subjects), a + subjects_per_chunk)), int(seed),
                          expressions, levels, crop, n_subjects=int(n_subjects))
-        rows += _write_meshes(part, folder, format)
+        rows += write_meshes(part, folder, format)
         part.vertices = None
         parts.append(part)
-    return _write_index(folder, _concat(parts), rows, format)
-
-
-# --- reading back ------------------------------------------------------------------
-
-def _reader():
-    from facetensor.io import mesh as meshio  # needs the native core
-
-    read_any = getattr(meshio, "read_mesh", None)
-
-    def read(path: Path):
-        if read_any is not None:
-            return read_any(path)
-        if path.suffix.lower() == ".obj":
-            return meshio.read_obj(path)
-        raise NotImplementedError(
-            f"{path}: facetensor.io.mesh has no reader for {path.suffix} files yet "
-            f"(only read_obj); write the set with format='obj' to read it back")
-    return read
-
-
-def _read_manifest(manifest: Path) -> List[tuple]:
-    if not manifest.is_file():
-        raise FileNotFoundError(f"{manifest} not found: not a folder written by "
-                                f"facetensor.data.simulate")
-    rows = []
-    with open(manifest, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if header is None or [h.strip() for h in header] != list(MANIFEST_COLUMNS):
-            raise ValueError(f"{manifest}, line 1: header is {header}, expected "
-                             f"{','.join(MANIFEST_COLUMNS)}")
-        for row in reader:
-            line = reader.line_num
-            if not row or all(not c.strip() for c in row):
-                continue
-            where = f"{manifest}, line {line}"
-            if len(row) != len(MANIFEST_COLUMNS):
-                raise ValueError(f"{where}: {len(row)} fields {row}, expected "
-                                 f"{len(MANIFEST_COLUMNS)} ({','.join(MANIFEST_COLUMNS)})")
-            subj, expr, level, rel = (c.strip() for c in row)
-            if not subj:
-                raise ValueError(f"{where}: empty subject")
-            if expr not in facs.EXPRESSIONS:
-                raise ValueError(f"{where}: unknown expression {expr!r}; known: "
-                                 f"{', '.join(facs.EXPRESSIONS)}")
-            try:
-                lv = int(level)
-            except ValueError:
-                raise ValueError(f"{where}: level {level!r} is not an integer") from None
-            if (expr == facs.NEUTRAL) != (lv == 0) or not 0 <= lv <= N_LEVELS:
-                raise ValueError(f"{where}: level {lv} is not valid for {expr} (neutral is 0, "
-                                 f"emotions 1..{N_LEVELS})")
-            if not rel:
-                raise ValueError(f"{where}: empty path")
-            rows.append((subj, expr, lv, rel, line))
-    if not rows:
-        raise ValueError(f"{manifest}: no faces listed")
-    return rows
-
-
-def load_written(folder: Union[str, os.PathLike]) -> SimulatedSet:
-    """Read a folder written by ``SimulatedSet.write`` / the command line back.
-
-    Checks that every listed file exists and has the same vertex count; the
-    errors name the file and the manifest line.  ``mesh`` is the topology of
-    the first file (PLY files carry no UVs).  The weights come from
-    ``weights.npz`` when it is present and matches the manifest.
-    """
-    folder = Path(os.fspath(folder))
-    manifest = folder / MANIFEST
-    rows = _read_manifest(manifest)
-    for subj, expr, lv, rel, line in rows:  # all present before reading any
-        if not (folder / rel).is_file():
-            raise FileNotFoundError(f"{folder / rel} not found (listed on line {line} of "
-                                    f"{manifest})")
-    read = _reader()
-    template = None
-    vertices = None
-    for i, (subj, expr, lv, rel, line) in enumerate(rows):
-        path = folder / rel
-        try:
-            m = read(path)
-        except NotImplementedError:
-            raise
-        except Exception as e:
-            raise ValueError(f"{path} (line {line} of {manifest}): cannot read mesh: {e}") from e
-        if template is None:
-            template = m
-            vertices = np.empty((len(rows), m.n_vertices, 3), np.float32)
-        elif m.n_vertices != template.n_vertices:
-            raise ValueError(f"{path} (line {line} of {manifest}) has {m.n_vertices} vertices, "
-                             f"{template.source or rows[0][3]} has {template.n_vertices}")
-        vertices[i] = m.vertices
-
-    params = {}
-    if (folder / PARAMS_JSON).is_file():
-        with open(folder / PARAMS_JSON, encoding="utf-8") as f:
-            try:
-                params = json.load(f)
-            except json.JSONDecodeError as e:
-                raise ValueError(f"{folder / PARAMS_JSON}: not valid JSON ({e})") from None
-
-    subject = np.array([r[0] for r in rows])
-    subjects = list(dict.fromkeys(subject.tolist()))
-    index = {s: i for i, s in enumerate(subjects)}
-    ss = SimulatedSet(
-        vertices=vertices, subject=subject, expression=np.array([r[1] for r in rows]),
-        level=np.array([r[2] for r in rows], np.int64), subjects=subjects,
-        subject_index=np.array([index[s] for s in subject.tolist()], np.int64),
-        identity_weights=None, au_names=list(AUS), au_weights=None, shape_names=[],
-        shape_weights=None, mesh=template, params=params, style={})
-
-    wpath = folder / WEIGHTS_NPZ
-    if wpath.is_file():
-        with np.load(wpath, allow_pickle=False) as z:
-            w = {k: z[k] for k in z.files}
-        if [str(s) for s in w.get("subjects", [])] != subjects:
-            raise ValueError(f"{wpath}: its subjects do not match {manifest}")
-        for k in ("au_weights", "shape_weights"):
-            if k in w and w[k].shape[0] != len(rows):
-                raise ValueError(f"{wpath}: {k} has {w[k].shape[0]} rows, {manifest} lists "
-                                 f"{len(rows)} faces")
-        ss.identity_weights = w.get("identity_weights")
-        ss.au_weights = w.get("au_weights")
-        ss.shape_weights = w.get("shape_weights")
-        if "au_names" in w:
-            ss.au_names = [str(s) for s in w["au_names"]]
-        if "shape_names" in w:
-            ss.shape_names = [str(s) for s in w["shape_names"]]
-        ss.style = {k[len("style_"):]: v for k, v in w.items() if k.startswith("style_")}
-    return ss
+    return write_index(folder, _concat(parts), rows, format)
 
 
 # --- command line --------------------------------------------------------------------
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m facetensor.data.simulate",
+        prog="python -m facetensor_lab.simulate",
         description="Write the simulated BU-3DFE twin (SIMULATED from the ICT Face Model "
                     "Light, not real scans): one mesh per face plus manifest.csv.")
     ap.add_argument("--out", required=True, help="output folder")

@@ -1,5 +1,5 @@
 """The FACS table (facetensor.data.facs) and the simulated BU-3DFE twin
-(facetensor.data.simulate), on the real ICT data, with few subjects."""
+(facetensor_lab.simulate), on the real ICT data, with few subjects."""
 import csv
 import json
 import os
@@ -10,6 +10,8 @@ import pytest
 
 from facetensor.data import facs
 from facetensor.data import ict as ictmod
+from facetensor.data.face_set import read_face_set
+from facetensor.io.dataset import read_dataset
 from facetensor_lab import simulate as sim
 
 from ..data_paths import ict_folder
@@ -247,15 +249,15 @@ def test_write_and_load_round_trip(tmp_path, model, fmt):
     assert manifest == tmp_path / "set" / "manifest.csv"
     with open(manifest, newline="") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["subject", "expression", "level", "path"]
-    assert rows[1] == ["S0001", "NE", "0", f"S0001/S0001_NE00.{fmt}"]
+    assert rows[0] == ["file", "subject", "expression", "level", "units"]  # read_dataset's schema
+    assert rows[1] == [f"S0001/S0001_NE00.{fmt}", "S0001", "NE", "0", "cm"]
     assert len(rows) == 1 + len(ss)
     params = json.loads((tmp_path / "set" / "simulation.json").read_text())
     assert params["simulated"] is True and params["seed"] == 9 and params["n_subjects"] == 2
     assert params["crop"] == "narrow" and params["mesh_format"] == fmt
     assert params["format_version"] == sim.FORMAT_VERSION and "SIMULATED" in params["note"]
 
-    back = sim.load_written(tmp_path / "set")
+    back = read_face_set(tmp_path / "set")
     assert back.names() == ss.names()
     assert back.vertices.shape == ss.vertices.shape and back.vertices.dtype == np.float32
     np.testing.assert_array_equal(back.vertices, ss.vertices)  # float32 round trip is exact
@@ -282,7 +284,7 @@ def test_chunked_writer_matches_in_memory(tmp_path, model):
     assert (tmp_path / "a/manifest.csv").read_text() == (tmp_path / "b/manifest.csv").read_text()
     assert (json.loads((tmp_path / "a/simulation.json").read_text())
             == json.loads((tmp_path / "b/simulation.json").read_text()))
-    a, b = sim.load_written(tmp_path / "a"), sim.load_written(tmp_path / "b")
+    a, b = read_face_set(tmp_path / "a"), read_face_set(tmp_path / "b")
     np.testing.assert_array_equal(a.vertices, b.vertices)
     np.testing.assert_array_equal(a.au_weights, b.au_weights)
     np.testing.assert_array_equal(a.style["log_gain"], b.style["log_gain"])
@@ -303,22 +305,40 @@ def _edit_manifest(folder, line, new):
 
 
 @pytest.mark.parametrize("bad, message", [
-    ("S0001,HA,high,S0001/S0001_HA01.ply", "level 'high'"),
-    ("S0001,XX,1,S0001/S0001_HA01.ply", "unknown expression 'XX'"),
-    ("S0001,HA,1", "3 fields"),
-    ("S0001,NE,2,S0001/S0001_NE00.ply", "level 2"),
+    ("S0001/S0001_HA01.ply,S0001,HA,high,cm", "bad level 'high'"),
+    ("S0001/S0001_HA01.ply,S0001,XX,1,cm", "unknown expression code 'XX'"),
+    ("S0001/S0001_HA01.ply,S0001,HA,1,cm,7", "more cells than the header has columns"),
+    ("S0001/S0001_NE00.ply,S0001,NE,2,cm", "bad level 2"),
+    ("S0001/S0001_HA01.ply,S0001,HA,1,inch", "unknown units 'inch'"),
 ])
 def test_corrupted_manifest_row(written, bad, message):
     _edit_manifest(written, 3, bad)
     with pytest.raises(ValueError) as e:
-        sim.load_written(written)
-    assert "manifest.csv, line 3" in str(e.value) and message in str(e.value)
+        read_face_set(written)
+    assert "manifest.csv: line 3" in str(e.value) and message in str(e.value)
+
+
+def test_read_dataset_reads_a_written_set(written):
+    """One manifest schema: the data-set reader takes the simulated set's folder as it is."""
+    records = read_dataset(written)
+    back = read_face_set(written)
+    assert [(r.subject, r.expression, r.level) for r in records] == list(zip(back.subject, back.expression,
+                                                                           back.level.tolist()))
+    assert records[0].path == str(written / "S0001" / "S0001_NE00.ply")
+    assert {r.units for r in records} == {"cm"} and all(r.landmarks_path is None for r in records)
+
+
+def test_old_manifest_is_refused_with_the_column_named(written):
+    """Version 1 sets (subject, expression, level, path) are refused, not misread."""
+    _edit_manifest(written, 1, "subject,expression,level,path")
+    with pytest.raises(ValueError, match="line 1: the header needs a 'file' column"):
+        read_face_set(written)
 
 
 def test_missing_mesh_file(written):
     (written / "S0002" / "S0002_SA04.ply").unlink()
     with pytest.raises(FileNotFoundError) as e:
-        sim.load_written(written)
+        read_face_set(written)
     assert "S0002_SA04.ply" in str(e.value) and "manifest.csv" in str(e.value)
 
 
@@ -326,13 +346,13 @@ def test_wrong_vertex_count(written, model):
     from facetensor.io.mesh import write_mesh
     write_mesh(written / "S0001" / "S0001_SA01.ply", model.neutral.crop_prefix(1000))
     with pytest.raises(ValueError) as e:
-        sim.load_written(written)
+        read_face_set(written)
     assert "S0001_SA01.ply" in str(e.value) and "1000" in str(e.value)
 
 
 def test_missing_manifest(tmp_path):
     with pytest.raises(FileNotFoundError, match="manifest.csv"):
-        sim.load_written(tmp_path)
+        read_face_set(tmp_path)
 
 
 def test_command_line(tmp_path, capsys):
@@ -342,7 +362,7 @@ def test_command_line(tmp_path, capsys):
     assert rc == 0
     text = capsys.readouterr().out
     assert "wrote 25 SIMULATED faces" in text and str(out) in text and " s " in text
-    back = sim.load_written(out)
+    back = read_face_set(out)
     assert len(back) == 25 and back.vertices.shape[1] == 6706
     assert sim.main(["--out", str(out), "--subjects", "1", "--ict", str(DATA)]) == 1  # exists
     assert "exists" in capsys.readouterr().err

@@ -3,8 +3,11 @@
 - ``facs``: the BU-3DFE expression codes, FACS action-unit prototypes of the
   six emotions, and the AU -> ICT shape table;
 - ``ict``: the ICT Face Model Light loader (``load_ict``, ``ICTModel``);
-- ``simulate``: the simulated BU-3DFE twin (``simulate``, ``SimulatedSet``,
-  ``load_written``), SIMULATED from the ICT model, not real scans.
+- ``face_set``: faces in correspondence with their labels (``FaceSet``) and
+  the reader of written sets (``read_face_set``).
+
+The simulated BU-3DFE twin is not here: it is in the lab
+(lab/ in a checkout), which is not shipped with the add-on.
 
 Submodules are imported on first use, so importing this package needs
 neither the data nor the native core (reading meshes does).
@@ -18,16 +21,15 @@ _LAZY = {
     "ACTION_UNITS": "facs",
     "ICTModel": "ict", "load_ict": "ict", "find_ict": "ict",
     "FACE_AREA": "ict", "NARROW_FACE": "ict",
-    "SimulatedSet": "simulate", "load_written": "simulate", "write_simulated": "simulate",
+    "FaceSet": "face_set", "read_face_set": "face_set",
 }
 
-# ``simulate`` is the submodule; its function is ``facetensor.data.simulate.simulate``.
-__all__ = sorted(_LAZY) + ["facs", "ict", "simulate"]
+__all__ = sorted(_LAZY) + ["face_set", "facs", "ict"]
 
 
 def __getattr__(name: str):
     if name in _LAZY:
         return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    if name in ("facs", "ict", "simulate"):
+    if name in ("face_set", "facs", "ict"):
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -53,16 +53,15 @@ class RegisteredSet:
         return int(self.faces.shape[1])
 
     def face_set(self, source: str = ""):
-        """The faces as the models' input (``facetensor.data.simulate.SimulatedSet``, without the
-        simulation's weights; ``params['simulated']`` False): ``select``, ``vertices``, labels."""
-        from facetensor_lab.simulate import SimulatedSet
+        """The faces as the models' input (a ``FaceSet``, without a simulation's weights;
+        ``params['simulated']`` False): ``select``, ``vertices``, labels."""
+        from ..data.face_set import FaceSet
         subjects = list(dict.fromkeys(self.subjects))
-        return SimulatedSet(vertices=self.faces, subject=np.array(self.subjects), expression=np.array(self.expressions),
-                            level=np.array(self.levels, np.int64), subjects=subjects,
-                            subject_index=np.array([subjects.index(s) for s in self.subjects], np.int64),
-                            identity_weights=None, au_names=[], au_weights=None, shape_names=[], shape_weights=None,
-                            mesh=self.template_mesh, params={"simulated": False, "registered": True,
-                                                             "template": self.template, "source": source})
+        return FaceSet(vertices=self.faces, subject=np.array(self.subjects), expression=np.array(self.expressions),
+                       level=np.array(self.levels, np.int64), subjects=subjects,
+                       subject_index=np.array([subjects.index(s) for s in self.subjects], np.int64),
+                       mesh=self.template_mesh, params={"simulated": False, "registered": True,
+                                                        "template": self.template, "source": source})
 
     def save(self, path: str | os.PathLike) -> None:
         """A .npz without object arrays (loads with allow_pickle=False): see docs/registration.md."""
