@@ -34,15 +34,16 @@ from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from facetensor.data.landmark_sets import NOSE_TIP
 from facetensor.io.mesh import Mesh
+from facetensor.units import check_units, to_mm
 
-NOSE_TIP = 4857  # ICT vertex of the pronasale (Multi-PIE 30), docs/landmarks.md
 EYE_LANDMARKS = ((36, 37, 38, 39, 40, 41), (42, 43, 44, 45, 46, 47))  # Multi-PIE 68, 0-based
 NOSTRIL_LANDMARKS = (32, 34)  # the two nostril points of the nose bottom (31-35)
 
 TRUTH_FORMAT = "facetensor-simulated-scan-truth"
 TRUTH_VERSION = 1
-SIMULATED_NOTE = ("SIMULATED scan: made by facetensor.preprocess.scan_simulator from a model face "
+SIMULATED_NOTE = ("SIMULATED scan: made by facetensor_lab.scan_simulator from a model face "
                   "(re-tessellated, posed, holed, cropped, spiked, noised); not a real scan.")
 
 # independent random streams, so that switching one corruption on or off does
@@ -575,9 +576,6 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
 
 # --- measurement ------------------------------------------------------------------------
 
-_MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
-
-
 def correspondence_error_mm(predicted: np.ndarray, scan: SimulatedScan, units: str = "cm"):
     """Per-vertex correspondence error in mm over the template vertices that have truth.
 
@@ -585,24 +583,14 @@ def correspondence_error_mm(predicted: np.ndarray, scan: SimulatedScan, units: s
     frame; ``units``: the scan frame's length unit ("cm" as simulated, or "mm", "m").
     Returns (errors (k,) in mm, the template vertex indices (k,) they belong to).
     """
-    if units not in _MM_PER:
-        raise ValueError(f"units={units!r}: use one of {sorted(_MM_PER)}")
+    check_units(units)
     predicted = np.asarray(predicted, np.float64)
     m = scan.template_truth.shape[0]
     if predicted.shape != (m, 3):
         raise ValueError(f"predicted has shape {predicted.shape}; the template needs ({m}, 3)")
     idx = np.flatnonzero(scan.has_truth)
-    err = np.linalg.norm(predicted[idx] - scan.template_truth[idx], axis=1) * _MM_PER[units]
+    err = to_mm(np.linalg.norm(predicted[idx] - scan.template_truth[idx], axis=1), units)
     return err, idx
-
-
-def error_summary(errors_mm: np.ndarray) -> Dict[str, float]:
-    """Mean, median, 95th percentile and max of per-vertex errors (mm)."""
-    e = np.asarray(errors_mm, np.float64)
-    if e.size == 0:
-        raise ValueError("no errors to summarise (no template vertex has truth)")
-    return {"mean": float(e.mean()), "median": float(np.median(e)),
-            "p95": float(np.percentile(e, 95)), "max": float(e.max()), "n": int(e.size)}
 
 
 # --- files --------------------------------------------------------------------------------

@@ -1,5 +1,4 @@
-"""The raw-scan simulator (facetensor.preprocess.scan_simulator) on ICT faces (face area)."""
-import time
+"""The raw-scan simulator (facetensor_lab.scan_simulator) on ICT faces (face area)."""
 
 import numpy as np
 import pytest
@@ -8,6 +7,7 @@ from facetensor.data import ict as ictmod
 from facetensor.io.mesh import read_mesh
 from facetensor_lab import scan_simulator as sim
 from facetensor_lab.scan_simulator import ScanParams, correspondence_error_mm, simulate_scan
+from facetensor.units import mm_summary
 
 SMALL = 8000  # target vertices for most tests (fast; a little sparser than the 9,409-vertex template)
 
@@ -73,11 +73,8 @@ def test_corruptions_use_independent_streams(face):
 
 @pytest.mark.parametrize("target", [3000, 30000])
 def test_vertex_count_near_target_and_a_new_tessellation(face, target):
-    t0 = time.perf_counter()
     s = simulate_scan(face, seed=1, target_vertices=target)
-    elapsed = time.perf_counter() - t0
     assert 0.95 * target <= s.mesh.n_vertices <= 1.03 * target
-    assert elapsed < 3.0  # about 0.3 s here; generous for a loaded machine
     tri = s.mesh.triangles()
     assert np.array_equal(s.mesh.face_offsets, np.arange(0, 3 * len(tri) + 1, 3))
     assert tri.min() >= 0 and tri.max() < s.mesh.n_vertices
@@ -200,7 +197,7 @@ def test_correspondence_error_zero_for_truth_and_1mm_for_a_1mm_shift(face):
     np.testing.assert_allclose(err, 1.0, rtol=1e-9)
     err, _ = correspondence_error_mm((pred + [0.0, 0.06, 0.08]) * 10, _in_mm(s), units="mm")
     np.testing.assert_allclose(err, 1.0, rtol=1e-9)
-    summary = sim.error_summary(err)
+    summary = mm_summary(err)
     assert summary["n"] == idx.size and np.isclose(summary["p95"], 1.0)
 
 

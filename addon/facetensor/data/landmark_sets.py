@@ -22,6 +22,8 @@ class Landmark(NamedTuple):
     reason: str
 
 
+NOSE_TIP = 4857  # ICT vertex of the pronasale (Multi-PIE 30): the registration's crop centre
+
 SET_33 = (
     Landmark("brow_outer_r", 268, "lateral brow: AU2 outer brow raiser, AU4 (Multi-PIE 17)"),
     Landmark("brow_middle_r", 1914, "brow arch: AU1/AU2 raise, AU4 lower (Multi-PIE 19)"),
@@ -37,7 +39,7 @@ SET_33 = (
     Landmark("crows_feet_r", 51, "lateral orbicularis oculi, AU6 crow's feet (x -5.5, y 3.2)"),
     Landmark("crows_feet_l", 2292, "lateral orbicularis oculi, AU6 crow's feet (x 5.5, y 3.2)"),
     Landmark("nasion", 978, "nasion (n), upper nose: AU9 nose wrinkler (Multi-PIE 27)"),
-    Landmark("nose_tip", 4857, "pronasale (prn): anchors the rigid nose (Multi-PIE 30)"),
+    Landmark("nose_tip", NOSE_TIP, "pronasale (prn): anchors the rigid nose (Multi-PIE 30)"),
     Landmark("subnasale", 1147, "subnasale (sn): AU10 upper lip raiser (Multi-PIE 33)"),
     Landmark("alar_r", 1140, "alare (al): AU9/AU11 nose wing (Multi-PIE 31)"),
     Landmark("alar_l", 3360, "alare (al): AU9/AU11 (Multi-PIE 35)"),

@@ -69,13 +69,12 @@ def ict_template(model=None, n_vertices: Optional[int] = None, n_identity: Optio
     parts = [model.identity_deltas[:ni, :n].reshape(ni, 3 * n), model.expression_deltas[:ne, :n].reshape(ne, 3 * n)]
     basis = np.ascontiguousarray(np.concatenate(parts), np.float32) if ni + ne else None
     sd = np.r_[np.ones(ni), np.full(ne, float(expression_sd))] if ni + ne else None
-    from ..data.landmark_sets import LANDMARK_SETS, landmark_indices
+    from ..data.landmark_sets import LANDMARK_SETS, NOSE_TIP, landmark_indices
     lm = np.asarray(model.landmarks68, np.int64)
     landmarks = {"ibug68": lm} if lm.size == 68 and lm.max() < n else {}
     for name in LANDMARK_SETS:  # the paper's 33 and 43 (docs/landmarks.md), face-area vertices
         idx = np.asarray(landmark_indices(name), np.int64)
         if idx.max() < n:
             landmarks[f"set{name}"] = idx
-    from facetensor_lab.scan_simulator import NOSE_TIP
     return RegistrationTemplate(mesh, landmarks, NOSE_TIP if NOSE_TIP < n else 0, basis, sd, "cm",
                                 f"ICT face ({n} vertices, {ni} identity + {ne} expression shapes)")
