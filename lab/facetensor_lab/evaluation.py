@@ -10,19 +10,9 @@ from typing import Optional
 
 import numpy as np
 
-MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
-
-
-@dataclass(frozen=True)
-class ErrorStats:
-    mean_mm: float
-    p95_mm: float
-    n_faces: int
-    n_vertices: int
-
-    def __str__(self) -> str:
-        return (f"mean {self.mean_mm:.2f} mm, 95th percentile {self.p95_mm:.2f} mm "
-                f"over {self.n_faces} faces x {self.n_vertices} vertices")
+from facetensor.data import facs
+from facetensor.data.landmark_sets import NOSE_TIP
+from facetensor.units import MM_PER, ErrorStats, to_mm
 
 
 def vertex_errors_mm(predicted: np.ndarray, truth: np.ndarray, units: str = "cm") -> np.ndarray:
@@ -30,12 +20,11 @@ def vertex_errors_mm(predicted: np.ndarray, truth: np.ndarray, units: str = "cm"
     predicted, truth = np.asarray(predicted, np.float64), np.asarray(truth, np.float64)
     if predicted.shape != truth.shape:
         raise ValueError(f"predicted faces {predicted.shape} and true faces {truth.shape} differ in shape")
-    return np.linalg.norm(predicted - truth, axis=-1) * MM_PER_UNIT[units]
+    return to_mm(np.linalg.norm(predicted - truth, axis=-1), units)
 
 
 def error_stats(predicted: np.ndarray, truth: np.ndarray, units: str = "cm") -> ErrorStats:
-    e = np.atleast_2d(vertex_errors_mm(predicted, truth, units))
-    return ErrorStats(float(e.mean()), float(np.percentile(e, 95)), e.shape[0], e.shape[1])
+    return ErrorStats.of(vertex_errors_mm(predicted, truth, units))
 
 
 @dataclass(frozen=True)
@@ -81,7 +70,6 @@ def two_class_report(model, train_from, train_to, test_from, test_to, units: str
 # function: fit(Training) -> predict, predict(neutrals (k, n, 3), expression
 # code, level) -> (k, n, 3). To add one, ``register(Method(...))``.
 
-NEUTRAL_CODE = "NE"
 OVERALL = "all"
 CSV_COLUMNS = ("method", "expression", "level", "mean_mm", "p95_mm", "n_faces")
 
@@ -97,7 +85,7 @@ class LabelledFaces:
 
     @classmethod
     def of(cls, data) -> "LabelledFaces":
-        """From anything with ``vertices``, ``subject``, ``expression`` and ``level`` (a SimulatedSet)."""
+        """From anything with ``vertices``, ``subject``, ``expression`` and ``level`` (a FaceSet)."""
         if isinstance(data, cls):
             return data
         from facetensor.model.inputs import faces_array, labels_array
@@ -135,13 +123,13 @@ class Training:
 
     def face(self, subject, code, level):
         """Index of that face, or None."""
-        return self._index.get((subject, code, 0 if code == NEUTRAL_CODE else int(level)))
+        return self._index.get((subject, code, 0 if code == facs.NEUTRAL else int(level)))
 
     def pairs(self, code, level):
         """(neutral indices, expression indices) of the training subjects that have both."""
         a, b = [], []
         for s in self.subjects:
-            i, j = self.face(s, NEUTRAL_CODE, 0), self.face(s, code, level)
+            i, j = self.face(s, facs.NEUTRAL, 0), self.face(s, code, level)
             if i is not None and j is not None:
                 a.append(i), b.append(j)
         if not a:
@@ -151,17 +139,16 @@ class Training:
     def tensor(self):
         """The tensor model of the training faces (neutral + the emotions, the levels), fitted once."""
         if "tensor" not in self.cache:
-            from facetensor.data import facs
             from facetensor.model.tensor import fit_tensor
             keep = np.isin(self.faces.subject, self.subjects) & (
-                (self.faces.expression == NEUTRAL_CODE)
+                (self.faces.expression == facs.NEUTRAL)
                 | (np.isin(self.faces.expression, self.emotions) & np.isin(self.faces.level, self.levels)))
             idx = np.flatnonzero(keep)
             f = self.faces
             self.cache["tensor"] = fit_tensor(
                 f.vertices[idx], f.subject[idx], f.expression[idx], f.level[idx],
-                classes=[NEUTRAL_CODE, *self.emotions], use_levels=list(self.levels),
-                pairs=[(NEUTRAL_CODE, e) for e in self.emotions], class_names=facs.EXPRESSIONS,
+                classes=[facs.NEUTRAL, *self.emotions], use_levels=list(self.levels),
+                pairs=[(facs.NEUTRAL, e) for e in self.emotions], class_names=facs.EXPRESSIONS,
                 units=self.units, source=f"evaluation training set ({len(self.subjects)} subjects)")
         return self.cache["tensor"]
 
@@ -186,11 +173,6 @@ def register(method: Method) -> Method:
     return method
 
 
-def _expression_name(code: str) -> str:
-    from facetensor.data import facs
-    return facs.EXPRESSIONS[code]
-
-
 def _fit_no_change(training: Training):
     return lambda neutrals, code, level: np.asarray(neutrals, np.float64).copy()
 
@@ -210,8 +192,8 @@ def _fit_two_class(training: Training):
     f = training.faces
     models, positions = {}, {}
     for e in training.emotions:
-        name = _expression_name(e)
-        neu = [training.face(s, NEUTRAL_CODE, 0) for s in training.subjects]
+        name = facs.expression_name(e)
+        neu = [training.face(s, facs.NEUTRAL, 0) for s in training.subjects]
         by_level = {l: [i for i in (training.face(s, e, l) for s in training.subjects) if i is not None]
                     for l in training.levels}
         neu = [i for i in neu if i is not None]
@@ -234,7 +216,7 @@ def _fit_tensor_direction(training: Training):
     cache = {}
 
     def predict(neutrals, code, level):
-        name = _expression_name(code)
+        name = facs.expression_name(code)
         if code not in cache:
             cache[code] = m.pair("neutral", name).delta.astype(np.float64)
         t = m.level_position("neutral", name, level)
@@ -259,7 +241,7 @@ def _fit_personalised(training: Training):
     person = _per_face(m.personalise)
 
     def predict(neutrals, code, level):
-        name = _expression_name(code)
+        name = facs.expression_name(code)
         return np.stack([person(x).expression(name, level) for x in np.asarray(neutrals)])
     return predict
 
@@ -286,7 +268,7 @@ def _mean_source(training: Training):
     single source the training set offers is its average face."""
     if "mean_source" not in training.cache:
         f = training.faces.vertices
-        neu = [training.face(s, NEUTRAL_CODE, 0) for s in training.subjects]
+        neu = [training.face(s, facs.NEUTRAL, 0) for s in training.subjects]
         mean_neutral = np.mean(np.asarray(f[[i for i in neu if i is not None]], np.float64), axis=0)
         expr = {}
         for e in training.emotions:
@@ -360,7 +342,7 @@ class RegionFinding:
     nose_no_change_mm: float  # the same for the neutral itself: more means the method distorts the nose
 
 
-NOSE_TIP, MOUTH_CORNERS, CHEEKS = 4857, (5708, 6213), (2170, 4363)  # ICT vertices (docs/landmarks.md)
+MOUTH_CORNERS, CHEEKS = (5708, 6213), (2170, 4363)  # ICT vertices (docs/landmarks.md)
 
 
 def landmark_findings(data, train_subjects, test_subjects, code: str = "HA", level: int = 4,
@@ -375,16 +357,16 @@ def landmark_findings(data, train_subjects, test_subjects, code: str = "HA", lev
     smile_region, nose = near(MOUTH_CORNERS + CHEEKS, 1.5), near((NOSE_TIP,), 1.5)
     training = Training(faces, tuple(train_subjects), (code,), (level,))
     idx = faces.index()
-    ne = np.array([idx[(s, NEUTRAL_CODE, 0)] for s in test_subjects])
+    ne = np.array([idx[(s, facs.NEUTRAL, 0)] for s in test_subjects])
     ex = np.array([idx[(s, code, level)] for s in test_subjects])
     neutral, truth = faces.vertices[ne].astype(np.float64), faces.vertices[ex].astype(np.float64)
     true_amp = np.linalg.norm(truth - neutral, axis=2)[:, smile_region].mean()
-    nose_none = np.linalg.norm(truth - neutral, axis=2)[:, nose].mean() * MM_PER_UNIT[training.units]
+    nose_none = np.linalg.norm(truth - neutral, axis=2)[:, nose].mean() * MM_PER[training.units]
     out = []
     for name in methods:
         pred = METHODS[name].fit(training)(neutral, code, level)
         amp = np.linalg.norm(pred - neutral, axis=2)[:, smile_region].mean() / true_amp
-        nose_err = np.linalg.norm(pred - truth, axis=2)[:, nose].mean() * MM_PER_UNIT[training.units]
+        nose_err = np.linalg.norm(pred - truth, axis=2)[:, nose].mean() * MM_PER[training.units]
         out.append(RegionFinding(name, float(amp), float(nose_err), float(nose_none)))
     return out
 
@@ -440,14 +422,10 @@ def split_subjects(subjects, n_train: int):
 def expression_codes(expressions) -> tuple:
     """BU-3DFE codes of emotions given as codes or names ("HA", "happiness"); ValueError on
     anything else, and on the neutral (the methods start from it)."""
-    from facetensor.data import facs
-    by_name = {v: k for k, v in facs.EXPRESSIONS.items()}
     out = []
     for e in expressions:
-        code = by_name.get(str(e).lower(), str(e).upper())
-        if code not in facs.EXPRESSIONS:
-            raise ValueError(f"unknown expression {e!r}; use codes {', '.join(facs.EMOTIONS)} or their names")
-        if code == NEUTRAL_CODE:
+        code = facs.expression_code(e)
+        if code == facs.NEUTRAL:
             raise ValueError("the neutral is what the methods start from; choose emotions to predict")
         if code not in out:
             out.append(code)
@@ -457,8 +435,7 @@ def expression_codes(expressions) -> tuple:
 
 
 def _check_codes(emotions, data: LabelledFaces):
-    from facetensor.data import facs
-    present = [c for c in facs.EXPRESSIONS if c != NEUTRAL_CODE and c in set(data.expression.tolist())]
+    present = [c for c in facs.EXPRESSIONS if c != facs.NEUTRAL and c in set(data.expression.tolist())]
     if emotions is None:
         if not present:
             raise ValueError("the data have no expression faces besides the neutral")
@@ -475,7 +452,7 @@ def evaluate(data, train_subjects, test_subjects, emotions=None, levels=None, me
     """Train each method on ``train_subjects`` and measure, on ``test_subjects``, its
     predictions of every (emotion, level) face from the subject's neutral alone.
 
-    data: a SimulatedSet or LabelledFaces; emotions: codes or names (default all
+    data: a FaceSet or LabelledFaces; emotions: codes or names (default all
     present); levels: default all non-zero present; methods: names from ``METHODS``
     (default all; unimplemented ones are listed, not run). ``progress(text)`` is
     called as methods are fitted.
@@ -518,7 +495,7 @@ def evaluate(data, train_subjects, test_subjects, emotions=None, levels=None, me
     training = Training(f, train, emotions, levels, units)
     idx = training._index
     for s in train + test:
-        if (s, NEUTRAL_CODE, 0) not in idx:
+        if (s, facs.NEUTRAL, 0) not in idx:
             raise ValueError(f"subject {s} has no neutral face")
 
     result = Evaluation([], [m for m in chosen if m.implemented], [m for m in chosen if not m.implemented],
@@ -526,7 +503,7 @@ def evaluate(data, train_subjects, test_subjects, emotions=None, levels=None, me
     cells = []
     for e in emotions:
         for l in levels:
-            pairs = [(idx[(s, NEUTRAL_CODE, 0)], idx[(s, e, l)]) for s in test if (s, e, l) in idx]
+            pairs = [(idx[(s, facs.NEUTRAL, 0)], idx[(s, e, l)]) for s in test if (s, e, l) in idx]
             if pairs:
                 cells.append((e, l, np.array([a for a, _ in pairs]), np.array([b for _, b in pairs])))
     for m in result.methods:
@@ -542,7 +519,7 @@ def evaluate(data, train_subjects, test_subjects, emotions=None, levels=None, me
                 raise ValueError(f"method {m.name} predicted shape {pred.shape} for {len(a)} faces")
             err = vertex_errors_mm(pred, f.vertices[b], units)
             pooled.append(err.astype(np.float32))
-            result.rows.append(Row(m.name, _expression_name(e), int(l), float(err.mean()),
+            result.rows.append(Row(m.name, facs.expression_name(e), int(l), float(err.mean()),
                                    float(np.percentile(err, 95)), int(len(a))))
         allerr = np.concatenate(pooled, axis=0)
         result.rows.append(Row(m.name, OVERALL, OVERALL, float(allerr.mean(dtype=np.float64)),
@@ -592,7 +569,7 @@ def level_markdown(result: Evaluation, level) -> str:
     head = "| expression | " + " | ".join(m.label for m in result.methods) + " |"
     lines = [head, "|---|" + "---|" * len(result.methods)]
     for e in result.emotions:
-        name = _expression_name(e)
+        name = facs.expression_name(e)
         cells = []
         for m in result.methods:
             r = result.row(m.name, name, level)
@@ -651,7 +628,7 @@ def plot_errors(result: Evaluation, path) -> None:
                       else {"color": next(colours), "linestyle": "-", "marker": "o"}) for m in result.methods}
     for k, e in enumerate(result.emotions):
         ax = axes[k // cols][k % cols]
-        name = _expression_name(e)
+        name = facs.expression_name(e)
         for m in result.methods:
             ax.plot(result.levels, [result.row(m.name, name, l).mean_mm for l in result.levels],
                     label=m.label, **style[m.name])

@@ -17,12 +17,12 @@ from typing import Iterable, List, Optional
 
 from ..data import facs
 from ..data.bu3dfe_names import parse_face_name
+from ..units import UNITS
 
 MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")  # what read_mesh reads
 # Searched beside a scan, in this order: 3D point files the registration can use first, then
 # BU-3DFE's .bnd (83 points) and iBUG's 2D .pts, kept as the record's landmarks for other uses.
 LANDMARK_EXTENSIONS = (".ljson", ".csv", ".json", ".bnd", ".pts")
-UNITS = ("mm", "cm", "m")
 MANIFEST_NAMES = ("manifest.csv", "manifest.json")
 MANIFEST_FORMAT = "facetensor-dataset"
 MANIFEST_VERSION = 1
@@ -164,11 +164,9 @@ def _from_manifest(folder: str, manifest: str, pattern: Optional[str]) -> Datase
             expression = expression or parsed.expression
             level = parsed.level if level in (None, "") else level
         expression = str(expression).strip()
-        code = expression.upper()
-        if code not in facs.EXPRESSIONS:
-            by_name = {v: k for k, v in facs.EXPRESSIONS.items()}
-            code = by_name.get(expression.lower(), "")
-        if not code:
+        try:
+            code = facs.expression_code(expression)
+        except ValueError:
             fail(f"unknown expression code {expression!r} for {file!r} "
                  f"(known: {', '.join(facs.EXPRESSIONS)})")
         try:
