@@ -35,9 +35,9 @@ test-blender:  # the same tests in the Blender binary (Debian's 3.4)
 
 demo: build
 	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
-	PYTHONPATH=addon:lab $(PYTHON) -m facetensor simulate --out $(OUT)/simulated --subjects $(DEMO_SUBJECTS) \
+	PYTHONPATH=addon:lab $(PYTHON) -m facetensor_lab simulate --out $(OUT)/simulated --subjects $(DEMO_SUBJECTS) \
 	    --expressions HA --overwrite
-	PYTHONPATH=addon:lab $(PYTHON) -m facetensor train-two-class --data $(OUT)/simulated --classes NE HA \
+	PYTHONPATH=addon:lab $(PYTHON) -m facetensor_lab train-two-class --data $(OUT)/simulated --classes NE HA \
 	    --levels 4 --train-subjects $(DEMO_TRAIN) --out $(OUT)/happiness.npz
 	tmp=$$(mktemp -d) && BLENDER_USER_CONFIG=$$tmp/config BLENDER_USER_SCRIPTS=$$tmp/scripts \
 	    BLENDER_USER_EXTENSIONS=$$tmp/extensions $(BLENDER) -b --factory-startup --python-exit-code 1 \

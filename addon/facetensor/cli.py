@@ -1,45 +1,38 @@
 """Command line: ``python -m facetensor <command>`` (plain Python, no Blender).
 
-    simulate         write the simulated BU-3DFE twin (see facetensor.data.simulate)
     train-two-class  learn a PCA + mLDA direction between two classes of a written set
     train-tensor     learn the tensor model (HOSVD, pairwise directions, personalisation)
     train-asm        learn the active shape model (PCA modes within ±3 sqrt(lambda))
     register         register the template to every scan of a data set (-> a registered set .npz,
                      which the train-* commands take as --data)
     info             describe a model file (any kind)
+
+From a checkout, the lab's command line (lab/, not shipped; see the README) offers these and the
+lab's commands (``simulate``, and a held-out report after ``train-two-class``).
 """
 from __future__ import annotations
 
 import argparse
 import sys
 import time
-from typing import Optional, Sequence
+from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
 from .data import facs
-from facetensor_lab.evaluation import two_class_report
 from .model import load_model
 from .model.asm import ShapeModel, fit_asm
 from .model.tensor import TensorModel, fit_tensor
 from .model.two_class import TwoClassModel, fit_two_class
 
 
-def _code(text: str) -> str:
-    by_name = {v: k for k, v in facs.EXPRESSIONS.items()}
-    code = by_name.get(text.lower(), text.upper())
-    if code not in facs.EXPRESSIONS:
-        raise ValueError(f"unknown expression {text!r}; use one of {', '.join(facs.EXPRESSIONS)} "
-                         f"or {', '.join(facs.EXPRESSIONS.values())}")
-    return code
-
-
-def train_two_class(argv: Sequence[str]) -> int:
+def train_two_class(argv: Sequence[str], held_out_report: Optional[Callable] = None) -> int:
+    """``held_out_report(model, data, train, test, faces)``, when given, reports on the
+    held-out subjects (``faces(code, subjects)``: indices of those faces in ``data``)."""
     ap = argparse.ArgumentParser(prog="python -m facetensor train-two-class",
-                                 description="PCA + mLDA direction between two classes of a written data set; "
-                                             "reports its error on the held-out subjects.")
-    ap.add_argument("--data", required=True, help="folder with manifest.csv (e.g. from `simulate`)")
-    ap.add_argument("--classes", nargs=2, default=["NE", "HA"], metavar=("FROM", "TO"),
+                                 description="PCA + mLDA direction between two classes of a written data set.")
+    ap.add_argument("--data", required=True, help="folder with manifest.csv (e.g. the lab's `simulate`)")
+    ap.add_argument("--classes", nargs=2, default=[facs.NEUTRAL, "HA"], metavar=("FROM", "TO"),
                     help="two expressions, codes or names (default: NE HA)")
     ap.add_argument("--levels", nargs="+", type=int, default=[4],
                     help="intensity levels of a non-neutral class to train on (default: 4)")
@@ -49,11 +42,11 @@ def train_two_class(argv: Sequence[str]) -> int:
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    codes = [_code(c) for c in args.classes]
+    codes = [facs.expression_code(c) for c in args.classes]
     data, train, test, source = _written_set(args.data, args.train_subjects, default_fraction=0.8)
 
     def faces(code, subj):
-        return list(data.select(expression=code, level=[0] if code == "NE" else args.levels, subjects=list(subj)))
+        return list(data.select(expression=code, level=[0] if code == facs.NEUTRAL else args.levels, subjects=list(subj)))
 
     tr = [faces(c, set(train)) for c in codes]
     X = data.vertices[tr[0] + tr[1]]
@@ -66,30 +59,21 @@ def train_two_class(argv: Sequence[str]) -> int:
           f"in {time.perf_counter() - t0:.1f} s; control range [{model.control_range[0]:.2f}, "
           f"{model.control_range[1]:.2f}]; wrote {args.out}")
 
-    if test:
-        pairs = [(i, j) for s in test for i in faces(codes[0], {s}) for j in faces(codes[1], {s})]
-        pairs_train = [(i, j) for s in train for i in faces(codes[0], {s}) for j in faces(codes[1], {s})]
-        if pairs and pairs_train:
-            rep = two_class_report(model, data.vertices[[i for i, _ in pairs_train]],
-                                   data.vertices[[j for _, j in pairs_train]],
-                                   data.vertices[[i for i, _ in pairs]], data.vertices[[j for _, j in pairs]],
-                                   model.units)
-            print(f"on {len(test)} held-out subjects:")
-            for line in rep.lines():
-                print("  " + line)
+    if test and held_out_report is not None:
+        held_out_report(model, data, train, test, faces)
     return 0
 
 
 def _written_set(path: str, train_subjects: Optional[int], default_fraction: float = 1.0):
     """A written data set (a folder from ``simulate``, or a registered set .npz from ``register``),
     its training subjects (the first N) and the held-out rest."""
-    from facetensor_lab.simulate import load_written
+    from .data.face_set import read_face_set
 
     if str(path).lower().endswith(".npz"):
         from .registration.batch import RegisteredSet
         data = RegisteredSet.load(path).face_set(source=str(path))
     else:
-        data = load_written(path)
+        data = read_face_set(path)
     subjects = list(dict.fromkeys(data.subject))
     n = max(2, int(len(subjects) * default_fraction)) if train_subjects is None else train_subjects
     if not 2 <= n <= len(subjects):
@@ -115,7 +99,7 @@ def train_tensor(argv: Sequence[str]) -> int:
     t0 = time.perf_counter()
     data, train, _, source = _written_set(args.data, args.train_subjects)
     idx = data.select(subjects=train)
-    classes = [_code(c) for c in args.classes] if args.classes else None
+    classes = [facs.expression_code(c) for c in args.classes] if args.classes else None
     m = fit_tensor(data.vertices[idx], data.subject[idx], data.expression[idx], data.level[idx],
                    classes=classes, use_levels=args.levels, ranks=args.ranks, points_energy=args.points_energy,
                    drop_incomplete=args.drop_incomplete, class_names=facs.EXPRESSIONS, source=source)
@@ -197,19 +181,22 @@ def register(argv: Sequence[str]) -> int:
     return 0
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+COMMANDS: Dict[str, Callable[[Sequence[str]], int]] = {
+    "train-two-class": train_two_class, "train-tensor": train_tensor, "train-asm": train_asm,
+    "register": register, "info": info}
+
+
+def main(argv: Optional[Sequence[str]] = None, commands: Optional[Dict[str, Callable]] = None,
+         usage: str = __doc__) -> int:
+    """Run one of ``commands`` (default ``COMMANDS``; the lab passes more)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"train-two-class": train_two_class, "train-tensor": train_tensor, "train-asm": train_asm,
-                "register": register, "info": info}
+    commands = COMMANDS if commands is None else commands
     if not argv or argv[0] in ("-h", "--help"):
-        print(__doc__)
+        print(usage)
         return 0 if argv else 2
     cmd, rest = argv[0], argv[1:]
-    if cmd == "simulate":
-        from facetensor_lab.simulate import main as simulate_main
-        return simulate_main(rest)
     if cmd not in commands:
-        print(f"unknown command {cmd!r}\n{__doc__}", file=sys.stderr)
+        print(f"unknown command {cmd!r}\n{usage}", file=sys.stderr)
         return 2
     try:
         return commands[cmd](rest)

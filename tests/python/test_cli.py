@@ -1,8 +1,11 @@
-"""The command line on a small written simulated set."""
+"""The command lines (the add-on's ``python -m facetensor``, the lab's ``python -m facetensor_lab``)
+on a small written simulated set."""
 import numpy as np
 import pytest
 
+from facetensor import cli
 from facetensor.cli import main
+from facetensor_lab.cli import main as lab_main
 from facetensor.model import load_model
 from facetensor.model.asm import ShapeModel
 from facetensor.model.tensor import TensorModel
@@ -12,7 +15,7 @@ from facetensor.model.two_class import TwoClassModel
 @pytest.fixture(scope="module")
 def written(ict_path, tmp_path_factory):
     out = tmp_path_factory.mktemp("sim") / "set"
-    assert main(["simulate", "--out", str(out), "--subjects", "6", "--crop", "narrow",
+    assert lab_main(["simulate", "--out", str(out), "--subjects", "6", "--crop", "narrow",
                  "--expressions", "HA", "SU", "--ict", ict_path]) == 0
     return out
 
@@ -23,7 +26,7 @@ def test_train_and_describe_every_kind(written, tmp_path, capsys):
              (["train-asm", "--energy", "0.9"], ShapeModel)]
     for i, (args, cls) in enumerate(cases):
         path = tmp_path / f"m{i}.npz"
-        assert main([args[0], "--data", str(written), "--out", str(path), *args[1:]]) == 0
+        assert lab_main([args[0], "--data", str(written), "--out", str(path), *args[1:]]) == 0
         model = load_model(path)
         assert isinstance(model, cls)
         assert main(["info", str(path)]) == 0
@@ -48,3 +51,15 @@ def test_errors_are_one_line_and_exit_1(written, tmp_path, capsys):
     assert main(["info", str(tmp_path / "other.npz")]) == 1
     assert "unknown model kind 'mystery'" in capsys.readouterr().err
     assert main(["frobnicate"]) == 2
+
+
+def test_the_addon_trains_without_the_lab_and_the_lab_offers_every_command(written, tmp_path, capsys):
+    assert main(["train-two-class", "--data", str(written), "--train-subjects", "4",
+                 "--out", str(tmp_path / "ha.npz")]) == 0
+    out = capsys.readouterr().out
+    assert "wrote" in out and "held-out" not in out  # the held-out report is the lab's
+    assert main(["simulate", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown command 'simulate'" in capsys.readouterr().err
+    assert lab_main(["--help"]) == 0
+    usage = capsys.readouterr().out
+    assert all(command in usage for command in [*cli.COMMANDS, "simulate"])
