@@ -26,6 +26,9 @@ import zipfile
 ROOT = os.path.dirname(os.path.abspath(__file__))
 PACKAGE = os.path.join(ROOT, "addon", "facetensor")
 # Libraries every Linux has; anything else the module links to is shipped.
+# The lab (lab/facetensor_lab: evaluation, simulators) is never shipped; these names must not
+# reach the zip (they lived in the add-on before).
+LAB_NAMES = ("facetensor_lab", "evaluation.py", "simulate.py", "scan_simulator.py")
 SYSTEM_LIBS = re.compile(r"^(linux-vdso|libc|libm|libdl|libpthread|librt|libstdc\+\+|libgcc_s|ld-linux)[.-]")
 
 
@@ -106,6 +109,10 @@ def pack(zip_path: str) -> None:
                     continue
                 full = os.path.join(folder, f)
                 z.write(full, os.path.join("facetensor", os.path.relpath(full, PACKAGE)))
+        lab = [n for n in z.namelist() if any(part in LAB_NAMES for part in n.split("/"))]
+    if lab:
+        os.remove(zip_path)
+        sys.exit(f"{zip_path}: the lab must not be shipped, but the add-on holds {', '.join(lab)}")
     print(f"wrote {zip_path} ({os.path.getsize(zip_path) / 1e6:.1f} MB)")
 
 
