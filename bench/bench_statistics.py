@@ -80,14 +80,14 @@ def tensor_of(X, subject, expression, level):
     from facetensor.data import facs
 
     subjects = list(dict.fromkeys(subject))
-    codes = ["NE"] + [c for c in facs.EMOTIONS if c in set(expression)]
-    levels = sorted(set(level[expression != "NE"]))
+    codes = [facs.NEUTRAL] + [c for c in facs.EMOTIONS if c in set(expression)]
+    levels = sorted(set(level[expression != facs.NEUTRAL]))
     index = {(s, e, int(l)): i for i, (s, e, l) in enumerate(zip(subject, expression, level))}
     T = np.empty((len(subjects), len(codes), len(levels), X.shape[1]))
     for i, s in enumerate(subjects):
         for j, e in enumerate(codes):
             for k, l in enumerate(levels):
-                T[i, j, k] = X[index[(s, e, 0 if e == "NE" else int(l))]]
+                T[i, j, k] = X[index[(s, e, 0 if e == facs.NEUTRAL else int(l))]]
     return T
 
 
@@ -174,13 +174,14 @@ def child(method, folder, repeat, extra):
 
 def synth_child(folder, calls):
     """Synthesis from the saved tensor model: one-off costs, then medians over many calls."""
+    from facetensor.data import facs
     from facetensor.model.tensor import TensorModel
 
     V, subject, expression, level = load(folder)
     model = TensorModel.load(os.path.join(folder, "tensor_model.npz"))
     rng = np.random.default_rng(0)
     names = list(model.classes)
-    neutrals = V[expression == "NE"].astype(np.float64)
+    neutrals = V[expression == facs.NEUTRAL].astype(np.float64)
     res = {}
 
     def per_call(fn, args):

@@ -8,12 +8,13 @@ regularised discriminant. Issue 3 benchmarks the full 2,500-face case.
 import numpy as np
 from common import ict_folder, median_time, report
 
+from facetensor.data import facs
 from facetensor.data.ict import load_ict
 from facetensor_lab.simulate import simulate
 from facetensor.model.two_class import fit_two_class
 
 faces = simulate(load_ict(ict_folder()), n_subjects=40, expressions=["HA"], levels=(4,))
-labels = np.where(faces.expression == "NE", "neutral", "happiness")
+labels = np.where(faces.expression == facs.NEUTRAL, "neutral", "happiness")
 X = faces.vertices.reshape(len(labels), -1)
 ours = median_time(lambda: fit_two_class(faces.vertices, labels, ("neutral", "happiness")), repeat=5)
 try:

@@ -139,12 +139,12 @@ def tensor_strips(full, train, test):
 
     idx = full.select(subjects=list(train))
     m = fit_tensor(full.vertices[idx], full.subject[idx], full.expression[idx], full.level[idx],
-                   pairs=[("NE", "AN"), ("SU", "SA")], class_names=facs.EXPRESSIONS,
+                   pairs=[(facs.NEUTRAL, "AN"), ("SU", "SA")], class_names=facs.EXPRESSIONS,
                    source="evaluation training set (SIMULATED)")
     anger = m.pair("neutral", "anger")
     lo, hi = anger.control_range
     t_anger = np.array([lo, 0.0, 0.5, 1.0, (1.0 + hi) / 2, hi])
-    base = full.vertices[full.select("NE", subjects=test[0])[0]]
+    base = full.vertices[full.select(facs.NEUTRAL, subjects=test[0])[0]]
     strip_anger = anger.synthesise(base, t_anger)
     frown = m.pair("surprise", "sadness")
     lo, hi = frown.control_range
@@ -172,9 +172,9 @@ def landmark_strips(full, train, test):
     landmarks at rising t; and the true smile beside caricatures (t > 1)."""
     from facetensor.synthesise.landmark_transfer import LandmarkTransfer
 
-    src_ne = full.vertices[full.select("NE", subjects=list(train))].astype(np.float64).mean(0)
+    src_ne = full.vertices[full.select(facs.NEUTRAL, subjects=list(train))].astype(np.float64).mean(0)
     src_ha = full.vertices[full.select("HA", level=4, subjects=list(train))].astype(np.float64).mean(0)
-    base = full.vertices[full.select("NE", subjects=test[0])[0]].astype(np.float64)
+    base = full.vertices[full.select(facs.NEUTRAL, subjects=test[0])[0]].astype(np.float64)
     rows, fields = [], {}
     for name in ("33", "43"):
         lt = LandmarkTransfer(base, name)

@@ -42,6 +42,7 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 
 from .. import _native
+from ..data.facs import NEUTRAL
 from . import model_file
 from .asm import PCA
 from .inputs import faces_array, labels_array, sample_matrix
@@ -336,7 +337,7 @@ def _choose_neutral_noise(model: "TensorModel", scores: np.ndarray) -> float:
 
 def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, levels: Sequence,
                classes: Optional[Sequence[str]] = None, use_levels: Optional[Sequence[int]] = None,
-               neutral: str = "NE", ranks: Sequence[int] = (-1, -1, -1), energy: float = 1.0,
+               neutral: str = NEUTRAL, ranks: Sequence[int] = (-1, -1, -1), energy: float = 1.0,
                points_energy: float = 0.99999, pairs: str | Iterable = "all",
                drop_incomplete: bool = False, class_names: Optional[dict] = None,
                units: str = "cm", source: str = "", pca: Optional[PCA] = None) -> TensorModel:
