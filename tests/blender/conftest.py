@@ -67,6 +67,23 @@ def ft(addon_name):
     return m
 
 
+@pytest.fixture(scope="session")
+def lab(ft):
+    """The lab's modules (lab/facetensor_lab: simulators, evaluation), which the zip does not
+    ship: lab/ goes on the path here, and the lab's ``facetensor`` is the installed add-on."""
+    lab_dir = os.path.join(ROOT, "lab")
+    if lab_dir not in sys.path:
+        sys.path.insert(0, lab_dir)
+    from facetensor_lab.installed_addon import use_installed_addon
+    use_installed_addon(ft.name)
+
+    class Lab:
+        simulate = importlib.import_module("facetensor_lab.simulate")
+        scan_simulator = importlib.import_module("facetensor_lab.scan_simulator")
+    assert Lab.simulate.FaceSet is importlib.import_module(f"{ft.name}.data.face_set").FaceSet
+    return Lab
+
+
 @pytest.fixture
 def empty_scene(ft):
     bpy.ops.wm.read_homefile(use_empty=True)

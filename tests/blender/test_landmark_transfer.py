@@ -11,11 +11,11 @@ from .helpers import evaluated, snapshot
 
 
 @pytest.fixture(scope="module")
-def mods(ft):
+def mods(ft, lab):
     class M:
         landmarks = importlib.import_module(f"{ft.name}.blender.landmarks")
         transfer = importlib.import_module(f"{ft.name}.synthesise.landmark_transfer")
-        simulate = importlib.import_module(f"{ft.name}.data.simulate")
+        simulate = lab.simulate
         ict = importlib.import_module(f"{ft.name}.data.ict")
     return M
 

@@ -14,11 +14,11 @@ N_TEMPLATE = 9409
 
 
 @pytest.fixture(scope="module")
-def mods(ft):
+def mods(ft, lab):
     class M:
         registration = importlib.import_module(f"{ft.name}.blender.registration")
         pipeline = importlib.import_module(f"{ft.name}.registration")
-        sim = importlib.import_module(f"{ft.name}.preprocess.scan_simulator")
+        sim = lab.scan_simulator
         ict = importlib.import_module(f"{ft.name}.data.ict")
     return M
 
