@@ -3,7 +3,7 @@
     PYTHONPATH=addon:lab python3 scripts/eval.py [--subjects 100] [--train 80] [--seed 0] [--out out/eval]
 
 Simulates the BU-3DFE twin (face area, vertices 0-9408), trains every method
-of ``facetensor.evaluation.METHODS`` on the first ``--train`` subjects and,
+of ``facetensor_lab.evaluation.METHODS`` on the first ``--train`` subjects and,
 given only each remaining subject's neutral face, predicts its expressions at
 each intensity. Writes under ``--out``:
 

@@ -1,4 +1,4 @@
-"""The held-out evaluation (facetensor.evaluation, scripts/eval.py) on a tiny simulated set."""
+"""The held-out evaluation (facetensor_lab.evaluation, scripts/eval.py) on a tiny simulated set."""
 import csv
 import os
 import subprocess
