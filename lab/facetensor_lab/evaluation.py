@@ -519,8 +519,8 @@ def evaluate(data, train_subjects, test_subjects, emotions=None, levels=None, me
                 raise ValueError(f"method {m.name} predicted shape {pred.shape} for {len(a)} faces")
             err = vertex_errors_mm(pred, f.vertices[b], units)
             pooled.append(err.astype(np.float32))
-            result.rows.append(Row(m.name, facs.expression_name(e), int(l), float(err.mean()),
-                                   float(np.percentile(err, 95)), int(len(a))))
+            cell = ErrorStats.of(err)
+            result.rows.append(Row(m.name, facs.expression_name(e), int(l), cell.mean_mm, cell.p95_mm, cell.n_faces))
         allerr = np.concatenate(pooled, axis=0)
         result.rows.append(Row(m.name, OVERALL, OVERALL, float(allerr.mean(dtype=np.float64)),
                                float(np.percentile(allerr, 95)), int(allerr.shape[0])))
