@@ -19,9 +19,10 @@ perfectly registered (one topology, no pose, no noise, no holes).  Units are
 the ICT's: centimetres.  The exact formula is in ``docs/simulated-dataset.md``
 and in ``_style`` / ``_au_weights`` below.
 
-Command line::
+The faces come as a ``facetensor.data.face_set.FaceSet`` (the add-on's container, which
+also writes them and reads them back). Command line (``PYTHONPATH=addon:lab``)::
 
-    python -m facetensor_lab.simulate --out DIR [--subjects N] [--seed S]
+    python -m facetensor_lab simulate --out DIR [--subjects N] [--seed S]
         [--crop face|narrow] [--format ply|obj] [--ict PATH]
 """
 from __future__ import annotations
