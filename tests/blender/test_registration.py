@@ -25,11 +25,11 @@ def mods(ft):
 
 @pytest.fixture(scope="module")
 def data(mods, ict_path, tmp_path_factory):
-    """The ICT template (put in the add-on's cache), a simulated scan with holes and
-    noise (cm, posed), and a CSV of its 68 true landmark positions."""
+    """The ICT template (made the operator's default, so it is not loaded twice), a simulated
+    scan with holes and noise (cm, posed), and a CSV of its 68 true landmark positions."""
     model = mods.ict.load_ict(ict_path)
     tmpl = mods.pipeline.ict_template(model)
-    mods.registration._template = tmpl  # what the operator uses: no second load
+    mods.registration.templates.put(tmpl)
     rng = np.random.default_rng(21)
     V = model.compose(0.7 * rng.normal(size=model.n_identity),
                       model.expression_vector({"mouthSmile_L": 0.3, "mouthSmile_R": 0.3}),
@@ -45,7 +45,8 @@ def data(mods, ict_path, tmp_path_factory):
     csv.write_text("x,y,z\n" + "".join(f"{x:.6f},{y:.6f},{z:.6f}\n" for x, y, z in points))
     short = folder / "landmarks67.csv"
     short.write_text("".join(f"{x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in points[:67]))
-    return tmpl, scan, str(csv), str(short)
+    yield tmpl, scan, str(csv), str(short)
+    mods.registration.templates.clear()
 
 
 @pytest.fixture

@@ -1,57 +1,66 @@
-"""Controls: a shape key per direction, driven by one custom property.
+"""Controls in Blender: a shape key per direction, driven by one custom property.
 
 Every control is
 - a shape key ``ft_<name>`` holding the reference shape + one unit's displacement,
 - a float property ``facetensor_<name>`` on the object, bounded to the model's
   ±3 sd range, keyframable and library-overridable,
 - an AVERAGE driver from the property to the shape key's value: no Python,
-  so it animates with auto-run scripts off and without the add-on installed.
+  so it animates with auto-run scripts off and without the add-on installed,
+- an entry in the object's record ``_facetensor_controls`` (family, shape key,
+  range, source file and hash; ``facetensor.controls.records``).
 
-Three families come from the three model kinds (docs/blender-controls.md):
-- expressions (``facetensor_happiness``): neutral (0) to the class mean (1),
-  from a two-class model or, all at once, from a tensor model;
-- transitions (``facetensor_surprise_to_sadness``): one expression towards
-  another along the tensor model's pairwise direction (or as a blend);
-- ASM modes (``facetensor_asm_mode_1``): one shape mode in units of √λ, ±3;
-- landmark transfers (``facetensor_smile``, blender/landmarks.py): a source's
-  expression moved onto this face through landmarks, 0 to 1 and beyond.
-All keys are relative to the reference key, so the controls add up.
+What a control holds (its spec) comes from the bpy-free layer
+``facetensor.controls``; this module only writes specs onto an object
+(``add_controls``) and reads the record back. The families
+(docs/blender-controls.md): expressions, transitions, ASM modes and landmark
+transfers (blender/landmarks.py). All keys are relative to the reference key,
+so the controls add up.
 
 Nothing the user made is changed: a name clash with a property or shape key
 that facetensor did not make is an error unless ``replace=True``. Running it
 again on the same controls updates them in place. Everything is checked
-before anything is changed, and a failure half way rolls back the whole batch.
+before anything is changed, and a failure half way rolls back the whole batch,
+the record included.
 """
 from __future__ import annotations
 
 import keyword
-import re
 from dataclasses import dataclass
-from itertools import combinations
 from typing import Optional, Sequence
 
 import bpy
 import numpy as np
 
+from ..controls import records as _records
+from ..controls.families import (ASM_MODE, EXPRESSION, FAMILIES, LANDMARK, TRANSITION, TRANSITION_STYLES,
+                                 family_from_legacy_text)
+from ..controls.naming import MARK, PROPERTY_PREFIX, SHAPE_KEY_PREFIX, control_name, property_name, shape_key_name
+from ..controls.records import RECORD_PROPERTY, ControlRecord, ModelSource
+from ..controls.specs import (SLIDER_LIMIT, ControlSpec, asm_control_specs, check_batch, model_source,
+                              parse_pairs, tensor_control_specs, two_class_spec)
+from ..controls.specs import check_correspondence as _check_rest_shape
+from ..errors import InputError
 from ..model import load_model
 from ..model.asm import ShapeModel
 from ..model.tensor import TensorModel
 from ..model.two_class import TwoClassModel
 from .objects import base_coordinates
 
-PROPERTY_PREFIX = "facetensor_"
-SHAPE_KEY_PREFIX = "ft_"
-MARK = "facetensor:"  # starts the description of every property facetensor makes
-SLIDER_LIMIT = 10.0   # Blender's shape-key slider range is [-10, 10]
-ASM_LIMIT = 3.0       # ASM sliders run over ±3 √λ
+GROUPS = FAMILIES  # the families, by the name the panels and the 0.1.0 API used
 
-EXPRESSION, TRANSITION, ASM_MODE, LANDMARK = "expression", "transition", "asm_mode", "landmark"
-GROUPS = (EXPRESSION, TRANSITION, ASM_MODE, LANDMARK)
-TRANSITION_STYLES = ("direction", "blend")
+__all__ = [
+    "ASM_MODE", "EXPRESSION", "GROUPS", "LANDMARK", "MARK", "PROPERTY_PREFIX", "SHAPE_KEY_PREFIX", "SLIDER_LIMIT",
+    "TRANSITION", "TRANSITION_STYLES", "Control", "ControlSpec", "ExpressionControl", "add_asm_controls",
+    "add_controls", "add_controls_from_file", "add_expression_control", "add_tensor_controls",
+    "asm_control_specs", "check_correspondence", "control_group", "control_name", "control_records",
+    "controls_by_group", "controls_of", "is_facetensor_property", "parse_pairs", "remove_control",
+    "remove_expression_control", "tensor_control_specs",
+]
 
 
 @dataclass(frozen=True)
 class ExpressionControl:
+    """A control on an object: its property, shape key, range and family (``group``)."""
     property_name: str
     shape_key_name: str
     range: tuple[float, float]
@@ -61,27 +70,20 @@ class ExpressionControl:
 Control = ExpressionControl  # every family returns the same record
 
 
-@dataclass(frozen=True)
-class ControlSpec:
-    """One control to add: its name, one unit's displacement, range, family and tooltip."""
-    name: str
-    delta: np.ndarray  # (n, 3) float32
-    range: tuple[float, float]
-    group: str
-    text: str          # description after "facetensor: ", starting with the family
+# --- reading: which properties are controls, of which family ------------------------------
 
 
-def _safe_name(text: str) -> str:
-    return re.sub(r"[^0-9A-Za-z_]", "_", str(text))
+def _stored_record(obj) -> Optional[dict]:
+    """The record property as plain Python (None if absent)."""
+    if obj is None or RECORD_PROPERTY not in obj.keys():
+        return None
+    value = obj[RECORD_PROPERTY]
+    return value.to_dict() if hasattr(value, "to_dict") else value
 
 
-def control_name(model: TwoClassModel) -> str:
-    a, b = model.classes
-    return _safe_name(b if a == "neutral" else f"{a}_to_{b}")
-
-
-def is_facetensor_property(obj, prop: str) -> bool:
-    return _description(obj, prop).startswith(MARK)
+def control_records(obj) -> dict[str, ControlRecord]:
+    """The record of every control on ``obj`` that has one, by property name."""
+    return _records.read_records(_stored_record(obj))
 
 
 def _description(obj, prop: str) -> str:
@@ -93,36 +95,47 @@ def _description(obj, prop: str) -> str:
         return ""
 
 
+def _is_number(obj, prop: str) -> bool:
+    value = obj.get(prop)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _family(obj, prop: str, records: dict) -> Optional[str]:
+    """The family from the record; without one (facetensor 0.1.0), from the tooltip; None: not ours."""
+    if prop not in obj.keys() or not _is_number(obj, prop):
+        return None
+    if prop in records:
+        return records[prop].family
+    text = _description(obj, prop)
+    return family_from_legacy_text(text[len(MARK):]) if text.startswith(MARK) else None
+
+
+def is_facetensor_property(obj, prop: str) -> bool:
+    return _family(obj, prop, control_records(obj)) is not None
+
+
 def controls_of(obj) -> list[str]:
-    """Names of the facetensor control properties on ``obj``."""
-    return [p for p in obj.keys() if p.startswith(PROPERTY_PREFIX) and is_facetensor_property(obj, p)]
+    """Names of the facetensor control properties on ``obj``, in the order they were added."""
+    records = control_records(obj)
+    return [p for p in obj.keys() if p.startswith(PROPERTY_PREFIX) and _family(obj, p, records) is not None]
 
 
 def control_group(obj, prop: str) -> Optional[str]:
-    """``"expression"``, ``"transition"`` or ``"asm_mode"`` for a facetensor control, else None.
-
-    Read from the description, which starts "facetensor: <family> ..."; a
-    control made by facetensor 0.1.0 ("facetensor: neutral (0) to ...") is an
-    expression.
-    """
-    text = _description(obj, prop)
-    if not text.startswith(MARK):
-        return None
-    text = text[len(MARK):].lstrip()
-    if text.startswith("transition"):
-        return TRANSITION
-    if text.startswith("ASM mode"):
-        return ASM_MODE
-    if text.startswith("landmark"):
-        return LANDMARK
-    return EXPRESSION
+    """The family of a facetensor control (``"expression"``, ``"transition"``, ``"asm_mode"``,
+    ``"landmark"``), else None. Read from the object's record; a control without one (made by
+    facetensor 0.1.0) is read from its tooltip, "facetensor: <family> ..."."""
+    return _family(obj, prop, control_records(obj))
 
 
 def controls_by_group(obj) -> dict[str, list[str]]:
     """The facetensor controls of ``obj`` by family, each list in the order they were added."""
+    records = control_records(obj)
     out = {g: [] for g in GROUPS}
-    for p in controls_of(obj):
-        out[control_group(obj, p)].append(p)
+    for p in obj.keys():
+        if p.startswith(PROPERTY_PREFIX):
+            family = _family(obj, p, records)
+            if family is not None:
+                out.setdefault(family, []).append(p)
     return out
 
 
@@ -143,152 +156,41 @@ def _driven_by(key, key_name: str, obj, prop: str) -> bool:
                for v in fc.driver.variables for t in v.targets)
 
 
+def _check_mesh(obj, what: str = "controls") -> None:
+    if obj is None or obj.type != "MESH":
+        raise InputError(f"{what} need a mesh object, got {getattr(obj, 'type', None)!r}")
+
+
 def check_correspondence(obj, model, min_similarity: float = 0.9) -> None:
     """Raise unless ``obj``'s rest shape can be in vertex correspondence with the model.
 
     ``model`` is any model with ``vertex_count``, ``mean`` and ``source``
     (two-class, tensor, ASM).
     """
-    if obj is None or obj.type != "MESH":
-        raise ValueError(f"expression controls need a mesh object, got {getattr(obj, 'type', None)!r}")
-    n = len(obj.data.vertices)
-    if n != model.vertex_count:
-        raise ValueError(f"object {obj.name!r} has {n} vertices; the model "
-                         f"({model.source or 'file'}) was made for {model.vertex_count}")
-    # Same vertex order means the centred shapes are nearly parallel; a reordered
-    # or rotated mesh is not, and would get the displacements in the wrong places.
-    a = base_coordinates(obj).astype(np.float64)
-    b = model.mean.astype(np.float64)
-    a -= a.mean(0)
-    b -= b.mean(0)
-    sim = float(np.sum(a * b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-30))
-    if not sim >= min_similarity:
-        raise ValueError(f"object {obj.name!r} has the model's vertex count but not its vertex order "
-                         f"or orientation (shape similarity {sim:.2f} < {min_similarity}); "
-                         "use a face on the model's template topology, unrotated in its local frame")
+    _check_mesh(obj, "expression controls")
+    _check_rest_shape(base_coordinates(obj), model, f"object {obj.name!r}", min_similarity)
 
 
-# --- the three families ---------------------------------------------------------
+# --- the model kinds ---------------------------------------------------------------------
 
 
-def _range(lo: float, hi: float) -> tuple[float, float]:
-    return (float(np.clip(lo, -SLIDER_LIMIT, SLIDER_LIMIT)), float(np.clip(hi, -SLIDER_LIMIT, SLIDER_LIMIT)))
-
-
-def _walk_text(a: str, b: str, lo: float, hi: float) -> str:
-    return f"{a} (0) to {b} (1), ±3 sd range [{lo:.3g}, {hi:.3g}]"
-
-
-def _expression_spec(model: TwoClassModel, name: str, group: str, extra: str = "") -> ControlSpec:
-    lo, hi = _range(*model.control_range)
-    a, b = model.classes
-    return ControlSpec(name, model.delta, (lo, hi), group, f"{group}, {_walk_text(a, b, lo, hi)}{extra}")
-
-
-def add_expression_control(obj, model: TwoClassModel, name: str | None = None,
-                           replace: bool = False) -> ExpressionControl:
+def add_expression_control(obj, model: TwoClassModel, name: str | None = None, replace: bool = False,
+                           source: Optional[ModelSource] = None) -> ExpressionControl:
     """Add (or update) the control for a two-class ``model`` on mesh object ``obj``; see the module doc.
 
     A model from ``neutral`` is an expression control; one between two other
-    classes is listed with the transitions.
+    classes is listed with the transitions. ``source``: the model's record
+    (``facetensor.controls.model_source(model, path)``; default: not from a file).
     """
-    name = name or control_name(model)
-    group = EXPRESSION if model.classes[0] == "neutral" else TRANSITION
-    (control,) = _add_controls(obj, model, [_expression_spec(model, name, group)], replace)
+    spec = two_class_spec(model, name, source)
+    check_correspondence(obj, model)
+    (control,) = add_controls(obj, [spec], replace)
     return control
 
 
-def _expression_names(model: TensorModel, expressions) -> list[str]:
-    if expressions is True:
-        return list(model.classes[1:])
-    if expressions is False or expressions is None:
-        return []
-    names = [expressions] if isinstance(expressions, str) else list(expressions)
-    for e in names:
-        model.class_index(e)  # raises naming the model's classes
-        if e == model.neutral:
-            raise ValueError(f"{e!r} is the model's neutral, the rest shape: it has no control")
-    return names
-
-
-def _transition_pairs(model: TensorModel, transitions) -> list[tuple[str, str]]:
-    if transitions is None or transitions is False or (isinstance(transitions, str) and not transitions.strip()):
-        return []
-    if isinstance(transitions, str):
-        if transitions.strip().lower() == "all":
-            return list(combinations(model.classes[1:], 2))
-        return parse_pairs(transitions)
-    pairs = []
-    for p in transitions:
-        if isinstance(p, str) or len(p) != 2:
-            raise ValueError(f"a transition is a pair of expression names (from, to), got {p!r}")
-        pairs.append((str(p[0]), str(p[1])))
-    return pairs
-
-
-def parse_pairs(text: str) -> list[tuple[str, str]]:
-    """``"surprise:sadness, anger:fear"`` -> [("surprise", "sadness"), ("anger", "fear")]."""
-    pairs = []
-    for item in re.split(r"[,;\s]+", text.strip()):
-        if not item:
-            continue
-        parts = item.split(":")
-        if len(parts) != 2 or not all(parts):
-            raise ValueError(f"transition {item!r} should be written from:to, e.g. surprise:sadness")
-        pairs.append((parts[0], parts[1]))
-    return pairs
-
-
-def _level_positions(model: TensorModel, pair: TwoClassModel, e: str) -> np.ndarray:
-    """Where class ``e``'s training levels sit on the neutral -> e control: ``model.level_position``
-    for every level at the cost of one product (the basis is orthonormal, so the direction
-    in it is ``components @ direction``)."""
-    u = model.components @ pair.direction.reshape(-1)
-    z = model.feature_cell_means[model.class_index(e)] @ u.astype(np.float64)
-    return (z - pair.class_means[0]) / pair.separation
-
-
-def tensor_control_specs(model: TensorModel, expressions=True, transitions=(),
-                         transition_style: str = "direction") -> list[ControlSpec]:
-    """What ``add_tensor_controls`` would add, without Blender: a list of specs (name, delta, range, group)."""
-    if transition_style not in TRANSITION_STYLES:
-        raise ValueError(f"transition_style must be one of {', '.join(TRANSITION_STYLES)}, "
-                         f"got {transition_style!r}")
-    neutral = model.neutral
-    from_neutral = {}
-
-    def pair_from_neutral(e):  # each direction is formed once
-        if e not in from_neutral:
-            from_neutral[e] = model.pair(neutral, e)
-        return from_neutral[e]
-
-    def expression_delta(e):  # the expression control's key, float64; none for the neutral
-        return np.zeros(model.mean.shape) if e == neutral else pair_from_neutral(e).delta.astype(np.float64)
-
-    specs = []
-    for e in _expression_names(model, expressions):
-        m = pair_from_neutral(e)
-        where = ", ".join(f"{p:.2f}" for p in _level_positions(model, m, e))
-        specs.append(_expression_spec(m, _safe_name(e), EXPRESSION,
-                                      f"; training levels {', '.join(map(str, model.levels))} sit at {where}"))
-    for a, b in _transition_pairs(model, transitions):
-        if a == b:
-            raise ValueError(f"a transition needs two different expressions, got {a!r} twice")
-        m = model.pair(a, b)  # raises for unknown classes
-        lo, hi = _range(*m.control_range)
-        if transition_style == "direction":
-            delta = m.delta
-            how = f"along their discriminant direction; add to {a} at 1 for the walk {a} -> {b}"
-        else:
-            delta = (expression_delta(b) - expression_delta(a)).astype(np.float32)
-            how = f"blend: with {a} at 1, 1 here is exactly {b} at 1"
-        specs.append(ControlSpec(_safe_name(f"{a}_to_{b}"), delta, (lo, hi), TRANSITION,
-                           f"transition, {_walk_text(a, b, lo, hi)}, {how}"))
-    return specs
-
-
 def add_tensor_controls(obj, model: TensorModel, expressions=True, transitions=(),
-                        transition_style: str = "direction", replace: bool = False) -> list[ExpressionControl]:
+                        transition_style: str = "direction", replace: bool = False,
+                        source: Optional[ModelSource] = None) -> list[ExpressionControl]:
     """Add (or update) the controls of a tensor model on ``obj`` in one step.
 
     ``expressions``: True for one control per expression (every class but the
@@ -303,38 +205,15 @@ def add_tensor_controls(obj, model: TensorModel, expressions=True, transitions=(
     difference of the two expression keys (with ``from`` at 1, the transition at 1
     is exactly ``to`` at 1). Ranges are each direction's ±3 sd range.
     """
-    specs = tensor_control_specs(model, expressions, transitions, transition_style)
+    specs = tensor_control_specs(model, expressions, transitions, transition_style, source)
     if not specs:
-        raise ValueError("nothing to add: ask for expressions, transitions or both")
-    return _add_controls(obj, model, specs, replace)
+        raise InputError("nothing to add: ask for expressions, transitions or both")
+    check_correspondence(obj, model)
+    return add_controls(obj, specs, replace)
 
 
-def asm_control_specs(model: ShapeModel, modes=None, name: str = "asm") -> list[ControlSpec]:
-    """What ``add_asm_controls`` would add, without Blender."""
-    k = model.modes.shape[0]
-    if modes is None:
-        numbers = list(range(1, k + 1))
-    elif isinstance(modes, (int, np.integer)):
-        if not 1 <= modes <= k:
-            raise ValueError(f"the model has {k} modes; asked for the first {modes}")
-        numbers = list(range(1, int(modes) + 1))
-    else:
-        numbers = [int(m) for m in modes]
-        bad = [m for m in numbers if not 1 <= m <= k]
-        if bad:
-            raise ValueError(f"modes are numbered 1 to {k}; got {bad}")
-    specs = []
-    for m in numbers:
-        sd = float(np.sqrt(model.variances[m - 1]))
-        specs.append(ControlSpec(_safe_name(f"{name}_mode_{m}"), (model.modes[m - 1] * np.float32(sd)).astype(np.float32),
-                           (-ASM_LIMIT, ASM_LIMIT), ASM_MODE,
-                           f"ASM mode {m} of {k} in units of its sd √λ = {sd:.3g} {model.units}, "
-                           f"{float(model.explained[m - 1]):.1%} of the variance; range ±{ASM_LIMIT:g}"))
-    return specs
-
-
-def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm",
-                     replace: bool = False) -> list[ExpressionControl]:
+def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm", replace: bool = False,
+                     source: Optional[ModelSource] = None) -> list[ExpressionControl]:
     """Add (or update) ASM mode sliders: ``facetensor_<name>_mode_<m>`` for mode m = 1, 2, ...
 
     Mode 1 is ``model.modes[0]``, the largest. The property is in units of
@@ -342,10 +221,11 @@ def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm",
     +3√λ limit. ``modes``: None for all, an int for the leading ones, or a
     list of mode numbers.
     """
-    specs = asm_control_specs(model, modes, name)
+    specs = asm_control_specs(model, modes, name, source)
     if not specs:
-        raise ValueError("nothing to add: the model has no modes")
-    return _add_controls(obj, model, specs, replace)
+        raise InputError("nothing to add: the model has no modes")
+    check_correspondence(obj, model)
+    return add_controls(obj, specs, replace)
 
 
 def add_controls_from_file(obj, path, *, name: str | None = None, expressions=True, transitions=(),
@@ -355,64 +235,55 @@ def add_controls_from_file(obj, path, *, name: str | None = None, expressions=Tr
 
     A two-class file gives one expression control (named ``name`` or after its
     classes), a tensor file its expressions and transitions, an ASM file its
-    mode sliders (``name`` is their prefix, default ``asm``).
+    mode sliders (``name`` is their prefix, default ``asm``). The record names the
+    file and its sha256.
     """
     model = load_model(path)
+    if not isinstance(model, (TwoClassModel, TensorModel, ShapeModel)):
+        raise InputError(f"{path}: a {type(model).__name__} has no Blender controls", path)
+    source = model_source(model, path)
     if isinstance(model, TwoClassModel):
-        return model, [add_expression_control(obj, model, name, replace)]
+        return model, [add_expression_control(obj, model, name, replace, source)]
     if isinstance(model, TensorModel):
-        return model, add_tensor_controls(obj, model, expressions, transitions, transition_style, replace)
-    if isinstance(model, ShapeModel):
-        return model, add_asm_controls(obj, model, asm_modes, name or "asm", replace)
-    raise ValueError(f"{path}: a {type(model).__name__} has no Blender controls")
+        return model, add_tensor_controls(obj, model, expressions, transitions, transition_style, replace, source)
+    return model, add_asm_controls(obj, model, asm_modes, name or "asm", replace, source)
 
 
-# --- adding a batch ---------------------------------------------------------------
+# --- writing a batch ---------------------------------------------------------------------
 
 
-def _check_batch(obj, model, specs: Sequence[ControlSpec], replace: bool) -> None:
-    """Every check, before anything is changed. ``model`` None: the deltas were made
-    for this very object (landmark transfer), so there is no model to correspond to."""
-    if model is not None:
-        check_correspondence(obj, model)
-    elif obj is None or obj.type != "MESH":
-        raise ValueError(f"controls need a mesh object, got {getattr(obj, 'type', None)!r}")
-    n = len(obj.data.vertices)
-    for s in specs:
-        if s.delta.shape != (n, 3):
-            raise ValueError(f"control {s.name!r} has {s.delta.shape[0]} displacements for {n} vertices")
-    seen = set()
-    for s in specs:
-        if not re.fullmatch(r"[0-9A-Za-z_]+", s.name):
-            raise ValueError(f"control name {s.name!r} may hold only letters, digits and _")
-        if s.name in seen:
-            raise ValueError(f"two controls would be called {s.name!r}")
-        seen.add(s.name)
-        if not np.isfinite(s.delta).all():
-            raise ValueError(f"the model's direction for {s.name!r} has NaN or infinite values")
-        if not s.range[0] < s.range[1]:
-            raise ValueError(f"control {s.name!r} has an empty range {s.range}")
+def _check_batch(obj, specs: Sequence[ControlSpec], replace: bool) -> None:
+    """Every check, before anything is changed."""
+    _check_mesh(obj)
+    check_batch(specs, len(obj.data.vertices))
     key = obj.data.shape_keys
     if key is not None and not key.use_relative:
-        raise ValueError(f"object {obj.name!r} has absolute shape keys (Relative is off); "
+        raise InputError(f"object {obj.name!r} has absolute shape keys (Relative is off); "
                          "facetensor controls are relative shape keys")
+    _records.check_writable(_stored_record(obj), f"object {obj.name!r}")
     if replace:
         return
     clashes = []
     for s in specs:
-        prop, key_name = PROPERTY_PREFIX + s.name, SHAPE_KEY_PREFIX + s.name
+        prop, key_name = s.property_name, s.shape_key_name
         if prop in obj.keys() and not is_facetensor_property(obj, prop):
             clashes.append(f"a property {prop!r}")
         if key is not None and key_name in key.key_blocks and not _driven_by(key, key_name, obj, prop):
             clashes.append(f"a shape key {key_name!r}")
     if clashes:
-        raise ValueError(f"object {obj.name!r} already has {', '.join(clashes)} that facetensor did not "
+        raise InputError(f"object {obj.name!r} already has {', '.join(clashes)} that facetensor did not "
                          "make; choose another name or pass replace=True")
 
 
-def _add_controls(obj, model, specs: Sequence[ControlSpec], replace: bool) -> list[ExpressionControl]:
-    _check_batch(obj, model, specs, replace)
-    undo = []
+def add_controls(obj, specs: Sequence[ControlSpec], replace: bool = False) -> list[ExpressionControl]:
+    """Write controls onto the mesh object ``obj``: for each spec (``facetensor.controls``, e.g.
+    ``control_from_displacement``) its shape key, property, driver and record entry.
+
+    The displacements are taken as made for this very object: a model's caller checks
+    the correspondence first (``check_correspondence``). Everything is checked before
+    anything changes; a failure half way restores the object as it was."""
+    _check_batch(obj, specs, replace)
+    undo = [_restorer_of_record(obj)]
     out = []
     try:
         base = base_coordinates(obj)
@@ -421,8 +292,12 @@ def _add_controls(obj, model, specs: Sequence[ControlSpec], replace: bool) -> li
             obj.shape_key_add(name="Basis", from_mix=False)
             undo.append(lambda: _remove_all_shape_keys(obj))
             key = obj.data.shape_keys
+        if RECORD_PROPERTY not in obj.keys():
+            obj[RECORD_PROPERTY] = _records.empty_record()
+        entries = obj[RECORD_PROPERTY]["controls"]
         for s in specs:
             out.append(_apply(obj, key, base, s, undo))
+            entries[s.property_name] = s.record.to_dict()
     except Exception:
         for step in reversed(undo):
             step()
@@ -432,7 +307,7 @@ def _add_controls(obj, model, specs: Sequence[ControlSpec], replace: bool) -> li
 
 
 def _apply(obj, key, base: np.ndarray, s: ControlSpec, undo: list) -> ExpressionControl:
-    prop, key_name = PROPERTY_PREFIX + s.name, SHAPE_KEY_PREFIX + s.name
+    prop, key_name = s.property_name, s.shape_key_name
     lo, hi = s.range
     ours = is_facetensor_property(obj, prop)
     block = key.key_blocks.get(key_name)
@@ -456,7 +331,7 @@ def _apply(obj, key, base: np.ndarray, s: ControlSpec, undo: list) -> Expression
         obj[prop] = float(np.clip(obj[prop], lo, hi))
     obj.id_properties_ui(prop).update(
         min=lo, max=hi, soft_min=lo, soft_max=hi, default=0.0, precision=3, step=1,
-        description=f"{MARK} {s.text}")
+        description=s.description)
     obj.property_overridable_library_set(f'["{prop}"]', True)
 
     if not _driven_by(key, key_name, obj, prop):  # else: ours already, keep it as it is
@@ -464,7 +339,18 @@ def _apply(obj, key, base: np.ndarray, s: ControlSpec, undo: list) -> Expression
             block.driver_remove("value")  # only reached with replace=True
         _add_driver(block, obj, prop, s.name)
         undo.append(lambda: block.driver_remove("value"))
-    return ExpressionControl(prop, key_name, (lo, hi), s.group)
+    return ExpressionControl(prop, key_name, (lo, hi), s.family)
+
+
+def _restorer_of_record(obj):
+    value = _stored_record(obj)
+
+    def restore():
+        if value is None:
+            obj.pop(RECORD_PROPERTY, None)
+        else:
+            obj[RECORD_PROPERTY] = value
+    return restore
 
 
 def _restorer_of_block(block):
@@ -520,16 +406,22 @@ def _remove_all_shape_keys(obj) -> None:
 
 
 def remove_expression_control(obj, name: str) -> None:
-    """Remove a control facetensor made (property, driver, shape key); others are left alone."""
-    prop, key_name = PROPERTY_PREFIX + name, SHAPE_KEY_PREFIX + name
+    """Remove a control facetensor made (property, driver, shape key, record entry); others are left alone."""
+    prop, key_name = property_name(name), shape_key_name(name)
     if not is_facetensor_property(obj, prop):
-        raise ValueError(f"object {obj.name!r} has no facetensor control {name!r}")
+        raise InputError(f"object {obj.name!r} has no facetensor control {name!r}")
     key = obj.data.shape_keys
     if key and _driven_by(key, key_name, obj, prop):
         block = key.key_blocks[key_name]
         block.driver_remove("value")
         obj.shape_key_remove(block)
     del obj[prop]
+    stored = _stored_record(obj)
+    if _records.is_ours(stored) and prop in stored["controls"]:
+        if len(stored["controls"]) == 1:
+            del obj[RECORD_PROPERTY]
+        else:
+            del obj[RECORD_PROPERTY]["controls"][prop]
 
 
 remove_control = remove_expression_control

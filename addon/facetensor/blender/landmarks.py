@@ -8,11 +8,17 @@ group changes the result; without it, the named set's ICT vertices are used.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from ..controls.records import SourceShape, TransferSource
+from ..controls.specs import landmark_transfer_spec
 from ..data.landmark_sets import LANDMARK_SETS, landmark_indices
+from ..errors import InputError
+from ..io.mesh import read_mesh
 from ..synthesise.landmark_transfer import LandmarkTransfer
-from .controls import LANDMARK, ControlSpec, ExpressionControl, _add_controls, _safe_name
+from .controls import ExpressionControl, add_controls
 from .objects import base_coordinates
 
 GROUP_PREFIX = "ft_landmarks_"
@@ -28,13 +34,13 @@ def add_landmark_groups(obj, sets=("33", "43")) -> list[str]:
     A group that already exists is left as it is: it may hold the artist's edits.
     """
     if obj is None or obj.type != "MESH":
-        raise ValueError(f"landmark groups need a mesh object, got {getattr(obj, 'type', None)!r}")
+        raise InputError(f"landmark groups need a mesh object, got {getattr(obj, 'type', None)!r}")
     n = len(obj.data.vertices)
     made = []
     for name in sets:
         idx = landmark_indices(name)
         if max(idx) >= n:
-            raise ValueError(f"object {obj.name!r} has {n} vertices, too few for the ICT landmark set "
+            raise InputError(f"object {obj.name!r} has {n} vertices, too few for the ICT landmark set "
                              f"{name!r} (needs vertex {max(idx)})")
     for name in sets:
         if group_name(name) in obj.vertex_groups:
@@ -49,7 +55,7 @@ def group_indices(obj, name: str) -> np.ndarray:
     """Sorted vertex indices in vertex group ``name`` with weight > 0."""
     group = obj.vertex_groups.get(name)
     if group is None:
-        raise ValueError(f"object {obj.name!r} has no vertex group {name!r}")
+        raise InputError(f"object {obj.name!r} has no vertex group {name!r}")
     gi = group.index
     return np.array(sorted(v.index for v in obj.data.vertices
                            if any(g.group == gi and g.weight > 0 for g in v.groups)), np.int64)
@@ -61,13 +67,15 @@ def landmarks_of(obj, landmarks: str) -> np.ndarray:
         return group_indices(obj, group_name(landmarks))
     if landmarks in LANDMARK_SETS:
         return np.array(landmark_indices(landmarks), np.int64)
-    raise ValueError(f"object {obj.name!r} has no vertex group {group_name(landmarks)!r} and "
+    raise InputError(f"object {obj.name!r} has no vertex group {group_name(landmarks)!r} and "
                      f"{landmarks!r} is not a known set ({', '.join(LANDMARK_SETS)})")
 
 
 def _source_landmarks(source, indices: np.ndarray, target, landmarks: str) -> np.ndarray:
     """The source's landmark positions: the target's vertices if the topologies match,
     else the source's own group of the same name (same count, paired in vertex order)."""
+    if isinstance(source, (str, os.PathLike)):
+        source = read_mesh(source).vertices
     if isinstance(source, np.ndarray):
         return source[indices] if source.shape[0] != indices.size else source
     co = base_coordinates(source)
@@ -75,9 +83,26 @@ def _source_landmarks(source, indices: np.ndarray, target, landmarks: str) -> np
         return co[indices]
     own = group_indices(source, group_name(landmarks)) if group_name(landmarks) in source.vertex_groups else None
     if own is None or own.size != indices.size:
-        raise ValueError(f"source {source.name!r} has another topology than the target and no vertex group "
+        raise InputError(f"source {source.name!r} has another topology than the target and no vertex group "
                          f"{group_name(landmarks)!r} with {indices.size} landmarks")
     return co[own]
+
+
+def _source_shape(source) -> SourceShape:
+    """The record of a source face: its file (name and sha256), its object, or an array."""
+    if isinstance(source, (str, os.PathLike)):
+        return SourceShape.of_file(source)
+    if isinstance(source, np.ndarray):
+        return SourceShape()
+    return SourceShape(object=source.name)
+
+
+def _anchors_text(anchors) -> str:
+    if anchors is None:
+        return ""
+    if isinstance(anchors, str):
+        return anchors
+    return f"{len(anchors)} vertices"
 
 
 def add_landmark_transfer_control(target, source_neutral, source_expression, name: str = "transfer",
@@ -85,26 +110,23 @@ def add_landmark_transfer_control(target, source_neutral, source_expression, nam
                                   max_intensity: float = 2.0, replace: bool = False) -> ExpressionControl:
     """Transfer a source's neutral -> expression change onto ``target`` through landmarks.
 
-    Sources are mesh objects (or (n, 3) arrays); the control ``facetensor_<name>``
-    runs from 0 (the target as it is) through 1 (the source's expression) to
-    ``max_intensity`` (a caricature). The field is fixed when the control is made:
-    after editing the landmarks, run this again to update it.
+    Sources are mesh objects, mesh files (paths) or (n, 3) arrays; the control
+    ``facetensor_<name>`` runs from 0 (the target as it is) through 1 (the source's
+    expression) to ``max_intensity`` (a caricature). The field is fixed when the control
+    is made: after editing the landmarks, run this again to update it. The record names
+    the source objects, or the files and their sha256.
     """
     if target is None or target.type != "MESH":
-        raise ValueError(f"landmark transfer needs a mesh target, got {getattr(target, 'type', None)!r}")
+        raise InputError(f"landmark transfer needs a mesh target, got {getattr(target, 'type', None)!r}")
     if not 1 <= max_intensity <= 10:
-        raise ValueError(f"max_intensity must be between 1 and 10, got {max_intensity}")
+        raise InputError(f"max_intensity must be between 1 and 10, got {max_intensity}")
     indices = landmarks_of(target, landmarks)
     base = base_coordinates(target).astype(np.float64)
     transfer = LandmarkTransfer(base, indices, anchors=anchors)
     sn = _source_landmarks(source_neutral, indices, target, landmarks)
     se = _source_landmarks(source_expression, indices, target, landmarks)
     field = transfer.field(sn, se, align)
-    name = _safe_name(name)
-    what = lambda s: s.name if hasattr(s, "name") else "arrays"
-    spec = ControlSpec(name, field, (0.0, float(max_intensity)), LANDMARK,
-                       f"landmark transfer of {what(source_neutral)} -> {what(source_expression)} through "
-                       f"{indices.size} landmarks ({landmarks}); 0 this face, 1 the source's expression, "
-                       f"more a caricature")
-    (control,) = _add_controls(target, None, [spec], replace)
+    source = TransferSource(_source_shape(source_neutral), _source_shape(source_expression), str(landmarks),
+                            int(indices.size), align, _anchors_text(anchors))
+    (control,) = add_controls(target, [landmark_transfer_spec(name, field, max_intensity, source)], replace)
     return control

@@ -14,7 +14,9 @@ from ..io.mesh import read_mesh
 from ..model import asm, tensor, two_class
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
-from .controls import ASM_MODE, EXPRESSION, TRANSITION, add_controls_from_file, add_expression_control
+from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
+from ..controls.specs import model_source
+from .controls import add_controls_from_file, add_expression_control
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
 from .objects import mesh_to_object
 from . import registration
@@ -91,7 +93,8 @@ class FACETENSOR_OT_add_expression_control(_OnFace, _PicksFile, bpy.types.Operat
                                  f"this operator takes a two-class model, use "
                                  f"{FACETENSOR_OT_add_model_controls.bl_label} (facetensor.add_model_controls)")
             model = TwoClassModel.load(self.filepath)
-            control = add_expression_control(obj, model, self.control_name or None, self.replace)
+            control = add_expression_control(obj, model, self.control_name or None, self.replace,
+                                             source=model_source(model, self.filepath))
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -219,7 +222,7 @@ class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
 
     def _source(self, object_name: str, path: str, what: str):
         if path:
-            return read_mesh(bpy.path.abspath(path)).vertices
+            return bpy.path.abspath(path)  # read, and recorded with its sha256, by the transfer
         obj = bpy.data.objects.get(object_name)
         if obj is None or obj.type != "MESH":
             raise ValueError(f"the {what} must be a mesh object or a mesh file; got {object_name!r}")

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import bpy
 
-from .controls import ASM_MODE, EXPRESSION, LANDMARK, PROPERTY_PREFIX, TRANSITION, controls_by_group
+from ..controls.families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION
+from ..controls.naming import name_of_property
+from .controls import controls_by_group
 from .operators import (FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer,
                         FACETENSOR_OT_add_model_controls, FACETENSOR_OT_import_face, FACETENSOR_OT_register_scan)
 
@@ -17,7 +19,7 @@ def _face(context):
 
 def label_of(prop: str, group: str) -> str:
     """The slider label of a control property: "Happiness", "Surprise → Sadness", "Mode 3"."""
-    name = prop[len(PROPERTY_PREFIX):]
+    name = name_of_property(prop)
     if group == ASM_MODE:
         prefix, _, number = name.rpartition("_mode_")
         return f"Mode {number}" if prefix == "asm" else f"{prefix.replace('_', ' ').title()} Mode {number}"

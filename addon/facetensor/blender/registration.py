@@ -36,15 +36,34 @@ REPORT_PROPERTY = "facetensor_registration"
 RESIDUAL_RED_MM = 2.0  # residuals at or above this are fully red
 UNITS = ("mm", "cm", "m")
 
-_template = None
+class TemplateCache:
+    """The default registration template: ``get()`` loads the ICT face-area template from
+    ``$FACETENSOR_ICT`` on first use and keeps it (it takes seconds to build); ``put(template)``
+    makes another one the default (a script or test that has one already); ``clear()``
+    forgets it, so the next ``get()`` loads again (e.g. after ``FACETENSOR_ICT`` changed)."""
+
+    def __init__(self, load=None):
+        self._load = load or _register.ict_template
+        self._template = None
+
+    def get(self):
+        if self._template is None:
+            self._template = self._load()
+        return self._template
+
+    def put(self, template) -> None:
+        self._template = template
+
+    def clear(self) -> None:
+        self._template = None
+
+
+templates = TemplateCache()  # what the operators use when no template is given
 
 
 def default_template():
-    """The ICT face-area template (loaded from ``$FACETENSOR_ICT`` once, then cached)."""
-    global _template
-    if _template is None:
-        _template = _register.ict_template()
-    return _template
+    """The ICT face-area template, from ``templates`` (loaded once, then kept)."""
+    return templates.get()
 
 
 def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
@@ -159,7 +178,7 @@ def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[st
     ``landmarks_path``: optional file of the 68 iBUG points on the scan, in the
     scan object's local coordinates (see ``read_scan_landmarks``); ``units``:
     the scan's length unit ("mm", "cm", "m"; None detects it); ``template``: a
-    RegistrationTemplate (default: the ICT face area, cached); ``name``: the new
+    RegistrationTemplate (default: ``default_template()``, kept in ``templates``); ``name``: the new
     object's (default "<scan>_registered"); ``options``: RegistrationOptions
     (``units`` overrides its field). Raises ValueError / OSError before
     anything is created for bad input; on any failure later, what was created

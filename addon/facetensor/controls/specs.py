@@ -1,0 +1,286 @@
+"""Control specs: what a control holds before Blender sees it.
+
+A spec is a name, one control unit's per-vertex displacement, a range, a family,
+the tooltip text and the source record. ``control_from_displacement`` is the one
+way to make one, whatever the displacement came from; the functions below make
+the specs of each model kind with it. ``blender/controls.py`` writes them.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from itertools import combinations
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.limits import LIMIT_SD
+from .families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION, check_family, transition_style as _style
+from .naming import MARK, check_name, control_name, property_name, safe_name, shape_key_name
+from .records import ControlRecord, ModelSource, Source, TransferSource
+
+SLIDER_LIMIT = 10.0  # Blender's shape-key slider range is [-10, 10]
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """One control to add: its name, one unit's displacement, range, family, tooltip text and source."""
+    name: str
+    delta: np.ndarray  # (n, 3) float32
+    range: tuple[float, float]
+    family: str
+    text: str          # the tooltip after "facetensor: "
+    source: Source
+
+    @property
+    def property_name(self) -> str:
+        return property_name(self.name)
+
+    @property
+    def shape_key_name(self) -> str:
+        return shape_key_name(self.name)
+
+    @property
+    def description(self) -> str:
+        return f"{MARK} {self.text}"
+
+    @property
+    def record(self) -> ControlRecord:
+        return ControlRecord(self.family, self.shape_key_name, self.range, self.source)
+
+
+def control_from_displacement(name: str, displacement, range: tuple[float, float], family: str,
+                              source: Source, text: str = "") -> ControlSpec:
+    """The spec of a control ``facetensor_<name>`` whose value 1 moves every vertex by
+    ``displacement`` ((n, 3), model units), bounded to ``range`` (within Blender's
+    ±10 slider limit), of ``family``, made from ``source`` (a ModelSource or a
+    TransferSource). ``text`` is the tooltip after "facetensor: " (default: the family).
+    Raises InputError naming the control for a bad name, shape, value or range."""
+    check_name(name)
+    check_family(family)
+    if not isinstance(source, (ModelSource, TransferSource)):
+        raise InputError(f"control {name!r}: the source must be a ModelSource or TransferSource, "
+                         f"got {type(source).__name__}")
+    delta = np.asarray(displacement)
+    if delta.ndim != 2 or delta.shape[1] != 3 or delta.shape[0] == 0:
+        raise InputError(f"control {name!r}: the displacement must be an (n, 3) array, got shape {delta.shape}")
+    delta = np.ascontiguousarray(delta, np.float32)
+    if not np.isfinite(delta).all():
+        raise InputError(f"the displacement of control {name!r} has NaN or infinite values")
+    try:
+        lo, hi = (float(v) for v in range)
+    except (TypeError, ValueError):
+        raise InputError(f"control {name!r}: the range must be two numbers, got {range!r}") from None
+    if not lo < hi:
+        raise InputError(f"control {name!r} has an empty range {(lo, hi)}")
+    if lo < -SLIDER_LIMIT or hi > SLIDER_LIMIT:
+        raise InputError(f"control {name!r}: the range {(lo, hi)} is outside Blender's shape-key slider "
+                         f"limits ±{SLIDER_LIMIT:g}")
+    return ControlSpec(name, delta, (lo, hi), family, text or family, source)
+
+
+def check_batch(specs: Sequence[ControlSpec], n_vertices: int) -> None:
+    """The checks of a batch that need no Blender: one displacement per vertex, no name twice."""
+    seen = set()
+    for s in specs:
+        if s.delta.shape != (n_vertices, 3):
+            raise InputError(f"control {s.name!r} has {s.delta.shape[0]} displacements for {n_vertices} vertices")
+        if s.name in seen:
+            raise InputError(f"two controls would be called {s.name!r}")
+        seen.add(s.name)
+
+
+def correspondence_similarity(rest: np.ndarray, mean: np.ndarray) -> float:
+    """Cosine of the centred shapes: near 1 for the same vertex order, far from it for a
+    reordered or rotated mesh, which would get the displacements in the wrong places."""
+    a = np.asarray(rest, np.float64) - np.asarray(rest, np.float64).mean(0)
+    b = np.asarray(mean, np.float64) - np.asarray(mean, np.float64).mean(0)
+    return float(np.sum(a * b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-30))
+
+
+def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: float = 0.9) -> None:
+    """Raise unless the rest shape ``rest`` ((n, 3), of ``what``, e.g. "object 'Head'") can be in
+    vertex correspondence with ``model`` (anything with ``vertex_count``, ``mean``, ``source``)."""
+    n = len(rest)
+    if n != model.vertex_count:
+        raise InputError(f"{what} has {n} vertices; the model ({model.source or 'file'}) was made for "
+                         f"{model.vertex_count}")
+    sim = correspondence_similarity(rest, model.mean)
+    if not sim >= min_similarity:
+        raise InputError(f"{what} has the model's vertex count but not its vertex order or orientation "
+                         f"(shape similarity {sim:.2f} < {min_similarity}); use a face on the model's "
+                         "template topology, unrotated in its local frame")
+
+
+def model_kind(model) -> str:
+    """The model-file kind of a model object."""
+    from ..model import asm, tensor, two_class
+    for module, cls in ((two_class, two_class.TwoClassModel), (tensor, tensor.TensorModel),
+                        (asm, asm.ShapeModel)):
+        if isinstance(model, cls):
+            return module.KIND
+    raise InputError(f"a {type(model).__name__} has no controls")
+
+
+def model_source(model, path=None) -> ModelSource:
+    """The source record of ``model``, read from the file ``path`` (None: not from a file)."""
+    kind = model_kind(model)
+    if path is None:
+        return ModelSource(kind, learnt_from=model.source)
+    return ModelSource.of_file(path, kind, model.source)
+
+
+# --- the families of the models -------------------------------------------------------
+
+
+def slider_range(lo: float, hi: float) -> tuple[float, float]:
+    """A model's range clipped into Blender's slider limits."""
+    return (float(np.clip(lo, -SLIDER_LIMIT, SLIDER_LIMIT)), float(np.clip(hi, -SLIDER_LIMIT, SLIDER_LIMIT)))
+
+
+def _walk_text(a: str, b: str, lo: float, hi: float) -> str:
+    return f"{a} (0) to {b} (1), ±{LIMIT_SD:g} sd range [{lo:.3g}, {hi:.3g}]"
+
+
+def two_class_spec(model, name: Optional[str] = None, source: Optional[Source] = None,
+                   family: Optional[str] = None, extra: str = "") -> ControlSpec:
+    """A two-class model's control: ``model.delta`` over its ±3 sd range. From the neutral it is
+    an expression, between two other classes a transition (unless ``family`` says otherwise)."""
+    lo, hi = slider_range(*model.control_range)
+    a, b = model.classes
+    family = family or (EXPRESSION if a == "neutral" else TRANSITION)
+    return control_from_displacement(name or control_name(model), model.delta, (lo, hi), family,
+                                     source or model_source(model), f"{family}, {_walk_text(a, b, lo, hi)}{extra}")
+
+
+def _expression_names(model, expressions) -> list[str]:
+    if expressions is True:
+        return list(model.classes[1:])
+    if expressions is False or expressions is None:
+        return []
+    names = [expressions] if isinstance(expressions, str) else list(expressions)
+    for e in names:
+        model.class_index(e)  # raises naming the model's classes
+        if e == model.neutral:
+            raise InputError(f"{e!r} is the model's neutral, the rest shape: it has no control")
+    return names
+
+
+def parse_pairs(text: str) -> list[tuple[str, str]]:
+    """``"surprise:sadness, anger:fear"`` -> [("surprise", "sadness"), ("anger", "fear")]."""
+    pairs = []
+    for item in re.split(r"[,;\s]+", text.strip()):
+        if not item:
+            continue
+        parts = item.split(":")
+        if len(parts) != 2 or not all(parts):
+            raise InputError(f"transition {item!r} should be written from:to, e.g. surprise:sadness")
+        pairs.append((parts[0], parts[1]))
+    return pairs
+
+
+def transition_pairs(model, transitions) -> list[tuple[str, str]]:
+    """None/False/"" for none, "all" for every pair of expressions (earlier class first), text
+    ``"a:b, c:d"``, or a sequence of (from, to) pairs."""
+    if transitions is None or transitions is False or (isinstance(transitions, str) and not transitions.strip()):
+        return []
+    if isinstance(transitions, str):
+        if transitions.strip().lower() == "all":
+            return list(combinations(model.classes[1:], 2))
+        return parse_pairs(transitions)
+    pairs = []
+    for p in transitions:
+        if isinstance(p, str) or len(p) != 2:
+            raise InputError(f"a transition is a pair of expression names (from, to), got {p!r}")
+        pairs.append((str(p[0]), str(p[1])))
+    return pairs
+
+
+def level_positions(model, pair, e: str) -> np.ndarray:
+    """Where class ``e``'s training levels sit on the neutral -> e control: ``model.level_position``
+    for every level at the cost of one product (the basis is orthonormal, so the direction
+    in it is ``components @ direction``)."""
+    u = model.components @ pair.direction.reshape(-1)
+    z = model.feature_cell_means[model.class_index(e)] @ u.astype(np.float64)
+    return (z - pair.class_means[0]) / pair.separation
+
+
+def tensor_control_specs(model, expressions=True, transitions=(), transition_style: str = "direction",
+                         source: Optional[Source] = None) -> list[ControlSpec]:
+    """The controls of a tensor model: one expression control per class (``expressions`` True,
+    False or a list of names), then the ``transitions`` (see ``transition_pairs``), each
+    ``model.pair(from, to).delta`` ("direction") or the difference of the two expression keys
+    ("blend"). Every range is its direction's ±3 sd range."""
+    _style(transition_style)
+    source = source or model_source(model)
+    neutral = model.neutral
+    from_neutral = {}
+
+    def pair_from_neutral(e):  # each direction is formed once
+        if e not in from_neutral:
+            from_neutral[e] = model.pair(neutral, e)
+        return from_neutral[e]
+
+    def expression_delta(e):  # the expression control's key, float64; none for the neutral
+        return np.zeros(model.mean.shape) if e == neutral else pair_from_neutral(e).delta.astype(np.float64)
+
+    specs = []
+    for e in _expression_names(model, expressions):
+        m = pair_from_neutral(e)
+        where = ", ".join(f"{p:.2f}" for p in level_positions(model, m, e))
+        specs.append(two_class_spec(m, safe_name(e), source, EXPRESSION,
+                                    f"; training levels {', '.join(map(str, model.levels))} sit at {where}"))
+    for a, b in transition_pairs(model, transitions):
+        if a == b:
+            raise InputError(f"a transition needs two different expressions, got {a!r} twice")
+        m = model.pair(a, b)  # raises for unknown classes
+        lo, hi = slider_range(*m.control_range)
+        if transition_style == "direction":
+            delta = m.delta
+            how = f"along their discriminant direction; add to {a} at 1 for the walk {a} -> {b}"
+        else:
+            delta = (expression_delta(b) - expression_delta(a)).astype(np.float32)
+            how = f"blend: with {a} at 1, 1 here is exactly {b} at 1"
+        specs.append(control_from_displacement(safe_name(f"{a}_to_{b}"), delta, (lo, hi), TRANSITION, source,
+                                               f"transition, {_walk_text(a, b, lo, hi)}, {how}"))
+    return specs
+
+
+def asm_control_specs(model, modes=None, name: str = "asm", source: Optional[Source] = None) -> list[ControlSpec]:
+    """ASM mode sliders ``<name>_mode_<m>`` (m from 1, the largest): the key holds √λ_m · mode_m,
+    the range is ±3 (the paper's ±3√λ). ``modes``: None for all, a count, or mode numbers."""
+    k = model.modes.shape[0]
+    if modes is None:
+        numbers = list(range(1, k + 1))
+    elif isinstance(modes, (int, np.integer)):
+        if not 1 <= modes <= k:
+            raise InputError(f"the model has {k} modes; asked for the first {modes}")
+        numbers = list(range(1, int(modes) + 1))
+    else:
+        numbers = [int(m) for m in modes]
+        bad = [m for m in numbers if not 1 <= m <= k]
+        if bad:
+            raise InputError(f"modes are numbered 1 to {k}; got {bad}")
+    source = source or model_source(model)
+    specs = []
+    for m in numbers:
+        sd = float(np.sqrt(model.variances[m - 1]))
+        specs.append(control_from_displacement(
+            safe_name(f"{name}_mode_{m}"), (model.modes[m - 1] * np.float32(sd)).astype(np.float32),
+            (-LIMIT_SD, LIMIT_SD), ASM_MODE, source,
+            f"ASM mode {m} of {k} in units of its sd √λ = {sd:.3g} {model.units}, "
+            f"{float(model.explained[m - 1]):.1%} of the variance; range ±{LIMIT_SD:g}"))
+    return specs
+
+
+def landmark_transfer_spec(name: str, field, max_intensity: float, source: TransferSource) -> ControlSpec:
+    """A landmark transfer's control: 0 the face as it is, 1 the source's expression
+    (``field``, (n, 3)), up to ``max_intensity`` (1 to 10; above 1 a caricature)."""
+    if not 1 <= max_intensity <= SLIDER_LIMIT:
+        raise InputError(f"max_intensity must be between 1 and {SLIDER_LIMIT:g}, got {max_intensity}")
+    return control_from_displacement(
+        safe_name(name), field, (0.0, float(max_intensity)), LANDMARK, source,
+        f"landmark transfer of {source.neutral.label} -> {source.expression.label} through "
+        f"{source.n_landmarks} landmarks ({source.landmarks}); 0 this face, 1 the source's expression, "
+        f"more a caricature")
