@@ -1,5 +1,6 @@
 """Expression controls inside real Blender: shape key, bounded keyframable
 property, Python-free driver; saved, reloaded with scripts disabled, moved."""
+import hashlib
 import os
 
 import bpy
@@ -63,6 +64,13 @@ def test_control_end_to_end(ft, empty_scene, ict_path, ict_smile_model, tmp_path
     (var,) = fc.driver.variables
     assert var.type == "SINGLE_PROP" and var.targets[0].id == obj
     assert var.targets[0].data_path == '["facetensor_happiness"]'
+    with open(model_path, "rb") as f:
+        sha256 = hashlib.sha256(f.read()).hexdigest()
+    record = obj["_facetensor_controls"].to_dict()
+    assert record == {"format": "facetensor-controls", "format_version": 1, "controls": {"facetensor_happiness": {
+        "family": "expression", "shape_key": "ft_happiness", "range": [lo, hi],
+        "source": {"type": "model", "kind": "two_class_direction", "file": "happiness.npz", "sha256": sha256,
+                   "learnt_from": "ICT test faces"}}}}
 
     # keyframe 0 -> 1 -> 0 like an artist would
     scene = bpy.context.scene
@@ -75,6 +83,7 @@ def test_control_end_to_end(ft, empty_scene, ict_path, ict_smile_model, tmp_path
     bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
     assert not bpy.context.preferences.filepaths.use_scripts_auto_execute
     obj = bpy.data.objects["generic_neutral_mesh"]
+    assert obj["_facetensor_controls"].to_dict() == record
     scene = bpy.context.scene
     for frame, value in [(1, 0.0), (6, 0.5), (11, 1.0)]:
         scene.frame_set(frame)
@@ -164,7 +173,9 @@ def test_remove_control_leaves_artist_work(ft):
     before = snapshot()
     model = two_class_model(ft.two_class, ft.objects.base_coordinates(obj), np.random.default_rng(3))
     ft.controls.add_expression_control(obj, model)
+    assert ft.controls.control_records(obj)["facetensor_happiness"].family == "expression"
     ft.controls.remove_expression_control(obj, "happiness")
     assert snapshot() == before
+    assert "_facetensor_controls" not in obj.keys()
     with pytest.raises(ValueError, match="no facetensor control"):
         ft.controls.remove_expression_control(obj, "surprise")  # the artist's own, not ours

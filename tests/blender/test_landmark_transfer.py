@@ -1,5 +1,6 @@
 """Landmark transfer in real Blender: visible, editable landmark groups, a
 Python-free intensity control, and bad input leaving the scene unchanged."""
+import hashlib
 import importlib
 import os
 
@@ -68,6 +69,12 @@ def test_transfer_control_end_to_end(ft, mods, scene, faces, tmp_path):
     assert (ui["min"], ui["max"]) == (0.0, 2.0)
     (fc,) = key.animation_data.drivers
     assert fc.driver.type == "AVERAGE"
+    shape = lambda name: {"object": name, "file": "", "sha256": ""}
+    record = {"family": "landmark", "shape_key": "ft_smile", "range": [0.0, 2.0],
+              "source": {"type": "landmark_transfer", "neutral": shape("SourceNeutral"),
+                         "expression": shape("SourceSmile"), "landmarks": "43", "n_landmarks": 43,
+                         "align": "similarity", "anchors": ""}}
+    assert target["_facetensor_controls"].to_dict()["controls"] == {"facetensor_smile": record}
     path = str(tmp_path / "transfer.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
@@ -79,6 +86,7 @@ def test_transfer_control_end_to_end(ft, mods, scene, faces, tmp_path):
         np.testing.assert_allclose(evaluated(ft.objects, target), base + t * expected, atol=2e-4)
     panels = importlib.import_module(f"{ft.name}.blender.controls").controls_by_group(target)
     assert panels["landmark"] == ["facetensor_smile"]
+    assert target["_facetensor_controls"].to_dict()["controls"] == {"facetensor_smile": record}
 
 
 def test_editing_the_landmark_group_changes_the_result(ft, mods, scene):
@@ -105,6 +113,14 @@ def test_transfer_from_data_set_files(ft, mods, scene, faces, tmp_path):
     assert bpy.ops.facetensor.add_landmark_transfer(source_neutral_path=paths[0], source_expression_path=paths[1],
                                                     control_name="from_files", rim_anchors=True) == {"FINISHED"}
     assert "facetensor_from_files" in target.keys()
+    source = target["_facetensor_controls"].to_dict()["controls"]["facetensor_from_files"]["source"]
+    for role, path in zip(("neutral", "expression"), paths):
+        with open(path, "rb") as f:
+            expected = {"object": "", "file": os.path.basename(path), "sha256": hashlib.sha256(f.read()).hexdigest()}
+        assert source[role] == expected
+    assert (source["landmarks"], source["n_landmarks"], source["anchors"]) == ("43", 43, "rim")
+    description = target.id_properties_ui("facetensor_from_files").as_dict()["description"]
+    assert "of S0001_NE00.ply -> S0001_HA04.ply through 43 landmarks" in description
 
 
 def test_bad_input_changes_nothing(ft, mods, scene, tmp_path):

@@ -2,8 +2,8 @@
 model at once, pairwise transitions, ASM mode sliders; kind read from the file;
 saved, reloaded with scripts disabled, evaluated; wrong topology, clashes and
 failures leave the scene as it was; the panel groups them."""
+import hashlib
 import os
-import time
 from types import SimpleNamespace
 
 import bpy
@@ -15,6 +15,23 @@ from .helpers import (EXPRESSIONS, addon_module, asm_model, draw_panel, driver_r
 from .test_controls import fixture_head, import_ict_head
 
 PYTHON_FREE = {"AVERAGE", "SUM", "MIN", "MAX"}
+RECORD = "_facetensor_controls"
+
+
+def check_record(record, model_path, kind, expected):
+    """The object's record: format, and for each control of ``expected`` ({prop: (family, range)})
+    its family, shape key, range, and the model file's name, kind and sha256."""
+    assert (record["format"], record["format_version"]) == ("facetensor-controls", 1)
+    assert set(record["controls"]) == set(expected)
+    with open(model_path, "rb") as f:
+        sha256 = hashlib.sha256(f.read()).hexdigest()
+    for prop, (family, (lo, hi)) in expected.items():
+        entry = record["controls"][prop]
+        assert entry["family"] == family
+        assert entry["shape_key"] == "ft_" + prop[len("facetensor_"):]
+        assert list(entry["range"]) == pytest.approx([lo, hi])
+        assert entry["source"] == {"type": "model", "kind": kind, "file": os.path.basename(model_path),
+                                   "sha256": sha256, "learnt_from": "test faces"}
 
 
 @pytest.fixture(scope="module")
@@ -90,6 +107,10 @@ def test_tensor_expressions_and_transition_end_to_end(ft, models, tmp_path):
     where = ", ".join(f"{m.level_position('neutral', 'anger', l):.2f}" for l in m.levels)
     assert f"training levels 1, 2 sit at {where}" in obj.id_properties_ui("facetensor_anger").as_dict()["description"]
     assert_python_free(obj, expected_count=7)
+    record = obj[RECORD].to_dict()
+    check_record(record, models.path.tensor, "tensor_expression",
+                 {prop: ("transition" if "_to_" in prop else "expression", pair.control_range)
+                  for prop, pair in deltas.items()})
 
     # the artist's keys, driver and properties are as they were
     after = snapshot()["object:ArtistHead"]
@@ -113,6 +134,8 @@ def test_tensor_expressions_and_transition_end_to_end(ft, models, tmp_path):
     assert not bpy.context.preferences.filepaths.use_scripts_auto_execute
     obj = bpy.data.objects["ArtistHead"]
     assert_python_free(obj, expected_count=7)
+    assert obj[RECORD].to_dict() == record  # saved with the file, read without running Python
+    assert ft.controls.controls_by_group(obj) == groups
     for frame in (1, 6, 11, 16, 21):
         bpy.context.scene.frame_set(frame)
         expected = rest + artist_shape(obj, rest)
@@ -173,12 +196,14 @@ def test_asm_mode_sliders(ft, models, tmp_path):
         np.testing.assert_allclose(key_co(obj, f"ft_asm_mode_{i + 1}"),
                                    rest + np.sqrt(asm.variances[i]) * asm.modes[i], atol=1e-5)
     assert_python_free(obj, expected_count=k)
+    check_record(obj[RECORD].to_dict(), models.path.asm, "asm", {p: ("asm_mode", (-3.0, 3.0)) for p in names})
     obj["facetensor_asm_mode_1"] = 3.0
     obj["facetensor_asm_mode_2"] = -1.5
     path = str(tmp_path / "asm.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
     obj = bpy.data.objects["ArtistHead"]
+    assert ft.controls.controls_by_group(obj)["asm_mode"] == names
     bpy.context.scene.frame_set(20)
     sd = np.sqrt(asm.variances)
     expected = rest + artist_shape(obj, rest) + 3.0 * sd[0] * asm.modes[0] - 1.5 * sd[1] * asm.modes[1]
@@ -352,8 +377,9 @@ def test_panel_groups_the_controls(ft, models):
         "expressions", "transitions", "transition_style", "asm_modes", "control_name", "replace"]
 
 
-def test_21_controls_on_the_ict_head_well_under_a_second(ft, empty_scene, ict_path):
-    """Six expressions + 15 transitions on the 26,719-vertex head, from a tensor model on its topology."""
+def test_21_controls_on_the_ict_head(ft, empty_scene, ict_path):
+    """Six expressions + 15 transitions on the 26,719-vertex head, from a tensor model on its
+    topology, and again in place (bench/bench_tensor_controls.py times it)."""
     obj = import_ict_head(ict_path)
     base = ft.objects.base_coordinates(obj).copy()
     shapes = np.load(os.path.join(ict_path, "shapes.npz"), allow_pickle=False)
@@ -367,15 +393,11 @@ def test_21_controls_on_the_ict_head_well_under_a_second(ft, empty_scene, ict_pa
                                               identity=0.05, offsets=offsets, noise=0.005)
     model = addon_module(ft, "model.tensor").fit_tensor(faces, subj, expr, lev, neutral="neutral",
                                                         source="ICT test faces")
-    t0 = time.perf_counter()
     controls = ft.controls.add_tensor_controls(obj, model, transitions="all")
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    ft.controls.add_tensor_controls(obj, model, transitions="all")  # in place
-    again = time.perf_counter() - t0
-    print(f"\n21 controls on the ICT head: {first * 1000:.0f} ms, again in place {again * 1000:.0f} ms")
     assert len(controls) == 21
-    assert first < 1.0 and again < 1.0
+    first = snapshot()
+    assert len(ft.controls.add_tensor_controls(obj, model, transitions="all")) == 21  # in place
+    assert snapshot() == first
     np.testing.assert_allclose(key_co(obj, "ft_sadness_to_surprise"),
                                base + model.pair("sadness", "surprise").delta, atol=1e-4)
     obj["facetensor_happiness"] = 1.0
@@ -384,19 +406,93 @@ def test_21_controls_on_the_ict_head_well_under_a_second(ft, empty_scene, ict_pa
                                atol=1e-4)
 
 
-def test_controls_made_by_0_1_0_are_still_expressions(ft, models):
+def test_editing_a_tooltip_keeps_the_family(ft, models, tmp_path):
+    obj = artist_head_without_lookalike()
+    ft.controls.add_tensor_controls(obj, models.tensor, expressions=["anger"], transitions="anger:fear")
+    ft.controls.add_asm_controls(obj, models.asm, modes=1)
+    groups = ft.controls.controls_by_group(obj)
+    # an artist's own words, and words that would have named another family in 0.1.0
+    for prop, text in [("facetensor_anger", "facetensor: ASM mode 1, the anger I like"),
+                       ("facetensor_anger_to_fear", "my notes: keep under 0.8"),
+                       ("facetensor_asm_mode_1", "facetensor: transition, landmark ...")]:
+        obj.id_properties_ui(prop).update(description=text)
+    assert ft.controls.controls_by_group(obj) == groups
+    assert ft.controls.control_group(obj, "facetensor_anger_to_fear") == "transition"
+    assert ft.controls.is_facetensor_property(obj, "facetensor_anger_to_fear")
+    path = str(tmp_path / "tooltips.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
+    obj = bpy.data.objects["ArtistHead"]
+    assert ft.controls.controls_by_group(obj) == groups
+    panels = addon_module(ft, "blender.panels")
+    assert draw_panel(panels.FACETENSOR_PT_transitions, bpy.context) == [
+        ("prop", '["facetensor_anger_to_fear"]', "Anger \u2192 Fear")]
+    # running again updates its own control in place, tooltip included
+    ft.controls.add_tensor_controls(obj, models.tensor, expressions=False, transitions="anger:fear")
+    assert obj.id_properties_ui("facetensor_anger_to_fear").as_dict()["description"].startswith(
+        "facetensor: transition, anger (0) to fear (1)")
+
+
+def without_record(obj):
+    """``obj`` as facetensor 0.1.0 left it: its controls' families only in their tooltips."""
+    del obj[RECORD]
+    return obj
+
+
+def test_controls_made_by_0_1_0_are_read_from_their_tooltips(ft, models):
     obj = artist_head_without_lookalike()
     model = ft.two_class.TwoClassModel.load(models.path.two_class)
     ft.controls.add_expression_control(obj, model)
+    ft.controls.add_tensor_controls(obj, models.tensor, expressions=False, transitions="anger:fear")
+    ft.controls.add_asm_controls(obj, models.asm, modes=1)
+    without_record(obj)
     lo, hi = model.control_range
     obj.id_properties_ui("facetensor_happiness").update(  # the description 0.1.0 wrote
         description=f"facetensor: neutral (0) to happiness (1), ±3 sd range [{lo:.3g}, {hi:.3g}]")
-    assert ft.controls.controls_by_group(obj)["expression"] == ["facetensor_happiness"]
+    assert ft.controls.controls_by_group(obj) == {
+        "expression": ["facetensor_happiness"], "transition": ["facetensor_anger_to_fear"],
+        "asm_mode": ["facetensor_asm_mode_1"], "landmark": []}
     ft.controls.add_tensor_controls(obj, models.tensor, expressions=["happiness"])
-    assert ft.controls.controls_of(obj) == ["facetensor_happiness"]  # updated in place, not duplicated
-    assert len(obj.data.shape_keys.key_blocks) == 4
+    assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_anger_to_fear",
+                                            "facetensor_asm_mode_1"]  # updated in place, not duplicated
+    assert len(obj.data.shape_keys.key_blocks) == 6
     np.testing.assert_allclose(key_co(obj, "ft_happiness"), ft.objects.base_coordinates(obj)
                                + models.tensor.pair("neutral", "happiness").delta, atol=1e-5)
+    assert set(obj[RECORD]["controls"].keys()) == {"facetensor_happiness"}  # the one it wrote
+    ft.controls.remove_control(obj, "anger_to_fear")  # one without a record entry
+    assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_asm_mode_1"]
+
+
+def test_the_record_follows_removal_and_rollback(ft, models, monkeypatch):
+    obj = artist_head_without_lookalike()
+    ft.controls.add_asm_controls(obj, models.asm, modes=2)
+    before = snapshot()
+    record = obj[RECORD].to_dict()
+    original = bpy.types.ShapeKey.driver_add
+    calls = []
+
+    def fails_on_the_third(self, *args, **kwargs):
+        calls.append(self.name)
+        if len(calls) == 3:  # two entries are in the record by then
+            raise RuntimeError("simulated failure on the third driver")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(bpy.types.ShapeKey, "driver_add", fails_on_the_third)
+    with pytest.raises(RuntimeError, match="simulated failure"):
+        ft.controls.add_tensor_controls(obj, models.tensor)
+    monkeypatch.undo()
+    assert snapshot() == before
+    assert obj[RECORD].to_dict() == record
+    ft.controls.remove_control(obj, "asm_mode_1")
+    assert list(obj[RECORD]["controls"].keys()) == ["facetensor_asm_mode_2"]
+    ft.controls.remove_control(obj, "asm_mode_2")
+    assert RECORD not in obj.keys()  # the last entry takes the record with it
+
+
+def test_a_record_facetensor_did_not_make_is_refused(ft, models):
+    obj = artist_head_without_lookalike()
+    obj[RECORD] = "the artist's own"
+    run_expecting_error("a property '_facetensor_controls' that facetensor did not make", filepath=models.path.asm)
 
 
 def test_unregister_removes_the_new_operator_and_panels(ft):
