@@ -12,7 +12,7 @@ import pytest
 
 from .helpers import (EXPRESSIONS, addon_module, asm_model, draw_panel, driver_report, evaluated,
                       expression_faces, snapshot, tensor_model, two_class_model)
-from .test_controls import fixture_head, import_ict_head
+from .test_controls import FIXTURE, fixture_head, import_ict_head
 
 PYTHON_FREE = {"AVERAGE", "SUM", "MIN", "MAX"}
 RECORD = "_facetensor_controls"
@@ -461,6 +461,29 @@ def test_controls_made_by_0_1_0_are_read_from_their_tooltips(ft, models):
     assert set(obj[RECORD]["controls"].keys()) == {"facetensor_happiness"}  # the one it wrote
     ft.controls.remove_control(obj, "anger_to_fear")  # one without a record entry
     assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_asm_mode_1"]
+
+
+def test_a_file_made_by_0_1_0(ft, models):
+    """blend-fixtures/controls_0_1_0.blend: controls facetensor 0.1.0 made, families only in tooltips."""
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(os.path.dirname(FIXTURE), "controls_0_1_0.blend"),
+                             load_ui=False)
+    obj = bpy.data.objects["ArtistHead"]
+    assert RECORD not in obj.keys()
+    expected = {"expression": ["facetensor_happiness", "facetensor_anger", "facetensor_fear"],
+                "transition": ["facetensor_anger_to_fear"],
+                "asm_mode": ["facetensor_asm_mode_1", "facetensor_asm_mode_2"], "landmark": []}
+    assert ft.controls.controls_by_group(obj) == expected
+    assert obj["facetensor_anger"] == pytest.approx(0.5)
+    panels = addon_module(ft, "blender.panels")
+    assert draw_panel(panels.FACETENSOR_PT_asm_modes, bpy.context) == [
+        ("prop", '["facetensor_asm_mode_1"]', "Mode 1"), ("prop", '["facetensor_asm_mode_2"]', "Mode 2")]
+    # the same controls again: updated in place, now with their record; the others as they were
+    ft.controls.add_tensor_controls(obj, models.tensor, expressions=["anger", "fear"], transitions="anger:fear")
+    assert ft.controls.controls_by_group(obj) == expected
+    assert set(obj[RECORD]["controls"].keys()) == {"facetensor_anger", "facetensor_fear", "facetensor_anger_to_fear"}
+    assert obj["facetensor_anger"] == pytest.approx(0.5)  # the artist's value is kept
+    assert len(obj.data.shape_keys.key_blocks) == 3 + 6
+    assert_python_free(obj, expected_count=6)
 
 
 def test_the_record_follows_removal_and_rollback(ft, models, monkeypatch):
