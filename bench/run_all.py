@@ -19,6 +19,8 @@ runs = [
     [sys.executable, script("bench_nonrigid_icp.py")],  # trimesh's nricp_amberg runs twice: about 2 minutes
     [sys.executable, script("bench_shape_keys.py")],  # Blender as a module (bpy 5.0)
     [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_shape_keys.py")],
+    [sys.executable, script("bench_tensor_controls.py")],  # the add-on's own controls, bpy 5.0
+    [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_tensor_controls.py")],
 ]
 # A Blender binary's embedded Python finds its standard library through PATH: keep
 # this (pip) Python's bin folder out of it, or Blender 3.4 loses its own numpy.
