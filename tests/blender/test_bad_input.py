@@ -1,5 +1,4 @@
 """Bad input in Blender: a clear error, and the scene exactly as it was."""
-import os
 
 import bpy
 import numpy as np

@@ -28,7 +28,6 @@ import keyword
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
-import bpy
 import numpy as np
 
 from ..controls import records as _records
