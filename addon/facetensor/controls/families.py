@@ -40,7 +40,7 @@ def family_from_legacy_text(text: str) -> str:
     return EXPRESSION
 
 
-def transition_style(style: Optional[str]) -> str:
+def check_transition_style(style: Optional[str]) -> str:
     if style not in TRANSITION_STYLES:
         raise InputError(f"transition_style must be one of {', '.join(TRANSITION_STYLES)}, got {style!r}")
     return style

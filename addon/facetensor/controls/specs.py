@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.limits import LIMIT_SD
-from .families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION, check_family, transition_style as _style
+from .families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION, check_family, check_transition_style
 from .naming import MARK, check_name, control_name, property_name, safe_name, shape_key_name
 from .records import ControlRecord, ModelSource, Source, TransferSource
 
@@ -212,7 +212,7 @@ def tensor_control_specs(model, expressions=True, transitions=(), transition_sty
     False or a list of names), then the ``transitions`` (see ``transition_pairs``), each
     ``model.pair(from, to).delta`` ("direction") or the difference of the two expression keys
     ("blend"). Every range is its direction's ±3 sd range."""
-    _style(transition_style)
+    check_transition_style(transition_style)
     source = source or model_source(model)
     neutral = model.neutral
     from_neutral = {}
