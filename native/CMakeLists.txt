@@ -6,6 +6,9 @@ add_library(facetensor_core STATIC
   src/io/write_mesh.cpp
   src/core/symmetric_eigen.cpp
   src/core/blas_threads.cpp
+  src/core/similarity.cpp
+  src/core/rotation.cpp
+  src/core/threads.cpp
   src/model/pca.cpp
   src/model/mlda.cpp
   src/model/discriminant_directions.cpp
@@ -17,7 +20,7 @@ add_library(facetensor_core STATIC
   src/register/rigid_icp.cpp
   src/register/closest_point.cpp
   src/register/nonrigid_icp.cpp
-  src/register/fit_shape_model.cpp
+  src/register/fit_morphable_model.cpp
   src/preprocess/clean_mesh.cpp
   src/synthesise/deformation_transfer.cpp
   src/synthesise/thin_plate_spline.cpp
@@ -31,7 +34,14 @@ target_compile_definitions(facetensor_core PUBLIC _USE_MATH_DEFINES EIGEN_USE_BL
 target_compile_options(facetensor_core PRIVATE -Wall -Wextra)
 
 # The thin Python layer: numpy in, numpy out, exceptions translated.
-pybind11_add_module(_native MODULE python/bindings.cpp)
+pybind11_add_module(_native MODULE
+  python/module.cpp
+  python/bind_core.cpp
+  python/bind_io.cpp
+  python/bind_preprocess.cpp
+  python/bind_register.cpp
+  python/bind_model.cpp
+  python/bind_synthesise.cpp)
 target_link_libraries(_native PRIVATE facetensor_core)
 # The add-on ships the libraries it needs beside the module, so look there first;
 # DT_RPATH (not RUNPATH) so that their own dependencies (libgfortran) are found there too.

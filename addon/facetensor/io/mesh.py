@@ -90,7 +90,7 @@ def read_mesh(path: str | os.PathLike, triangulate: bool = False) -> Mesh:
     for a missing file and ValueError, naming the file, for malformed content.
     """
     path = os.fspath(path)
-    V, idx, off, uv, colors = _native.read_mesh(path, triangulate)
+    V, idx, off, uv, colors = _native.io.read_mesh(path, triangulate)
     return Mesh(V, idx, off, uv if uv.size else None, path, colors if colors.size else None)
 
 
@@ -103,8 +103,8 @@ def write_mesh(path: str | os.PathLike, mesh: Mesh) -> None:
     ext = os.path.splitext(path)[1].lower()
     uvs = mesh.uvs if mesh.uvs is not None else np.zeros((0, 2), np.float32)
     if ext == ".obj":
-        _native.write_obj(path, mesh.vertices, mesh.face_indices, mesh.face_offsets, uvs)
+        _native.io.write_obj(path, mesh.vertices, mesh.face_indices, mesh.face_offsets, uvs)
     elif ext == ".ply":
-        _native.write_ply(path, mesh.vertices, mesh.face_indices, mesh.face_offsets)
+        _native.io.write_ply(path, mesh.vertices, mesh.face_indices, mesh.face_offsets)
     else:
         raise ValueError(f"{path}: unknown mesh format {ext!r} (use .obj or .ply)")

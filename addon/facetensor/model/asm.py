@@ -20,21 +20,23 @@ LIMIT_SD = 3.0
 
 @dataclass(frozen=True)
 class PCA:
-    """PCA of N faces (N x 3n, rows in order), to give to several fits of those same faces."""
-    mean: np.ndarray            # (3n,) float64
-    variances: np.ndarray       # (m,) sample-covariance eigenvalues, descending
-    scores: np.ndarray          # (N, m) float64
-    components: np.ndarray      # (k, 3n) float32, the leading modes holding component_energy
-    #                             (float64 and all m modes on the covariance route, N > 3n)
-    sample_weights: np.ndarray  # (N, m) on the Gram route (N <= 3n): mode j is Xc^T sample_weights[:, j]
-    total_variance: float
+    """PCA of N faces (N x 3n, rows in order), to give to several fits of those same faces.
+
+    ``native`` is the core's PCA (what the native fits take back); its arrays, read-only views:
+    mean (3n,) float64; variances (m,) descending; scores (N, m) float64; components (k, 3n)
+    float32, the leading modes holding component_energy (float64 and all m modes on the
+    covariance route, N > 3n); sample_weights (N, m) on the Gram route (N <= 3n): mode j is
+    Xc^T sample_weights[:, j]."""
+    native: "_native.model.PCA"
     component_energy: float
     shape: tuple                # (N, n, 3) of the faces it was fitted to
 
-    def native(self) -> dict:
-        """The dict the native fits take back."""
-        return {"mean": self.mean, "scores": self.scores, "components": self.components,
-                "sample_weights": self.sample_weights}
+    mean = property(lambda self: self.native.mean)
+    variances = property(lambda self: self.native.variances)
+    scores = property(lambda self: self.native.scores)
+    components = property(lambda self: self.native.components)
+    sample_weights = property(lambda self: self.native.sample_weights)
+    total_variance = property(lambda self: float(self.native.total_variance))
 
     def require_fits(self, faces: np.ndarray, what: str) -> None:
         if tuple(np.shape(faces)) != self.shape:
@@ -50,11 +52,16 @@ def fit_pca(faces: np.ndarray, component_energy: float = 1.0) -> PCA:
     if not 0 <= component_energy <= 1:
         raise ValueError(f"component_energy must be in [0, 1], got {component_energy}")
     gram = faces.shape[0] <= 3 * faces.shape[1]
-    r = _native.pca(sample_matrix(faces), -1, float(component_energy), float_components=gram,
-                    sample_weights=True)
-    return PCA(mean=r["mean"], variances=r["variances"], scores=r["scores"], components=r["components"],
-               sample_weights=r["sample_weights"], total_variance=float(r["total_variance"]),
+    return PCA(native=_pca(sample_matrix(faces), -1, component_energy, float_components=gram),
                component_energy=float(component_energy), shape=tuple(faces.shape))
+
+
+def _pca(X: np.ndarray, max_modes: int, component_energy: float, float_components: bool) -> "_native.model.PCA":
+    o = _native.model.PCAOptions()
+    o.max_modes = int(max_modes)
+    o.component_energy = float(component_energy)
+    o.float_components = bool(float_components)
+    return _native.model.pca(X, o)
 
 
 @dataclass(frozen=True)
@@ -128,10 +135,10 @@ def fit_asm(faces: np.ndarray, energy: float = 0.98, max_modes: int = -1, units:
         raise ValueError(f"a shape model needs at least 2 faces, got {faces.shape[0]}")
     if not 0 < energy <= 1:
         raise ValueError(f"energy must be in (0, 1], got {energy}")
-    r = _native.pca(sample_matrix(faces), int(max_modes), float(energy), float_components=True)
-    k = r["components"].shape[0]
+    r = _pca(sample_matrix(faces), max_modes, energy, float_components=True)
+    k = r.components.shape[0]
     n = faces.shape[1]
-    return ShapeModel(mean=r["mean"].reshape(n, 3).astype(np.float32),
-                      modes=r["components"].reshape(k, n, 3),
-                      variances=r["variances"][:k].copy(), total_variance=float(r["total_variance"]),
+    return ShapeModel(mean=r.mean.reshape(n, 3).astype(np.float32),
+                      modes=r.components.reshape(k, n, 3),
+                      variances=r.variances[:k].copy(), total_variance=float(r.total_variance),
                       units=units, source=source)

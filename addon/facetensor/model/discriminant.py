@@ -56,8 +56,7 @@ def fit_discriminant(faces: np.ndarray, labels: Sequence, classes: Sequence[str]
         pca.require_fits(faces, "fit_discriminant")
     X = sample_matrix(faces)
     idx = np.array([classes.index(l) for l in labels], np.int32)
-    r = _native.discriminant_directions(X, idx, len(classes), pca=None if pca is None else pca.native())
+    r = _native.model.discriminant_directions(X, idx, len(classes), pca=None if pca is None else pca.native)
     n = faces.shape[1]
-    return DiscriminantModel(tuple(classes), r["mean"].reshape(n, 3), r["directions"].reshape(-1, n, 3),
-                             r["eigenvalues"], r["class_means"], r["class_sds"], int(r["n_modes"]),
-                             int(r["n_raised"]))
+    return DiscriminantModel(tuple(classes), r.mean.reshape(n, 3), r.directions.reshape(-1, n, 3),
+                             r.eigenvalues, r.class_means, r.class_sds, int(r.n_modes), int(r.n_raised))

@@ -2,8 +2,8 @@
 points, pairwise discriminant directions between expression classes, and
 personalised (multilinear) synthesis from a new subject's neutral face.
 
-The numerics run in the native core (``_native.pca``,
-``_native.tensor_expression_model``); this module arranges the faces into the
+The numerics run in the native core (``_native.model.pca``,
+``_native.model.tensor_expression_model``); this module arranges the faces into the
 tensor, names everything, and stores the model.
 
 Arrangement. Mode 0 is the subject, mode 1 the expression class (neutral
@@ -35,15 +35,16 @@ knot, and synthesis is then a weighted sum of two stored faces.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from itertools import combinations
-from typing import Iterable, Optional, Sequence
+from typing import Dict, Iterable, Optional, Sequence, Tuple
 
 import numpy as np
 
 from .. import _native
 from . import model_file
-from .asm import PCA
+from .asm import PCA, _pca
 from .inputs import faces_array, labels_array, sample_matrix
 from .two_class import TwoClassModel
 
@@ -95,8 +96,6 @@ class TensorModel:
     points_energy: float = 1.0    # fraction of the variance the points basis keeps
     units: str = "cm"
     source: str = ""
-    # stored pair key -> its unit vertex-space direction, filled by pair(); not part of the model
-    _directions: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def vertex_count(self) -> int:
@@ -127,6 +126,17 @@ class TensorModel:
             return self.pairs[(ib, ia)], -1.0
         raise ValueError(f"the model has no direction between {a!r} and {b!r}")
 
+    @functools.cached_property
+    def unit_directions(self) -> Dict[Tuple[int, int], np.ndarray]:
+        """Stored pair key -> its unit vertex-space direction (n, 3) float32: derived from the
+        fields (which never change) on first use, not part of the model."""
+        out = {}
+        for key, p in self.pairs.items():
+            v = self.to_vertices(p.w).astype(np.float32)
+            v /= np.linalg.norm(v)
+            out[key] = v
+        return out
+
     def pair(self, a: str, b: str) -> TwoClassModel:
         """The discriminant direction from class ``a`` to ``b`` as a two-class model.
 
@@ -137,11 +147,7 @@ class TensorModel:
         p, sign = self._oriented(a, b)
         ia, ib = self.class_index(a), self.class_index(b)
         key = (ia, ib) if sign > 0 else (ib, ia)  # as stored; the other way round negates it (exactly)
-        if key not in self._directions:
-            v = self.to_vertices(p.w).astype(np.float32)
-            v /= np.linalg.norm(v)
-            self._directions[key] = v
-        v = self._directions[key] * np.float32(sign)  # a new array: the caller's to change
+        v = self.unit_directions[key] * np.float32(sign)  # a new array: the caller's to change
         flip = (lambda t: t) if sign > 0 else (lambda t: tuple(reversed(t)))
         means = p.means if sign > 0 else tuple(-m for m in reversed(p.means))
         return TwoClassModel(classes=(a, b), mean=self.mean, direction=v, class_means=tuple(means),
@@ -248,8 +254,6 @@ class Personalised:
     neutral: np.ndarray     # (n, 3) the subject's own neutral
     coefficients: np.ndarray  # (r_s,)
     neutral_basis: np.ndarray  # (r_s, r)
-    # class index -> (L + 1, n, 3): the displacement from the neutral at each knot of t
-    _knots: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def _level_row(self, t: float):
         """The level factor at intensity t, piecewise linear over 0 (neutral), levels, linear beyond."""
@@ -263,19 +267,28 @@ class Personalised:
         f = (t - knots[i]) / (knots[i + 1] - knots[i])
         return i, f, rows
 
+    @functools.cached_property
+    def knots(self) -> Dict[int, np.ndarray]:
+        """Class index e >= 1 -> (L + 1, n, 3): the displacement from the neutral at each knot of t
+        (knot 0 is the neutral itself, the others class e at a level); derived from the fields
+        (which never change) on first use."""
+        m = self.model
+        rows = np.vstack([m.level_factor.mean(0), m.level_factor])
+        y0 = self.coefficients @ self.neutral_basis
+        out = {}
+        for e in range(1, len(m.classes)):
+            ys = np.array([self.coefficients @ m._cell_basis(e, rows[k]) - y0 for k in range(1, len(rows))])
+            out[e] = np.concatenate([np.zeros((1, m.vertex_count, 3)), m.to_vertices(ys)])
+        return out
+
     def expression(self, name: str, t: float) -> np.ndarray:
         """(n, 3) this subject's ``name`` at intensity t (0 neutral, 1-4 the levels, beyond extrapolates)."""
         m = self.model
         e = m.class_index(name)
         if e == 0:
             return self.neutral.copy()
-        i, f, rows = self._level_row(float(t))
-        if e not in self._knots:
-            # knot 0 is the neutral itself (no displacement), the others class e at a level
-            y0 = self.coefficients @ self.neutral_basis
-            ys = np.array([self.coefficients @ m._cell_basis(e, rows[k]) - y0 for k in range(1, len(rows))])
-            self._knots[e] = np.concatenate([np.zeros((1, m.vertex_count, 3)), m.to_vertices(ys)])
-        knots = self._knots[e]
+        i, f, _ = self._level_row(float(t))
+        knots = self.knots[e]
         # linear in the scores, so linear in the vertex-space displacements
         return self.neutral + (1 - f) * knots[i] + f * knots[i + 1]
 
@@ -407,7 +420,8 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     X = faces if every_face else faces[rows_unique]  # no copy when every face is a cell
     X = sample_matrix(X)
     if pca is None:
-        pca = _native.pca(X, -1, float(points_energy), float_components=True)
+        pca = _pca(X, -1, points_energy, float_components=True)
+        pca_mean, pca_components, pca_variances, pca_scores = pca.mean, pca.components, pca.variances, pca.scores
     else:
         pca.require_fits(faces, "fit_tensor")
         if not every_face:
@@ -416,9 +430,9 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
         if pca.component_energy != points_energy:
             raise ValueError(f"fit_tensor: the given PCA formed components for energy {pca.component_energy}, "
                              f"the tensor's points_energy is {points_energy}")
-        pca = {"mean": pca.mean, "components": pca.components.astype(np.float32, copy=False),
-               "variances": pca.variances, "scores": pca.scores}
-    k = pca["components"].shape[0]
+        pca_mean, pca_components = pca.mean, pca.components.astype(np.float32, copy=False)
+        pca_variances, pca_scores = pca.variances, pca.scores
+    k = pca_components.shape[0]
     if k < 1:
         raise ValueError("the faces do not vary: no PCA mode to build the tensor on")
     tensor_rows, cells = [], [[], [], []]
@@ -427,29 +441,34 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
             for li, l in enumerate(use_levels):
                 tensor_rows.append(pos[index[(s, e, 0 if e == neutral else l)]])
                 cells[0].append(si), cells[1].append(ei), cells[2].append(li)
-    scores_full = pca["scores"][tensor_rows]
+    scores_full = pca_scores[tensor_rows]
     scores = np.ascontiguousarray(scores_full[:, :k])
     if pairs == "all":
         pair_list = list(combinations(range(len(classes)), 2))
     else:
         pair_list = [(classes.index(a), classes.index(b)) for a, b in pairs]
-    r = _native.tensor_expression_model(scores, np.array(cells, np.int32), [len(keep), len(classes), L],
-                                        [int(x) for x in ranks], float(energy), pair_list)
+    options = _native.model.TensorExpressionOptions()
+    options.ranks = [int(x) for x in ranks]
+    options.energy = float(energy)
+    options.pairs = pair_list
+    r = _native.model.tensor_expression_model(scores, np.array(cells, np.int32), [len(keep), len(classes), L],
+                                              options)
     # error over the whole tensor, the truncated PCA modes included
-    resid2 = (r["relative_error"] * np.linalg.norm(scores)) ** 2 + np.sum(scores_full[:, k:] ** 2)
+    resid2 = (r.relative_error * np.linalg.norm(scores)) ** 2 + np.sum(scores_full[:, k:] ** 2)
     rel = float(np.sqrt(resid2) / max(np.linalg.norm(scores_full), 1e-300))
     names = class_names or {}
     n = faces.shape[1]
-    pairs_out = {(int(a), int(b)): PairStats(r["pair_directions"][i], tuple(r["pair_stats"][i, :2]),
-                                             tuple(r["pair_stats"][i, 2:]), (int(na), int(nb)), int(nm), int(nr))
-                 for i, (a, b, na, nb, nm, nr) in enumerate(r["pair_counts"])}
+    pairs_out = {(int(p.a), int(p.b)): PairStats(p.w, (p.mean_a, p.mean_b), (p.sd_a, p.sd_b),
+                                                 (int(p.n_a), int(p.n_b)), int(p.n_modes), int(p.n_raised))
+                 for p in r.pairs}
+    factors = r.hosvd.factors
     model = TensorModel(
         classes=tuple(names.get(c, c) for c in classes), levels=tuple(use_levels), subjects=tuple(keep),
-        mean=pca["mean"].reshape(n, 3).astype(np.float32), components=pca["components"],
-        variances=pca["variances"][:k], subject_factor=r["factors"][0], class_factor=r["factors"][1],
-        level_factor=r["factors"][2], core=r["core"],
-        feature_cell_means=r["feature_cell_means"].reshape(len(classes), L, k), pairs=pairs_out,
-        relative_error=rel, points_energy=float(pca["variances"][:k].sum() / max(pca["variances"].sum(), 1e-300)),
+        mean=pca_mean.reshape(n, 3).astype(np.float32), components=pca_components,
+        variances=pca_variances[:k], subject_factor=factors[0], class_factor=factors[1],
+        level_factor=factors[2], core=r.hosvd.core,
+        feature_cell_means=r.feature_cell_means.reshape(len(classes), L, k), pairs=pairs_out,
+        relative_error=rel, points_energy=float(pca_variances[:k].sum() / max(pca_variances.sum(), 1e-300)),
         units=units, source=source)
     if len(keep) > 2:
         model = dataclasses.replace(model, neutral_noise=_choose_neutral_noise(model, scores))

@@ -1,6 +1,6 @@
 """Two-class PCA + mLDA expression direction, and its model file.
 
-The numerics run in the native core (``_native.two_class_direction``); this
+The numerics run in the native core (``_native.model.two_class_direction``); this
 module names the classes, checks the input, and keeps what a control in
 Blender needs: the unit direction, each class's mean and spread along it, and
 the vertex count of the template it was learnt on.
@@ -69,7 +69,7 @@ class TwoClassModel:
         if base.shape != self.mean.shape:
             raise ValueError(f"base face has shape {base.shape}, the model needs {self.mean.shape}")
         ts = np.atleast_1d(np.asarray(t, np.float64))
-        out = _native.walk(base.reshape(-1).astype(np.float32), self.delta.reshape(-1), ts)
+        out = _native.synthesise.walk(base.reshape(-1).astype(np.float32), self.delta.reshape(-1), ts)
         out = out.reshape(ts.size, self.vertex_count, 3)
         return out[0] if np.ndim(t) == 0 else out
 
@@ -127,13 +127,13 @@ def fit_two_class(faces: np.ndarray, labels: Sequence, classes: tuple[str, str],
             raise ValueError(f"class {name!r} has {count} face(s); at least 2 per class are needed "
                              "to estimate its spread")
     X = sample_matrix(faces)
-    r = _native.two_class_direction(X, (labels == b).astype(np.int32), max_modes)
+    r = _native.model.two_class_direction(X, (labels == b).astype(np.int32), max_modes)
     n = faces.shape[1]
     return TwoClassModel(
         classes=(a, b),
-        mean=r["mean"].reshape(n, 3).astype(np.float32),
-        direction=r["direction"].reshape(n, 3).astype(np.float32),
-        class_means=tuple(r["class_means"]), class_sds=tuple(r["class_sds"]),
-        class_sizes=tuple(int(v) for v in r["class_sizes"]),
-        n_modes=int(r["n_modes"]), n_raised=int(r["n_raised"]), units=units, source=source,
+        mean=r.mean.reshape(n, 3).astype(np.float32),
+        direction=r.direction.reshape(n, 3).astype(np.float32),
+        class_means=tuple(r.class_means), class_sds=tuple(r.class_sds),
+        class_sizes=tuple(int(v) for v in r.class_sizes),
+        n_modes=int(r.n_modes), n_raised=int(r.n_raised), units=units, source=source,
     ).checked()

@@ -34,6 +34,7 @@ from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .. import _native
 from ..io.mesh import Mesh
 
 NOSE_TIP = 4857  # ICT vertex of the pronasale (Multi-PIE 30), docs/landmarks.md
@@ -199,13 +200,18 @@ class SimulatedScan:
         """(m,) bool: template vertices with a true position on the scan."""
         return np.isfinite(self.template_truth[:, 0])
 
+    @property
+    def pose(self) -> "_native.core.Similarity":
+        """Template frame -> scan frame."""
+        return _native.core.Similarity(self.rotation, self.translation, self.scale)
+
     def to_scan(self, points: np.ndarray) -> np.ndarray:
         """Template-frame points (k, 3) into the scan's frame."""
-        return self.scale * (np.asarray(points, np.float64) @ self.rotation.T) + self.translation
+        return self.pose.apply(points)
 
     def to_template(self, points: np.ndarray) -> np.ndarray:
         """Scan-frame points (k, 3) back into the template's frame."""
-        return ((np.asarray(points, np.float64) - self.translation) @ self.rotation) / self.scale
+        return self.pose.inverse().apply(points)
 
 
 # --- geometry helpers -----------------------------------------------------------------
@@ -220,20 +226,14 @@ def _vertex_normals(V: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 
 def _random_rotation(rng, max_deg: float) -> np.ndarray:
+    """About a uniform random axis, by a uniform angle in [-max_deg, max_deg]."""
     axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    angle = np.deg2rad(max_deg) * rng.uniform(-1.0, 1.0)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+    return _native.core.axis_angle_rotation(axis, max_deg * rng.uniform(-1.0, 1.0))
 
 
 def _uniform_rotation(rng) -> np.ndarray:
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    """Uniform over all rotations (a normalised Gaussian quaternion)."""
+    return _native.core.quaternion_rotation(rng.normal(size=4))
 
 
 def _subdivide(T: np.ndarray, n_template: int, level: int):
@@ -537,13 +537,13 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
     Rm = _random_rotation(pr, params.max_rotation_deg)
     t = pr.uniform(-params.max_translation, params.max_translation, 3)
     s = float(pr.uniform(*params.scale_range))
-    pose = lambda Y: s * (Y @ Rm.T) + t  # noqa: E731
+    pose = _native.core.Similarity(Rm, t, s)
     X = X[kept]
     src_tri, src_bary = src_tri[kept], src_bary[kept]
-    clean = pose(X)
-    truth_scan = pose(truth_t)  # NaN stays NaN
+    clean = pose.apply(X)
+    truth_scan = pose.apply(truth_t)  # NaN stays NaN
     Nt = _vertex_normals(V, T)
-    normals = np.einsum("kc,kcd->kd", src_bary, Nt[T[src_tri]]) @ Rm.T
+    normals = _native.core.Similarity(Rm).apply(np.einsum("kc,kcd->kd", src_bary, Nt[T[src_tri]]))
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
 
     # 5. spikes and noise

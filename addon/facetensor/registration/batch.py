@@ -19,6 +19,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..errors import InputError
 from ..io.mesh import Mesh
 from .scan_registration import RegistrationOptions, register_scan
 from .template import RegistrationTemplate, ict_template
@@ -82,10 +83,10 @@ class RegisteredSet:
         try:
             with np.load(path, allow_pickle=False) as z:
                 if str(z.get("format", "")) != SET_FORMAT:
-                    raise ValueError(f"{path}: not a facetensor registered set (format {SET_FORMAT!r})")
+                    raise InputError(f"{path}: not a facetensor registered set (format {SET_FORMAT!r})", path)
                 if int(z["version"]) > SET_VERSION:
-                    raise ValueError(f"{path}: registered-set version {int(z['version'])} is newer than this "
-                                     f"facetensor reads ({SET_VERSION})")
+                    raise InputError(f"{path}: registered-set version {int(z['version'])} is newer than this "
+                                     f"facetensor reads ({SET_VERSION})", path)
                 mesh = None
                 if "template_vertices" in z:
                     mesh = Mesh(z["template_vertices"], z["template_face_indices"], z["template_face_offsets"],
@@ -96,9 +97,9 @@ class RegisteredSet:
                            residual_mm=z["residual_mm"], reports=json.loads(str(z["reports"])),
                            failed=[tuple(f) for f in json.loads(str(z["failed"]))], template=str(z["template"]))
         except (OSError, KeyError, ValueError) as e:
-            if isinstance(e, ValueError) and str(e).startswith(path):
+            if isinstance(e, InputError) and e.path == path:
                 raise
-            raise ValueError(f"{path}: cannot read the registered set ({e})") from None
+            raise InputError(f"{path}: cannot read the registered set ({e})", path) from None
 
 
 # --- the worker side ------------------------------------------------------------------
@@ -109,7 +110,7 @@ UNUSABLE_LANDMARKS = (".bnd", ".pts")  # found beside scans, but not 68 3D iBUG 
 
 def _init_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
     from .. import _native
-    _native.set_blas_threads(blas_threads)
+    _native.core.set_blas_threads(blas_threads)
     _WORKER["template"] = template
 
 
@@ -145,8 +146,8 @@ def register_record(record, template: Optional[RegistrationTemplate] = None,
             r.report["landmarks_skipped"] = skipped
         return {"normalised": r.normalised.astype(np.float32), "residual_mm": r.residuals_mm.astype(np.float32),
                 "report": r.report}
-    except (ValueError, OSError) as e:
-        return {"error": str(e) if record.path in str(e) else f"{record.path}: {e}"}
+    except (ValueError, OSError) as e:  # the scan's own errors already name it (.path)
+        return {"error": str(e) if getattr(e, "path", None) == record.path else f"{record.path}: {e}"}
 
 
 def _print_progress(done: int, total: int, path: str, error: Optional[str]) -> None:

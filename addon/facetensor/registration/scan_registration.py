@@ -25,6 +25,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from .. import _native
+from ..errors import FacetensorError, InputError
 from ..io.mesh import Mesh
 from .template import RegistrationTemplate
 from .units import units_of
@@ -47,9 +48,9 @@ class RegistrationOptions:
     crop_margin: float = 1.6
     rigid_iterations: int = 40
     reject_factor: float = 3.0
-    reject_angle: float = 60.0
-    model_fit: bool = True
-    model_iterations: int = 12
+    reject_angle_degrees: float = 60.0
+    morphable_model_fit: bool = True
+    morphable_model_iterations: int = 12
     landmark_weight: float = 1.0
     stages: Optional[Tuple[Tuple[float, float, int], ...]] = None
     normalise_scale: bool = True
@@ -59,9 +60,11 @@ class RegistrationOptions:
     def validate(self) -> "RegistrationOptions":
         if self.crop_radius is not None and not self.crop_radius >= 0:
             raise ValueError(f"crop_radius={self.crop_radius!r} must be >= 0 or None")
-        for name in ("rigid_iterations", "model_iterations", "threads"):
+        for name in ("rigid_iterations", "morphable_model_iterations"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1")
+        if int(self.threads) < 0:
+            raise ValueError("threads must be >= 0 (0: all this process may use)")
         if self.crop_around not in ("nose_tip", "landmarks"):
             raise ValueError(f"crop_around={self.crop_around!r}: use 'nose_tip' or 'landmarks'")
         if not self.crop_margin > 0:
@@ -81,18 +84,23 @@ class Registration:
     normalised : (n, 3) the same face in the template's frame (cm): the pose (and,
     with ``normalise_scale``, the scale) removed; what the statistical models take.
     residuals_mm : (n,) distance of each vertex to the cleaned scan surface (mm).
-    inlier : (n,) bool, its correspondence passed the rejection rules.
+    inlier_mask : (n,) bool, its correspondence passed the rejection rules.
     rotation, translation, scale : template frame (cm) -> scan frame (cm):
-    x = scale R y + t; divide by ``report['units']['cm_per_unit']`` for the scan's units.
+    x = scale R y + t (``pose``); divide by ``report['units']['cm_per_unit']`` for the scan's units.
     report : what each step did and measured (units, cleaning counts, errors in mm, times)."""
     vertices: np.ndarray
     normalised: np.ndarray
     residuals_mm: np.ndarray
-    inlier: np.ndarray
+    inlier_mask: np.ndarray
     rotation: np.ndarray
     translation: np.ndarray
     scale: float
     report: Dict[str, object] = field(default_factory=dict)
+
+    @property
+    def pose(self) -> "_native.core.Similarity":
+        """Template frame (cm) -> scan frame (cm)."""
+        return _native.core.Similarity(self.rotation, self.translation, self.scale)
 
 
 def _mm_summary(values_cm: np.ndarray) -> Dict[str, float]:
@@ -103,31 +111,17 @@ def _mm_summary(values_cm: np.ndarray) -> Dict[str, float]:
             "max": float(v.max()), "n": int(v.size)}
 
 
-def _posed(R, s, t, X):
-    return s * X @ np.asarray(R).T + np.asarray(t)
+def _rigid_options(o: "RegistrationOptions", iterations: int) -> "_native.register.RigidIcpOptions":
+    r = _native.register.RigidIcpOptions()
+    r.max_iterations = iterations
+    r.reject_factor = o.reject_factor
+    r.reject_angle_degrees = o.reject_angle_degrees
+    r.with_scale = o.with_scale
+    r.threads = o.threads
+    return r
 
 
-def _rotation(axis: int, degrees: float) -> np.ndarray:
-    c, s = np.cos(np.deg2rad(degrees)), np.sin(np.deg2rad(degrees))
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    R = np.eye(3)
-    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
-    return R
-
-
-def _axis_rotations() -> List[np.ndarray]:
-    """The 24 rotations that map the coordinate axes onto themselves, the identity first."""
-    out = []
-    for perm in ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)):
-        for signs in np.ndindex(2, 2, 2):
-            R = np.zeros((3, 3))
-            R[range(3), perm] = [1 - 2 * b for b in signs]
-            if np.linalg.det(R) > 0:
-                out.append(R)
-    return out
-
-
-def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List[Dict]]:
+def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.core.Similarity", List[Dict]]:
     """The best rigid ICP (with scale) over starting orientations: the identity,
     +-30 degrees about each axis and the other 23 axis-aligned rotations, each with
     the template's centroid and RMS size moved
@@ -138,26 +132,26 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple[Dict, List
     s0 = size(scan_V) / size(template_V) if options.with_scale else 1.0
     # Near the template's own orientation (scans usually face the same way), then the 23 other
     # axis-aligned orientations (a scan lying on its side or upside down).
-    starts = [np.eye(3)] + [_rotation(a, d) for a in range(3) for d in (-30, 30)] + _axis_rotations()[1:]
+    core = _native.core
+    starts = ([np.eye(3)] + [core.axis_angle_rotation(np.eye(3)[a], d) for a in range(3) for d in (-30, 30)]
+              + core.axis_aligned_rotations()[1:])
     sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
+    trial = _rigid_options(options, 15)  # without source normals: no angle rule
     tried = []
     for R0 in starts:
         t0 = scan_V.mean(0) - s0 * R0 @ tc
         try:
-            r = _native.rigid_icp(sample, scan_V, scan_N, R0, t0, s0, max_iterations=15,
-                                  reject_factor=options.reject_factor, with_scale=options.with_scale,
-                                  threads=options.threads)
+            r = _native.register.rigid_icp(sample, scan_V, scan_N, initial=core.Similarity(R0, t0, s0), options=trial)
         except ValueError:
             continue
-        tried.append({"R": r["R"], "t": r["t"], "s": r["s"], "rms": r["final_rms"],
-                      "inlier_fraction": r["inliers"] / len(sample)})
+        tried.append({"pose": r.transform, "rms": r.final_rms, "inlier_fraction": r.n_inliers / len(sample)})
     # A scale ICP can shrink the template into a small patch of the scan (a cropped scan especially):
     # such starts are out, and the others are ranked by their RMS relative to the template's size.
-    good = [c for c in tried if c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["s"] <= 2 * s0]
+    good = [c for c in tried if c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0]
     if not good:
         raise ValueError("no starting orientation aligned the template to the scan "
                          "(give landmarks, or check that the scan is a face)")
-    return min(good, key=lambda c: c["rms"] / c["s"]), tried
+    return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried
 
 
 def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
@@ -174,9 +168,9 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
     try:
         return _register(scan, template, scan_landmarks, o, landmark_set, where)
     except ValueError as e:  # the native steps' messages, named after the scan
-        if str(e).startswith(where):
+        if isinstance(e, FacetensorError) and e.path == where:
             raise
-        raise ValueError(f"{where}: {e}") from e
+        raise InputError(f"{where}: {e}", path=where) from e
 
 
 def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registration:
@@ -224,20 +218,20 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
 
     # 2. Cleaning.
     if o.clean:
-        cleaned = _native.clean_mesh(V, T)
-        V, T = cleaned["vertices"], cleaned["triangles"]
-        report["cleaning"] = {k: int(v) for k, v in cleaned["counts"].items()}
+        cleaned = _native.preprocess.clean_mesh(V, T)
+        V, T = cleaned.vertices, cleaned.triangles
+        report["cleaning"] = {step.name: int(step.count) for step in cleaned.steps}
     lap("units_and_cleaning")
 
     tV = template.mesh.vertices
     tT = template.triangles()
     # 3. Initial pose.
     if len(lm_idx) >= 4:
-        p = _native.procrustes(tV[lm_idx], lm_pts, o.with_scale)
-        pose = {"R": p["R"], "t": p["t"], "s": p["s"]}
-        report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p["rms"] * MM_PER_CM)}
+        p = _native.register.procrustes(tV[lm_idx], lm_pts, o.with_scale)
+        pose = p.transform
+        report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p.rms * MM_PER_CM)}
     else:
-        pose, tried = _landmark_free_pose(tV, V, _native.vertex_normals(V, T), o)
+        pose, tried = _landmark_free_pose(tV, V, _native.register.vertex_normals(V, T), o)
         report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {len(tried)} orientations",
                                   "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
                                              for c in tried]}
@@ -250,13 +244,13 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
             raise ValueError(f"{where}: crop_around='landmarks' needs landmarks")
         centre = lm_pts.mean(0)
         if radius is None:
-            radius = o.crop_margin * float(np.linalg.norm(lm_pts - centre, axis=1).max()) / pose["s"]
+            radius = o.crop_margin * float(np.linalg.norm(lm_pts - centre, axis=1).max()) / pose.s
     else:
-        centre = _posed(pose["R"], pose["s"], pose["t"], tV[template.nose_tip])
+        centre = pose.apply(tV[template.nose_tip][None])[0]
         if radius is None:
             radius = 1.15 * float(np.linalg.norm(tV - tV[template.nose_tip], axis=1).max())
     if radius > 0:
-        keep = np.linalg.norm(V - centre, axis=1) <= radius * pose["s"]
+        keep = np.linalg.norm(V - centre, axis=1) <= radius * pose.s
         if keep.sum() < 0.5 * len(V) and keep.sum() < len(tV) // 4:
             raise ValueError(f"{where}: only {int(keep.sum())} scan vertices lie within the crop radius "
                              f"({radius:.3g} cm) of the crop centre ({o.crop_around}); is the pose right?")
@@ -267,58 +261,65 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         report["crop"] = {"around": o.crop_around, "radius_cm": radius, "removed_vertices": int((~keep).sum())}
     if len(T) == 0:
         raise ValueError(f"{where}: no scan triangle is left after cleaning and cropping")
-    surf = _native.Surface(V, T)  # once, on the cropped scan
+    surf = _native.register.Surface(V, T)  # once, on the cropped scan
     lap("crop")
 
     # 5. Rigid ICP.
-    rigid = _native.rigid_icp(tV, V, surf.normals, pose["R"], pose["t"], pose["s"],
-                              source_normals=_native.vertex_normals(tV, tT),
-                              max_iterations=o.rigid_iterations, reject_factor=o.reject_factor,
-                              reject_angle=o.reject_angle, with_scale=o.with_scale, threads=o.threads)
-    pose = {"R": rigid["R"], "t": rigid["t"], "s": rigid["s"]}
-    report["rigid_icp"] = {"iterations": int(rigid["iterations"]), "rms_mm": float(rigid["final_rms"] * MM_PER_CM),
-                           "inlier_fraction": float(rigid["inliers"] / len(tV)), "scale": float(rigid["s"])}
+    rigid = _native.register.rigid_icp(tV, V, surf.normals, _native.register.vertex_normals(tV, tT), pose,
+                                       _rigid_options(o, o.rigid_iterations))
+    pose = rigid.transform
+    report["rigid_icp"] = {"iterations": int(rigid.iterations), "rms_mm": float(rigid.final_rms * MM_PER_CM),
+                           "inlier_fraction": float(rigid.n_inliers / len(tV)), "scale": float(pose.s)}
     lap("rigid_icp")
 
     # 6. Model-based ICP.
-    start = _posed(pose["R"], pose["s"], pose["t"], tV)
+    start = pose.apply(tV)
     lmv = lm_idx if len(lm_idx) else None
     lmp = lm_pts if len(lm_idx) else None
-    fitted = o.model_fit and template.basis is not None
+    fitted = o.morphable_model_fit and template.basis is not None
     if fitted:
-        fit = _native.fit_shape_model(tV, template.basis, template.sd, tT, surf, lmv, lmp, pose["R"], pose["t"],
-                                      pose["s"], iterations=o.model_iterations, landmark_weight=o.landmark_weight,
-                                      reject_factor=o.reject_factor, reject_angle=o.reject_angle,
-                                      with_scale=o.with_scale, threads=o.threads)
-        pose = {"R": fit["R"], "t": fit["t"], "s": float(fit["s"])}
-        start = fit["vertices"]
-        report["model_fit"] = {"iterations": int(fit["iterations"]), "rms_mm": float(fit["rms"][-1] * MM_PER_CM),
-                               "shapes": int(template.basis.shape[0])}
-    lap("model_fit")
+        mo = _native.register.MorphableModelFitOptions()
+        mo.iterations = o.morphable_model_iterations
+        mo.landmark_weight = o.landmark_weight
+        mo.with_scale = o.with_scale
+        mo.rules.reject_factor = o.reject_factor
+        mo.rules.reject_angle_degrees = o.reject_angle_degrees
+        mo.rules.threads = o.threads
+        fit = _native.register.fit_morphable_model(tV, template.basis, template.sd, tT, surf, lmv, lmp, pose, mo)
+        pose = fit.pose
+        start = fit.vertices
+        report["morphable_model_fit"] = {"iterations": int(fit.iterations), "rms_mm": float(fit.rms[-1] * MM_PER_CM),
+                                         "shapes": int(template.basis.shape[0])}
+    lap("morphable_model_fit")
 
     # 7. Non-rigid ICP.
     stages = o.stages if o.stages is not None else (STAGES_AFTER_MODEL_FIT if fitted else None)
-    nr = _native.nonrigid_icp(start, tT, surf, lmv, lmp, stages=None if stages is None else list(stages),
-                              reject_angle=o.reject_angle, threads=o.threads)
+    no = _native.register.NonrigidIcpOptions()
+    if stages is not None:
+        no.stages = [_native.register.NonrigidStage(*s) for s in stages]
+    no.rules.reject_angle_degrees = o.reject_angle_degrees
+    no.rules.threads = o.threads
+    nr = _native.register.nonrigid_icp(start, tT, surf, lmv, lmp, no)
     lap("nonrigid_icp")
-    X = nr["vertices"]
-    inlier = nr["inlier_mask"]
-    report["nonrigid_icp"] = {"iterations": int(nr["iterations"]), "factorisations": int(nr["factorisations"]),
-                              "stages": [{"stiffness": s["stiffness"], "landmark_weight": s["landmark_weight"],
-                                          "iterations": s["iterations"], "rms_mm": s["rms"] * MM_PER_CM,
-                                          "inliers": s["inliers"]} for s in nr["stages"]]}
-    report["surface_distance_mm"] = {"inliers": _mm_summary(nr["residuals"][inlier]),
-                                     "all": _mm_summary(nr["residuals"])}
-    report["inlier_fraction"] = float(inlier.mean())
+    X = nr.vertices
+    inlier_mask = nr.inlier_mask
+    report["nonrigid_icp"] = {"iterations": int(nr.iterations), "factorisations": int(nr.factorisations),
+                              "stages": [{"stiffness": s.stiffness, "landmark_weight": s.landmark_weight,
+                                          "iterations": s.iterations, "rms_mm": s.rms * MM_PER_CM,
+                                          "n_inliers": s.n_inliers} for s in nr.stages]}
+    report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
+                                     "all": _mm_summary(nr.residuals)}
+    report["inlier_fraction"] = float(inlier_mask.mean())
     if len(lm_idx):
         report["landmark_error_mm"] = _mm_summary(np.linalg.norm(X[lm_idx] - lm_pts, axis=1))
 
-    # Back to the scan's units, and into the template's frame.
-    R, t, s = np.asarray(pose["R"]), np.asarray(pose["t"]), float(pose["s"])
-    normalised = ((X - t) @ R) / (s if o.normalise_scale else 1.0)
+    # Back to the scan's units, and into the template's frame (with the scale only if normalise_scale).
+    R, t, s = np.array(pose.R), np.array(pose.t), float(pose.s)
+    to_template = _native.core.Similarity(R, t, s if o.normalise_scale else 1.0).inverse()
+    normalised = to_template.apply(X)
     report["pose"] = {"scale": s, "rotation": R.tolist(), "translation_cm": t.tolist(),
                       "normalise_scale": o.normalise_scale}
     report["seconds"] = times
     report["seconds_total"] = round(sum(times.values()), 4)
-    return Registration(vertices=X / f, normalised=normalised, residuals_mm=nr["residuals"] * MM_PER_CM,
-                        inlier=inlier, rotation=R, translation=t, scale=s, report=report)
+    return Registration(vertices=X / f, normalised=normalised, residuals_mm=nr.residuals * MM_PER_CM,
+                        inlier_mask=inlier_mask, rotation=R, translation=t, scale=s, report=report)

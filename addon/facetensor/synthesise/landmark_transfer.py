@@ -45,8 +45,8 @@ def _alignment(src: np.ndarray, dst: np.ndarray, align: str) -> np.ndarray:
         raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {align!r}")
     if align == "none":
         return np.eye(3)
-    p = _native.procrustes(src, dst, align != "rigid")
-    A = p["s"] * p["R"]
+    pose = _native.register.procrustes(src, dst, align != "rigid").transform
+    A = pose.s * pose.R
     return _local_frames(src, dst, A) if align == "local" else A
 
 
@@ -86,7 +86,7 @@ class LandmarkTransfer:
     ``RIM_ANCHORS``, or None for the paper's landmarks-only interpolation.
     """
 
-    def __init__(self, target: np.ndarray, landmarks="43", anchors=None, regularization: float = 0.0,
+    def __init__(self, target: np.ndarray, landmarks="43", anchors=None, regularisation: float = 0.0,
                  max_distance: float = 0.5):
         self.target = _points("the target face", target)
         n = self.target.shape[0]
@@ -125,7 +125,7 @@ class LandmarkTransfer:
             raise ValueError("a vertex cannot be both a landmark and an anchor")
         self.anchors = anchors
         controls = np.vstack([points, self.target[anchors]])
-        self._tps = _native.ThinPlateSpline(controls, self.target, float(regularization))
+        self._tps = _native.synthesise.ThinPlateSpline(controls, self.target, float(regularisation))
 
     @property
     def n_landmarks(self) -> int:
@@ -192,7 +192,7 @@ class DeformationTransfer:
         tri = np.asarray(triangles)
         if tri.ndim != 2 or tri.shape[1] != 3:
             raise ValueError(f"triangles must be an (m, 3) array, got shape {tri.shape}")
-        self._dt = _native.DeformationTransfer(self.target, np.ascontiguousarray(tri, np.int32))
+        self._dt = _native.synthesise.DeformationTransfer(self.target, np.ascontiguousarray(tri, np.int32))
 
     def field(self, source_neutral: np.ndarray, source_expression: np.ndarray,
               align: str = "similarity") -> np.ndarray:

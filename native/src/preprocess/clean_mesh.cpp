@@ -293,4 +293,55 @@ CleanedMesh fill_small_holes(const Eigen::Ref<const RowMatrixXd>& V, const Eigen
   return out;
 }
 
+namespace {
+
+// new -> old maps of two steps in a row: first's, then second's (indices into the first's output).
+std::vector<int64_t> chain(const std::vector<int64_t>& first, const std::vector<int64_t>& second) {
+  std::vector<int64_t> out(second.size());
+  for (size_t i = 0; i < second.size(); ++i) out[i] = second[i] < 0 ? -1 : first[size_t(second[i])];
+  return out;
+}
+
+}  // namespace
+
+MeshCleaning clean_mesh(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
+                        const CleanMeshOptions& o) {
+  validate_triangle_mesh(V, T, "clean_mesh");
+  CleanedMesh cur;
+  cur.vertices = V;
+  cur.triangles = T;
+  cur.kept_vertex.resize(size_t(V.rows()));
+  std::iota(cur.kept_vertex.begin(), cur.kept_vertex.end(), 0);
+  cur.kept_face.resize(size_t(T.rows()));
+  std::iota(cur.kept_face.begin(), cur.kept_face.end(), 0);
+  MeshCleaning out;
+  auto step = [&](const char* name, auto&& run) {
+    if (cur.triangles.rows() == 0)
+      throw InputError(std::string("clean_mesh: no triangle is left before the step '") + name + "'");
+    CleanedMesh next = run(cur);
+    next.kept_vertex = chain(cur.kept_vertex, next.kept_vertex);
+    next.kept_face = chain(cur.kept_face, next.kept_face);
+    out.steps.push_back({name, next.count});
+    cur = std::move(next);
+  };
+  if (o.degenerate)
+    step("degenerate_faces", [&](const CleanedMesh& c) { return remove_degenerate_faces(c.vertices, c.triangles, o.relative_area); });
+  if (o.spikes)
+    step("spikes", [&](const CleanedMesh& c) { return remove_spikes(c.vertices, c.triangles, o.spike_factor); });
+  if (o.components)
+    step("small_components", [&](const CleanedMesh& c) {
+      return remove_small_components(c.vertices, c.triangles, o.min_vertices, o.min_fraction);
+    });
+  if (o.holes)
+    step("holes_filled", [&](const CleanedMesh& c) { return fill_small_holes(c.vertices, c.triangles, o.max_hole_edges); });
+  out.vertex_map.assign(size_t(V.rows()), -1);
+  for (size_t i = 0; i < cur.kept_vertex.size(); ++i)
+    if (cur.kept_vertex[i] >= 0) out.vertex_map[size_t(cur.kept_vertex[i])] = int64_t(i);
+  out.vertices = std::move(cur.vertices);
+  out.triangles = std::move(cur.triangles);
+  out.kept_vertex = std::move(cur.kept_vertex);
+  out.kept_face = std::move(cur.kept_face);
+  return out;
+}
+
 }  // namespace facetensor

@@ -1,5 +1,7 @@
 #include "facetensor/register/closest_point.h"
 
+#include "facetensor/core/threads.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -51,7 +53,7 @@ SurfaceIndex build_surface_index(const Eigen::Ref<const RowMatrixXd>& V, const E
   s.vertices = V;
   s.triangles = T;
   const Eigen::Index n = V.rows(), m = T.rows();
-  s.tree = build_kd_tree(V);
+  s.tree = build_nearest_neighbours(V);
   s.vertex_triangle_offsets.assign(size_t(n) + 1, 0);
   for (Eigen::Index f = 0; f < m; ++f)
     for (int c = 0; c < 3; ++c) ++s.vertex_triangle_offsets[size_t(T(f, c)) + 1];
@@ -132,7 +134,7 @@ void check_rules(const CorrespondenceRules& o, const char* where) {
   if (!(o.reject_factor > 0)) throw InputError(w + ": reject_factor must be > 0 (or infinity)");
   if (!(o.reject_angle_degrees > 0)) throw InputError(w + ": the rejection angle must be > 0 degrees");
   if (o.neighbours < 1) throw InputError(w + ": neighbours must be >= 1");
-  if (o.threads < 1) throw InputError(w + ": threads must be >= 1");
+  resolve_threads(o.threads, where);
 }
 
 void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<const RowMatrixXd>& points,

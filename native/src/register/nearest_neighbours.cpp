@@ -1,5 +1,7 @@
 #include "facetensor/register/nearest_neighbours.h"
 
+#include "facetensor/core/threads.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -21,7 +23,7 @@ struct Item {
 // in place, so the leaves end up as contiguous runs.
 struct Builder {
   std::vector<Item>& items;
-  std::vector<KdTree::Node>& nodes;
+  std::vector<NearestNeighbours::Node>& nodes;
   int leaf_size;
 
   int32_t build(int32_t begin, int32_t end) {
@@ -48,7 +50,7 @@ struct Builder {
     const double split = items[size_t(mid)].x[dim];
     const int32_t left = build(begin, mid);
     const int32_t right = build(mid, end);
-    KdTree::Node& n = nodes[size_t(id)];
+    NearestNeighbours::Node& n = nodes[size_t(id)];
     n.dim = dim;
     n.split = split;
     n.left = left;
@@ -80,8 +82,8 @@ struct Best {
   }
 };
 
-void search(const KdTree& tree, int32_t id, const double q[3], double off[3], double bound, Best& best) {
-  const KdTree::Node& n = tree.nodes[size_t(id)];
+void search(const NearestNeighbours& tree, int32_t id, const double q[3], double off[3], double bound, Best& best) {
+  const NearestNeighbours::Node& n = tree.nodes[size_t(id)];
   if (n.dim < 0) {
     const double* x = tree.xyz.data() + 3 * size_t(n.begin);
     for (int32_t j = n.begin; j < n.end; ++j, x += 3) {
@@ -109,7 +111,7 @@ void search(const KdTree& tree, int32_t id, const double q[3], double off[3], do
 
 }  // namespace
 
-KdTree build_kd_tree(const Eigen::Ref<const RowMatrixXd>& points, int leaf_size) {
+NearestNeighbours build_nearest_neighbours(const Eigen::Ref<const RowMatrixXd>& points, int leaf_size) {
   if (points.cols() != 3) throw InputError("nearest neighbours: the points must be n x 3, got " +
                                            std::to_string(points.rows()) + " x " + std::to_string(points.cols()));
   if (points.rows() < 1) throw InputError("nearest neighbours: the point set is empty");
@@ -117,7 +119,7 @@ KdTree build_kd_tree(const Eigen::Ref<const RowMatrixXd>& points, int leaf_size)
     throw InputError("nearest neighbours: too many points (" + std::to_string(points.rows()) + ")");
   if (leaf_size < 1) throw InputError("nearest neighbours: leaf_size must be at least 1");
   require_finite(points, "the kd-tree's points");
-  KdTree tree;
+  NearestNeighbours tree;
   const int32_t n = int32_t(points.rows());
   std::vector<Item> items(static_cast<size_t>(n));
   for (int32_t j = 0; j < n; ++j) items[size_t(j)] = Item{{points(j, 0), points(j, 1), points(j, 2)}, j};
@@ -132,7 +134,7 @@ KdTree build_kd_tree(const Eigen::Ref<const RowMatrixXd>& points, int leaf_size)
   return tree;
 }
 
-Neighbours nearest_neighbours(const KdTree& tree, const Eigen::Ref<const RowMatrixXd>& queries, int k,
+Neighbours nearest_neighbours(const NearestNeighbours& tree, const Eigen::Ref<const RowMatrixXd>& queries, int k,
                               double max_distance, int threads) {
   if (tree.size() < 1) throw InputError("nearest neighbours: the kd-tree is empty");
   if (queries.cols() != 3)
@@ -140,7 +142,7 @@ Neighbours nearest_neighbours(const KdTree& tree, const Eigen::Ref<const RowMatr
                      " x " + std::to_string(queries.cols()));
   if (k < 1) throw InputError("nearest neighbours: k must be at least 1, got " + std::to_string(k));
   if (!(max_distance >= 0)) throw InputError("nearest neighbours: max_distance must be >= 0 (or infinity)");
-  if (threads < 1) throw InputError("nearest neighbours: threads must be at least 1");
+  threads = resolve_threads(threads, "nearest neighbours");
   require_finite(queries, "the query points");
   const Eigen::Index q = queries.rows();
   Neighbours out;

@@ -321,16 +321,16 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
       if (move < o.tolerance * mean_edge) break;
     }
     // The stage's fit, at its final vertices.
-    report.inliers = matched = find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+    report.n_inliers = matched = find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
     double sum = 0;
     for (Eigen::Index i = 0; i < n; ++i)
       if (keep[size_t(i)]) sum += cp.distances(i) * cp.distances(i);
-    report.rms = report.inliers > 0 ? std::sqrt(sum / double(report.inliers)) : 0;
+    report.rms = report.n_inliers > 0 ? std::sqrt(sum / double(report.n_inliers)) : 0;
     out.stages.push_back(report);
   }
   out.vertices = V;
   out.residuals = cp.distances;
-  out.inlier = keep;
+  out.inlier_mask = keep;
   out.closest = cp.points;
   if (L > 0) {
     double sum = 0;

@@ -8,15 +8,7 @@
 
 namespace facetensor {
 
-RowMatrixXd apply(const Similarity& T, const Eigen::Ref<const RowMatrixXd>& X) {
-  // A plain loop: an n x 3 by 3 x 3 product is not worth a BLAS call (nor its threads).
-  const Eigen::Matrix3d A = T.s * T.R;
-  RowMatrixXd P(X.rows(), 3);
-  for (Eigen::Index i = 0; i < X.rows(); ++i) P.row(i) = (A * X.row(i).transpose() + T.t).transpose();
-  return P;
-}
-
-Similarity procrustes(const Eigen::Ref<const RowMatrixXd>& src, const Eigen::Ref<const RowMatrixXd>& dst,
+ProcrustesFit procrustes(const Eigen::Ref<const RowMatrixXd>& src, const Eigen::Ref<const RowMatrixXd>& dst,
                       bool with_scale) {
   if (src.cols() != 3 || dst.cols() != 3 || src.rows() != dst.rows())
     throw InputError("procrustes: needs two L x 3 point sets of the same size, got " + std::to_string(src.rows()) +
@@ -41,8 +33,7 @@ Similarity procrustes(const Eigen::Ref<const RowMatrixXd>& src, const Eigen::Ref
   double sum = 0;
   for (Eigen::Index i = 0; i < src.rows(); ++i)
     sum += (out.apply(src.row(i).transpose()) - dst.row(i).transpose()).squaredNorm();
-  out.rms = std::sqrt(sum / double(src.rows()));
-  return out;
+  return {out, std::sqrt(sum / double(src.rows()))};
 }
 
 }  // namespace facetensor

@@ -1,5 +1,7 @@
 #include "facetensor/register/rigid_icp.h"
 
+#include "facetensor/core/threads.h"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -117,11 +119,11 @@ RigidIcp rigid_icp(const Eigen::Ref<const RowMatrixXd>& source, const Eigen::Ref
   if (!(o.reject_distance > 0)) throw InputError("rigid_icp: reject_distance must be > 0 (or infinity)");
   if (!(o.reject_factor > 0)) throw InputError("rigid_icp: reject_factor must be > 0 (or infinity)");
   if (!(o.reject_angle_degrees > 0)) throw InputError("rigid_icp: the rejection angle must be > 0 degrees");
-  if (o.threads < 1) throw InputError("rigid_icp: threads must be >= 1");
+  resolve_threads(o.threads, "rigid_icp");
 
   const int unknowns = o.with_scale ? 7 : 6;
   const Eigen::Index n = source.rows();
-  const KdTree tree = build_kd_tree(target);
+  const NearestNeighbours tree = build_nearest_neighbours(target);
   const Eigen::RowVector3d centroid = source.colwise().mean();  // evaluated once, not per row
   const double radius = std::sqrt((source.rowwise() - centroid).rowwise().squaredNorm().mean());
   if (!(radius > 0)) throw InputError("rigid_icp: the source points all coincide");
@@ -195,15 +197,15 @@ RigidIcp rigid_icp(const Eigen::Ref<const RowMatrixXd>& source, const Eigen::Ref
   const double r2 = std::isinf(o.reject_distance) ? o.reject_distance : o.reject_distance * o.reject_distance;
   for (Eigen::Index i = 0; i < n; ++i)
     if (limited.squared_distances(i, 0) > r2) limited.indices(i, 0) = -1;
-  out.inliers = select_pairs(limited, target_normals, source_normals, T, o, scratch, out.inlier);
+  out.n_inliers = select_pairs(limited, target_normals, source_normals, T, o, scratch, out.inlier_mask);
   double sum = 0;
   for (Eigen::Index i = 0; i < n; ++i)
-    if (out.inlier[size_t(i)]) {
+    if (out.inlier_mask[size_t(i)]) {
       const double r = (P.row(i) - target.row(nn.indices(i, 0))).dot(target_normals.row(nn.indices(i, 0)));
       sum += r * r;
     }
   out.transform = T;
-  out.transform.rms = out.inliers > 0 ? std::sqrt(sum / double(out.inliers)) : 0;
+  out.final_rms = out.n_inliers > 0 ? std::sqrt(sum / double(out.n_inliers)) : 0;
   return out;
 }
 

@@ -9,11 +9,11 @@
 namespace facetensor {
 
 ThinPlateSpline fit_thin_plate_spline(const Eigen::Ref<const RowMatrixXd>& C, const Eigen::Ref<const RowMatrixXd>& Q,
-                                      double regularization) {
+                                      double regularisation) {
   const Eigen::Index L = C.rows(), n = Q.rows();
   if (C.cols() != 3 || Q.cols() != 3) throw InputError("thin-plate spline: points must be k x 3");
   if (L < 4) throw InputError("thin-plate spline: needs at least 4 landmarks, got " + std::to_string(L));
-  if (!(regularization >= 0)) throw InputError("thin-plate spline: regularization must be >= 0");
+  if (!(regularisation >= 0)) throw InputError("thin-plate spline: regularisation must be >= 0");
   require_finite(C, "the landmarks");
   require_finite(Q, "the points to interpolate at");
 
@@ -37,7 +37,7 @@ ThinPlateSpline fit_thin_plate_spline(const Eigen::Ref<const RowMatrixXd>& C, co
   Eigen::MatrixXd S = Eigen::MatrixXd::Zero(L + 4, L + 4);
   for (Eigen::Index i = 0; i < L; ++i) {
     for (Eigen::Index j = 0; j < L; ++j) S(i, j) = (Cc.row(i) - Cc.row(j)).norm() / scale;
-    S(i, i) += regularization;
+    S(i, i) += regularisation;
     S(i, L) = S(L, i) = 1;
     for (int c = 0; c < 3; ++c) S(i, L + 1 + c) = S(L + 1 + c, i) = Cc(i, c) / scale;
   }

@@ -1,6 +1,7 @@
 #pragma once
-// Error types of the core. The Python bindings translate them:
-//   InputError -> ValueError, FileError -> OSError (FileNotFoundError when missing).
+// Error types of the core. The Python bindings translate them into facetensor.errors:
+//   InputError -> InputError (a ValueError), FileError -> FileError (an OSError), or
+//   MissingFileError (a FileNotFoundError) when missing; `.path` carries `path`.
 #include <stdexcept>
 #include <string>
 
@@ -9,6 +10,8 @@ namespace facetensor {
 // Bad arguments or data: wrong shapes, NaN, too few samples, malformed file content.
 struct InputError : std::invalid_argument {
   using std::invalid_argument::invalid_argument;
+  InputError(const std::string& what, const std::string& path) : std::invalid_argument(what), path(path) {}
+  std::string path;  // the file whose content is at fault; empty when the problem is not a file's
 };
 
 // A file that cannot be opened, read or written.

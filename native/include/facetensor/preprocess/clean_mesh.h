@@ -8,6 +8,7 @@
 // kept_face[new] = old triangle (-1 for an added one), plus a count of what it
 // removed (or filled). Bad input throws InputError.
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "facetensor/core/types.h"
@@ -62,5 +63,39 @@ std::vector<std::vector<int32_t>> boundary_loops(const Eigen::Ref<const Triangle
 // boundary edges (where neighbouring triangles disagree in orientation) is left open.
 CleanedMesh fill_small_holes(const Eigen::Ref<const RowMatrixXd>& vertices,
                              const Eigen::Ref<const TriangleIndices>& triangles, int max_edges = 30);
+
+// The steps above in a row, each switchable: degenerate faces, then spikes, then small components,
+// then small holes, with their parameters' defaults.
+struct CleanMeshOptions {
+  bool degenerate = true;
+  double relative_area = 1e-8;
+  bool spikes = true;
+  double spike_factor = 4.0;
+  bool components = true;
+  int64_t min_vertices = 100;
+  double min_fraction = 0.05;
+  bool holes = true;
+  int max_hole_edges = 30;
+};
+
+struct CleaningStep {
+  std::string name;  // "degenerate_faces", "spikes", "small_components" or "holes_filled"
+  int64_t count = 0;  // that step's CleanedMesh::count
+};
+
+struct MeshCleaning {
+  RowMatrixXd vertices;
+  TriangleIndices triangles;
+  std::vector<int64_t> kept_vertex;  // new -> input vertex, -1 for vertices a hole fill added
+  std::vector<int64_t> kept_face;    // new -> input triangle, -1 for added triangles
+  std::vector<int64_t> vertex_map;   // input -> new vertex, -1 if removed
+  std::vector<CleaningStep> steps;   // the steps run, in order
+};
+
+// Runs the steps the options switch on, composing their index maps back to the input. Throws
+// InputError for a bad mesh, or when no triangle is left before a step.
+MeshCleaning clean_mesh(const Eigen::Ref<const RowMatrixXd>& vertices,
+                        const Eigen::Ref<const TriangleIndices>& triangles,
+                        const CleanMeshOptions& options = CleanMeshOptions());
 
 }  // namespace facetensor

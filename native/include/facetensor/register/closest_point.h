@@ -21,7 +21,7 @@ namespace facetensor {
 struct SurfaceIndex {
   RowMatrixXd vertices;
   TriangleIndices triangles;
-  KdTree tree;
+  NearestNeighbours tree;
   std::vector<int32_t> vertex_triangle_offsets;  // n + 1
   std::vector<int32_t> vertex_triangles;         // the triangles of vertex v: [offsets[v], offsets[v + 1])
   std::vector<bool> boundary;                    // n: on an edge used by one triangle
@@ -42,7 +42,7 @@ struct ClosestPoints {
 
 // queries: q x 3, finite. k >= 1 nearest vertices searched (3 is plenty for scans).
 ClosestPoints closest_points(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& queries, int k = 3,
-                             int threads = 2);
+                             int threads = 0);
 
 // Which closest-point pairs a registration keeps.
 struct CorrespondenceRules {
@@ -53,7 +53,7 @@ struct CorrespondenceRules {
   // Scan vertices whose triangles are searched: the nearest one is enough on scan-like meshes
   // (the same registration error to 0.02 mm, 20% faster than 3); more guard against slivers.
   int neighbours = 1;
-  int threads = 1;
+  int threads = 1;  // of the closest-point queries (0: all this process may use); batches run one registration per core
 };
 
 // Throws InputError for rules out of range (where names the caller).

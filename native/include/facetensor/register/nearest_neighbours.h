@@ -15,7 +15,7 @@ namespace facetensor {
 
 using IndexMatrix = Eigen::Matrix<int64_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-struct KdTree {
+struct NearestNeighbours {
   struct Node {
     double split = 0;      // the splitting coordinate (inner nodes)
     int32_t dim = -1;      // the splitting axis, -1 for a leaf
@@ -34,12 +34,12 @@ struct Neighbours {
 };
 
 // points: n x 3, n >= 1, finite. leaf_size: points per leaf (>= 1).
-KdTree build_kd_tree(const Eigen::Ref<const RowMatrixXd>& points, int leaf_size = 12);
+NearestNeighbours build_nearest_neighbours(const Eigen::Ref<const RowMatrixXd>& points, int leaf_size = 12);
 
 // The k >= 1 nearest points of the tree to each row of queries (q x 3, finite), among those within
-// max_distance (not squared; infinity for no limit). threads >= 1 share the queries; results are
-// identical for any count.
-Neighbours nearest_neighbours(const KdTree& tree, const Eigen::Ref<const RowMatrixXd>& queries, int k = 1,
-                              double max_distance = std::numeric_limits<double>::infinity(), int threads = 2);
+// max_distance (not squared; infinity for no limit). threads share the queries (0: all this process
+// may use, core/threads.h); results are identical for any count.
+Neighbours nearest_neighbours(const NearestNeighbours& tree, const Eigen::Ref<const RowMatrixXd>& queries, int k = 1,
+                              double max_distance = std::numeric_limits<double>::infinity(), int threads = 0);
 
 }  // namespace facetensor

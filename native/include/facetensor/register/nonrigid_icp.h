@@ -61,13 +61,13 @@ struct NonrigidStageReport {
   double stiffness = 0, landmark_weight = 0;
   int iterations = 0;
   double rms = 0;             // of the inlier distances after the stage (the data's units)
-  Eigen::Index inliers = 0;
+  Eigen::Index n_inliers = 0;
 };
 
 struct NonrigidIcp {
   RowMatrixXd vertices;          // n x 3, the deformed template
   Eigen::VectorXd residuals;     // n: distance of each vertex to the scan surface
-  std::vector<bool> inlier;      // n: its correspondence was kept by the rejection rules (final state)
+  std::vector<bool> inlier_mask;  // n: its correspondence was kept by the rejection rules (final state)
   RowMatrixXd closest;           // n x 3: the closest scan surface points
   std::vector<NonrigidStageReport> stages;
   int iterations = 0;            // solves in all

@@ -34,17 +34,18 @@ struct RigidIcpOptions {
   // With source normals: reject pairs whose normals differ by more than this many degrees.
   double reject_angle_degrees = 180;
   bool with_scale = false;  // also solve for a uniform scale (the initial one is kept otherwise)
-  int threads = 2;          // for the nearest-neighbour queries
+  int threads = 0;          // for the nearest-neighbour queries (0: all this process may use)
 };
 
 struct RigidIcp {
-  Similarity transform;       // s R source + t ~ target; transform.rms: the final point-to-plane RMS of the inliers
+  Similarity transform;       // s R source + t ~ target
+  double final_rms = 0;       // the point-to-plane RMS of the inliers at the final transform
   std::vector<double> rms;    // per iteration: the point-to-plane RMS of its inlier pairs, before its step
   int iterations = 0;         // steps taken
   bool converged = false;     // the last step was below the tolerance
-  Eigen::Index inliers = 0;   // at the final transform
+  Eigen::Index n_inliers = 0;   // at the final transform
   Eigen::VectorXd residuals;  // n: each source point's distance to its nearest target point at the final transform
-  std::vector<bool> inlier;   // n: kept by the rejection rules at the final transform
+  std::vector<bool> inlier_mask;  // n: kept by the rejection rules at the final transform
 };
 
 // source: n x 3; target, target_normals: m x 3 (unit normals; a zero normal marks a target point never

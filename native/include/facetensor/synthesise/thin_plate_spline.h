@@ -16,10 +16,10 @@ struct ThinPlateSpline {
 };
 
 // controls: L x 3, at least 4 points not all in one plane, no two equal; queries: n x 3.
-// regularization >= 0 trades exact interpolation for smoothness (added to the kernel diagonal).
+// regularisation >= 0 trades exact interpolation for smoothness (added to the kernel diagonal).
 // Throws InputError naming the problem: duplicates, coplanar points, a singular system.
 ThinPlateSpline fit_thin_plate_spline(const Eigen::Ref<const RowMatrixXd>& controls,
-                                      const Eigen::Ref<const RowMatrixXd>& queries, double regularization = 0);
+                                      const Eigen::Ref<const RowMatrixXd>& queries, double regularisation = 0);
 
 // The interpolated field at the queries: n x 3, times `scale` (an intensity t).
 RowMatrixXf apply_thin_plate_spline(const ThinPlateSpline& tps, const Eigen::Ref<const RowMatrixXd>& values,

@@ -23,7 +23,7 @@
 
 namespace facetensor {
 
-struct ShapeModelFitOptions {
+struct MorphableModelFitOptions {
   int iterations = 12;
   double regularisation_start = 1.0;   // lambda at the first iteration (model units squared)
   double regularisation_end = 1e-3;    // ... and at the last
@@ -37,7 +37,7 @@ struct ShapeModelFitOptions {
   }();
 };
 
-struct ShapeModelFit {
+struct MorphableModelFit {
   Eigen::VectorXd coefficients;   // k
   Similarity pose;                // model frame -> scan frame
   RowMatrixXd model_vertices;     // n x 3: mean + basis^T c, model frame
@@ -49,11 +49,11 @@ struct ShapeModelFit {
 // mean: n x 3; basis: k x 3n (row j is shape j's displacement, x y z per vertex); sd: k prior standard
 // deviations (> 0); triangles: the template's (for normals); scan: prepared; landmarks as in
 // nonrigid_icp; initial: a pose that brings the mean near the scan. Throws InputError on bad input.
-ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const Eigen::Ref<const RowMatrixXf>& basis,
+MorphableModelFit fit_morphable_model(const Eigen::Ref<const RowMatrixXd>& mean, const Eigen::Ref<const RowMatrixXf>& basis,
                               const Eigen::Ref<const Eigen::VectorXd>& sd,
                               const Eigen::Ref<const TriangleIndices>& triangles, const SurfaceIndex& scan,
                               const std::vector<int64_t>& landmark_vertices,
                               const Eigen::Ref<const RowMatrixXd>& landmark_points, const Similarity& initial,
-                              const ShapeModelFitOptions& options = ShapeModelFitOptions());
+                              const MorphableModelFitOptions& options = MorphableModelFitOptions());
 
 }  // namespace facetensor

@@ -1,4 +1,4 @@
-#include "facetensor/register/fit_shape_model.h"
+#include "facetensor/register/fit_morphable_model.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
@@ -11,31 +11,31 @@
 
 namespace facetensor {
 
-ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const Eigen::Ref<const RowMatrixXf>& basis,
+MorphableModelFit fit_morphable_model(const Eigen::Ref<const RowMatrixXd>& mean, const Eigen::Ref<const RowMatrixXf>& basis,
                               const Eigen::Ref<const Eigen::VectorXd>& sd,
                               const Eigen::Ref<const TriangleIndices>& F, const SurfaceIndex& scan,
                               const std::vector<int64_t>& landmark_vertices,
                               const Eigen::Ref<const RowMatrixXd>& landmark_points, const Similarity& initial,
-                              const ShapeModelFitOptions& o) {
-  validate_triangle_mesh(mean, F, "fit_shape_model: the template");
+                              const MorphableModelFitOptions& o) {
+  validate_triangle_mesh(mean, F, "fit_morphable_model: the template");
   const Eigen::Index n = mean.rows(), k = basis.rows();
   if (basis.cols() != 3 * n)
-    throw InputError("fit_shape_model: the basis must be k x " + std::to_string(3 * n) + " (3 per vertex), got " +
+    throw InputError("fit_morphable_model: the basis must be k x " + std::to_string(3 * n) + " (3 per vertex), got " +
                      std::to_string(basis.rows()) + " x " + std::to_string(basis.cols()));
   if (sd.size() != k)
-    throw InputError("fit_shape_model: " + std::to_string(sd.size()) + " prior sds for " + std::to_string(k) + " shapes");
-  require_finite(basis, "fit_shape_model: the basis");
+    throw InputError("fit_morphable_model: " + std::to_string(sd.size()) + " prior sds for " + std::to_string(k) + " shapes");
+  require_finite(basis, "fit_morphable_model: the basis");
   for (Eigen::Index j = 0; j < k; ++j)
     if (!(sd(j) > 0) || !std::isfinite(sd(j)))
-      throw InputError("fit_shape_model: prior sd " + std::to_string(j) + " must be > 0");
-  check_landmarks(landmark_vertices, landmark_points, n, "fit_shape_model");
+      throw InputError("fit_morphable_model: prior sd " + std::to_string(j) + " must be > 0");
+  check_landmarks(landmark_vertices, landmark_points, n, "fit_morphable_model");
   const size_t L = landmark_vertices.size();
-  if (o.iterations < 1) throw InputError("fit_shape_model: iterations must be >= 1");
+  if (o.iterations < 1) throw InputError("fit_morphable_model: iterations must be >= 1");
   if (!(o.regularisation_start > 0) || !(o.regularisation_end > 0))
-    throw InputError("fit_shape_model: the regularisation must be > 0");
-  if (!(o.landmark_weight >= 0)) throw InputError("fit_shape_model: the landmark weight must be >= 0");
-  if (o.max_points < 1) throw InputError("fit_shape_model: max_points must be >= 1");
-  check_rules(o.rules, "fit_shape_model");
+    throw InputError("fit_morphable_model: the regularisation must be > 0");
+  if (!(o.landmark_weight >= 0)) throw InputError("fit_morphable_model: the landmark weight must be >= 0");
+  if (o.max_points < 1) throw InputError("fit_morphable_model: max_points must be >= 1");
+  check_rules(o.rules, "fit_morphable_model");
 
   // An even subsample of the vertices (every stride-th), plus the landmarks with their weight.
   const Eigen::Index stride = std::max<Eigen::Index>(1, (n + o.max_points - 1) / o.max_points);
@@ -45,7 +45,7 @@ ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const E
   RowMatrixXd mean_s(ns, 3);
   for (Eigen::Index r = 0; r < ns; ++r) mean_s.row(r) = mean.row(sample[size_t(r)]);
 
-  ShapeModelFit out;
+  MorphableModelFit out;
   out.coefficients = Eigen::VectorXd::Zero(k);
   out.pose = initial;
   RowMatrixXd Y = mean;  // model frame
@@ -63,7 +63,7 @@ ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const E
     const RowMatrixXd P = apply(out.pose, Ys);
     const Eigen::Index count = find_correspondences(scan, P, normals, o.rules, cp, keep, scratch);
     if (count < 4)
-      throw InputError("fit_shape_model: only " + std::to_string(count) + " pairs survive the rejection at iteration " +
+      throw InputError("fit_morphable_model: only " + std::to_string(count) + " pairs survive the rejection at iteration " +
                        std::to_string(it) + "; is the initial pose close enough?");
     double sum = 0;
     for (Eigen::Index r = 0; r < ns; ++r)
@@ -108,14 +108,14 @@ ShapeModelFit fit_shape_model(const Eigen::Ref<const RowMatrixXd>& mean, const E
     g.tail(k) -= lambda * prior.cwiseProduct(out.coefficients);
     if (!o.with_scale) A(3, 3) += 1;  // the scale column is zero: keep the system regular
     const Eigen::VectorXd step = A.ldlt().solve(g);
-    require_finite(step, "fit_shape_model: the step");
+    require_finite(step, "fit_morphable_model: the step");
     const Eigen::Vector3d w = step.head<3>();
     const double angle = w.norm();
     const Eigen::Matrix3d dR = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
     // p' = t + dt + (1 + ds) dR sR y: new R = dR R, s = (1 + ds) s, t = t + dt.
     out.pose.R = Eigen::Quaterniond(dR * out.pose.R).normalized().toRotationMatrix();
     out.pose.s *= 1 + (o.with_scale ? step(3) : 0.0);
-    if (!(out.pose.s > 0)) throw InputError("fit_shape_model: the scale collapsed; is the initial pose close enough?");
+    if (!(out.pose.s > 0)) throw InputError("fit_morphable_model: the scale collapsed; is the initial pose close enough?");
     out.pose.t += step.segment<3>(4);
     out.coefficients += step.tail(k);
     const Eigen::VectorXd flat = mean.reshaped<Eigen::RowMajor>() + basis.transpose().cast<double>() * out.coefficients;
