@@ -12,9 +12,9 @@ face template, turned into a SIMULATED scan by simulate_scan(..., "holes_noise",
 template vertices that survive). The source is the template rigidly aligned to the
 scan by similarity Procrustes on the visible ibug68 landmarks.
 
-Ours: facetensor._native.nonrigid_icp (Amberg 2007 optimal-step NICP) from that rigid
+Ours: facetensor._native.register.nonrigid_icp (Amberg 2007 optimal-step NICP) from that rigid
 start with the landmark term and the default stage schedule
-_native.DEFAULT_NONRIGID_STAGES (and a short one: the same 8 stiffnesses, 3 iterations each);
+_native.register.default_nonrigid_stages() (and a short one: the same 8 stiffnesses, 3 iterations each);
 the time includes building the scan's Surface. Its solver is the default, iterative one
 (conjugate gradients preconditioned by the per-component systems, CHOLMOD).
 Peer: trimesh.registration.nricp_amberg, the same algorithm, from the same start with
@@ -56,8 +56,8 @@ lm = tmpl.landmarks["ibug68"]
 has = np.isfinite(scan.template_truth[lm, 0])
 lm_idx = lm[has]
 lm_pts = scan.template_truth[lm_idx]
-P = _native.procrustes(tmpl.mesh.vertices[lm_idx], lm_pts, True)
-start = P["s"] * tmpl.mesh.vertices @ P["R"].T + P["t"]  # rigidly aligned template, scan frame (cm)
+P = _native.register.procrustes(tmpl.mesh.vertices[lm_idx], lm_pts, True)
+start = P.transform.apply(tmpl.mesh.vertices)  # rigidly aligned template, scan frame (cm)
 T = tmpl.triangles()
 scan_V, scan_T = scan.mesh.vertices, scan.mesh.triangles()
 n_scan = len(scan_V)
@@ -76,22 +76,26 @@ print(f"template {n:,} vertices -> simulated scan {n_scan:,} vertices, {len(lm_i
       f"rigid start error (mean / p95 mm) {fmt(e_start)} over {e_start['n']:,} vertices with truth")
 
 
-SHORT = [(a, b, 3) for a, b, _ in _native.DEFAULT_NONRIGID_STAGES]  # the same stiffnesses, 3 iterations each
+DEFAULT = [(s.stiffness, s.landmark_weight, s.max_iterations) for s in _native.register.default_nonrigid_stages()]
+SHORT = [(a, b, 3) for a, b, _ in DEFAULT]  # the same stiffnesses, 3 iterations each
 
 
 def ours(stages=None):
-    surf = _native.Surface(scan_V, scan_T)
-    return _native.nonrigid_icp(start, T, surf, lm_idx, lm_pts, stages=stages, threads=1)
+    surf = _native.register.Surface(scan_V, scan_T)
+    o = _native.register.NonrigidIcpOptions()
+    o.stages = [_native.register.NonrigidStage(*s) for s in stages or []]
+    o.rules.threads = 1
+    return _native.register.nonrigid_icp(start, T, surf, lm_idx, lm_pts, o)
 
 
 r = ours()  # also the warm-up
-e_ours = errors(r["vertices"])
+e_ours = errors(r.vertices)
 t_ours = median_time(ours, repeat=5, warmup=0)
-print(f"ours: {len(r['stages'])} stages, {r['iterations']} iterations, error (mean / p95 mm) {fmt(e_ours)}")
+print(f"ours: {len(r.stages)} stages, {r.iterations} iterations, error (mean / p95 mm) {fmt(e_ours)}")
 r_short = ours(SHORT)
-e_short = errors(r_short["vertices"])
+e_short = errors(r_short.vertices)
 t_short = median_time(lambda: ours(SHORT), repeat=5, warmup=0)
-print(f"ours, short schedule (8 stages x 3 iterations): {r_short['iterations']} iterations, "
+print(f"ours, short schedule (8 stages x 3 iterations): {r_short.iterations} iterations, "
       f"error (mean / p95 mm) {fmt(e_short)}, {t_short * 1e3:.0f} ms")
 
 options = RegistrationOptions(units="cm")
@@ -117,7 +121,7 @@ try:
 
     probe = trimesh.Trimesh(start, T, process=False)
     edge = probe.edges_unique_length.mean() / probe.scale  # trimesh weights each edge by 1/length, normalised
-    like_ours = [[a * edge, b, 0.5, k] for a, b, k in _native.DEFAULT_NONRIGID_STAGES]
+    like_ours = [[a * edge, b, 0.5, k] for a, b, k in DEFAULT]
     for label, steps in (("default steps", None), ("our schedule", like_ours)):
         seconds, e = peer(steps)
         peers.append((label, seconds, e))

@@ -4,7 +4,7 @@
 The pair: the target is the face area subdivided once (every edge split at its midpoint,
 37,280 points) with 0.02 cm noise, and area-weighted normals from its noisy triangles;
 the source is the face area itself, with its own 0.02 cm noise, turned 10 degrees and
-moved 1 cm. Ours: facetensor._native.rigid_icp. Peer: Open3D's
+moved 1 cm. Ours: facetensor._native.register.rigid_icp. Peer: Open3D's
 o3d.pipelines.registration.registration_icp with TransformationEstimationPointToPlane and
 the same target normals. Both reject pairs farther than 2 cm and both run exactly 30
 iterations (our tolerance 0; Open3D's relative criteria 0), each timing including its
@@ -35,13 +35,6 @@ def subdivide(V, T):
     return V2, T2.astype(np.int32)
 
 
-def rotation(axis, degrees):
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    a = np.radians(degrees)
-    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
-
-
 def errors(R, t, R_true, t_true):
     angle = np.degrees(np.arccos(np.clip((np.trace(R @ R_true.T) - 1) / 2, -1, 1)))
     return angle, np.linalg.norm(t - t_true)
@@ -51,25 +44,26 @@ mesh = read_mesh(os.path.join(ict_folder(), "FaceXModel", "generic_neutral_mesh.
 rng = np.random.default_rng(0)
 V, T = subdivide(mesh.vertices, mesh.triangles())
 target = V + rng.normal(scale=0.02, size=V.shape)
-normals = _native.vertex_normals(target, T)
+normals = _native.register.vertex_normals(target, T)
 used = np.linalg.norm(normals, axis=1) > 0
 target, normals = np.ascontiguousarray(target[used]), np.ascontiguousarray(normals[used])
-R_move = rotation([0.3, 1.0, 0.2], 10.0)
+R_move = _native.core.axis_angle_rotation([0.3, 1.0, 0.2], 10.0)
 t_move = np.array([0.6, -0.5, 0.62])
 face = mesh.vertices + rng.normal(scale=0.02, size=mesh.vertices.shape)
-source = (face - t_move) @ R_move  # so that R_move source + t_move is the face again
+source = _native.core.Similarity(R_move, t_move).inverse().apply(face)  # R_move source + t_move is the face
 print(f"source {len(source):,} points, target {len(target):,} points with normals; "
       f"truth: {10.0:.0f} degrees, {np.linalg.norm(t_move):.2f} cm")
 
 
 def ours(iterations=ITERATIONS, tolerance=0.0):
-    return _native.rigid_icp(source, target, normals, max_iterations=iterations, tolerance=tolerance,
-                             reject_distance=MAX_DISTANCE)
+    o = _native.register.RigidIcpOptions()
+    o.max_iterations, o.tolerance, o.reject_distance, o.threads = iterations, tolerance, MAX_DISTANCE, 2
+    return _native.register.rigid_icp(source, target, normals, options=o)
 
 
 r = ours()
-angle, shift = errors(r["R"], r["t"], R_move, t_move)
-print(f"ours: {r['iterations']} iterations, {r['inliers']:,} inliers, point-to-plane rms {r['final_rms']:.4f} cm, "
+angle, shift = errors(r.transform.R, r.transform.t, R_move, t_move)
+print(f"ours: {r.iterations} iterations, {r.n_inliers:,} inliers, point-to-plane rms {r.final_rms:.4f} cm, "
       f"error {angle:.4f} degrees, {shift:.4f} cm")
 t_ours = median_time(ours, repeat=7)
 r_def = ours(50, 1e-6)

@@ -109,10 +109,9 @@ def subject_face(model, n_vertices, seed, subject):
 def nicp_only(scan_mesh, tmpl, lm_idx, lm_pts):
     """Landmark Procrustes (with scale), then the native NICP with its default schedule."""
     tV = tmpl.mesh.vertices
-    p = _native.procrustes(tV[lm_idx], lm_pts, True)
-    start = p["s"] * tV @ np.asarray(p["R"]).T + np.asarray(p["t"])
-    surf = _native.Surface(scan_mesh.vertices, scan_mesh.triangles())
-    return _native.nonrigid_icp(start, tmpl.triangles(), surf, lm_idx, lm_pts, threads=1)["vertices"]
+    start = _native.register.procrustes(tV[lm_idx], lm_pts, True).transform.apply(tV)
+    surf = _native.register.Surface(scan_mesh.vertices, scan_mesh.triangles())
+    return _native.register.nonrigid_icp(start, tmpl.triangles(), surf, lm_idx, lm_pts).vertices
 
 
 def register(method, scan, templates, landmarks):
@@ -234,7 +233,7 @@ def write(table, rows, args, seconds):
 def main(argv=None):
     args = parse(argv)
     start = time.perf_counter()
-    _native.set_blas_threads(1)  # one core per registration, as in the batch workers
+    _native.core.set_blas_threads(1)  # one core per registration, as in the batch workers
     from facetensor.data import ict as ictmod
     model = ictmod.load_ict(args.ict)
     timings = {}

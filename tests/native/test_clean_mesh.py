@@ -7,6 +7,10 @@ import numpy as np
 import pytest
 
 from facetensor import _native
+
+
+def counts(cleaning):
+    return {step.name: step.count for step in cleaning.steps}
 from facetensor.io.mesh import read_mesh
 
 from tests.data_paths import shared_data
@@ -23,7 +27,7 @@ def face(ict_path):
 
 
 def loops_of(V, T):
-    return _native.boundary_loops(T, len(V))
+    return _native.preprocess.boundary_loops(T, len(V))
 
 
 def boundary_vertices(V, T):
@@ -60,15 +64,15 @@ def test_clean_face_comes_back_unchanged(face):
     loops = loops_of(V, T)
     assert [len(l) for l in loops][0] > 150 and len(loops) == 4  # the outer boundary, mouth and two eyes
     t0 = time.perf_counter()
-    r = _native.clean_mesh(V, T)
+    r = _native.preprocess.clean_mesh(V, T)
     assert time.perf_counter() - t0 < 1.0
-    assert r["counts"] == {"degenerate_faces": 0, "spikes": 0, "small_components": 0, "holes_filled": 0}
-    np.testing.assert_array_equal(r["vertices"], V)
-    np.testing.assert_array_equal(r["triangles"], T)
-    np.testing.assert_array_equal(r["kept_vertex"], np.arange(len(V)))
-    np.testing.assert_array_equal(r["kept_face"], np.arange(len(T)))
-    np.testing.assert_array_equal(r["vertex_map"], np.arange(len(V)))
-    assert r["triangles"].dtype == np.int32 and r["kept_vertex"].dtype == np.int64
+    assert counts(r) == {"degenerate_faces": 0, "spikes": 0, "small_components": 0, "holes_filled": 0}
+    np.testing.assert_array_equal(r.vertices, V)
+    np.testing.assert_array_equal(r.triangles, T)
+    np.testing.assert_array_equal(r.kept_vertex, np.arange(len(V)))
+    np.testing.assert_array_equal(r.kept_face, np.arange(len(T)))
+    np.testing.assert_array_equal(r.vertex_map, np.arange(len(V)))
+    assert r.triangles.dtype == np.int32 and r.kept_vertex.dtype == np.int64
 
 
 def test_degenerate_faces_are_removed(face):
@@ -78,23 +82,23 @@ def test_degenerate_faces_are_removed(face):
     V2 = np.vstack([V, (V[a] + V[b]) / 2])  # a vertex on an edge, used only by a zero-area triangle
     bad = np.array([[5, 5, 6], [7, 8, 7], [a, mid, b], [9, 9, 9]], np.int32)
     T2 = np.vstack([T[:50], bad[:2], T[50:], bad[2:]])
-    r = _native.remove_degenerate_faces(V2, T2)
-    assert r["count"] == 4 and r["removed_vertices"] == 0
-    np.testing.assert_array_equal(r["triangles"], T)
-    np.testing.assert_array_equal(r["kept_face"], np.r_[np.arange(50), np.arange(52, len(T) + 2)])
-    np.testing.assert_array_equal(r["vertices"], V2)
+    r = _native.preprocess.remove_degenerate_faces(V2, T2)
+    assert r.count == 4 and r.removed_vertices == 0
+    np.testing.assert_array_equal(r.triangles, T)
+    np.testing.assert_array_equal(r.kept_face, np.r_[np.arange(50), np.arange(52, len(T) + 2)])
+    np.testing.assert_array_equal(r.vertices, V2)
     # A tiny but proper triangle stays below the default tolerance's reach ...
     V3 = np.vstack([V, V[a] + 1e-3 * (V[b] - V[a]) + [0, 0, 1e-3]])
     T3 = np.vstack([T, [[a, b, mid]]]).astype(np.int32)
-    assert _native.remove_degenerate_faces(V3, T3)["count"] == 0
+    assert _native.preprocess.remove_degenerate_faces(V3, T3).count == 0
     # ... and goes with a larger one.
-    assert len(T) not in _native.remove_degenerate_faces(V3, T3, relative_area=1e-2)["kept_face"]
+    assert len(T) not in _native.preprocess.remove_degenerate_faces(V3, T3, relative_area=1e-2).kept_face
     # The whole pipeline also drops the vertex left unreferenced.
-    c = _native.clean_mesh(V2, T2)
-    assert c["counts"]["degenerate_faces"] == 4
-    np.testing.assert_array_equal(c["vertices"], V)
-    np.testing.assert_array_equal(c["triangles"], T)
-    assert c["vertex_map"][mid] == -1
+    c = _native.preprocess.clean_mesh(V2, T2)
+    assert counts(c)["degenerate_faces"] == 4
+    np.testing.assert_array_equal(c.vertices, V)
+    np.testing.assert_array_equal(c.triangles, T)
+    assert c.vertex_map[mid] == -1
 
 
 def test_small_floating_piece_is_removed_with_correct_maps(face):
@@ -105,41 +109,41 @@ def test_small_floating_piece_is_removed_with_correct_maps(face):
     piece = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], np.int32)
     V2 = np.vstack([g, V])
     T2 = np.vstack([T[:1000] + len(g), piece, T[1000:] + len(g)]).astype(np.int32)
-    r = _native.remove_small_components(V2, T2, min_vertices=100, min_fraction=0.05)
-    assert r["count"] == 1 and r["removed_vertices"] == 16
-    np.testing.assert_array_equal(r["vertices"], V)
-    np.testing.assert_array_equal(r["triangles"], T)
-    np.testing.assert_array_equal(r["kept_vertex"], np.arange(len(V)) + 16)
-    np.testing.assert_array_equal(r["kept_face"], np.r_[np.arange(1000), np.arange(1000 + 18, len(T2))])
-    c = _native.clean_mesh(V2, T2)
-    assert c["counts"]["small_components"] == 1
-    np.testing.assert_array_equal(c["vertex_map"][:16], -1)
-    np.testing.assert_array_equal(c["vertex_map"][16:], np.arange(len(V)))
-    np.testing.assert_array_equal(c["vertices"][c["vertex_map"][16:]], V)
+    r = _native.preprocess.remove_small_components(V2, T2, min_vertices=100, min_fraction=0.05)
+    assert r.count == 1 and r.removed_vertices == 16
+    np.testing.assert_array_equal(r.vertices, V)
+    np.testing.assert_array_equal(r.triangles, T)
+    np.testing.assert_array_equal(r.kept_vertex, np.arange(len(V)) + 16)
+    np.testing.assert_array_equal(r.kept_face, np.r_[np.arange(1000), np.arange(1000 + 18, len(T2))])
+    c = _native.preprocess.clean_mesh(V2, T2)
+    assert counts(c)["small_components"] == 1
+    np.testing.assert_array_equal(c.vertex_map[:16], -1)
+    np.testing.assert_array_equal(c.vertex_map[16:], np.arange(len(V)))
+    np.testing.assert_array_equal(c.vertices[c.vertex_map[16:]], V)
     # With a threshold below its size, the piece stays; as a fraction of the largest it goes again.
-    assert _native.remove_small_components(V2, T2, min_vertices=10, min_fraction=0.0)["count"] == 0
-    assert _native.remove_small_components(V2, T2, min_vertices=1, min_fraction=0.01)["count"] == 1
+    assert _native.preprocess.remove_small_components(V2, T2, min_vertices=10, min_fraction=0.0).count == 0
+    assert _native.preprocess.remove_small_components(V2, T2, min_vertices=1, min_fraction=0.01).count == 1
 
 
 def test_spikes_are_found_and_only_they(face):
     V, T = face
-    N = _native.vertex_normals(V, T)
+    N = _native.register.vertex_normals(V, T)
     spikes = far_apart_interior(V, T, 6, 3.0, seed=4)
     V2 = V.copy()
     V2[spikes] += 3.0 * N[spikes]  # 3 cm along the normal (units are cm)
-    r = _native.remove_spikes(V2, T)
-    assert r["count"] == len(spikes)
-    np.testing.assert_array_equal(r["kept_vertex"], np.setdiff1d(np.arange(len(V)), spikes))
-    assert not np.isin(r["kept_vertex"][r["triangles"]], spikes).any()
+    r = _native.preprocess.remove_spikes(V2, T)
+    assert r.count == len(spikes)
+    np.testing.assert_array_equal(r.kept_vertex, np.setdiff1d(np.arange(len(V)), spikes))
+    assert not np.isin(r.kept_vertex[r.triangles], spikes).any()
     # Every triangle without a spike is kept.
-    np.testing.assert_array_equal(r["kept_face"], np.flatnonzero(~np.isin(T, spikes).any(axis=1)))
+    np.testing.assert_array_equal(r.kept_face, np.flatnonzero(~np.isin(T, spikes).any(axis=1)))
     # The pipeline then fills the hole each spike left: back to the face's four boundary loops.
-    c = _native.clean_mesh(V2, T)
-    assert c["counts"]["spikes"] == len(spikes) and c["counts"]["holes_filled"] == len(spikes)
-    assert len(loops_of(c["vertices"], c["triangles"])) == 4
-    assert (c["kept_vertex"] == -1).sum() == len(spikes) and len(c["vertices"]) == len(V)
+    c = _native.preprocess.clean_mesh(V2, T)
+    assert counts(c)["spikes"] == len(spikes) and counts(c)["holes_filled"] == len(spikes)
+    assert len(loops_of(c.vertices, c.triangles)) == 4
+    assert (c.kept_vertex == -1).sum() == len(spikes) and len(c.vertices) == len(V)
     # A filled hole's new vertex lies near where the surface was (within one edge length).
-    added = c["vertices"][c["kept_vertex"] == -1]
+    added = c.vertices[c.kept_vertex == -1]
     nearest = np.linalg.norm(added[:, None] - V[spikes][None], axis=2).min(axis=1)
     assert nearest.max() < 0.5
 
@@ -151,19 +155,19 @@ def test_small_holes_are_filled_and_outer_boundary_kept(face):
     T2 = T[~np.isin(T, centres).any(axis=1)]
     holed = loops_of(V, T2)
     assert len(holed) == len(before) + 3
-    r = _native.fill_small_holes(V, T2, max_edges=30)
-    assert r["count"] == 3
-    after = loops_of(r["vertices"], r["triangles"])
+    r = _native.preprocess.fill_small_holes(V, T2, max_edges=30)
+    assert r.count == 3
+    after = loops_of(r.vertices, r.triangles)
     assert len(after) == len(before)
     assert sorted(map(len, after)) == sorted(map(len, before))
     assert set(after[0].tolist()) == set(before[0].tolist())  # the outer boundary, untouched
     # The filled mesh is manifold where it was: every edge used by one or two triangles.
-    assert edge_uses(r["triangles"]).max() == 2
+    assert edge_uses(r.triangles).max() == 2
     # The patches face the way the surface does.
-    new = r["triangles"][r["kept_face"] == -1]
-    P = r["vertices"]
+    new = r.triangles[r.kept_face == -1]
+    P = r.vertices
     n_new = np.cross(P[new[:, 1]] - P[new[:, 0]], P[new[:, 2]] - P[new[:, 0]])
-    added = np.flatnonzero(r["kept_vertex"] == -1)
+    added = np.flatnonzero(r.kept_vertex == -1)
     assert len(added) == 3
     for v in added:
         centre = centres[np.argmin(np.linalg.norm(V[centres] - P[v], axis=1))]
@@ -178,10 +182,10 @@ def test_small_holes_are_filled_and_outer_boundary_kept(face):
     rim = np.flatnonzero(np.isin(T2, hole).sum(axis=1) == 2)[0]
     T3 = T2.copy()
     T3[rim] = T3[rim, ::-1]
-    flipped = _native.fill_small_holes(V, T3)
-    assert flipped["count"] == 2
+    flipped = _native.preprocess.fill_small_holes(V, T3)
+    assert flipped.count == 2
     # A hole bigger than max_edges stays open.
-    assert _native.fill_small_holes(V, T2, max_edges=3)["count"] == 0
+    assert _native.preprocess.fill_small_holes(V, T2, max_edges=3).count == 0
 
 
 def test_bad_input_gives_clear_value_errors(face):
@@ -189,25 +193,25 @@ def test_bad_input_gives_clear_value_errors(face):
     bad = V.copy()
     bad[10, 1] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
-        _native.clean_mesh(bad, T)
+        _native.preprocess.clean_mesh(bad, T)
     T_bad = T.copy()
     T_bad[3, 2] = len(V)
     with pytest.raises(ValueError, match="outside"):
-        _native.clean_mesh(V, T_bad)
+        _native.preprocess.clean_mesh(V, T_bad)
     T_neg = T.copy()
     T_neg[0, 0] = -1
     with pytest.raises(ValueError, match="outside"):
-        _native.remove_spikes(V, T_neg)
+        _native.preprocess.remove_spikes(V, T_neg)
     with pytest.raises(ValueError, match="no vertices"):
-        _native.clean_mesh(np.zeros((0, 3)), np.zeros((0, 3), np.int32))
+        _native.preprocess.clean_mesh(np.zeros((0, 3)), np.zeros((0, 3), np.int32))
     with pytest.raises(ValueError, match="no triangles"):
-        _native.fill_small_holes(V, np.zeros((0, 3), np.int32))
+        _native.preprocess.fill_small_holes(V, np.zeros((0, 3), np.int32))
     with pytest.raises(ValueError, match="n x 3"):
-        _native.clean_mesh(V[:, :2], T)
+        _native.preprocess.clean_mesh(V[:, :2], T)
     with pytest.raises(ValueError, match="m x 3"):
-        _native.remove_degenerate_faces(V, T[:, :2])
+        _native.preprocess.remove_degenerate_faces(V, T[:, :2])
     with pytest.raises(ValueError, match="max_edges"):
-        _native.fill_small_holes(V, T, max_edges=2)
+        _native.preprocess.fill_small_holes(V, T, max_edges=2)
 
 
 def test_real_scan_james():
@@ -220,12 +224,12 @@ def test_real_scan_james():
     loops = loops_of(V, T)
     assert len(loops) >= 5  # a real scan: an outer border and several holes or pieces
     t0 = time.perf_counter()
-    r = _native.clean_mesh(V, T)
+    r = _native.preprocess.clean_mesh(V, T)
     assert time.perf_counter() - t0 < 2.0
-    kept = r["kept_vertex"][r["kept_vertex"] >= 0]
+    kept = r.kept_vertex[r.kept_vertex >= 0]
     assert len(kept) > 0.95 * len(V)
-    np.testing.assert_array_equal(r["vertices"][r["kept_vertex"] >= 0], V[kept])
-    after = loops_of(r["vertices"], r["triangles"])
+    np.testing.assert_array_equal(r.vertices[r.kept_vertex >= 0], V[kept])
+    after = loops_of(r.vertices, r.triangles)
     assert 1 <= len(after) < len(loops)
     assert len(after[0]) == len(loops[0])  # the outer boundary is left alone
-    assert sum(r["counts"].values()) > 0
+    assert sum(counts(r).values()) > 0

@@ -42,21 +42,21 @@ def test_procrustes_recovers_a_similarity():
     src = rng.normal(size=(20, 3))
     R, s, t = rotation(rng), 1.7, np.array([1.0, -2.0, 0.5])
     dst = s * src @ R.T + t
-    p = _native.procrustes(src, dst, True)
-    np.testing.assert_allclose(p["R"], R, atol=1e-10)
-    assert p["s"] == pytest.approx(s) and p["rms"] < 1e-10
-    np.testing.assert_allclose(p["t"], t, atol=1e-10)
-    assert _native.procrustes(src, dst, False)["s"] == 1.0
+    p = _native.register.procrustes(src, dst, True)
+    np.testing.assert_allclose(p.transform.R, R, atol=1e-10)
+    assert p.transform.s == pytest.approx(s) and p.rms < 1e-10
+    np.testing.assert_allclose(p.transform.t, t, atol=1e-10)
+    assert _native.register.procrustes(src, dst, False).transform.s == 1.0
     with pytest.raises(ValueError, match="collinear"):
-        _native.procrustes(np.outer(np.arange(5.0), [1, 2, 3]), src[:5], True)
+        _native.register.procrustes(np.outer(np.arange(5.0), [1, 2, 3]), src[:5], True)
     with pytest.raises(ValueError, match="same size"):
-        _native.procrustes(src, dst[:10], True)
+        _native.register.procrustes(src, dst[:10], True)
 
 
 def test_thin_plate_spline_interpolates_and_reproduces_affine_fields():
     rng = np.random.default_rng(1)
     C, Q = rng.normal(size=(12, 3)), rng.normal(size=(200, 3))
-    tps = _native.ThinPlateSpline(C, np.vstack([C, Q]), 0.0)
+    tps = _native.synthesise.ThinPlateSpline(C, np.vstack([C, Q]), 0.0)
     values = rng.normal(size=(12, 3))
     out = tps.apply(values)
     assert out.dtype == np.float32 and out.shape == (212, 3)
@@ -65,7 +65,7 @@ def test_thin_plate_spline_interpolates_and_reproduces_affine_fields():
     affine = tps.apply(C @ A.T + b)  # an affine field is reproduced everywhere
     np.testing.assert_allclose(affine[12:], Q @ A.T + b, atol=1e-4)
     np.testing.assert_allclose(tps.apply(values, 2.5), 2.5 * out, rtol=1e-5)
-    smooth = _native.ThinPlateSpline(C, C, 10.0).apply(values)
+    smooth = _native.synthesise.ThinPlateSpline(C, C, 10.0).apply(values)
     assert np.abs(smooth - values).max() > 1e-3  # regularised: no longer exact
 
 
@@ -77,11 +77,11 @@ def test_thin_plate_spline_interpolates_and_reproduces_affine_fields():
 ])
 def test_thin_plate_spline_bad_landmarks(controls, message):
     with pytest.raises(ValueError, match=message):
-        _native.ThinPlateSpline(controls, np.zeros((5, 3)), 0.0)
+        _native.synthesise.ThinPlateSpline(controls, np.zeros((5, 3)), 0.0)
     nan = np.random.default_rng(3).normal(size=(6, 3))
     nan[2, 1] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
-        _native.ThinPlateSpline(nan, np.zeros((5, 3)), 0.0)
+        _native.synthesise.ThinPlateSpline(nan, np.zeros((5, 3)), 0.0)
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +97,8 @@ def test_transfer_moves_landmarks_as_the_source_did(faces):
     lt = LandmarkTransfer(turned, "33")
     field = lt.field(src_ne, src_ha)
     want = 1.3 * (src_ha - src_ne)[lt.indices] @ R.T
-    sim = _native.procrustes(src_ne[lt.indices], turned[lt.indices], True)
-    np.testing.assert_allclose(field[lt.indices], (src_ha - src_ne)[lt.indices] @ (sim["s"] * sim["R"]).T,
+    sim = _native.register.procrustes(src_ne[lt.indices], turned[lt.indices], True)
+    np.testing.assert_allclose(field[lt.indices], (src_ha - src_ne)[lt.indices] @ (sim.transform.s * sim.transform.R).T,
                                atol=1e-5)
     assert np.abs(field[lt.indices] - want).max() < 0.2 * np.abs(want).max()  # close to the true similarity
     np.testing.assert_allclose(lt.synthesise(field, 0.0), turned, atol=1e-4)

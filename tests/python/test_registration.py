@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from facetensor.data import ict as ictmod
+from facetensor.errors import InputError
 from facetensor.io.dataset import read_dataset
 from facetensor.io.mesh import Mesh, write_mesh
 from facetensor.preprocess.scan_simulator import correspondence_error_mm, corruption_presets, simulate_scan
@@ -63,7 +64,7 @@ def test_register_with_landmarks_meets_the_goal(scan, template):
     # normalised: the pose removed, so it matches the true face up to a similarity near the identity
     truth = scan.template.vertices
     assert np.median(np.linalg.norm(r.normalised - truth, axis=1)) < 0.1 * 1.1 + 0.5  # cm, scale 0.95-1.05
-    assert r.residuals_mm.shape == (template.n_vertices,) and r.inlier.mean() > 0.6
+    assert r.residuals_mm.shape == (template.n_vertices,) and r.inlier_mask.mean() > 0.6
 
 
 def test_register_without_landmarks_and_in_millimetres(scan, template):
@@ -230,9 +231,10 @@ def test_native_failures_name_the_scan(scan, template):
     far = Mesh(scan.mesh.vertices + [500.0, 0, 0], scan.mesh.face_indices, scan.mesh.face_offsets,
                source="far_away.ply")
     lm = template.landmarks["ibug68"]
-    with pytest.raises(ValueError, match="far_away.ply: "):
+    with pytest.raises(InputError, match="far_away.ply: ") as caught:
         register_scan(far, template, template.mesh.vertices[lm],  # landmarks 5 m from the scan
                       RegistrationOptions(units="cm", crop_radius=0))
+    assert caught.value.path == "far_away.ply" and str(caught.value).count("far_away.ply") == 1
 
 
 def test_landmark_free_registration_of_a_scan_in_any_orientation(model, template):
