@@ -152,8 +152,9 @@ def main():
     objects = importlib.import_module(ft + ".blender.objects")
     template = registration.default_template()
     pose = report["pose"]
-    posed = (pose["scale"] * template.mesh.vertices @ np.array(pose["rotation"]).T
-             + np.array(pose["translation_cm"])) / report["units"]["cm_per_unit"]
+    similarity = importlib.import_module(ft + "._native").core.Similarity(
+        np.array(pose["rotation"]), np.array(pose["translation_cm"]), pose["scale"])
+    posed = similarity.apply(template.mesh.vertices) / report["units"]["cm_per_unit"]
     before = objects.mesh_to_object(template.mesh.with_vertices(posed), "template_before", scene.collection)
     # All in metres, y-up scan data turned z-up, the face looking to -y, centred at the origin.
     s = report["units"]["cm_per_unit"] * 0.01

@@ -91,8 +91,8 @@ void bind_model(py::module_& m) {
       .def_readonly("sample_weights", &PCA::sample_weights, "N x m on the Gram route, else 0 x 0")
       .def_readonly("total_variance", &PCA::total_variance);
   // float32 data is read in place (no float64 copy of the whole data set); anything else is converted.
-  m.def("pca", &pca_of<float>, py::arg("X").noconvert(), py::arg("options") = PCAOptions());
-  m.def("pca", &pca_of<double>, py::arg("X"), py::arg("options") = PCAOptions(), "PCA of the rows of X.");
+  m.def("pca", &pca_of<float>, py::arg("X").noconvert(), py::arg_v("options", PCAOptions(), "PCAOptions()"));
+  m.def("pca", &pca_of<double>, py::arg("X"), py::arg_v("options", PCAOptions(), "PCAOptions()"), "PCA of the rows of X.");
 
   py::class_<DiscriminantDirections>(m, "DiscriminantDirections")
       .def_readonly("mean", &DiscriminantDirections::mean)

@@ -59,7 +59,7 @@ void bind_preprocess(py::module_& m) {
         py::gil_scoped_release nogil;
         return clean_mesh(v, t, options);
       },
-      py::arg("vertices"), py::arg("triangles"), py::arg("options") = CleanMeshOptions(),
+      py::arg("vertices"), py::arg("triangles"), py::arg_v("options", CleanMeshOptions(), "CleanMeshOptions()"),
       "Clean a triangle mesh: degenerate faces, then spikes, then small components, then small holes (each "
       "step can be switched off in the options).");
 

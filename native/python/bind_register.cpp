@@ -19,8 +19,9 @@ std::pair<std::vector<int64_t>, RowMatrixXd> landmarks_from(const py::object& ve
   if (vertices.is_none() != points.is_none())
     throw InputError(where + ": give both landmark_vertices and landmark_points, or neither");
   if (vertices.is_none()) return out;
-  const auto idx = py::array_t<int64_t, py::array::c_style | py::array::forcecast>::ensure(vertices);
-  if (!idx || idx.ndim() != 1) throw InputError(where + ": landmark_vertices must be a 1-D integer array");
+  const auto ensured = CArray<int64_t>::ensure(vertices);
+  if (!ensured || ensured.ndim() != 1) throw InputError(where + ": landmark_vertices must be a 1-D integer array");
+  const CArray<int64_t> idx = aligned<int64_t>(ensured);
   out.first.assign(idx.data(), idx.data() + idx.size());
   const auto pts = points.cast<Array<double>>();
   if (pts.ndim() != 2) throw InputError(where + ": landmark_points must be an L x 3 array");
@@ -166,7 +167,7 @@ void bind_register(py::module_& m) {
         return rigid_icp(src, dst, nrm, sn, initial, options);
       },
       py::arg("source"), py::arg("target"), py::arg("target_normals"), py::arg("source_normals") = py::none(),
-      py::arg("initial") = Similarity(), py::arg("options") = RigidIcpOptions(),
+      py::arg_v("initial", Similarity(), "Similarity()"), py::arg_v("options", RigidIcpOptions(), "RigidIcpOptions()"),
       "Point-to-plane ICP of source (n x 3) onto target (m x 3, unit normals m x 3): s R source + t ~ target. "
       "Pairs farther than reject_distance, or than reject_factor x the median pair distance, or (with "
       "source_normals) whose normals differ by more than reject_angle_degrees, are left out.");
@@ -225,7 +226,7 @@ void bind_register(py::module_& m) {
       },
       py::arg("template_vertices"), py::arg("template_triangles"), py::arg("scan"),
       py::arg("landmark_vertices") = py::none(), py::arg("landmark_points") = py::none(),
-      py::arg("options") = NonrigidIcpOptions(),
+      py::arg_v("options", NonrigidIcpOptions(), "NonrigidIcpOptions()"),
       "Optimal-step non-rigid ICP (Amberg 2007) of a rigidly aligned template (n x 3, m x 3 triangles) onto "
       "a Surface.");
 
@@ -262,7 +263,7 @@ void bind_register(py::module_& m) {
       },
       py::arg("mean"), py::arg("basis"), py::arg("sd"), py::arg("triangles"), py::arg("scan"),
       py::arg("landmark_vertices") = py::none(), py::arg("landmark_points") = py::none(),
-      py::arg("initial") = Similarity(), py::arg("options") = MorphableModelFitOptions(),
+      py::arg_v("initial", Similarity(), "Similarity()"), py::arg_v("options", MorphableModelFitOptions(), "MorphableModelFitOptions()"),
       "Model-based ICP: a similarity pose and coefficients c (prior sd per shape) so that s R (mean + basis^T c) "
       "+ t fits the Surface (basis: k x 3n float32).");
 }
