@@ -235,6 +235,11 @@ def test_native_failures_name_the_scan(scan, template):
         register_scan(far, template, template.mesh.vertices[lm],  # landmarks 5 m from the scan
                       RegistrationOptions(units="cm", crop_radius=0))
     assert caught.value.path == "far_away.ply" and str(caught.value).count("far_away.ply") == 1
+    # and the Python steps' own errors, named once too
+    tiny = Mesh(scan.mesh.vertices * 1e-6, scan.mesh.face_indices, scan.mesh.face_offsets, source="tiny.ply")
+    with pytest.raises(InputError, match="tiny.ply: cannot detect units") as caught:
+        register_scan(tiny, template)
+    assert caught.value.path == "tiny.ply" and str(caught.value).count("tiny.ply") == 1
 
 
 def test_landmark_free_registration_of_a_scan_in_any_orientation(model, template):

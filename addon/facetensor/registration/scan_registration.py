@@ -184,9 +184,9 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         clock = now
 
     if scan.n_vertices == 0 or scan.n_faces == 0:
-        raise ValueError(f"{where}: the scan mesh is empty")
+        raise InputError(f"{where}: the scan mesh is empty", path=where)
     if not np.isfinite(scan.vertices).all():
-        raise ValueError(f"{where}: the scan has NaN or infinite vertex coordinates")
+        raise InputError(f"{where}: the scan has NaN or infinite vertex coordinates", path=where)
     report: Dict[str, object] = {"scan": where, "template": template.name,
                                  "scan_vertices": scan.n_vertices, "scan_faces": scan.n_faces}
 
@@ -195,16 +195,17 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     lm_pts = np.zeros((0, 3))
     if scan_landmarks is not None:
         if landmark_set not in template.landmarks:
-            raise ValueError(f"{where}: the template has no landmark set {landmark_set!r} "
-                             f"(it has {sorted(template.landmarks) or 'none'})")
+            raise InputError(f"{where}: the template has no landmark set {landmark_set!r} "
+                             f"(it has {sorted(template.landmarks) or 'none'})", path=where)
         want = template.landmarks[landmark_set]
         pts = np.asarray(scan_landmarks, np.float64)
         if pts.ndim != 2 or pts.shape != (len(want), 3):
-            raise ValueError(f"{where}: {landmark_set} needs {len(want)} landmarks of 3 coordinates, got "
-                             f"shape {pts.shape}")
+            raise InputError(f"{where}: {landmark_set} needs {len(want)} landmarks of 3 coordinates, got "
+                             f"shape {pts.shape}", path=where)
         present = np.isfinite(pts).all(1)
         if present.sum() < 4:
-            raise ValueError(f"{where}: only {int(present.sum())} of {len(want)} landmarks are finite (need 4)")
+            raise InputError(f"{where}: only {int(present.sum())} of {len(want)} landmarks are finite (need 4)",
+                             path=where)
         lm_idx, lm_pts = want[present], pts[present]
         report["landmarks"] = {"set": landmark_set, "given": int(len(want)), "used": int(present.sum())}
 
@@ -241,7 +242,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     radius = o.crop_radius
     if o.crop_around == "landmarks":
         if len(lm_idx) < 4:
-            raise ValueError(f"{where}: crop_around='landmarks' needs landmarks")
+            raise InputError(f"{where}: crop_around='landmarks' needs landmarks", path=where)
         centre = lm_pts.mean(0)
         if radius is None:
             radius = o.crop_margin * float(np.linalg.norm(lm_pts - centre, axis=1).max()) / pose.s
@@ -252,15 +253,16 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     if radius > 0:
         keep = np.linalg.norm(V - centre, axis=1) <= radius * pose.s
         if keep.sum() < 0.5 * len(V) and keep.sum() < len(tV) // 4:
-            raise ValueError(f"{where}: only {int(keep.sum())} scan vertices lie within the crop radius "
-                             f"({radius:.3g} cm) of the crop centre ({o.crop_around}); is the pose right?")
+            raise InputError(f"{where}: only {int(keep.sum())} scan vertices lie within the crop radius "
+                             f"({radius:.3g} cm) of the crop centre ({o.crop_around}); is the pose right?",
+                             path=where)
         if not keep.all():
             keep_face = keep[T].all(1)
             new_index = np.cumsum(keep) - 1
             V, T = V[keep], new_index[T[keep_face]].astype(np.int32)
         report["crop"] = {"around": o.crop_around, "radius_cm": radius, "removed_vertices": int((~keep).sum())}
     if len(T) == 0:
-        raise ValueError(f"{where}: no scan triangle is left after cleaning and cropping")
+        raise InputError(f"{where}: no scan triangle is left after cleaning and cropping", path=where)
     surf = _native.register.Surface(V, T)  # once, on the cropped scan
     lap("crop")
 

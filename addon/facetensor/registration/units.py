@@ -13,6 +13,8 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from ..errors import InputError
+
 CM_PER = {"mm": 0.1, "cm": 1.0, "m": 100.0}
 _EYE_CORNERS_CM = 9.5  # iBUG 36-45, adult faces (anthropometric tables: 8.5-10.5 cm)
 _RMS_RADIUS_CM = 8.0   # face scans: 5-10 cm; whole heads about 10-12
@@ -30,7 +32,7 @@ def units_of(points: np.ndarray, given: Optional[str] = None, landmarks: Optiona
     """The scan's units: ``given`` ("mm", "cm", "m") or detected (see the module note)."""
     if given is not None:
         if given not in CM_PER:
-            raise ValueError(f"{source}: unknown units {given!r} (use one of mm, cm, m)")
+            raise InputError(f"{source}: unknown units {given!r} (use one of mm, cm, m)", path=source or None)
         return Units(given, CM_PER[given], False, "given")
     if landmarks is not None and len(landmarks) == 68:
         size = float(np.linalg.norm(landmarks[36] - landmarks[45]))
@@ -40,11 +42,11 @@ def units_of(points: np.ndarray, given: Optional[str] = None, landmarks: Optiona
         size = float(np.sqrt((centred ** 2).sum(1).mean()))
         expected, what = _RMS_RADIUS_CM, "RMS radius of the vertices"
     if not size > 0 or not math.isfinite(size):
-        raise ValueError(f"{source}: cannot detect units, the {what} is {size}")
+        raise InputError(f"{source}: cannot detect units, the {what} is {size}", path=source or None)
     name = min(CM_PER, key=lambda u: abs(math.log(size * CM_PER[u] / expected)))
     ratio = size * CM_PER[name] / expected
     if not 0.3 < ratio < 3:
-        raise ValueError(f"{source}: cannot detect units: the {what} is {size:.4g}, "
+        raise InputError(f"{source}: cannot detect units: the {what} is {size:.4g}, "
                          f"{size * CM_PER[name]:.3g} cm in the nearest unit ({name}), far from a face's "
-                         f"{expected} cm; give the units explicitly")
+                         f"{expected} cm; give the units explicitly", path=source or None)
     return Units(name, CM_PER[name], True, f"{what} {size:.4g} {name} = {size * CM_PER[name]:.3g} cm")
