@@ -19,6 +19,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .. import _native
 from ..errors import InputError
 from ..io.mesh import Mesh
 from .scan_registration import RegistrationOptions, register_scan
@@ -109,7 +110,6 @@ UNUSABLE_LANDMARKS = (".bnd", ".pts")  # found beside scans, but not 68 3D iBUG 
 
 
 def _init_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
-    from .. import _native
     _native.core.set_blas_threads(blas_threads)
     _WORKER["template"] = template
 
@@ -162,7 +162,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     """Register every record (from ``facetensor.io.dataset.read_dataset``).
 
     ``template``: default the ICT face; it goes to each worker once. ``workers``:
-    local processes (default: the number of cores; 1 runs in this process).
+    local processes (default: the cores this process may use; 1 runs in this process).
     ``scheduler``: a Dask scheduler address ("tcp://host:8786"), or ``client``:
     a dask.distributed Client; then the scans run on that cluster instead (its
     workers must import facetensor and read the scan paths).
@@ -183,7 +183,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     if scheduler is not None or client is not None:
         _run_dask(records, template, options, scheduler, client, finished)
     else:
-        n = (os.cpu_count() or 1) if workers is None else int(workers)
+        n = _native.core.available_threads() if workers is None else int(workers)
         if n < 1:
             raise ValueError(f"register_dataset: workers={workers} must be >= 1")
         if n == 1:  # in this process, with its own BLAS threads
