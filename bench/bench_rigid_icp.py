@@ -95,7 +95,7 @@ except ImportError:
 
 report(f"rigid point-to-plane ICP, {ITERATIONS} iterations, 9,409 -> {len(target):,} points", t_ours, t_peer,
        "Open3D registration_icp")
-report(f"rigid point-to-plane ICP, default stopping (ours {r_def['iterations']} iterations)", t_ours_def, t_peer_def,
+report(f"rigid point-to-plane ICP, default stopping (ours {r_def.iterations} iterations)", t_ours_def, t_peer_def,
        "Open3D registration_icp")
 if t_peer is not None:
     print(f"within 2x of Open3D ({ITERATIONS} iterations): {'met' if t_ours < 2 * t_peer else 'NOT met'}")
