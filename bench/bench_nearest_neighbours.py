@@ -9,7 +9,7 @@ from facetensor import _native
 
 rng = np.random.default_rng(0)
 points, queries = rng.random((30000, 3)), rng.random((10000, 3))
-ours = median_time(lambda: _native.NearestNeighbours(points).query(queries))
+ours = median_time(lambda: _native.register.NearestNeighbours(points).query(queries))
 try:
     from scipy.spatial import cKDTree
 

@@ -19,6 +19,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .. import _native
+from ..errors import InputError
 from ..io.mesh import Mesh
 from .scan_registration import RegistrationOptions, register_scan
 from .template import RegistrationTemplate, ict_template
@@ -81,10 +83,10 @@ class RegisteredSet:
         try:
             with np.load(path, allow_pickle=False) as z:
                 if str(z.get("format", "")) != SET_FORMAT:
-                    raise ValueError(f"{path}: not a facetensor registered set (format {SET_FORMAT!r})")
+                    raise InputError(f"{path}: not a facetensor registered set (format {SET_FORMAT!r})", path)
                 if int(z["version"]) > SET_VERSION:
-                    raise ValueError(f"{path}: registered-set version {int(z['version'])} is newer than this "
-                                     f"facetensor reads ({SET_VERSION})")
+                    raise InputError(f"{path}: registered-set version {int(z['version'])} is newer than this "
+                                     f"facetensor reads ({SET_VERSION})", path)
                 mesh = None
                 if "template_vertices" in z:
                     mesh = Mesh(z["template_vertices"], z["template_face_indices"], z["template_face_offsets"],
@@ -95,9 +97,9 @@ class RegisteredSet:
                            residual_mm=z["residual_mm"], reports=json.loads(str(z["reports"])),
                            failed=[tuple(f) for f in json.loads(str(z["failed"]))], template=str(z["template"]))
         except (OSError, KeyError, ValueError) as e:
-            if isinstance(e, ValueError) and str(e).startswith(path):
+            if isinstance(e, InputError) and e.path == path:
                 raise
-            raise ValueError(f"{path}: cannot read the registered set ({e})") from None
+            raise InputError(f"{path}: cannot read the registered set ({e})", path) from None
 
 
 # --- the worker side ------------------------------------------------------------------
@@ -107,8 +109,7 @@ UNUSABLE_LANDMARKS = (".bnd", ".pts")  # found beside scans, but not 68 3D iBUG 
 
 
 def _init_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
-    from .. import _native
-    _native.set_blas_threads(blas_threads)
+    _native.core.set_blas_threads(blas_threads)
     _WORKER["template"] = template
 
 
@@ -144,8 +145,8 @@ def register_record(record, template: Optional[RegistrationTemplate] = None,
             r.report["landmarks_skipped"] = skipped
         return {"normalised": r.normalised.astype(np.float32), "residual_mm": r.residuals_mm.astype(np.float32),
                 "report": r.report}
-    except (ValueError, OSError) as e:
-        return {"error": str(e) if record.path in str(e) else f"{record.path}: {e}"}
+    except (ValueError, OSError) as e:  # the scan's own errors already name it (.path)
+        return {"error": str(e) if getattr(e, "path", None) == record.path else f"{record.path}: {e}"}
 
 
 def _print_progress(done: int, total: int, path: str, error: Optional[str]) -> None:
@@ -160,7 +161,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     """Register every record (from ``facetensor.io.dataset.read_dataset``).
 
     ``template``: default the ICT face; it goes to each worker once. ``workers``:
-    local processes (default: the number of cores; 1 runs in this process).
+    local processes (default: the cores this process may use; 1 runs in this process).
     ``scheduler``: a Dask scheduler address ("tcp://host:8786"), or ``client``:
     a dask.distributed Client; then the scans run on that cluster instead (its
     workers must import facetensor and read the scan paths).
@@ -181,7 +182,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     if scheduler is not None or client is not None:
         _run_dask(records, template, options, scheduler, client, finished)
     else:
-        n = (os.cpu_count() or 1) if workers is None else int(workers)
+        n = _native.core.available_threads() if workers is None else int(workers)
         if n < 1:
             raise ValueError(f"register_dataset: workers={workers} must be >= 1")
         if n == 1:  # in this process, with its own BLAS threads
