@@ -6,13 +6,16 @@
 
 #include <algorithm>
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <mutex>
 #include <sstream>
+#include <string_view>
 
 #include "facetensor/core/errors.h"
 #include "facetensor/io/read_vrml.h"
@@ -32,7 +35,6 @@ class ArrayImporter final : public IO::BaseImporter {
   std::vector<float> uvs;            // per corner, filled once the first face has UVs
   int64_t faces_with_uv = 0;
   std::string problem;               // first structural problem met
-  int index_base = 0;                // how the format numbers vertices in messages (OBJ: 1)
 
   VertexHandle add_vertex(const Vec3f& p) override { return push(p[0], p[1], p[2]); }
   VertexHandle add_vertex(const Vec3d& p) override { return push(p[0], p[1], p[2]); }
@@ -44,7 +46,7 @@ class ArrayImporter final : public IO::BaseImporter {
     for (auto vh : idx)
       if (vh.idx() < 0 || vh.idx() >= nv) {
         note("face " + std::to_string(face_offsets.size()) + " refers to vertex " +
-             std::to_string(vh.idx() + index_base) + " but the file has " + std::to_string(nv) +
+             std::to_string(vh.idx()) + " but the file has " + std::to_string(nv) +
              " vertices before it");
         return FaceHandle();
       }
@@ -161,41 +163,6 @@ class CaptureOpenMeshErrors {
   std::ostringstream log_;
 };
 
-// OpenMesh's OBJ reader skips `v` lines it cannot parse, which would silently
-// shift every later vertex index, and drops faces with repeated vertices.
-// Count both kinds of line and name the first one that went missing.
-void check_obj_counts(const std::string& path, size_t n_vertices, size_t n_faces, const std::string& problem) {
-  std::ifstream in(path, std::ios::binary);
-  std::string line;
-  size_t vertices = 0, faces = 0, lineno = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (line.size() < 2 || (line[1] != ' ' && line[1] != '\t')) continue;
-    if (line[0] == 'v') {
-      ++vertices;
-      std::istringstream fields(line.substr(2));
-      double x, y, z;
-      if (!(fields >> x >> y >> z) || !std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
-        throw InputError(path + ": line " + std::to_string(lineno) +
-                         " is not a vertex of three finite numbers: '" + printable(line.substr(0, 80)) + "'");
-    } else if (line[0] == 'f') {
-      ++faces;
-      std::istringstream fields(line.substr(2));
-      std::vector<std::string> corners;
-      for (std::string c; fields >> c;) corners.push_back(c.substr(0, c.find('/')));
-      std::sort(corners.begin(), corners.end());
-      if (corners.size() < 3 || std::adjacent_find(corners.begin(), corners.end()) != corners.end())
-        throw InputError(path + ": line " + std::to_string(lineno) +
-                         " is not a face of 3 or more distinct vertices: '" + printable(line.substr(0, 80)) + "'");
-    }
-  }
-  if (!problem.empty()) throw InputError(path + ": " + problem);
-  if (vertices != n_vertices || faces != n_faces)
-    throw InputError(path + ": " + std::to_string(vertices) + " vertex and " + std::to_string(faces) +
-                     " face lines, but " + std::to_string(n_vertices) + " vertices and " +
-                     std::to_string(n_faces) + " faces could be read");
-}
-
 std::string head_of(const std::string& path, size_t n) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw FileError(path, "cannot be opened");
@@ -263,6 +230,111 @@ bool parse_number(const std::string& tok, double& out) {
   return end == tok.c_str() + tok.size();
 }
 
+struct PlyProp {
+  std::string name, type, count_type;
+  bool list = false;
+};
+struct PlyElement {
+  std::string name;
+  int64_t count = 0;
+  std::vector<PlyProp> props;
+};
+
+// PLY's scalar types, and one binary value of each as a double.
+enum class PlyType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
+
+PlyType ply_type(const std::string& t) {
+  if (t == "char" || t == "int8") return PlyType::Int8;
+  if (t == "uchar" || t == "uint8") return PlyType::UInt8;
+  if (t == "short" || t == "int16") return PlyType::Int16;
+  if (t == "ushort" || t == "uint16") return PlyType::UInt16;
+  if (t == "int" || t == "int32") return PlyType::Int32;
+  if (t == "uint" || t == "uint32") return PlyType::UInt32;
+  if (t == "float" || t == "float32") return PlyType::Float32;
+  return PlyType::Float64;
+}
+
+double ply_value(PlyType type, const char* at, bool big_endian) {
+  unsigned char b[8];
+  const size_t n = type <= PlyType::UInt8 ? 1 : type <= PlyType::UInt16 ? 2 : type == PlyType::Float64 ? 8 : 4;
+  std::memcpy(b, at, n);
+  if (big_endian) std::reverse(b, b + n);  // the host is little-endian (x86, arm64)
+  auto as = [&](auto v) {
+    std::memcpy(&v, b, sizeof v);
+    return double(v);
+  };
+  switch (type) {
+    case PlyType::Int8: return as(int8_t());
+    case PlyType::UInt8: return as(uint8_t());
+    case PlyType::Int16: return as(int16_t());
+    case PlyType::UInt16: return as(uint16_t());
+    case PlyType::Int32: return as(int32_t());
+    case PlyType::UInt32: return as(uint32_t());
+    case PlyType::Float32: return as(float());
+    default: return as(double());
+  }
+}
+
+int64_t ply_bytes(const std::string& t) {
+  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+  if (t == "double" || t == "float64") return 8;
+  return 4;
+}
+
+// Binary PLY: every list's length against the bytes left, every coordinate finite and every
+// face index in range, before OpenMesh sizes anything from them.
+void check_binary_ply_body(const std::string& path, const std::string& data, size_t body, bool big_endian,
+                           const std::vector<PlyElement>& elements, const Expected& ex) {
+  const char* q = data.data() + body;
+  const char* const e = data.data() + data.size();
+  for (const auto& el : elements) {
+    const bool is_vertex = el.name == "vertex", is_face = el.name == "face";
+    struct Step {
+      PlyType type, item_type;  // of the value, or of a list's count and items
+      int64_t bytes, item_bytes;
+      bool list, coordinate, indices;
+      const PlyProp* prop;
+    };
+    std::vector<Step> steps;
+    for (const auto& pr : el.props)
+      steps.push_back({ply_type(pr.list ? pr.count_type : pr.type), ply_type(pr.type),
+                       ply_bytes(pr.list ? pr.count_type : pr.type), pr.list ? ply_bytes(pr.type) : 0, pr.list,
+                       is_vertex && !pr.list && (pr.name == "x" || pr.name == "y" || pr.name == "z"),
+                       is_face && pr.list && (pr.name == "vertex_indices" || pr.name == "vertex_index"), &pr});
+    for (int64_t i = 0; i < el.count; ++i)
+      for (const Step& st : steps) {
+        auto ends = [&] {
+          throw InputError(path + ": the file ends in " + el.name + " " + std::to_string(i) + " of the " +
+                           std::to_string(el.count) + " its header says (truncated file, or wrong counts)");
+        };
+        if (e - q < st.bytes) ends();
+        const double v = ply_value(st.type, q, big_endian);
+        q += st.bytes;
+        if (st.coordinate && !std::isfinite(v))
+          throw InputError(path + ": vertex " + std::to_string(i) + " has a non-finite coordinate");
+        if (!st.list) continue;
+        if (v < 0 || v > double(e - q) / double(st.item_bytes))
+          throw InputError(path + ": " + el.name + " " + std::to_string(i) + " has a list '" + st.prop->name +
+                           "' of " + std::to_string(int64_t(v)) + " values, more than the " +
+                           std::to_string(e - q) + " bytes left in the file hold (truncated file?)");
+        const int64_t k = int64_t(v);
+        if (st.indices)
+          for (int64_t j = 0; j < k; ++j) {
+            const double index = ply_value(st.item_type, q + j * st.item_bytes, big_endian);
+            if (index < 0 || index >= double(ex.vertices))
+              throw InputError(path + ": face " + std::to_string(i) + " refers to vertex " +
+                               std::to_string(int64_t(index)) + " but the file has " + std::to_string(ex.vertices) +
+                               " vertices (0 to " + std::to_string(ex.vertices - 1) + ")");
+          }
+        q += k * st.item_bytes;
+      }
+  }
+  if (q != e)
+    throw InputError(path + ": " + std::to_string(e - q) +
+                     " bytes after the elements the header declares (wrong counts in the header?)");
+}
+
 // PLY: OpenMesh loops forever on a header without end_header, allocates
 // whatever the counts say, and (ASCII) fills a short body with stale values.
 Expected check_ply(const std::string& path, uintmax_t size) {
@@ -281,9 +353,7 @@ Expected check_ply(const std::string& path, uintmax_t size) {
   const std::string header = head.substr(0, end + 1);
   require_text(path, header, "PLY header");
 
-  struct Prop { std::string name, type, count_type; bool list = false; };
-  struct Element { std::string name; int64_t count = 0; std::vector<Prop> props; };
-  std::vector<Element> elements;
+  std::vector<PlyElement> elements;
   std::string format;
   std::istringstream lines(header);
   int64_t lineno = 0;
@@ -311,14 +381,14 @@ Expected check_ply(const std::string& path, uintmax_t size) {
         bad("expected 'format <ascii|binary_little_endian|binary_big_endian> 1.0'");
       format = w[1];
     } else if (key == "element") {
-      Element el;
+      PlyElement el;
       if (w.size() != 3) bad("expected 'element <name> <count>'");
       el.name = printable(w[1]);  // quoted in messages
       if (!parse_count(w[2], el.count)) bad("the element count is not a whole number >= 0");
       elements.push_back(el);
     } else if (key == "property") {
       if (elements.empty()) bad("a property before any element");
-      Prop pr;
+      PlyProp pr;
       if (w.size() == 3 && known(w[1])) {
         pr.type = w[1], pr.name = printable(w[2]);
       } else if (w.size() == 5 && w[1] == "list" && known(w[2]) && known(w[3])) {
@@ -331,12 +401,6 @@ Expected check_ply(const std::string& path, uintmax_t size) {
       bad("not a PLY header line (format, element, property, comment, obj_info, end_header)");
     }
   }
-  auto bytes_of = [](const std::string& t) -> int64_t {
-    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
-    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
-    if (t == "double" || t == "float64" || t == "int64" || t == "uint64") return 8;
-    return 4;
-  };
   const bool ascii = format == "ascii";
   if (!ascii && format != "binary_little_endian" && format != "binary_big_endian")
     throw InputError(path + ": the PLY header's format is '" + printable(format) +
@@ -345,9 +409,24 @@ Expected check_ply(const std::string& path, uintmax_t size) {
   const int64_t body = int64_t(size) - int64_t(end + 1);
   int64_t least = 0;
   Expected ex;
+  auto is_integer = [](const std::string& t) { return t != "float" && t != "double" && t != "float32" && t != "float64"; };
   for (const auto& el : elements) {
+    // An element without properties takes no bytes, so no file size bounds its count.
+    if (el.count > 0 && el.props.empty())
+      throw InputError(path + ": the PLY header says " + std::to_string(el.count) + " " + el.name +
+                       " elements but gives them no properties");
+    if (el.name == "vertex" && el.count > 0)
+      for (const char* axis : {"x", "y", "z"})
+        if (std::none_of(el.props.begin(), el.props.end(), [&](const PlyProp& pr) { return !pr.list && pr.name == axis; }))
+          throw InputError(path + ": the PLY vertex element has no '" + axis + "' property");
+    for (const auto& pr : el.props)
+      if (pr.list && (!is_integer(pr.count_type) ||
+                      (el.name == "face" && (pr.name == "vertex_indices" || pr.name == "vertex_index") &&
+                       !is_integer(pr.type))))
+        throw InputError(path + ": the PLY property list '" + pr.name + "' of " + el.name +
+                         " has a count or index type that is not an integer");
     int64_t per = 0;
-    for (const auto& pr : el.props) per += ascii ? 1 : bytes_of(pr.list ? pr.count_type : pr.type);
+    for (const auto& pr : el.props) per += ascii ? 1 : ply_bytes(pr.list ? pr.count_type : pr.type);
     if (el.count > 0 && per > 0 && el.count > (body - least) / per)
       throw InputError(path + ": the PLY header says " + std::to_string(el.count) + " " + printable(el.name) +
                        " elements, more than the " + std::to_string(body) +
@@ -356,7 +435,10 @@ Expected check_ply(const std::string& path, uintmax_t size) {
     if (el.name == "vertex") ex.vertices = el.count;
     if (el.name == "face") ex.faces = el.count;
   }
-  if (!ascii) return ex;
+  if (!ascii) {
+    check_binary_ply_body(path, read_all(path), end + 1, format == "binary_big_endian", elements, ex);
+    return ex;
+  }
 
   // ASCII: walk the body token by token, as the header describes it.
   const std::string text = read_all(path);
@@ -404,84 +486,330 @@ Expected check_ply(const std::string& path, uintmax_t size) {
   return ex;
 }
 
-// OFF: OpenMesh allocates a negative count as a huge one and repeats stale
-// values when the file ends early or a number does not parse.
-Expected check_off(const std::string& path, uintmax_t size) {
+// --- OBJ and OFF, read here rather than by OpenMesh -------------------------------------
+// OpenMesh's OBJ reader asserts on a corner without a vertex ("f /1"), skips lines it cannot
+// parse (shifting every later index) and opens whatever file an mtllib line names; its OFF
+// reader takes counts on the keyword line for vertices (uninitialised when the file ends
+// there) and believes a binary OFF's counts. Coordinates are parsed as floats, as OpenMesh
+// parsed them, so the vertices read are the same; std::from_chars ignores the C locale.
+
+// The whole of [b, e) as one float (a leading '+' allowed, as streams allow it).
+bool to_float(const char* b, const char* e, float& out) {
+  if (e - b > 1 && *b == '+' && b[1] != '-') ++b;
+  const auto r = std::from_chars(b, e, out);
+  return r.ec == std::errc() && r.ptr == e && b < e;
+}
+
+// The whole of [b, e) as one integer.
+bool to_int(const char* b, const char* e, int64_t& out) {
+  const auto r = std::from_chars(b, e, out);
+  return r.ec == std::errc() && r.ptr == e && b < e;
+}
+
+bool is_blank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
+
+// The whitespace-separated fields of one line [p, e).
+struct LineFields {
+  const char* p;
+  const char* e;
+  bool next(const char*& b, const char*& f) {
+    while (p < e && is_blank(*p)) ++p;
+    if (p >= e) return false;
+    b = p;
+    while (p < e && !is_blank(*p)) ++p;
+    f = p;
+    return true;
+  }
+};
+
+constexpr int64_t kMaxIndex = std::numeric_limits<int32_t>::max();
+
+MeshArrays read_obj(const std::string& path, const std::string& text) {
+  std::vector<double> points;
+  std::vector<float> texcoords;      // 2 per vt line
+  std::vector<int32_t> indices, offsets{0};
+  std::vector<int64_t> corner_texcoord;  // vt of every corner of the faces that have them
+  int64_t faces_with_texcoords = 0, lineno = 0;
+  // Positive references may point forward (OpenMesh read all vertices first): the largest is
+  // checked once the file is read.
+  struct Reference { int64_t index = 0, line = 0, face = 0; } last_vertex, last_texcoord;
+  const char* p = text.data();
+  const char* const end = p + text.size();
+  std::vector<int64_t> face, face_texcoords, sorted;
+  while (p < end) {
+    const char* nl = static_cast<const char*>(std::memchr(p, '\n', size_t(end - p)));
+    const char* line_end = nl ? nl : end;
+    const char* line_begin = p;
+    p = nl ? nl + 1 : end;
+    ++lineno;
+    LineFields f{line_begin, line_end};
+    const char *b, *e;
+    if (!f.next(b, e) || *b == '#') continue;
+    const std::string_view key(b, size_t(e - b));
+    auto fail = [&](const std::string& why) {
+      throw InputError(path + ": line " + std::to_string(lineno) + " " + why + ": '" +
+                       printable(std::string(line_begin, std::min(line_end, line_begin + 80))) + "'");
+    };
+    if (key == "v") {
+      float x[3];
+      for (float& c : x)
+        if (!f.next(b, e) || !to_float(b, e, c) || !std::isfinite(c)) fail("is not a vertex of three finite numbers");
+      if (int64_t(points.size() / 3) >= kMaxIndex) fail("is one vertex more than can be indexed");
+      points.insert(points.end(), {double(x[0]), double(x[1]), double(x[2])});
+    } else if (key == "vt") {
+      float uv[2];
+      for (float& c : uv)
+        if (!f.next(b, e) || !to_float(b, e, c)) fail("is not a texture coordinate (two or three numbers)");
+      texcoords.insert(texcoords.end(), {uv[0], uv[1]});
+    } else if (key == "f") {
+      face.clear();
+      face_texcoords.clear();
+      const int64_t n_points = int64_t(points.size() / 3), n_texcoords = int64_t(texcoords.size() / 2);
+      const int64_t face_number = int64_t(offsets.size()) - 1;
+      // A corner is v, v/vt, v//vn or v/vt/vn, numbered from 1, or from the end when negative.
+      auto resolve = [&](const char* rb, const char* re, int64_t count, Reference& last, const char* what) {
+        int64_t i = 0;
+        if (!to_int(rb, re, i) || i > kMaxIndex || i < -kMaxIndex)
+          fail("has a corner that is not a " + std::string(what) + " number (from 1, or negative from the end)");
+        if (i == 0) fail("refers to " + std::string(what) + " 0 (OBJ numbers them from 1)");
+        if (i < 0) {
+          if (-i > count)
+            fail("refers to " + std::string(what) + " " + std::to_string(i) + " but only " + std::to_string(count) +
+                 " come before it");
+          return count + i;
+        }
+        if (i > last.index) last = {i, lineno, face_number};
+        return i - 1;
+      };
+      while (f.next(b, e)) {
+        const char* s1 = std::find(b, e, '/');
+        face.push_back(resolve(b, s1, n_points, last_vertex, "vertex"));
+        if (s1 == e) continue;
+        const char* s2 = std::find(s1 + 1, e, '/');
+        if (s2 > s1 + 1) face_texcoords.push_back(resolve(s1 + 1, s2, n_texcoords, last_texcoord, "texture coordinate"));
+        int64_t normal;
+        if (s2 != e && (s2 + 1 == e || !to_int(s2 + 1, e, normal)))  // the normal is not read, but must be a number
+          fail("has a corner that is not v, v/vt, v//vn or v/vt/vn");
+      }
+      sorted = face;
+      std::sort(sorted.begin(), sorted.end());
+      if (face.size() < 3 || std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end())
+        fail("is not a face of 3 or more distinct vertices");
+      if (!face_texcoords.empty() && face_texcoords.size() != face.size())
+        fail("gives texture coordinates for some of the face's corners only");
+      if (int64_t(indices.size() + face.size()) >= kMaxIndex) fail("is one face corner more than can be indexed");
+      for (int64_t v : face) indices.push_back(int32_t(v));
+      offsets.push_back(int32_t(indices.size()));
+      if (!face_texcoords.empty()) {
+        corner_texcoord.insert(corner_texcoord.end(), face_texcoords.begin(), face_texcoords.end());
+        ++faces_with_texcoords;
+      }
+    }
+    // Everything else (vn, g, o, s, usemtl, mtllib, l, p, ...) carries nothing the arrays hold.
+  }
+  const int64_t n_points = int64_t(points.size() / 3), n_texcoords = int64_t(texcoords.size() / 2);
+  if (last_vertex.index > n_points)
+    throw InputError(path + ": line " + std::to_string(last_vertex.line) + ": face " + std::to_string(last_vertex.face) +
+                     " refers to vertex " + std::to_string(last_vertex.index) + " but the file has " +
+                     std::to_string(n_points) + " vertices");
+  if (last_texcoord.index > n_texcoords)
+    throw InputError(path + ": line " + std::to_string(last_texcoord.line) + ": face " +
+                     std::to_string(last_texcoord.face) + " refers to texture coordinate " +
+                     std::to_string(last_texcoord.index) + " but the file has " + std::to_string(n_texcoords));
+  if (points.empty()) throw InputError(path + ": the file has no vertices");
+  MeshArrays mesh;
+  mesh.V = Eigen::Map<const RowMatrixXd>(points.data(), Eigen::Index(n_points), 3);
+  mesh.face_indices = std::move(indices);
+  mesh.face_offsets = std::move(offsets);
+  if (faces_with_texcoords == mesh.n_faces() && mesh.n_faces() > 0) {
+    mesh.uvs.reserve(corner_texcoord.size() * 2);
+    for (int64_t t : corner_texcoord) mesh.uvs.insert(mesh.uvs.end(), {texcoords[2 * t], texcoords[2 * t + 1]});
+  }
+  return mesh;
+}
+
+// OFF's keyword: [ST][C][N]OFF, the parts saying what follows a vertex's coordinates.
+struct OffLayout {
+  bool texture = false, colour = false, normal = false;
+};
+
+OffLayout off_layout(const std::string& path, const std::string& keyword) {
+  OffLayout l;
+  std::string_view k(keyword);
+  auto take = [&](std::string_view part) {
+    if (k.substr(0, part.size()) != part) return false;
+    k.remove_prefix(part.size());
+    return true;
+  };
+  l.texture = take("ST");
+  l.colour = take("C");
+  l.normal = take("N");
+  if (k != "OFF")
+    throw InputError(path + ": the OFF keyword '" + printable(keyword.substr(0, 20)) +
+                     "' is not [ST][C][N]OFF (4OFF and nOFF, other dimensions than 3, are not read)");
+  return l;
+}
+
+// Binary OFF as OpenMesh laid it out: little-endian int32 counts, then per vertex float32
+// x y z [normal] [r g b as int32] [s t], then per face an int32 count and that many indices.
+MeshArrays read_binary_off(const std::string& path, const std::string& data, size_t body, const OffLayout& l) {
+  const char* q = data.data() + body;
+  const char* const e = data.data() + data.size();
+  auto u32 = [&](const char* at) {
+    uint32_t v;
+    std::memcpy(&v, at, 4);
+    return v;
+  };
+  if (e - q < 12) throw InputError(path + ": the binary OFF file ends before its counts");
+  const uint64_t nv = u32(q), nf = u32(q + 4);
+  q += 12;
+  const uint64_t per_vertex = 12 + (l.normal ? 12 : 0) + (l.colour ? 12 : 0) + (l.texture ? 8 : 0);
+  if (nv * per_vertex + nf * 16 > uint64_t(e - q) || nv > uint64_t(kMaxIndex))
+    throw InputError(path + ": the binary OFF header says " + std::to_string(nv) + " vertices and " +
+                     std::to_string(nf) + " faces, more than the file's " + std::to_string(data.size()) +
+                     " bytes can hold (truncated file, or wrong counts)");
+  if (nv == 0) throw InputError(path + ": the file has no vertices");
+  MeshArrays mesh;
+  mesh.V.resize(Eigen::Index(nv), 3);
+  for (uint64_t i = 0; i < nv; ++i, q += per_vertex)
+    for (int c = 0; c < 3; ++c) {
+      float x;
+      std::memcpy(&x, q + 4 * c, 4);
+      if (!std::isfinite(x))
+        throw InputError(path + ": vertex " + std::to_string(i) + " has a non-finite coordinate");
+      mesh.V(Eigen::Index(i), c) = x;
+    }
+  mesh.face_offsets.reserve(nf + 1);
+  mesh.face_offsets.push_back(0);
+  for (uint64_t i = 0; i < nf; ++i) {
+    const uint64_t k = e - q >= 4 ? u32(q) : 0;
+    if (e - q < 4 || k < 3 || k * 4 > uint64_t(e - q - 4) ||
+        mesh.face_indices.size() + k >= uint64_t(kMaxIndex))
+      throw InputError(path + ": binary face " + std::to_string(i) + " of " + std::to_string(nf) +
+                       (e - q < 4 ? ": the file ends before it (truncated file, or wrong counts)"
+                                  : " has " + std::to_string(k) + " corners (at least 3, and no more than the " +
+                                        std::to_string((e - q - 4) / 4) + " indices the rest of the file holds)"));
+    q += 4;
+    for (uint64_t j = 0; j < k; ++j, q += 4) {
+      const uint32_t v = u32(q);
+      if (v >= nv)
+        throw InputError(path + ": binary face " + std::to_string(i) + " refers to vertex " + std::to_string(v) +
+                         " but the file has " + std::to_string(nv) + " vertices (0 to " + std::to_string(nv - 1) + ")");
+      mesh.face_indices.push_back(int32_t(v));
+    }
+    mesh.face_offsets.push_back(int32_t(mesh.face_indices.size()));
+  }
+  if (q != e)
+    throw InputError(path + ": " + std::to_string(e - q) + " bytes after the " + std::to_string(nv) + " vertices and " +
+                     std::to_string(nf) + " faces the binary OFF header says (wrong counts?)");
+  return mesh;
+}
+
+MeshArrays read_off(const std::string& path, uintmax_t size) {
   const std::string head = head_of(path, kHead);
   Tokens h{head.data(), head.data() + head.size()};
-  std::string tok;
-  const bool has_keyword = h.next(tok) && tok.size() >= 3 && tok.compare(tok.size() - 3, 3, "OFF") == 0;
-  if (!has_keyword) {
+  std::string keyword;
+  if (!h.next(keyword) || keyword.size() < 3 || keyword.compare(keyword.size() - 3, 3, "OFF") != 0) {
     require_text(path, head, "OFF");
     throw InputError(path + ": not an OFF file (it does not start with OFF)");
   }
+  const OffLayout layout = off_layout(path, keyword);
   const size_t eol = head.find('\n');
-  if (head.substr(0, eol).find("BINARY") != std::string::npos) return {};  // binary OFF: OpenMesh alone
+  std::string second;
+  Tokens first_line{h.p, head.data() + std::min(eol, head.size())};
+  if (first_line.next(second) && second == "BINARY") {
+    if (eol == std::string::npos) throw InputError(path + ": the binary OFF file ends after its first line");
+    return read_binary_off(path, read_all(path), eol + 1, layout);
+  }
   require_text(path, head, "OFF");
-  const bool texture = tok.find("ST") != std::string::npos, colour = tok.find('C') != std::string::npos;
-  const bool normal = tok.find('N') != std::string::npos && tok.find("nOFF") == std::string::npos;
-  if (tok.find('4') != std::string::npos || tok.find("nOFF") != std::string::npos) return {};  // rare variants
 
   const std::string text = read_all(path);
-  std::istringstream in(text);
-  std::string line;
+  const char* p = text.data();
+  const char* const end = p + text.size();
+  const char* line_begin = p;
+  const char* line_end = p;
   int64_t lineno = 0;
-  auto next_line = [&](std::vector<std::string>& fields) {
-    while (std::getline(in, line)) {
+  // The next line with fields, '#' starting a comment.
+  std::vector<std::pair<const char*, const char*>> fields;
+  auto next_line = [&]() {
+    while (p < end) {
+      const char* nl = static_cast<const char*>(std::memchr(p, '\n', size_t(end - p)));
+      line_begin = p;
+      line_end = nl ? nl : end;
+      p = nl ? nl + 1 : end;
       ++lineno;
-      std::istringstream f(line.substr(0, line.find('#')));
+      const char* hash = std::find(line_begin, line_end, '#');
+      LineFields f{line_begin, hash};
       fields.clear();
-      for (std::string x; f >> x;) fields.push_back(x);
+      for (const char *b, *e; f.next(b, e);) fields.emplace_back(b, e);
       if (!fields.empty()) return true;
     }
+    fields.clear();
     return false;
   };
-  std::vector<std::string> fields;
-  next_line(fields);
-  fields.erase(fields.begin());  // the keyword; the counts may follow on its line
-  if (fields.empty() && !next_line(fields)) throw InputError(path + ": the OFF file ends before its counts");
+  auto quote = [&] { return "'" + printable(std::string(line_begin, std::min(line_end, line_begin + 60))) + "'"; };
+  auto field = [&](size_t i) { return std::string(fields[i].first, fields[i].second); };
+  if (!next_line() || field(0) != keyword) throw InputError(path + ": not an OFF file (it does not start with OFF)");
+  fields.erase(fields.begin());  // the counts may follow the keyword on its line
+  if (fields.empty() && !next_line()) throw InputError(path + ": the OFF file ends before its counts");
   int64_t nv, nf;
-  if (fields.size() < 2 || !parse_count(fields[0], nv) || !parse_count(fields[1], nf))
-    throw InputError(path + ": line " + std::to_string(lineno) + ": the OFF counts '" + printable(line.substr(0, 60)) +
-                     "' are not whole numbers >= 0 (vertices faces edges)");
-  if (nv + nf > int64_t(size))
+  if (fields.size() < 2 || !parse_count(field(0), nv) || !parse_count(field(1), nf))
+    throw InputError(path + ": line " + std::to_string(lineno) + ": the OFF counts " + quote() +
+                     " are not whole numbers >= 0 (vertices faces edges)");
+  // Every vertex takes at least "x y z\n", every face "3 a b c\n": counts the bytes cannot hold
+  // are refused before anything is allocated.
+  const size_t per_vertex = 3 + (layout.normal ? 3 : 0) + (layout.texture ? 2 : 0);
+  if (nv > int64_t(size) || nf > int64_t(size) || nv * int64_t(2 * per_vertex) + nf * 8 > int64_t(size) ||
+      nv > kMaxIndex)
     throw InputError(path + ": the OFF header says " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
                      " faces, more than the file's " + std::to_string(size) + " bytes can hold (wrong counts?)");
-  const size_t per_vertex = 3 + (normal ? 3 : 0) + (texture ? 2 : 0);
-  (void)colour;
+  MeshArrays mesh;
+  mesh.V.resize(Eigen::Index(nv), 3);
   for (int64_t i = 0; i < nv; ++i) {
-    if (!next_line(fields))
+    if (!next_line())
       throw InputError(path + ": the file ends after " + std::to_string(i) + " of the " + std::to_string(nv) +
                        " vertices its header says (truncated file, or wrong counts)");
-    double x[3];
-    if (fields.size() < per_vertex || !parse_number(fields[0], x[0]) || !parse_number(fields[1], x[1]) ||
-        !parse_number(fields[2], x[2]))
+    float x[3];
+    if (fields.size() < per_vertex)
       throw InputError(path + ": line " + std::to_string(lineno) + ": vertex " + std::to_string(i) +
-                       " is not three numbers: '" + printable(line.substr(0, 60)) + "'");
-    if (!std::isfinite(x[0]) || !std::isfinite(x[1]) || !std::isfinite(x[2]))
-      throw InputError(path + ": line " + std::to_string(lineno) + ": vertex " + std::to_string(i) +
-                       " has a non-finite coordinate: '" + printable(line.substr(0, 60)) + "'");
+                       " is not three numbers: " + quote());
+    for (int c = 0; c < 3; ++c) {
+      if (!to_float(fields[size_t(c)].first, fields[size_t(c)].second, x[c]))
+        throw InputError(path + ": line " + std::to_string(lineno) + ": vertex " + std::to_string(i) +
+                         " is not three numbers: " + quote());
+      if (!std::isfinite(x[c]))
+        throw InputError(path + ": line " + std::to_string(lineno) + ": vertex " + std::to_string(i) +
+                         " has a non-finite coordinate: " + quote());
+      mesh.V(i, c) = x[c];
+    }
   }
+  mesh.face_offsets.reserve(size_t(nf) + 1);
+  mesh.face_offsets.push_back(0);
   for (int64_t i = 0; i < nf; ++i) {
-    if (!next_line(fields))
+    if (!next_line())
       throw InputError(path + ": the file ends after " + std::to_string(i) + " of the " + std::to_string(nf) +
                        " faces its header says (truncated file, or wrong counts)");
     int64_t k;
-    if (!parse_count(fields[0], k) || k < 3 || int64_t(fields.size()) < k + 1)
+    if (!parse_count(field(0), k) || k < 3 || int64_t(fields.size()) < k + 1)
       throw InputError(path + ": line " + std::to_string(lineno) + ": face " + std::to_string(i) +
-                       " is not a corner count >= 3 and that many vertex indices: '" + printable(line.substr(0, 60)) + "'");
-    for (int64_t j = 1; j <= k; ++j) {
+                       " is not a corner count >= 3 and that many vertex indices: " + quote());
+    for (int64_t j = 1; j <= k; ++j) {  // what follows the indices is the face's colour, not read
       int64_t v;
-      if (!parse_count(fields[size_t(j)], v) || v >= nv)
+      if (!parse_count(field(size_t(j)), v) || v >= nv)
         throw InputError(path + ": line " + std::to_string(lineno) + ": face " + std::to_string(i) +
-                         " refers to vertex '" + printable(fields[size_t(j)].substr(0, 20)) + "' but the file has " +
+                         " refers to vertex '" + printable(field(size_t(j)).substr(0, 20)) + "' but the file has " +
                          std::to_string(nv) + " vertices (0 to " + std::to_string(nv - 1) + ")");
+      mesh.face_indices.push_back(int32_t(v));
     }
+    if (int64_t(mesh.face_indices.size()) >= kMaxIndex)
+      throw InputError(path + ": line " + std::to_string(lineno) + ": more face corners than can be indexed");
+    mesh.face_offsets.push_back(int32_t(mesh.face_indices.size()));
   }
-  if (next_line(fields))
+  if (next_line())
     throw InputError(path + ": line " + std::to_string(lineno) + ": more lines than the " + std::to_string(nv) +
                      " vertices and " + std::to_string(nf) + " faces the header says (wrong counts?)");
-  return {nv, nf};
+  if (nv == 0) throw InputError(path + ": the file has no vertices");
+  return mesh;
 }
 
 // STL: binary when the size is exactly 84 + 50 x the header's triangle count,
@@ -565,9 +893,38 @@ Expected check_stl(const std::string& path, uintmax_t size) {
   return ex;
 }
 
-}  // namespace
+// PLY and STL, checked above in full, through OpenMesh.
+MeshArrays read_with_openmesh(const std::string& path, const std::string& ext, const Expected& expected) {
+  ArrayImporter importer;
+  IO::Options opt = IO::Options::FaceTexCoord;
+  bool ok;
+  std::string om_errors;
+  {
+    CaptureOpenMeshErrors capture;
+    ok = IO::IOManager().read(path, importer, opt);
+    om_errors = capture.text();
+  }
+  if (!ok)
+    throw InputError(path + ": not a readable mesh" + (om_errors.empty() ? "" : " (" + printable(om_errors) + ")"));
+  if (!importer.problem.empty()) throw InputError(path + ": " + importer.problem);
+  if (importer.points.empty()) throw InputError(path + ": the file has no vertices");
+  if (expected.vertices >= 0 && int64_t(importer.n_vertices()) != expected.vertices)
+    throw InputError(path + ": the header says " + std::to_string(expected.vertices) + " vertices, " +
+                     std::to_string(importer.n_vertices()) + " could be read");
+  if (expected.faces >= 0 && int64_t(importer.n_faces()) != expected.faces)
+    throw InputError(path + ": the file has " + std::to_string(expected.faces) + " faces, " +
+                     std::to_string(importer.n_faces()) + " could be read" +
+                     (ext == ".stl" ? " (OpenMesh's STL reader drops triangles whose corners coincide)" : ""));
+  MeshArrays mesh;
+  const Eigen::Index n = Eigen::Index(importer.points.size() / 3);
+  mesh.V = Eigen::Map<const RowMatrixXd>(importer.points.data(), n, 3);
+  mesh.face_indices = std::move(importer.face_indices);
+  mesh.face_offsets = std::move(importer.face_offsets);
+  if (importer.faces_with_uv == mesh.n_faces() && mesh.n_faces() > 0) mesh.uvs = std::move(importer.uvs);
+  return mesh;
+}
 
-MeshArrays read_mesh(const std::string& path) {
+MeshArrays read_mesh_file(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::exists(path, ec)) throw FileError(path, "no such file", true);
@@ -581,45 +938,31 @@ MeshArrays read_mesh(const std::string& path) {
   const uintmax_t size = fs::file_size(path, ec);
   if (ec) throw FileError(path, "cannot be read (" + ec.message() + ")");
   if (size == 0) throw InputError(path + ": the file is empty (no vertices, no faces)");
-  Expected expected;
-  if (ext == ".obj") require_text(path, head_of(path, kHead), "OBJ");
-  if (ext == ".ply") expected = check_ply(path, size);
-  if (ext == ".off") expected = check_off(path, size);
-  if (ext == ".stl") expected = check_stl(path, size);
-
-  ArrayImporter importer;
-  importer.index_base = ext == ".obj" ? 1 : 0;
-  IO::Options opt = IO::Options::FaceTexCoord;
-  bool ok;
-  std::string om_errors;
-  try {
-    CaptureOpenMeshErrors capture;
-    ok = IO::IOManager().read(path, importer, opt);
-    om_errors = capture.text();
-  } catch (const std::bad_alloc&) {
-    throw InputError(path + ": reading it needs more memory than there is (wrong counts in the header?)");
-  }
-  if (!ok)
-    throw InputError(path + ": not a readable mesh" + (om_errors.empty() ? "" : " (" + printable(om_errors) + ")"));
-  if (ext == ".obj") check_obj_counts(path, importer.n_vertices(), importer.n_faces(), importer.problem);
-  if (!importer.problem.empty()) throw InputError(path + ": " + importer.problem);
-  if (importer.points.empty()) throw InputError(path + ": the file has no vertices");
-  if (expected.vertices >= 0 && int64_t(importer.n_vertices()) != expected.vertices)
-    throw InputError(path + ": the header says " + std::to_string(expected.vertices) + " vertices, " +
-                     std::to_string(importer.n_vertices()) + " could be read");
-  if (expected.faces >= 0 && int64_t(importer.n_faces()) != expected.faces)
-    throw InputError(path + ": the file has " + std::to_string(expected.faces) + " faces, " +
-                     std::to_string(importer.n_faces()) + " could be read" +
-                     (ext == ".stl" ? " (OpenMesh's STL reader drops triangles whose corners coincide)" : ""));
-
   MeshArrays mesh;
-  const Eigen::Index n = Eigen::Index(importer.points.size() / 3);
-  mesh.V = Eigen::Map<const RowMatrixXd>(importer.points.data(), n, 3);
-  mesh.face_indices = std::move(importer.face_indices);
-  mesh.face_offsets = std::move(importer.face_offsets);
-  if (importer.faces_with_uv == mesh.n_faces() && mesh.n_faces() > 0) mesh.uvs = std::move(importer.uvs);
+  if (ext == ".obj") {
+    require_text(path, head_of(path, kHead), "OBJ");
+    mesh = read_obj(path, read_all(path));
+  } else if (ext == ".off") {
+    mesh = read_off(path, size);
+  } else {
+    mesh = read_with_openmesh(path, ext, ext == ".ply" ? check_ply(path, size) : check_stl(path, size));
+  }
   validate_mesh(mesh, path);
   return mesh;
+}
+
+}  // namespace
+
+MeshArrays read_mesh(const std::string& path) {
+  // Memory is bounded by the file's size, but a large file can still need more than there is:
+  // say which file, rather than let a bare std::bad_alloc out.
+  try {
+    return read_mesh_file(path);
+  } catch (const std::bad_alloc&) {
+    throw FileError(path, "cannot be read: not enough memory for its contents");
+  } catch (const std::length_error&) {
+    throw FileError(path, "cannot be read: not enough memory for its contents");
+  }
 }
 
 }  // namespace facetensor
