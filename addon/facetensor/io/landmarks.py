@@ -19,13 +19,17 @@ with their label groups.
 """
 from __future__ import annotations
 
+import functools
 import json
+import math
 import os
 import re
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
+
+from ..errors import FacetensorError, FileError, InputError, MissingFileError
 
 BND_POINTS = 83
 
@@ -38,33 +42,86 @@ class Landmarks:
 
 
 MAX_BYTES = 64 * 2**20  # far more than any landmark file; a bigger one is not landmarks
+MAX_INDEX = 2**31 - 1  # meshes index their vertices with int32
+MAX_COUNT_DIGITS = 9   # a point count with more digits is not a landmark file's
+
+
+def _file_errors(reader):
+    """Only InputError (bad content) and FileError (unreadable) leave a reader, each naming the
+    file: whatever Python raises on a malformed file that the checks below did not foresee
+    (OverflowError, TypeError, IndexError, MemoryError...) is turned into one of those."""
+    @functools.wraps(reader)
+    def read(path, *args, **kwargs):
+        path = os.fspath(path)
+        try:
+            return reader(path, *args, **kwargs)
+        except FacetensorError:
+            raise
+        except OSError as e:
+            raise FileError(f"{path}: cannot be read ({e.strerror or e})", path) from None
+        except MemoryError:
+            raise FileError(f"{path}: cannot be read: not enough memory for its contents", path) from None
+        except (ValueError, ArithmeticError, LookupError, TypeError, AttributeError, StopIteration,
+                RecursionError) as e:
+            raise InputError(f"{path}: not a readable landmark file ({type(e).__name__}: {str(e)[:200]})",
+                             path) from None
+    return read
 
 
 def _require_file(path: str, what: str) -> None:
     """The file exists and looks like text: a landmark file is small, and never holds NUL bytes
     (checked on its start, so that a huge or all-zero file fails at once)."""
     if not os.path.isfile(path):
-        raise FileNotFoundError(f"{path}: no such {what} file")
+        raise MissingFileError(f"{path}: no such {what} file", path)
     size = os.path.getsize(path)
     if size > MAX_BYTES:
-        raise ValueError(f"{path}: {size} bytes, too large for a {what} file (at most {MAX_BYTES})")
+        raise InputError(f"{path}: {size} bytes, too large for a {what} file (at most {MAX_BYTES})", path)
     with open(path, "rb") as fh:
         head = fh.read(1 << 16)
     nul = head.find(b"\0")
     if nul >= 0:
-        raise ValueError(f"{path}: binary data (a NUL byte at byte {nul}), not a text {what} file")
+        raise InputError(f"{path}: binary data (a NUL byte at byte {nul}), not a text {what} file", path)
 
 
+def _load_json(path: str):
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except (ValueError, RecursionError) as e:  # JSONDecodeError, UnicodeDecodeError, Python's digit limit
+        raise InputError(f"{path}: not valid JSON ({str(e)[:200]})", path) from None
+
+
+def _as_index(value) -> Optional[int]:
+    """A JSON or text value as a point or vertex index (a whole number 0..MAX_INDEX), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    if isinstance(value, float) and not (math.isfinite(value) and value == int(value)):
+        return None
+    return int(value) if 0 <= value <= MAX_INDEX else None
+
+
+def _as_float(value) -> Optional[float]:
+    """A JSON number as a float (None for booleans, non-numbers and integers beyond float's range)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
+
+@_file_errors
 def read_pts(path: str | os.PathLike) -> Landmarks:
     """An iBUG .pts file: (n_points, 2) pixel coordinates."""
-    path = os.fspath(path)
     _require_file(path, "landmark")
     with open(path, encoding="utf-8", errors="replace") as fh:
         text = fh.read()
     m = re.search(r"n_points\s*:\s*(\d+)", text)
     body = re.search(r"\{(.*)\}", text, re.S)
     if not m or not body:
-        raise ValueError(f"{path}: not an iBUG .pts file (needs an n_points header and a {{ }} block)")
+        raise InputError(f"{path}: not an iBUG .pts file (needs an n_points header and a {{ }} block)", path)
+    if len(m.group(1)) > MAX_COUNT_DIGITS:
+        raise InputError(f"{path}: n_points has {len(m.group(1))} digits, not a number of points", path)
     rows = []
     for i, line in enumerate(body.group(1).strip().splitlines(), 1):
         fields = line.split()
@@ -73,55 +130,61 @@ def read_pts(path: str | os.PathLike) -> Landmarks:
                 raise ValueError
             rows.append([float(fields[0]), float(fields[1])])
         except ValueError:
-            raise ValueError(f"{path}: point {i} is not two numbers: {line.strip()[:60]!r}") from None
+            raise InputError(f"{path}: point {i} is not two numbers: {line.strip()[:60]!r}", path) from None
     if len(rows) != int(m.group(1)):
-        raise ValueError(f"{path}: the header says {m.group(1)} points, the file has {len(rows)}")
+        raise InputError(f"{path}: the header says {m.group(1)} points, the file has {len(rows)}", path)
     points = np.array(rows, np.float64).reshape(-1, 2)
     if not np.isfinite(points).all():
-        raise ValueError(f"{path}: a point has a NaN or infinite coordinate")
+        raise InputError(f"{path}: a point has a NaN or infinite coordinate", path)
     return Landmarks(points, {}, path)
 
 
+@_file_errors
 def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
     """A menpo .ljson file (version 2 or 3); ``group`` picks one of a version-3 file's groups."""
-    path = os.fspath(path)
     _require_file(path, "landmark")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
-        raise ValueError(f"{path}: not valid JSON ({e})") from None
+    data = _load_json(path)
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: not a menpo .ljson file")
+        raise InputError(f"{path}: not a menpo .ljson file", path)
     if isinstance(data.get("groups"), dict):  # version 3
         groups = data["groups"]
         name = group or ("LJSON" if "LJSON" in groups else next(iter(groups), None))
         if name not in groups:
-            raise ValueError(f"{path}: no landmark group {name!r} (groups: {', '.join(groups)})")
+            raise InputError(f"{path}: no landmark group {name!r} (groups: {', '.join(groups)})", path)
         data = groups[name]
-    try:
-        raw = data["landmarks"]["points"]
-        points = np.array([[np.nan if v is None else float(v) for v in p] for p in raw], np.float64)
-    except (KeyError, TypeError, ValueError):
-        raise ValueError(f"{path}: no readable landmarks.points list") from None
+    landmarks = data.get("landmarks") if isinstance(data, dict) else None
+    raw = landmarks.get("points") if isinstance(landmarks, dict) else None
+    rows = []
+    for p in raw if isinstance(raw, list) else [None]:
+        row = [np.nan if v is None else _as_float(v) for v in p] if isinstance(p, list) else [None]
+        if None in row:
+            raise InputError(f"{path}: no readable landmarks.points list (each point a list of numbers or "
+                             f"nulls; found {str(p)[:60]})", path)
+        rows.append(row)
+    points = np.array(rows, np.float64) if len({len(r) for r in rows}) == 1 else np.zeros(0)
     if points.ndim != 2 or points.shape[1] not in (2, 3):
-        raise ValueError(f"{path}: points must all be 2D or all 3D")
+        raise InputError(f"{path}: points must all be 2D or all 3D", path)
     labels = {}
-    for lab in data.get("labels", []):
-        try:
-            mask = [int(i) for i in lab.get("mask", [])]
-        except (AttributeError, TypeError, ValueError):
-            raise ValueError(f"{path}: a label is not {{\"label\": name, \"mask\": [point indices]}}: "
-                             f"{str(lab)[:60]}") from None
-        if any(i < 0 or i >= len(points) for i in mask):
-            raise ValueError(f"{path}: label {lab.get('label')!r} refers to a point the file does not have")
-        labels[str(lab.get("label"))] = mask
+    raw_labels = data.get("labels", [])
+    if not isinstance(raw_labels, list):
+        raise InputError(f"{path}: labels must be a list of {{\"label\": name, \"mask\": [point indices]}}, "
+                         f"not {str(raw_labels)[:60]}", path)
+    for lab in raw_labels:
+        mask = lab.get("mask", []) if isinstance(lab, dict) else None
+        indices = [_as_index(i) for i in mask] if isinstance(mask, list) else [None]
+        if None in indices:
+            raise InputError(f"{path}: a label is not {{\"label\": name, \"mask\": [point indices]}}: "
+                             f"{str(lab)[:60]}", path)
+        if any(i >= len(points) for i in indices):
+            raise InputError(f"{path}: label {str(lab.get('label'))[:60]!r} refers to a point the file does "
+                             "not have", path)
+        labels[str(lab.get("label"))] = indices
     return Landmarks(points, labels, path)
 
 
+@_file_errors
 def read_bnd(path: str | os.PathLike) -> Landmarks:
     """A BU-3DFE .bnd file: the 83 feature points, (83, 3)."""
-    path = os.fspath(path)
     _require_file(path, "landmark")
     rows = []
     with open(path, encoding="utf-8", errors="replace") as fh:
@@ -132,22 +195,22 @@ def read_bnd(path: str | os.PathLike) -> Landmarks:
             try:
                 values = [float(f) for f in fields]
             except ValueError:
-                raise ValueError(f"{path}: line {lineno} is not numbers: {line.strip()[:60]!r}") from None
+                raise InputError(f"{path}: line {lineno} is not numbers: {line.strip()[:60]!r}", path) from None
             if len(values) not in (3, 4):
-                raise ValueError(f"{path}: line {lineno} has {len(values)} numbers; expected x y z "
-                                 "(optionally after a vertex index)")
+                raise InputError(f"{path}: line {lineno} has {len(values)} numbers; expected x y z "
+                                 "(optionally after a vertex index)", path)
             rows.append(values[-3:])
     if len(rows) != BND_POINTS:
-        raise ValueError(f"{path}: a .bnd file has {BND_POINTS} points, this one {len(rows)}")
+        raise InputError(f"{path}: a .bnd file has {BND_POINTS} points, this one {len(rows)}", path)
     points = np.array(rows, np.float64)
     if not np.isfinite(points).all():
-        raise ValueError(f"{path}: a point has a NaN or infinite coordinate")
+        raise InputError(f"{path}: a point has a NaN or infinite coordinate", path)
     return Landmarks(points, {}, path)
 
 
+@_file_errors
 def read_landmarks(path: str | os.PathLike) -> np.ndarray:
     """(L,) int64 vertex indices or (L, 3) float64 points; errors name the file and line."""
-    path = os.fspath(path)
     _require_file(path, "landmark")
     if path.lower().endswith(".json"):
         return _from_json(path)
@@ -163,48 +226,44 @@ def read_landmarks(path: str | os.PathLike) -> np.ndarray:
             except ValueError:
                 if not rows and (lineno == 1 or all(re.match(r"^[A-Za-z_]", f) for f in fields)):
                     continue  # a header
-                raise ValueError(f"{path}: line {lineno} is not numbers: {text[:60]!r}") from None
+                raise InputError(f"{path}: line {lineno} is not numbers: {text[:60]!r}", path) from None
     return _checked(path, rows)
 
 
 def _from_json(path: str) -> np.ndarray:
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
-        raise ValueError(f"{path}: not valid JSON ({e})") from None
+    data = _load_json(path)
     if isinstance(data, dict):
         data = data.get("vertices", data.get("points"))
     if not isinstance(data, list):
-        raise ValueError(f"{path}: expected a list of vertex indices or of [x, y, z] points")
+        raise InputError(f"{path}: expected a list of vertex indices or of [x, y, z] points", path)
     rows = []
     for i, item in enumerate(data):
-        values = item if isinstance(item, list) else [item]
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-            raise ValueError(f"{path}: landmark {i} is not numbers: {item!r}")
-        rows.append((i + 1, [float(v) for v in values]))
+        values = [_as_float(v) for v in (item if isinstance(item, list) else [item])]
+        if None in values:
+            raise InputError(f"{path}: landmark {i} is not numbers: {str(item)[:60]}", path)
+        rows.append((i + 1, values))
     return _checked(path, rows, what="entry")
 
 
 def _checked(path: str, rows, what: str = "line") -> np.ndarray:
     if not rows:
-        raise ValueError(f"{path}: no landmarks in the file")
+        raise InputError(f"{path}: no landmarks in the file", path)
     widths = {len(r) for _, r in rows}
     if widths == {1}:
-        values = np.array([r[0] for _, r in rows])
-        bad = [n for (n, r) in rows if r[0] != int(r[0]) or r[0] < 0]
+        bad = [n for (n, r) in rows if _as_index(r[0]) is None]
         if bad:
-            raise ValueError(f"{path}: {what} {bad[0]} is not a vertex index (a whole number >= 0)")
-        return values.astype(np.int64)
+            raise InputError(f"{path}: {what} {bad[0]} is not a vertex index (a whole number from 0 to "
+                             f"{MAX_INDEX})", path)
+        return np.array([int(r[0]) for _, r in rows], np.int64)
     if widths == {3}:
         points = np.array([r for _, r in rows], np.float64)
         bad = np.flatnonzero(~np.isfinite(points).all(1))
         if bad.size:
-            raise ValueError(f"{path}: {what} {rows[bad[0]][0]} has a NaN or infinite coordinate")
+            raise InputError(f"{path}: {what} {rows[bad[0]][0]} has a NaN or infinite coordinate", path)
         return points
-    n, r = next((n, r) for n, r in rows if len(r) != len(rows[0][1]))
-    raise ValueError(f"{path}: {what} {n} has {len(r)} values; every landmark needs 1 (a vertex index) "
-                     f"or 3 (x y z), like the first")
+    n, r = next(((n, r) for n, r in rows if len(r) not in (1, 3) or len(r) != len(rows[0][1])), rows[0])
+    raise InputError(f"{path}: {what} {n} has {len(r)} values; every landmark needs 1 (a vertex index) "
+                     f"or 3 (x y z), like the first", path)
 
 
 IBUG68_POINTS = 68  # the iBUG / Multi-PIE points a registration template knows
@@ -244,11 +303,11 @@ def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndar
 
     ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug68_order``), ``.bnd`` (rejected: 83 BU-3DFE points, not the 68
     iBUG ones), else CSV / text / JSON (``read_landmarks``): 68 rows of x y z,
-    or 68 vertex indices into ``scan_vertices``. Raises FileNotFoundError or
-    ValueError naming the file."""
+    or 68 vertex indices into ``scan_vertices``. Raises MissingFileError,
+    FileError or InputError naming the file."""
     path = os.fspath(path)
     if not os.path.isfile(path):
-        raise FileNotFoundError(f"{path}: no such landmark file")
+        raise MissingFileError(f"{path}: no such landmark file", path)
     lower = path.lower()
     if lower.endswith(".ljson"):
         lms = read_ljson(path)
@@ -256,20 +315,20 @@ def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndar
     elif lower.endswith(".bnd"):
         pts = read_bnd(path).points
     elif lower.endswith(".pts"):
-        raise ValueError(f"{path}: .pts files hold 2D image points; registration needs 3D points on the scan")
+        raise InputError(f"{path}: .pts files hold 2D image points; registration needs 3D points on the scan", path)
     else:
         pts = read_landmarks(path)
         if pts.ndim == 1:  # vertex indices into the scan
             if scan_vertices is None:
-                raise ValueError(f"{path}: holds vertex indices; give the scan to look them up")
+                raise InputError(f"{path}: holds vertex indices; give the scan to look them up", path)
             if pts.size and pts.max() >= len(scan_vertices):
-                raise ValueError(f"{path}: vertex index {int(pts.max())} is outside the scan's "
-                                 f"{len(scan_vertices)} vertices")
+                raise InputError(f"{path}: vertex index {int(pts.max())} is outside the scan's "
+                                 f"{len(scan_vertices)} vertices", path)
             pts = np.asarray(scan_vertices, np.float64)[pts]
     pts = np.asarray(pts, np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"{path}: landmarks must be 3D points (x y z); got shape {pts.shape}")
+        raise InputError(f"{path}: landmarks must be 3D points (x y z); got shape {pts.shape}", path)
     if len(pts) != IBUG68_POINTS:
-        raise ValueError(f"{path}: has {len(pts)} landmarks; registration needs the {IBUG68_POINTS} "
-                         f"iBUG points, in their order")
+        raise InputError(f"{path}: has {len(pts)} landmarks; registration needs the {IBUG68_POINTS} "
+                         f"iBUG points, in their order", path)
     return pts

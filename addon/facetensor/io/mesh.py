@@ -82,7 +82,7 @@ class Mesh:
 
 
 def read_mesh(path: str | os.PathLike, triangulate: bool = False) -> Mesh:
-    """Read an OBJ, PLY, OFF or STL file (through OpenMesh) or a VRML 2.0
+    """Read an OBJ, PLY, OFF or STL file (PLY and STL through OpenMesh) or a VRML 2.0
     ``.wrl``/``.vrml`` file (its IndexedFaceSets), vertices in file order.
 
     Quads and n-gons are kept unless ``triangulate``. ``colors`` is set when a
