@@ -65,16 +65,20 @@ class RegisteredSet:
                                                              "template": self.template, "source": source})
 
     def save(self, path: str | os.PathLike) -> None:
-        """A .npz without object arrays (loads with allow_pickle=False): see docs/registration.md."""
-        np.savez(os.fspath(path), format=np.array(SET_FORMAT), version=np.array(SET_VERSION),
-                 faces=self.faces, residual_mm=self.residual_mm, files=np.array(self.files, dtype=str),
-                 subjects=np.array(self.subjects, dtype=str), expressions=np.array(self.expressions, dtype=str),
-                 levels=np.array(self.levels, np.int64), reports=np.array(json.dumps(self.reports)),
-                 failed=np.array(json.dumps(self.failed)), template=np.array(self.template),
-                 **({} if self.template_mesh is None else {
-                     "template_vertices": self.template_mesh.vertices,
-                     "template_face_indices": self.template_mesh.face_indices,
-                     "template_face_offsets": self.template_mesh.face_offsets}))
+        """A .npz without object arrays (loads with allow_pickle=False): see docs/registration.md.
+        Written at exactly ``path``, atomically: a failed or interrupted save leaves the previous file
+        as it was (``io.npz.write_npz``)."""
+        from ..io.npz import write_npz
+        write_npz(path, dict(
+            format=np.array(SET_FORMAT), version=np.array(SET_VERSION),
+            faces=self.faces, residual_mm=self.residual_mm, files=np.array(self.files, dtype=str),
+            subjects=np.array(self.subjects, dtype=str), expressions=np.array(self.expressions, dtype=str),
+            levels=np.array(self.levels, np.int64), reports=np.array(json.dumps(self.reports)),
+            failed=np.array(json.dumps(self.failed)), template=np.array(self.template),
+            **({} if self.template_mesh is None else {
+                "template_vertices": self.template_mesh.vertices,
+                "template_face_indices": self.template_mesh.face_indices,
+                "template_face_offsets": self.template_mesh.face_offsets})), compressed=False)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "RegisteredSet":
