@@ -136,20 +136,23 @@ class ArrayImporter final : public IO::BaseImporter {
   }
 };
 
-// OpenMesh reports problems on its omerr() stream; collect them for the error message.
+// OpenMesh reports problems on its omerr() stream; collect them for the error message. The
+// stream is redirected once and for good (OpenMesh's connect() leaks a holder every time, and
+// nothing else in the process uses its streams); reads take turns on it.
 class CaptureOpenMeshErrors {
  public:
   CaptureOpenMeshErrors() : lock_(mutex()) {
-    omerr().disconnect(std::cerr);
-    omerr().connect(log_);
-    omlog().disable();
-  }
-  ~CaptureOpenMeshErrors() {
-    omerr().disconnect(log_);
-    omerr().connect(std::cerr);
+    static const bool redirected = [] {
+      omerr().disconnect(std::cerr);
+      omerr().connect(log());
+      omlog().disable();
+      return true;
+    }();
+    (void)redirected;
+    log().str("");
   }
   std::string text() const {
-    std::string s = log_.str();
+    std::string s = log().str();
     while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
     return s;
   }
@@ -159,8 +162,11 @@ class CaptureOpenMeshErrors {
     static std::mutex m;
     return m;
   }
+  static std::ostringstream& log() {
+    static std::ostringstream s;
+    return s;
+  }
   std::lock_guard<std::mutex> lock_;
-  std::ostringstream log_;
 };
 
 std::string head_of(const std::string& path, size_t n) {
