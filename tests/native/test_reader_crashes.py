@@ -85,6 +85,9 @@ REPRODUCERS = [
      ["100000000 vertex elements", "no properties"]),
     ("F4_other_element.ply", ply_header().replace("end_header", "element flag 999999999999999999\nend_header")
      + "0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n3 1 3 2\n", ["flag elements"]),
+    ("F4_two_vertex_elements.ply", ply_header().replace("element face", "element vertex 1\nproperty float x\n"
+                                                        "property float y\nproperty float z\nelement face")
+     + "0 0 0\n" * 5 + "3 0 1 2\n3 1 3 2\n", ["a second element of this name"]),
     ("F4_no_z.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n0 0\n",
      ["no 'z' property"]),
     ("F4_float_list_count.ply", ply_header().replace("list uchar int", "list float int") + "0 0 0\n" * 4,

@@ -391,6 +391,8 @@ Expected check_ply(const std::string& path, uintmax_t size) {
       if (w.size() != 3) bad("expected 'element <name> <count>'");
       el.name = printable(w[1]);  // quoted in messages
       if (!parse_count(w[2], el.count)) bad("the element count is not a whole number >= 0");
+      if (std::any_of(elements.begin(), elements.end(), [&](const PlyElement& e) { return e.name == el.name; }))
+        bad("a second element of this name");
       elements.push_back(el);
     } else if (key == "property") {
       if (elements.empty()) bad("a property before any element");
