@@ -138,6 +138,9 @@ def test_obj_negative_and_textured_corners_are_read(tmp_path):
     mesh = read_mesh(write(tmp_path, "neg.obj", data))
     assert mesh.triangles().tolist() == [[0, 1, 2], [1, 3, 2]]
     assert mesh.uvs.tolist() == [[0, 0], [1, 0], [0, 1], [1, 0], [1, 1], [0, 1]]
+    # empty normal and texture parts, tabs and CRLF line ends, as some exporters write them
+    mesh = read_mesh(write(tmp_path, "empty_parts.obj", "v 0 0 0\r\nv\t1 0 0\r\n  v 0 1 0\r\nf 1// 2/ 3//\r\n"))
+    assert mesh.triangles().tolist() == [[0, 1, 2]] and mesh.uvs is None
 
 
 def test_big_endian_binary_ply_is_checked_and_read(tmp_path):

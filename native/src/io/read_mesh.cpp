@@ -596,7 +596,7 @@ MeshArrays read_obj(const std::string& path, const std::string& text) {
         const char* s2 = std::find(s1 + 1, e, '/');
         if (s2 > s1 + 1) face_texcoords.push_back(resolve(s1 + 1, s2, n_texcoords, last_texcoord, "texture coordinate"));
         int64_t normal;
-        if (s2 != e && (s2 + 1 == e || !to_int(s2 + 1, e, normal)))  // the normal is not read, but must be a number
+        if (s2 != e && s2 + 1 != e && !to_int(s2 + 1, e, normal))  // the normal is not read, but must be a number
           fail("has a corner that is not v, v/vt, v//vn or v/vt/vn");
       }
       sorted = face;
