@@ -252,3 +252,32 @@ def test_killed_write_keeps_the_previous_file(tmp_path):
     assert open(path, "rb").read() == before
     assert np.array_equal(model_file.load(path, "test-kind").array("mean", np.float64), FIELDS["mean"])
     assert [f for f in os.listdir(tmp_path) if not f.startswith(".")] == ["model.npz"]
+
+
+def test_damaged_copies_of_a_model_raise_only_the_contract(tmp_path):
+    """Seeded byte mutations of a small model (stored and deflated): only InputError/FileError
+    naming the file come out, and never an allocation of what a damaged header claims."""
+    import random
+    rng = random.Random(13)
+    sources = [open(good_model(tmp_path / "deflated.npz"), "rb").read()]
+    registered_set().save(tmp_path / "stored.npz")
+    sources.append(open(tmp_path / "stored.npz", "rb").read())
+    path = str(tmp_path / "case.npz")
+    for i in range(600):
+        data = bytearray(rng.choice(sources))
+        for _ in range(rng.randrange(1, 5)):
+            op = rng.randrange(3)
+            k = rng.randrange(len(data))
+            if op == 0:
+                data[k] = rng.randrange(256)
+            elif op == 1:
+                data[k:k + 4] = rng.choice([b"\xff\xff\xff\x7f", b"\0\0\0\0", b"(10", b"999999"])
+            else:
+                data = data[:k] if rng.random() < 0.3 else data
+        with open(path, "wb") as f:
+            f.write(data)
+        for loader in (lambda p: model_file.load(p, "test-kind"), model_file.peek_kind):
+            try:
+                loader(path)
+            except (InputError, FileError) as e:
+                assert e.path == path and path in str(e), f"case {i}: {e!r}"
