@@ -45,7 +45,7 @@ def read_npz(path: str | os.PathLike, keys: Optional[Iterable[str]] = None, what
         size = os.path.getsize(path)
         with open(path, "rb") as fh:
             if fh.read(4) not in ZIP_MAGIC:
-                raise InputError(f"{path}: not a {what} file (not an .npz archive)", path)
+                raise InputError(f"{path}: not a readable {what} file (not an .npz archive)", path)
             fh.seek(0)
             with zipfile.ZipFile(fh) as archive:
                 arrays = {}
