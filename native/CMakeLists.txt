@@ -6,6 +6,7 @@ add_library(facetensor_core STATIC
   src/io/write_mesh.cpp
   src/core/symmetric_eigen.cpp
   src/core/blas_threads.cpp
+  src/core/triangle_mesh.cpp
   src/model/pca.cpp
   src/model/mlda.cpp
   src/model/discriminant_directions.cpp

@@ -55,21 +55,6 @@ uint64_t edge_key(int32_t a, int32_t b) { return (uint64_t(uint32_t(a)) << 32) |
 
 }  // namespace
 
-void validate_triangle_mesh(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
-                            const char* where) {
-  const std::string w(where);
-  if (V.cols() != 3) throw InputError(w + ": vertices must be n x 3");
-  if (V.rows() == 0) throw InputError(w + ": the mesh has no vertices");
-  if (T.rows() == 0) throw InputError(w + ": the mesh has no triangles");
-  if (V.rows() > std::numeric_limits<int32_t>::max()) throw InputError(w + ": too many vertices");
-  require_finite(V, w + ": vertices");
-  for (Eigen::Index f = 0; f < T.rows(); ++f)
-    for (int c = 0; c < 3; ++c)
-      if (T(f, c) < 0 || T(f, c) >= V.rows())
-        throw InputError(w + ": triangle " + std::to_string(f) + " has vertex index " + std::to_string(T(f, c)) +
-                         ", outside [0, " + std::to_string(V.rows()) + ")");
-}
-
 CleanedMesh remove_degenerate_faces(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
                                     double relative_area) {
   validate_triangle_mesh(V, T, "remove_degenerate_faces");

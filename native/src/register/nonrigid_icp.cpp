@@ -10,7 +10,7 @@
 #include <utility>
 
 #include "facetensor/core/checks.h"
-#include "facetensor/preprocess/clean_mesh.h"  // validate_triangle_mesh
+#include "facetensor/core/triangle_mesh.h"
 
 namespace facetensor {
 

@@ -10,8 +10,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "facetensor/core/triangle_mesh.h"  // TriangleIndices, validate_triangle_mesh
 #include "facetensor/core/types.h"
-#include "facetensor/register/rigid_icp.h"  // TriangleIndices
 
 namespace facetensor {
 
@@ -23,10 +23,6 @@ struct CleanedMesh {
   int64_t count = 0;                 // what the step removed (faces, components, vertices) or filled (holes)
   int64_t removed_vertices = 0;      // input vertices not kept
 };
-
-// Throws InputError unless vertices are n x 3 finite, n >= 1, m >= 1 and every index lies in [0, n).
-void validate_triangle_mesh(const Eigen::Ref<const RowMatrixXd>& vertices,
-                            const Eigen::Ref<const TriangleIndices>& triangles, const char* where);
 
 // Drops triangles with a repeated vertex or area < relative_area x (mean edge length)^2.
 // Vertices are kept as they are (count = triangles removed).

@@ -10,9 +10,9 @@
 #include <limits>
 #include <vector>
 
+#include "facetensor/core/triangle_mesh.h"
 #include "facetensor/core/types.h"
 #include "facetensor/register/nearest_neighbours.h"
-#include "facetensor/register/rigid_icp.h"  // TriangleIndices
 
 namespace facetensor {
 

@@ -11,17 +11,11 @@
 #include <limits>
 #include <vector>
 
+#include "facetensor/core/triangle_mesh.h"  // TriangleIndices, vertex_normals (their home before core/)
 #include "facetensor/core/types.h"
 #include "facetensor/register/procrustes.h"
 
 namespace facetensor {
-
-using TriangleIndices = Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>;
-
-// Area-weighted vertex normals (the sum of the adjacent triangles' cross products, normalised):
-// n x 3, unit, or zero for a vertex on no (non-degenerate) triangle. triangles: m x 3 indices < n.
-RowMatrixXd vertex_normals(const Eigen::Ref<const RowMatrixXd>& vertices,
-                           const Eigen::Ref<const TriangleIndices>& triangles);
 
 struct RigidIcpOptions {
   int max_iterations = 50;
