@@ -7,6 +7,7 @@ add_library(facetensor_core STATIC
   src/core/symmetric_eigen.cpp
   src/core/blas_threads.cpp
   src/core/triangle_mesh.cpp
+  src/core/correspondence_rules.cpp
   src/model/pca.cpp
   src/model/mlda.cpp
   src/model/discriminant_directions.cpp

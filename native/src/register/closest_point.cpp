@@ -126,15 +126,6 @@ ClosestPoints closest_points(const SurfaceIndex& s, const Eigen::Ref<const RowMa
   return out;
 }
 
-void check_rules(const CorrespondenceRules& o, const char* where) {
-  const std::string w(where);
-  if (!(o.reject_distance > 0)) throw InputError(w + ": reject_distance must be > 0 (or infinity)");
-  if (!(o.reject_factor > 0)) throw InputError(w + ": reject_factor must be > 0 (or infinity)");
-  if (!(o.reject_angle_degrees > 0)) throw InputError(w + ": the rejection angle must be > 0 degrees");
-  if (o.neighbours < 1) throw InputError(w + ": neighbours must be >= 1");
-  if (o.threads < 1) throw InputError(w + ": threads must be >= 1");
-}
-
 void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<const RowMatrixXd>& points,
                      Eigen::Index n, const char* where) {
   const std::string w(where);
@@ -154,28 +145,14 @@ Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<con
                                   ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch) {
   cp = closest_points(scan, V, o.neighbours, o.threads);
   const Eigen::Index n = V.rows();
-  double limit = o.reject_distance;
-  if (std::isfinite(o.reject_factor)) {
-    scratch.assign(cp.distances.data(), cp.distances.data() + n);
-    auto mid = scratch.begin() + scratch.size() / 2;
-    std::nth_element(scratch.begin(), mid, scratch.end());
-    limit = std::min(limit, o.reject_factor * *mid);
-  }
-  const double cos_limit = std::cos(o.reject_angle_degrees * M_PI / 180);
-  keep.assign(size_t(n), false);
-  Eigen::Index count = 0;
+  RowMatrixXd scan_normals(n, 3);
+  std::vector<bool> on_boundary(size_t(n), false);
   for (Eigen::Index i = 0; i < n; ++i) {
     const int32_t q = cp.nearest_vertex[size_t(i)];
-    if (cp.distances(i) > limit) continue;
-    if (o.reject_boundary && scan.boundary[size_t(q)]) continue;
-    if (o.reject_angle_degrees < 180) {
-      const Eigen::RowVector3d ns = scan.normals.row(q), nt = normals.row(i);
-      if (ns.squaredNorm() == 0 || nt.squaredNorm() == 0 || ns.dot(nt) < cos_limit) continue;
-    }
-    keep[size_t(i)] = true;
-    ++count;
+    scan_normals.row(i) = scan.normals.row(q);
+    on_boundary[size_t(i)] = scan.boundary[size_t(q)];
   }
-  return count;
+  return select_inliers(o, cp.distances, normals, scan_normals, on_boundary, keep, scratch);
 }
 
 }  // namespace facetensor

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "facetensor/core/checks.h"
+#include "facetensor/core/correspondence_rules.h"
 #include "facetensor/register/nearest_neighbours.h"
 
 namespace facetensor {
@@ -21,42 +22,40 @@ void check_points(const Eigen::Ref<const RowMatrixXd>& X, const std::string& wha
   require_finite(X, what);
 }
 
-// Marks the pairs kept by the rules; returns their count.
+// The rules of rigid_icp's options (points have no boundary).
+CorrespondenceRules rules_of(const RigidIcpOptions& o) {
+  CorrespondenceRules rules;
+  rules.reject_distance = o.reject_distance;
+  rules.reject_factor = o.reject_factor;
+  rules.reject_angle_degrees = o.reject_angle_degrees;
+  rules.reject_boundary = false;
+  rules.threads = o.threads;
+  return rules;
+}
+
+// Reusable memory for the pairs' distances and normals.
+struct PairScratch {
+  Eigen::VectorXd distances;
+  RowMatrixXd target_normals, source_normals;
+  std::vector<double> values;
+};
+
+// The pairs of nn (each source point's nearest target point) that the rules keep, into keep; returns
+// their count.
 Eigen::Index select_pairs(const Neighbours& nn, const Eigen::Ref<const RowMatrixXd>& target_normals,
                           const Eigen::Ref<const RowMatrixXd>& source_normals, const Similarity& T,
-                          const RigidIcpOptions& o, std::vector<double>& scratch, std::vector<bool>& keep) {
+                          const CorrespondenceRules& rules, PairScratch& pair, std::vector<bool>& keep) {
   const Eigen::Index n = nn.indices.rows();
-  keep.assign(size_t(n), false);
-  const double r2 = std::isinf(o.reject_distance) ? o.reject_distance : o.reject_distance * o.reject_distance;
-  double limit2 = r2;
-  if (std::isfinite(o.reject_factor)) {
-    scratch.clear();
+  pair.distances = nn.squared_distances.col(0).cwiseSqrt();  // infinity where no target point is in range
+  pair.target_normals.setZero(n, 3);
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (nn.indices(i, 0) >= 0) pair.target_normals.row(i) = target_normals.row(nn.indices(i, 0));
+  const bool angle_test = source_normals.rows() > 0 && rules.reject_angle_degrees < 180;
+  pair.source_normals.resize(angle_test ? n : 0, 3);
+  if (angle_test)
     for (Eigen::Index i = 0; i < n; ++i)
-      if (nn.indices(i, 0) >= 0 && nn.squared_distances(i, 0) <= r2) scratch.push_back(nn.squared_distances(i, 0));
-    if (!scratch.empty()) {
-      auto mid = scratch.begin() + scratch.size() / 2;
-      std::nth_element(scratch.begin(), mid, scratch.end());
-      const double median2 = *mid;  // the median of squared distances is the square of the median distance
-      limit2 = std::min(limit2, o.reject_factor * o.reject_factor * median2);
-    }
-  }
-  const bool angle_test = source_normals.rows() > 0 && o.reject_angle_degrees < 180;
-  const double cos_limit = std::cos(o.reject_angle_degrees * M_PI / 180);
-  Eigen::Index count = 0;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const int64_t j = nn.indices(i, 0);
-    if (j < 0 || nn.squared_distances(i, 0) > limit2) continue;
-    const Eigen::Vector3d nt = target_normals.row(j).transpose();
-    if (nt.squaredNorm() == 0) continue;
-    if (angle_test) {
-      const Eigen::Vector3d ns = T.R * source_normals.row(i).transpose();
-      const double len = ns.norm();
-      if (len == 0 || ns.dot(nt) < cos_limit * len) continue;
-    }
-    keep[size_t(i)] = true;
-    ++count;
-  }
-  return count;
+      pair.source_normals.row(i) = (T.R * source_normals.row(i).transpose()).transpose();
+  return select_inliers(rules, pair.distances, pair.source_normals, pair.target_normals, {}, keep, pair.values);
 }
 
 }  // namespace
@@ -89,10 +88,8 @@ RigidIcp rigid_icp(const Eigen::Ref<const RowMatrixXd>& source, const Eigen::Ref
   if (!(initial.s > 0) || !std::isfinite(initial.s)) throw InputError("rigid_icp: the initial scale must be > 0");
   if (o.max_iterations < 0) throw InputError("rigid_icp: max_iterations must be >= 0");
   if (!(o.tolerance >= 0)) throw InputError("rigid_icp: the tolerance must be >= 0");
-  if (!(o.reject_distance > 0)) throw InputError("rigid_icp: reject_distance must be > 0 (or infinity)");
-  if (!(o.reject_factor > 0)) throw InputError("rigid_icp: reject_factor must be > 0 (or infinity)");
-  if (!(o.reject_angle_degrees > 0)) throw InputError("rigid_icp: the rejection angle must be > 0 degrees");
-  if (o.threads < 1) throw InputError("rigid_icp: threads must be >= 1");
+  const CorrespondenceRules rules = rules_of(o);
+  check_rules(rules, "rigid_icp");
 
   const int unknowns = o.with_scale ? 7 : 6;
   const Eigen::Index n = source.rows();
@@ -103,12 +100,12 @@ RigidIcp rigid_icp(const Eigen::Ref<const RowMatrixXd>& source, const Eigen::Ref
 
   RigidIcp out;
   Similarity T = initial;
-  std::vector<double> scratch;
+  PairScratch pair;
   std::vector<bool> keep;
   for (int it = 0; it < o.max_iterations; ++it) {
     const RowMatrixXd P = apply(T, source);
     const Neighbours nn = nearest_neighbours(tree, P, 1, o.reject_distance, o.threads);
-    const Eigen::Index count = select_pairs(nn, target_normals, source_normals, T, o, scratch, keep);
+    const Eigen::Index count = select_pairs(nn, target_normals, source_normals, T, rules, pair, keep);
     if (count < unknowns)
       throw InputError("rigid_icp: only " + std::to_string(count) + " pairs survive the rejection at iteration " +
                        std::to_string(it) + " (need at least " + std::to_string(unknowns) +
@@ -166,11 +163,7 @@ RigidIcp rigid_icp(const Eigen::Ref<const RowMatrixXd>& source, const Eigen::Ref
   const RowMatrixXd P = apply(T, source);
   const Neighbours nn = nearest_neighbours(tree, P, 1, std::numeric_limits<double>::infinity(), o.threads);
   out.residuals = nn.squared_distances.col(0).cwiseSqrt();
-  Neighbours limited = nn;
-  const double r2 = std::isinf(o.reject_distance) ? o.reject_distance : o.reject_distance * o.reject_distance;
-  for (Eigen::Index i = 0; i < n; ++i)
-    if (limited.squared_distances(i, 0) > r2) limited.indices(i, 0) = -1;
-  out.inliers = select_pairs(limited, target_normals, source_normals, T, o, scratch, out.inlier);
+  out.inliers = select_pairs(nn, target_normals, source_normals, T, rules, pair, out.inlier);
   double sum = 0;
   for (Eigen::Index i = 0; i < n; ++i)
     if (out.inlier[size_t(i)]) {

@@ -10,6 +10,7 @@
 #include <limits>
 #include <vector>
 
+#include "facetensor/core/correspondence_rules.h"
 #include "facetensor/core/triangle_mesh.h"
 #include "facetensor/core/types.h"
 #include "facetensor/register/nearest_neighbours.h"
@@ -44,28 +45,14 @@ struct ClosestPoints {
 ClosestPoints closest_points(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& queries, int k = 3,
                              int threads = 2);
 
-// Which closest-point pairs a registration keeps.
-struct CorrespondenceRules {
-  double reject_distance = std::numeric_limits<double>::infinity();  // absolute, the data's units
-  double reject_factor = std::numeric_limits<double>::infinity();    // x the median pair distance
-  double reject_angle_degrees = 60;  // between the query's normal and the scan vertex normal (>= 180: off)
-  bool reject_boundary = true;       // drop pairs whose nearest scan vertex is on the scan's boundary
-  // Scan vertices whose triangles are searched: the nearest one is enough on scan-like meshes
-  // (the same registration error to 0.02 mm, 20% faster than 3); more guard against slivers.
-  int neighbours = 1;
-  int threads = 1;
-};
-
-// Throws InputError for rules out of range (where names the caller).
-void check_rules(const CorrespondenceRules& rules, const char* where);
-
 // Landmark pairs of a registration: L template vertex indices in [0, n) and L x 3 finite points on
 // the scan (L may be 0). Throws InputError naming where and the first bad landmark.
 void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<const RowMatrixXd>& points,
                      Eigen::Index n, const char* where);
 
 // The closest scan points to the rows of points (with their unit normals, n x 3) into cp, and which
-// pairs the rules keep; returns the kept count. scratch: reusable memory.
+// pairs the rules keep (select_inliers, against the nearest scan vertex's normal and boundary flag);
+// returns the kept count. scratch: reusable memory.
 Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& points,
                                   const Eigen::Ref<const RowMatrixXd>& normals, const CorrespondenceRules& rules,
                                   ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch);

@@ -21,6 +21,7 @@ struct RigidIcpOptions {
   int max_iterations = 50;
   // Stop when a step moves the source points by less than tolerance x their RMS radius (RMS over the points).
   double tolerance = 1e-6;
+  // The rejection rules, applied by select_inliers (core/correspondence_rules.h) without a boundary test.
   // Reject pairs farther apart than this (absolute, the data's units) ...
   double reject_distance = std::numeric_limits<double>::infinity();
   // ... or than reject_factor x the median pair distance of the iteration.
