@@ -21,3 +21,16 @@ find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY NAMES cholmod REQUIRED)
 
 add_subdirectory(native)
+
+# The C++ tests (native/tests, doctest): built by `cmake --build build --target facetensor_tests`
+# (not by the add-on's build), run by ctest; `make test-cpp` does both.
+option(FACETENSOR_BUILD_TESTS "Define the C++ test target (needs doctest)" ON)
+if(FACETENSOR_BUILD_TESTS)
+  find_package(doctest QUIET)
+  if(doctest_FOUND)
+    enable_testing()
+    add_subdirectory(native/tests)
+  else()
+    message(STATUS "doctest not found: no C++ test target (Debian: apt install doctest-dev)")
+  endif()
+endif()
