@@ -9,7 +9,7 @@ OUT ?= out
 DEMO_SUBJECTS ?= 50
 DEMO_TRAIN ?= 40
 
-.PHONY: all deps build test test-python test-bpy test-blender demo bench clean
+.PHONY: all deps build test test-cpp test-sanitize test-python test-bpy test-blender demo bench clean
 
 all: build
 
@@ -20,7 +20,29 @@ build: deps
 	$(PYTHON) build_addon.py
 
 test: build
-	$(MAKE) --no-print-directory test-python test-bpy test-blender
+	$(MAKE) --no-print-directory test-cpp test-python test-bpy test-blender
+
+JOBS ?= $(shell nproc)
+
+test-cpp:  # the C++ tests (native/tests, doctest) in ./build, through ctest
+	@echo "== native/tests (C++)"
+	@test -f build/CMakeCache.txt || $(PYTHON) build_addon.py --no-zip
+	cmake --build build --target facetensor_tests -j $(JOBS)
+	ctest --test-dir build --output-on-failure
+
+# The core library and the C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (gcc), in
+# their own build folder; any report fails the run. Eigen's bounds assertions are on (no NDEBUG).
+SANITIZE_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
+SANITIZE_ENV := ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+    LSAN_OPTIONS=suppressions=$(CURDIR)/native/tests/lsan.supp
+test-sanitize: deps
+	@echo "== native/tests (C++) under ASan + UBSan"
+	cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
+	    -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" -DCMAKE_EXE_LINKER_FLAGS="$(SANITIZE_FLAGS)" \
+	    -DPython_EXECUTABLE=$$($(PYTHON) -c 'import sys; print(sys.executable)') \
+	    -Dpybind11_DIR=$$($(PYTHON) -m pybind11 --cmakedir) -DCMAKE_POLICY_VERSION_MINIMUM=3.5
+	$(SANITIZE_ENV) cmake --build build-sanitize --target facetensor_tests -j $(JOBS)
+	$(SANITIZE_ENV) ctest --test-dir build-sanitize --output-on-failure
 
 test-python:  # native core and bpy-free layers, plain Python
 	@echo "== tests/native tests/python"
@@ -80,4 +102,4 @@ bench: build
 	env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE PYTHONPATH=$(CURDIR)/addon $(PYTHON) bench/run_all.py
 
 clean:
-	rm -rf build dist $(OUT) addon/facetensor/_native*.so addon/facetensor/lib*.so*
+	rm -rf build build-sanitize dist $(OUT) addon/facetensor/_native*.so addon/facetensor/lib*.so*
