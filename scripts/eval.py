@@ -1,9 +1,9 @@
 """`make eval`: the paper's claims as numbers, on the SIMULATED expression set.
 
-    PYTHONPATH=addon python3 scripts/eval.py [--subjects 100] [--train 80] [--seed 0] [--out out/eval]
+    PYTHONPATH=addon:lab python3 scripts/eval.py [--subjects 100] [--train 80] [--seed 0] [--out out/eval]
 
 Simulates the BU-3DFE twin (face area, vertices 0-9408), trains every method
-of ``facetensor.evaluation.METHODS`` on the first ``--train`` subjects and,
+of ``facetensor_lab.evaluation.METHODS`` on the first ``--train`` subjects and,
 given only each remaining subject's neutral face, predicts its expressions at
 each intensity. Writes under ``--out``:
 
@@ -33,9 +33,9 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path.insert(0, os.path.join(ROOT, "addon"))
+sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
-from facetensor import evaluation as ev  # noqa: E402
+from facetensor_lab import evaluation as ev  # noqa: E402
 from facetensor.data import facs  # noqa: E402
 
 FACE_AREA = "face"
@@ -79,7 +79,7 @@ def say(text):
 
 
 def table_stage(ict, args, timings):
-    from facetensor.data.simulate import simulate
+    from facetensor_lab.simulate import simulate
 
     t0 = time.perf_counter()
     codes = facs.EMOTIONS if args.expressions is None else ev.expression_codes(args.expressions)
@@ -139,12 +139,12 @@ def tensor_strips(full, train, test):
 
     idx = full.select(subjects=list(train))
     m = fit_tensor(full.vertices[idx], full.subject[idx], full.expression[idx], full.level[idx],
-                   pairs=[("NE", "AN"), ("SU", "SA")], class_names=facs.EXPRESSIONS,
+                   pairs=[(facs.NEUTRAL, "AN"), ("SU", "SA")], class_names=facs.EXPRESSIONS,
                    source="evaluation training set (SIMULATED)")
     anger = m.pair("neutral", "anger")
     lo, hi = anger.control_range
     t_anger = np.array([lo, 0.0, 0.5, 1.0, (1.0 + hi) / 2, hi])
-    base = full.vertices[full.select("NE", subjects=test[0])[0]]
+    base = full.vertices[full.select(facs.NEUTRAL, subjects=test[0])[0]]
     strip_anger = anger.synthesise(base, t_anger)
     frown = m.pair("surprise", "sadness")
     lo, hi = frown.control_range
@@ -172,9 +172,9 @@ def landmark_strips(full, train, test):
     landmarks at rising t; and the true smile beside caricatures (t > 1)."""
     from facetensor.synthesise.landmark_transfer import LandmarkTransfer
 
-    src_ne = full.vertices[full.select("NE", subjects=list(train))].astype(np.float64).mean(0)
+    src_ne = full.vertices[full.select(facs.NEUTRAL, subjects=list(train))].astype(np.float64).mean(0)
     src_ha = full.vertices[full.select("HA", level=4, subjects=list(train))].astype(np.float64).mean(0)
-    base = full.vertices[full.select("NE", subjects=test[0])[0]].astype(np.float64)
+    base = full.vertices[full.select(facs.NEUTRAL, subjects=test[0])[0]].astype(np.float64)
     rows, fields = [], {}
     for name in ("33", "43"):
         lt = LandmarkTransfer(base, name)
@@ -187,7 +187,7 @@ def landmark_strips(full, train, test):
 
 
 def render_stage(ict, train, test, args, timings):
-    from facetensor.data.simulate import simulate
+    from facetensor_lab.simulate import simulate
     from facetensor.io.mesh import write_mesh
 
     t0 = time.perf_counter()

@@ -1,6 +1,6 @@
 """`make eval-registration`: correspondence error (mm) of scan registration, per kind of corruption.
 
-    PYTHONPATH=addon python3 scripts/eval_registration.py [--subjects 4] [--seed 0] [--out out/registration]
+    PYTHONPATH=addon:lab python3 scripts/eval_registration.py [--subjects 4] [--seed 0] [--out out/registration]
         [--kinds clean holes_noise ...] [--methods nicp landmarks no-landmarks reduced]
 
 For each kind of corruption (``corruption_presets()``) and each of ``--subjects``
@@ -38,12 +38,13 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path.insert(0, os.path.join(ROOT, "addon"))
+sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
 from facetensor import _native  # noqa: E402
-from facetensor.preprocess.scan_simulator import (  # noqa: E402
-    corruption_presets, correspondence_error_mm, error_summary, simulate_scan)
+from facetensor_lab.scan_simulator import (  # noqa: E402
+    corruption_presets, correspondence_error_mm, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
+from facetensor.units import mm_summary  # noqa: E402
 
 METHODS = {
     "nicp": "NICP only",
@@ -109,10 +110,9 @@ def subject_face(model, n_vertices, seed, subject):
 def nicp_only(scan_mesh, tmpl, lm_idx, lm_pts):
     """Landmark Procrustes (with scale), then the native NICP with its default schedule."""
     tV = tmpl.mesh.vertices
-    p = _native.procrustes(tV[lm_idx], lm_pts, True)
-    start = p["s"] * tV @ np.asarray(p["R"]).T + np.asarray(p["t"])
-    surf = _native.Surface(scan_mesh.vertices, scan_mesh.triangles())
-    return _native.nonrigid_icp(start, tmpl.triangles(), surf, lm_idx, lm_pts, threads=1)["vertices"]
+    start = _native.register.procrustes(tV[lm_idx], lm_pts, True).transform.apply(tV)
+    surf = _native.register.Surface(scan_mesh.vertices, scan_mesh.triangles())
+    return _native.register.nonrigid_icp(start, tmpl.triangles(), surf, lm_idx, lm_pts).vertices
 
 
 def register(method, scan, templates, landmarks):
@@ -156,7 +156,7 @@ def run(args, model, timings):
                        "expression": " ".join(f"{k}={w:.2f}" for k, w in weights.items()),
                        "scan_vertices": scan.mesh.n_vertices}
                 if X is not None:
-                    row.update(error_summary(correspondence_error_mm(X, scan)[0]))
+                    row.update(mm_summary(correspondence_error_mm(X, scan)[0]))
                 rows.append(row)
                 summary = (f"mean {row['mean']:.3f} p95 {row['p95']:.3f} mm" if error is None
                            else f"FAILED: {error}")
@@ -234,7 +234,7 @@ def write(table, rows, args, seconds):
 def main(argv=None):
     args = parse(argv)
     start = time.perf_counter()
-    _native.set_blas_threads(1)  # one core per registration, as in the batch workers
+    _native.core.set_blas_threads(1)  # one core per registration, as in the batch workers
     from facetensor.data import ict as ictmod
     model = ictmod.load_ict(args.ict)
     timings = {}

@@ -302,6 +302,8 @@ TEST_CASE("select_inliers and check_rules refuse bad input") {
   rules.reject_angle_degrees = -1;
   CHECK_THROWS_AS(check_rules(rules, "here"), InputError);
   rules = CorrespondenceRules();
-  rules.threads = 0;
+  rules.threads = 0;  // all this process may use
+  CHECK_NOTHROW(check_rules(rules, "here"));
+  rules.threads = -1;
   CHECK_THROWS_AS(check_rules(rules, "here"), InputError);
 }

@@ -113,7 +113,7 @@ std::vector<std::pair<double, int64_t>> brute_knn(const RowMatrixXd& P, const Ei
 
 void check_against_brute_force(const RowMatrixXd& P, const RowMatrixXd& Q, int k, double max_distance,
                                int leaf_size) {
-  const KdTree tree = build_kd_tree(P, leaf_size);
+  const NearestNeighbours tree = build_nearest_neighbours(P, leaf_size);
   REQUIRE(tree.size() == P.rows());
   const Neighbours nn = nearest_neighbours(tree, Q, k, max_distance, 1);
   REQUIRE(nn.indices.rows() == Q.rows());
@@ -138,7 +138,7 @@ void check_against_brute_force(const RowMatrixXd& P, const RowMatrixXd& Q, int k
 
 }  // namespace
 
-TEST_CASE("KdTree: k nearest neighbours equal brute force on random points") {
+TEST_CASE("NearestNeighbours (kd-tree): k nearest neighbours equal brute force on random points") {
   std::mt19937 rng(11);
   std::normal_distribution<double> normal;
   RowMatrixXd P(3000, 3), Q(1500, 3);
@@ -151,13 +151,13 @@ TEST_CASE("KdTree: k nearest neighbours equal brute force on random points") {
     check_against_brute_force(P, Q, k, std::numeric_limits<double>::infinity(), 12);
     check_against_brute_force(P, Q, k, 0.3, 12);  // a radius: some queries have fewer than k
   }
-  const Neighbours nn = nearest_neighbours(build_kd_tree(P), Q.topRows(1), 2);
+  const Neighbours nn = nearest_neighbours(build_nearest_neighbours(P), Q.topRows(1), 2);
   CHECK(nn.indices(0, 0) == 17);
   CHECK(nn.indices(0, 1) == 2000);
   CHECK(nn.squared_distances(0, 0) == 0);
 }
 
-TEST_CASE("KdTree: exact ties on an integer grid are ordered by index, the radius is inclusive") {
+TEST_CASE("NearestNeighbours (kd-tree): exact ties on an integer grid are ordered by index, the radius is inclusive") {
   // Integer coordinates: squared distances are exact, so many neighbours tie.
   std::mt19937 rng(5);
   std::uniform_int_distribution<int> coord(-6, 6);
@@ -171,18 +171,18 @@ TEST_CASE("KdTree: exact ties on an integer grid are ordered by index, the radiu
   }
 }
 
-TEST_CASE("KdTree: bad input throws InputError") {
+TEST_CASE("NearestNeighbours (kd-tree): bad input throws InputError") {
   RowMatrixXd P = RowMatrixXd::Zero(4, 3);
-  CHECK_THROWS_AS(build_kd_tree(RowMatrixXd(0, 3)), InputError);
-  CHECK_THROWS_AS(build_kd_tree(RowMatrixXd::Zero(4, 2)), InputError);
-  CHECK_THROWS_AS(build_kd_tree(P, 0), InputError);
+  CHECK_THROWS_AS(build_nearest_neighbours(RowMatrixXd(0, 3)), InputError);
+  CHECK_THROWS_AS(build_nearest_neighbours(RowMatrixXd::Zero(4, 2)), InputError);
+  CHECK_THROWS_AS(build_nearest_neighbours(P, 0), InputError);
   RowMatrixXd nan = P;
   nan(2, 1) = std::numeric_limits<double>::quiet_NaN();
-  CHECK_THROWS_AS(build_kd_tree(nan), InputError);
-  const KdTree tree = build_kd_tree(P);
+  CHECK_THROWS_AS(build_nearest_neighbours(nan), InputError);
+  const NearestNeighbours tree = build_nearest_neighbours(P);
   CHECK_THROWS_AS(nearest_neighbours(tree, RowMatrixXd::Zero(2, 3), 0), InputError);
   CHECK_THROWS_AS(nearest_neighbours(tree, RowMatrixXd::Zero(2, 3), 1, -1.0), InputError);
-  CHECK_THROWS_AS(nearest_neighbours(tree, RowMatrixXd::Zero(2, 3), 1, 1.0, 0), InputError);
+  CHECK_THROWS_AS(nearest_neighbours(tree, RowMatrixXd::Zero(2, 3), 1, 1.0, -1), InputError);
   CHECK_THROWS_AS(nearest_neighbours(tree, nan.topRows(3), 1), InputError);
-  CHECK_THROWS_AS(nearest_neighbours(KdTree(), RowMatrixXd::Zero(2, 3), 1), InputError);
+  CHECK_THROWS_AS(nearest_neighbours(NearestNeighbours(), RowMatrixXd::Zero(2, 3), 1), InputError);
 }

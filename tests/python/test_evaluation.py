@@ -1,4 +1,4 @@
-"""The held-out evaluation (facetensor.evaluation, scripts/eval.py) on a tiny simulated set."""
+"""The held-out evaluation (facetensor_lab.evaluation, scripts/eval.py) on a tiny simulated set."""
 import csv
 import os
 import subprocess
@@ -9,9 +9,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from facetensor import evaluation as ev
+from facetensor_lab import evaluation as ev
 from facetensor.data.ict import load_ict
-from facetensor.data.simulate import simulate
+from facetensor_lab.simulate import simulate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 EMOTIONS = ("HA", "SU")
@@ -207,7 +207,7 @@ def test_mode_grouping_tells_subject_modes_from_expression_modes():
 
 
 def test_eval_script_help_and_argument_errors():
-    env = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "addon"))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]))
     script = os.path.join(ROOT, "scripts", "eval.py")
     out = subprocess.run([sys.executable, script, "--help"], capture_output=True, text=True, env=env)
     assert out.returncode == 0

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "facetensor/core/errors.h"
+#include "facetensor/core/threads.h"
 
 namespace facetensor {
 
@@ -14,7 +15,7 @@ void check_rules(const CorrespondenceRules& o, const char* where) {
   if (!(o.reject_factor > 0)) throw InputError(w + ": reject_factor must be > 0 (or infinity)");
   if (!(o.reject_angle_degrees > 0)) throw InputError(w + ": the rejection angle must be > 0 degrees");
   if (o.neighbours < 1) throw InputError(w + ": neighbours must be >= 1");
-  if (o.threads < 1) throw InputError(w + ": threads must be >= 1");
+  resolve_threads(o.threads, where);
 }
 
 Eigen::Index select_inliers(const CorrespondenceRules& o, const Eigen::Ref<const Eigen::VectorXd>& distances,

@@ -51,7 +51,7 @@ SurfaceIndex build_surface_index(const Eigen::Ref<const RowMatrixXd>& V, const E
   s.vertices = V;
   s.triangles = T;
   const Eigen::Index n = V.rows(), m = T.rows();
-  s.tree = build_kd_tree(V);
+  s.tree = build_nearest_neighbours(V);
   s.vertex_triangle_offsets.assign(size_t(n) + 1, 0);
   for (Eigen::Index f = 0; f < m; ++f)
     for (int c = 0; c < 3; ++c) ++s.vertex_triangle_offsets[size_t(T(f, c)) + 1];

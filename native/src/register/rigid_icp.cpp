@@ -93,7 +93,7 @@ RigidIcp rigid_icp(const Eigen::Ref<const RowMatrixXd>& source, const Eigen::Ref
 
   const int unknowns = o.with_scale ? 7 : 6;
   const Eigen::Index n = source.rows();
-  const KdTree tree = build_kd_tree(target);
+  const NearestNeighbours tree = build_nearest_neighbours(target);
   const Eigen::RowVector3d centroid = source.colwise().mean();  // evaluated once, not per row
   const double radius = std::sqrt((source.rowwise() - centroid).rowwise().squaredNorm().mean());
   if (!(radius > 0)) throw InputError("rigid_icp: the source points all coincide");
@@ -163,15 +163,15 @@ RigidIcp rigid_icp(const Eigen::Ref<const RowMatrixXd>& source, const Eigen::Ref
   const RowMatrixXd P = apply(T, source);
   const Neighbours nn = nearest_neighbours(tree, P, 1, std::numeric_limits<double>::infinity(), o.threads);
   out.residuals = nn.squared_distances.col(0).cwiseSqrt();
-  out.inliers = select_pairs(nn, target_normals, source_normals, T, rules, pair, out.inlier);
+  out.n_inliers = select_pairs(nn, target_normals, source_normals, T, rules, pair, out.inlier_mask);
   double sum = 0;
   for (Eigen::Index i = 0; i < n; ++i)
-    if (out.inlier[size_t(i)]) {
+    if (out.inlier_mask[size_t(i)]) {
       const double r = (P.row(i) - target.row(nn.indices(i, 0))).dot(target_normals.row(nn.indices(i, 0)));
       sum += r * r;
     }
   out.transform = T;
-  out.transform.rms = out.inliers > 0 ? std::sqrt(sum / double(out.inliers)) : 0;
+  out.final_rms = out.n_inliers > 0 ? std::sqrt(sum / double(out.n_inliers)) : 0;
   return out;
 }
 

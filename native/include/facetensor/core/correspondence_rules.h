@@ -18,7 +18,7 @@ struct CorrespondenceRules {
   // Scan vertices whose triangles are searched: the nearest one is enough on scan-like meshes
   // (the same registration error to 0.02 mm, 20% faster than 3); more guard against slivers.
   int neighbours = 1;
-  int threads = 1;
+  int threads = 1;  // of the closest-point queries (0: all this process may use); batches run one registration per core
 };
 
 // Throws InputError for rules out of range (where names the caller).

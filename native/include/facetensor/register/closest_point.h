@@ -22,7 +22,7 @@ namespace facetensor {
 struct SurfaceIndex {
   RowMatrixXd vertices;
   TriangleIndices triangles;
-  KdTree tree;
+  NearestNeighbours tree;
   std::vector<int32_t> vertex_triangle_offsets;  // n + 1
   std::vector<int32_t> vertex_triangles;         // the triangles of vertex v: [offsets[v], offsets[v + 1])
   std::vector<bool> boundary;                    // n: on an edge used by one triangle
@@ -43,7 +43,7 @@ struct ClosestPoints {
 
 // queries: q x 3, finite. k >= 1 nearest vertices searched (3 is plenty for scans).
 ClosestPoints closest_points(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& queries, int k = 3,
-                             int threads = 2);
+                             int threads = 0);
 
 // Landmark pairs of a registration: L template vertex indices in [0, n) and L x 3 finite points on
 // the scan (L may be 0). Throws InputError naming where and the first bad landmark.

@@ -34,15 +34,17 @@ from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ..io.mesh import Mesh
+from facetensor import _native
+from facetensor.data.landmark_sets import NOSE_TIP
+from facetensor.io.mesh import Mesh
+from facetensor.units import check_units, to_mm
 
-NOSE_TIP = 4857  # ICT vertex of the pronasale (Multi-PIE 30), docs/landmarks.md
 EYE_LANDMARKS = ((36, 37, 38, 39, 40, 41), (42, 43, 44, 45, 46, 47))  # Multi-PIE 68, 0-based
 NOSTRIL_LANDMARKS = (32, 34)  # the two nostril points of the nose bottom (31-35)
 
 TRUTH_FORMAT = "facetensor-simulated-scan-truth"
 TRUTH_VERSION = 1
-SIMULATED_NOTE = ("SIMULATED scan: made by facetensor.preprocess.scan_simulator from a model face "
+SIMULATED_NOTE = ("SIMULATED scan: made by facetensor_lab.scan_simulator from a model face "
                   "(re-tessellated, posed, holed, cropped, spiked, noised); not a real scan.")
 
 # independent random streams, so that switching one corruption on or off does
@@ -199,13 +201,18 @@ class SimulatedScan:
         """(m,) bool: template vertices with a true position on the scan."""
         return np.isfinite(self.template_truth[:, 0])
 
+    @property
+    def pose(self) -> "_native.core.Similarity":
+        """Template frame -> scan frame."""
+        return _native.core.Similarity(self.rotation, self.translation, self.scale)
+
     def to_scan(self, points: np.ndarray) -> np.ndarray:
         """Template-frame points (k, 3) into the scan's frame."""
-        return self.scale * (np.asarray(points, np.float64) @ self.rotation.T) + self.translation
+        return self.pose.apply(points)
 
     def to_template(self, points: np.ndarray) -> np.ndarray:
         """Scan-frame points (k, 3) back into the template's frame."""
-        return ((np.asarray(points, np.float64) - self.translation) @ self.rotation) / self.scale
+        return self.pose.inverse().apply(points)
 
 
 # --- geometry helpers -----------------------------------------------------------------
@@ -220,20 +227,14 @@ def _vertex_normals(V: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 
 def _random_rotation(rng, max_deg: float) -> np.ndarray:
+    """About a uniform random axis, by a uniform angle in [-max_deg, max_deg]."""
     axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    angle = np.deg2rad(max_deg) * rng.uniform(-1.0, 1.0)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+    return _native.core.axis_angle_rotation(axis, max_deg * rng.uniform(-1.0, 1.0))
 
 
 def _uniform_rotation(rng) -> np.ndarray:
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    """Uniform over all rotations (a normalised Gaussian quaternion)."""
+    return _native.core.quaternion_rotation(rng.normal(size=4))
 
 
 def _subdivide(T: np.ndarray, n_template: int, level: int):
@@ -408,7 +409,7 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
     ``landmarks68`` (default the ICT's Multi-PIE 68) locate the eye and nostril holes;
     ``nose_tip`` centres the crop.  Same template, parameters and seed: same scan.
     """
-    from ..data.ict import LANDMARKS68
+    from facetensor.data.ict import LANDMARKS68
 
     if not isinstance(template, Mesh):
         raise ValueError(f"template must be a facetensor Mesh, not {type(template).__name__}")
@@ -537,13 +538,13 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
     Rm = _random_rotation(pr, params.max_rotation_deg)
     t = pr.uniform(-params.max_translation, params.max_translation, 3)
     s = float(pr.uniform(*params.scale_range))
-    pose = lambda Y: s * (Y @ Rm.T) + t  # noqa: E731
+    pose = _native.core.Similarity(Rm, t, s)
     X = X[kept]
     src_tri, src_bary = src_tri[kept], src_bary[kept]
-    clean = pose(X)
-    truth_scan = pose(truth_t)  # NaN stays NaN
+    clean = pose.apply(X)
+    truth_scan = pose.apply(truth_t)  # NaN stays NaN
     Nt = _vertex_normals(V, T)
-    normals = np.einsum("kc,kcd->kd", src_bary, Nt[T[src_tri]]) @ Rm.T
+    normals = _native.core.Similarity(Rm).apply(np.einsum("kc,kcd->kd", src_bary, Nt[T[src_tri]]))
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
 
     # 5. spikes and noise
@@ -575,9 +576,6 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
 
 # --- measurement ------------------------------------------------------------------------
 
-_MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
-
-
 def correspondence_error_mm(predicted: np.ndarray, scan: SimulatedScan, units: str = "cm"):
     """Per-vertex correspondence error in mm over the template vertices that have truth.
 
@@ -585,24 +583,14 @@ def correspondence_error_mm(predicted: np.ndarray, scan: SimulatedScan, units: s
     frame; ``units``: the scan frame's length unit ("cm" as simulated, or "mm", "m").
     Returns (errors (k,) in mm, the template vertex indices (k,) they belong to).
     """
-    if units not in _MM_PER:
-        raise ValueError(f"units={units!r}: use one of {sorted(_MM_PER)}")
+    check_units(units)
     predicted = np.asarray(predicted, np.float64)
     m = scan.template_truth.shape[0]
     if predicted.shape != (m, 3):
         raise ValueError(f"predicted has shape {predicted.shape}; the template needs ({m}, 3)")
     idx = np.flatnonzero(scan.has_truth)
-    err = np.linalg.norm(predicted[idx] - scan.template_truth[idx], axis=1) * _MM_PER[units]
+    err = to_mm(np.linalg.norm(predicted[idx] - scan.template_truth[idx], axis=1), units)
     return err, idx
-
-
-def error_summary(errors_mm: np.ndarray) -> Dict[str, float]:
-    """Mean, median, 95th percentile and max of per-vertex errors (mm)."""
-    e = np.asarray(errors_mm, np.float64)
-    if e.size == 0:
-        raise ValueError("no errors to summarise (no template vertex has truth)")
-    return {"mean": float(e.mean()), "median": float(np.median(e)),
-            "p95": float(np.percentile(e, 95)), "max": float(e.max()), "n": int(e.size)}
 
 
 # --- files --------------------------------------------------------------------------------
@@ -614,7 +602,7 @@ def _params_json(params: ScanParams) -> str:
 def write_scan(scan: SimulatedScan, mesh_path: Union[str, os.PathLike],
                truth_path: Optional[Union[str, os.PathLike]] = None) -> None:
     """Write the scan mesh (.ply or .obj, by its ending) and, if asked, its truth (.npz)."""
-    from ..io.mesh import write_mesh
+    from facetensor.io.mesh import write_mesh
     write_mesh(mesh_path, scan.mesh)
     if truth_path is not None:
         write_truth(scan, truth_path)
