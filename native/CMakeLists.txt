@@ -9,6 +9,8 @@ add_library(facetensor_core STATIC
   src/core/similarity.cpp
   src/core/rotation.cpp
   src/core/threads.cpp
+  src/core/triangle_mesh.cpp
+  src/core/correspondence_rules.cpp
   src/model/pca.cpp
   src/model/mlda.cpp
   src/model/discriminant_directions.cpp

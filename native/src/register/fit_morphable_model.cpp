@@ -6,8 +6,7 @@
 #include <string>
 
 #include "facetensor/core/checks.h"
-#include "facetensor/preprocess/clean_mesh.h"  // validate_triangle_mesh
-#include "facetensor/register/rigid_icp.h"     // vertex_normals
+#include "facetensor/core/triangle_mesh.h"
 
 namespace facetensor {
 
