@@ -19,7 +19,7 @@
 
 #include "facetensor/core/errors.h"
 #include "facetensor/core/types.h"
-#include "facetensor/register/rigid_icp.h"  // TriangleIndices
+#include "facetensor/core/triangle_mesh.h"
 
 namespace facetensor::python {
 
