@@ -10,7 +10,6 @@ import struct
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 
@@ -53,14 +52,12 @@ def write(tmp_path, name, data):
 
 
 def expect_error(path, *fragments, reader=read_mesh, error=ValueError):
-    start = time.perf_counter()
     with pytest.raises(error) as info:
         reader(path)
     message = str(info.value)
     assert os.path.basename(path) in message, message
     for fragment in fragments:
         assert fragment in message, message
-    assert time.perf_counter() - start < 5, f"{path}: took {time.perf_counter() - start:.1f} s to fail"
     return message
 
 

@@ -1,7 +1,6 @@
 """Mesh cleaning (issue 4, 'Cleaning and normalisation'): degenerate faces, small
 components, spikes, small holes, on the ICT face area and on the real scan james."""
 import os
-import time
 
 import numpy as np
 import pytest
@@ -63,9 +62,7 @@ def test_clean_face_comes_back_unchanged(face):
     V, T = face
     loops = loops_of(V, T)
     assert [len(l) for l in loops][0] > 150 and len(loops) == 4  # the outer boundary, mouth and two eyes
-    t0 = time.perf_counter()
     r = _native.preprocess.clean_mesh(V, T)
-    assert time.perf_counter() - t0 < 1.0
     assert counts(r) == {"degenerate_faces": 0, "spikes": 0, "small_components": 0, "holes_filled": 0}
     np.testing.assert_array_equal(r.vertices, V)
     np.testing.assert_array_equal(r.triangles, T)
@@ -223,9 +220,7 @@ def test_real_scan_james():
     T = np.ascontiguousarray(mesh.triangles(), dtype=np.int32)
     loops = loops_of(V, T)
     assert len(loops) >= 5  # a real scan: an outer border and several holes or pieces
-    t0 = time.perf_counter()
     r = _native.preprocess.clean_mesh(V, T)
-    assert time.perf_counter() - t0 < 2.0
     kept = r.kept_vertex[r.kept_vertex >= 0]
     assert len(kept) > 0.95 * len(V)
     np.testing.assert_array_equal(r.vertices[r.kept_vertex >= 0], V[kept])

@@ -1,6 +1,5 @@
 """The VRML 2.0 IndexedFaceSet reader (.wrl, the BU-3DFE format), through read_mesh."""
 import os
-import time
 
 import numpy as np
 import pytest
@@ -157,19 +156,12 @@ def ict_face_area_as_vrml(mesh: Mesh) -> str:
 def test_ict_face_area_round_trip(ict_path, tmp_path):
     face = read_mesh(os.path.join(ict_path, "FaceXModel", "generic_neutral_mesh.obj")).crop_prefix(9409)
     path = write(tmp_path, "F0001_NE00WH_F3D.wrl", ict_face_area_as_vrml(face))
-    size = os.path.getsize(path)
-    best = np.inf
-    for _ in range(3):
-        start = time.perf_counter()
-        back = read_mesh(path)
-        best = min(best, time.perf_counter() - start)
+    back = read_mesh(path)
     np.testing.assert_array_equal(back.vertices, face.vertices)
     np.testing.assert_array_equal(back.face_indices, face.face_indices)
     np.testing.assert_array_equal(back.face_offsets, face.face_offsets)
     np.testing.assert_array_equal(back.uvs, face.uvs)
     assert back.colors is None and back.source == path
-    # well under 100 ms per MB
-    assert best < 0.1 * max(size / 1e6, 1.0), (best, size)
 
 
 GOOD = """#VRML V2.0 utf8

@@ -97,7 +97,7 @@ class ShapeModel:
         b = np.clip(b, -self.limits[:b.size], self.limits[:b.size])
         return self.mean + np.tensordot(b, self.modes[:b.size], axes=1)
 
-    def mode_walk(self, mode: int, sds=(-3, -1.5, 0, 1.5, 3)) -> np.ndarray:
+    def mode_walk(self, mode: int, sds=(-LIMIT_SD, -LIMIT_SD / 2, 0, LIMIT_SD / 2, LIMIT_SD)) -> np.ndarray:
         """(len(sds), n, 3): the mean moved along one mode by the given multiples of sqrt(lambda)."""
         if not 0 <= mode < self.modes.shape[0]:
             raise ValueError(f"mode {mode} is outside the model's {self.modes.shape[0]} modes")
