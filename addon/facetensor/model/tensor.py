@@ -353,7 +353,8 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
                neutral: str = NEUTRAL, ranks: Sequence[int] = (-1, -1, -1), energy: float = 1.0,
                points_energy: float = 0.99999, pairs: str | Iterable = "all",
                drop_incomplete: bool = False, class_names: Optional[dict] = None,
-               units: str = "cm", source: str = "", pca: Optional[PCA] = None) -> TensorModel:
+               units: str = "cm", source: str = "", pca: Optional[PCA] = None,
+               mirror=None) -> TensorModel:
     """Fit the tensor model to faces in correspondence.
 
     faces (N, n, 3); per face its subject, expression code and level (0 for
@@ -366,11 +367,21 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     codes to the names the model uses (e.g. facs.EXPRESSIONS). ``pca``:
     ``asm.fit_pca(faces, component_energy=points_energy)`` of these same faces, to
     reuse (e.g. with ``fit_discriminant``); every face must then be a cell of the tensor.
+    ``mirror``: a ``facetensor.data.mirror.MirrorMap`` of the faces' template: every subject's
+    mirror image joins the training set as another subject, so each pairwise direction is
+    left-right symmetric (a discriminant direction otherwise turns the sample's small average
+    lean to one side into a one-sided control; docs/evaluation.md, "Symmetry of controls").
     """
     faces = faces_array(faces)
     N = faces.shape[0]
     subjects, expressions = labels_array(subjects, N, "subjects"), labels_array(expressions, N, "expressions")
     levels = labels_array(levels, N, "levels").astype(np.int64)
+    if mirror is not None:
+        if pca is not None:
+            raise ValueError("fit_tensor: a shared pca cannot be used with mirror (the mirror images join the faces)")
+        from ..data.mirror import with_mirror_images
+        faces, subjects, expressions, levels = with_mirror_images(faces, subjects, mirror, expressions, levels)
+        N = faces.shape[0]
     present = list(dict.fromkeys(expressions))
     if neutral not in present:
         raise ValueError(f"no {neutral!r} (neutral) faces: the tensor model needs each subject's neutral")
