@@ -11,6 +11,10 @@ each intensity. Writes under ``--out``:
                           method x expression x level, plus an overall row per method
     errors.png            mean error against level, one panel per expression
     asm_modes.csv         how much of each leading ASM mode the expression explains
+    real.md, real.csv     the real face-poses person: every method predicting their expressions
+                          from their registered neutral, and their expressions against the
+                          simulated level 4 (skipped, with a message, without the data; --no-real)
+    controls_symmetry.md  each control's mirror asymmetry (--no-symmetry)
     fig4_smile_33_vs_43.png, fig5_caricature.png, fig6_asm_modes.png,
     fig8_neutral_anger.png, fig9_surprise_sadness.png
                           Blender renders (full heads) like the paper's figures 4-9
@@ -58,6 +62,11 @@ def parse(argv=None):
     ap.add_argument("--no-plot", action="store_true", help="skip errors.png (needs matplotlib)")
     ap.add_argument("--no-render", action="store_true", help="skip the Blender renders")
     ap.add_argument("--blender", default=os.environ.get("BLENDER", "blender"), help="Blender binary (default $BLENDER or blender)")
+    ap.add_argument("--data", default=None,
+                    help="shared data folder with expressions/face-poses (default: $FACETENSOR_DATA, "
+                         "else ../shared/data beside the checkout)")
+    ap.add_argument("--no-real", action="store_true", help="skip the real-face section (face-poses)")
+    ap.add_argument("--no-symmetry", action="store_true", help="skip the controls' mirror asymmetry table")
     ap.add_argument("--samples", type=int, default=24, help="Cycles samples per tile (default 24)")
     ap.add_argument("--size", type=int, default=360, help="tile height in pixels (default 360)")
     args = ap.parse_args(argv)
@@ -113,6 +122,89 @@ def write_tables(result, args):
                 "(or pass --no-plot)")
             raise SystemExit(1)
     return written
+
+
+def real_stage(ict, data, result, args, timings):
+    """The face-poses person (real): every method, trained on the simulated training subjects,
+    predicts their expressions from their registered neutral; and their expressions' size,
+    symmetry and spread beside the simulated set's level 4. None when the data are absent."""
+    from facetensor.data.mirror import ict_mirror_map
+    from facetensor_lab import face_poses as fp, realism
+
+    folder = fp.find_face_poses(args.data)
+    if folder is None:
+        where = args.data or f"${fp.DATA_ENV} or {fp.data_root()}"
+        say(f"real-face section skipped: no expressions/face-poses/{fp.NPZ} under {where} "
+            "(set FACETENSOR_DATA or pass --data)")
+        return []
+    t0 = time.perf_counter()
+    poses = fp.register_face_poses(ict, folder, cache=os.path.join(ROOT, "out", "face-poses", "registered.npz"),
+                                   progress=say)
+    timings["face-poses registration (or cache)"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    methods = args.methods if args.methods is None or "no-change" in args.methods else ["no-change", *args.methods]
+    real = ev.evaluate_real(data, result.train_subjects, poses, methods=methods, progress=say)
+    timings["real face: fit + predict"] = time.perf_counter() - t0
+    mirror = ict_mirror_map(ict)
+    labels = realism.region_labels(ict.neutral.vertices[:poses.faces.shape[1]])
+    real_stats = [realism.expression_stats(n, poses.expression(n) - poses.neutral, poses.covered, mirror, labels)
+                  for n in poses.expressions]
+    sim_stats = []
+    for code in result.emotions:
+        per = [realism.expression_stats(code, data.vertices[data.select(code, level=4, subjects=s)[0]].astype(np.float64)
+                                        - data.vertices[data.select(facs.NEUTRAL, subjects=s)[0]], poses.covered,
+                                        mirror, labels) for s in result.train_subjects]
+        avg = lambda a: float(np.mean([getattr(p, a) for p in per]))
+        sim_stats.append(realism.ExpressionStats(
+            f"simulated {facs.expression_name(code)} level 4", avg("mean_mm"), avg("p95_mm"), avg("asymmetry_mm"),
+            {r: float(np.mean([p.share[r] for p in per])) for r in realism.REGIONS}))
+    cite = ("Real data: face-poses (Sumner & Popović, *Deformation Transfer for Triangle Meshes*, ACM TOG 23(3), "
+            "2004; scans by Vlasic, Brand, Pfister & Popović, *Multilinear Models for Facial Synthesis*, "
+            "SIGGRAPH 2004 sketch), one person, registered once onto the ICT face area and carried through "
+            f"the poses by the set's own correspondence (facetensor_lab.face_poses); {real.n_covered} template "
+            f"vertices lie on the real mask and are measured; registration scale {real.scale:.3f}.")
+    text = ["# Real face: the face-poses person", "", cite, "",
+            f"## Predicting the real expressions from the real neutral (mean / p95 mm, level {real.level})", "",
+            "Trained on the simulated training subjects. Bold: better than the unchanged neutral.", "",
+            ev.real_markdown(real, poses), "",
+            "## The real expressions against the simulated set's level 4", "",
+            "Displacement from the neutral over the covered vertices (mm), mirror asymmetry "
+            "(mean |d - mirror(d)|; 0 symmetric, 2x the mean for a one-sided motion) and the share of the "
+            "motion per region (%).", "",
+            *realism.table_header(), *[r.row() for r in real_stats], *[r.row() for r in sim_stats], ""]
+    path = os.path.join(args.out, "real.md")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("\n".join(text))
+    csv_path = os.path.join(args.out, "real.csv")
+    with open(csv_path, "w", encoding="utf-8") as fh:
+        fh.write("method,expression,emotion,mean_mm,p95_mm,no_change_mean_mm,no_change_p95_mm\n")
+        for r in real.rows:
+            fh.write(f"{r.method},{r.expression},{r.emotion},{r.mean_mm:.4f},{r.p95_mm:.4f},"
+                     f"{r.no_change_mean_mm:.4f},{r.no_change_p95_mm:.4f}\n")
+    say("real face (face-poses), mean / p95 mm:")
+    print(ev.real_markdown(real, poses), flush=True)
+    return [path, csv_path]
+
+
+def symmetry_stage(ict, data, result, args, timings, n_subjects=30):
+    """Each control's mirror asymmetry at t = 1, on the first ``n_subjects`` training subjects."""
+    from facetensor.data.mirror import ict_mirror_map
+
+    t0 = time.perf_counter()
+    train = result.train_subjects[:n_subjects]
+    rows = ev.control_symmetry(data, train, ict_mirror_map(ict), emotions=result.emotions)
+    timings["controls' symmetry"] = time.perf_counter() - t0
+    lines = [f"# Mirror asymmetry of the controls ({len(train)} simulated training subjects, face area)", "",
+             "| control (t = 1) | mirror asymmetry (mm) | mean displacement (mm) | asymmetry / displacement |",
+             "|---|---|---|---|"]
+    lines += [f"| {r.control} | {r.asymmetry_mm:.3f} | {r.mean_mm:.3f} | {r.asymmetry_mm / r.mean_mm:.2f} |"
+              for r in rows]
+    path = os.path.join(args.out, "controls_symmetry.md")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("\n".join(lines) + "\n")
+    say("mirror asymmetry of the controls:")
+    print("\n".join(lines[2:]), flush=True)
+    return [path]
 
 
 def asm_stage(full, train, args):
@@ -291,6 +383,10 @@ def main(argv=None):
     say("the paper's landmark remarks, happiness level 4:")
     print("\n".join(lines), flush=True)
     written.append(findings_path)
+    if not args.no_real:
+        written += real_stage(ict, data, result, args, timings)
+    if not args.no_symmetry:
+        written += symmetry_stage(ict, data, result, args, timings)
     del data
 
     if not args.no_render:

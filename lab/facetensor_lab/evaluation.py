@@ -682,3 +682,171 @@ def mode_grouping(shape_model, data, n_modes: int = 3) -> list:
     cell = np.char.add(np.char.add(f.expression.astype(str), "_"), f.level.astype(str))
     return [ModeGrouping(i, float(shape_model.explained[i]), eta2(cell, b[:, i]), eta2(f.subject, b[:, i]))
             for i in range(k)]
+
+
+# --- real faces: the face-poses person (facetensor_lab.face_poses) ----------------------
+#
+# Every method, trained on the simulated set, predicts the real person's expressions
+# from their registered neutral. The nine real expressions are mapped onto BU-3DFE's
+# emotions by face_poses.EMOTION_OF and predicted at the highest level (the real poses
+# have no levels; they are the person's full expressions). Errors are over the template
+# vertices the real mask covers.
+
+@dataclass(frozen=True)
+class RealRow:
+    method: str
+    expression: str     # the real pose's name, or an emotion's name for a pooled row
+    emotion: str        # the BU-3DFE code it is predicted as
+    mean_mm: float
+    p95_mm: float
+    no_change_mean_mm: float   # the unchanged neutral's error on the same pose(s): the expression's size
+    no_change_p95_mm: float
+
+
+@dataclass
+class RealEvaluation:
+    rows: list          # RealRow per method x pose, then per method x emotion (pooled)
+    methods: list       # Method objects, in order
+    level: int
+    n_covered: int
+    scale: float
+    train_subjects: tuple
+    failed: dict = field(default_factory=dict)   # method name -> why it could not predict the real face
+
+    def row(self, method: str, expression: str) -> RealRow:
+        for r in self.rows:
+            if r.method == method and r.expression == expression:
+                return r
+        raise KeyError((method, expression))
+
+
+def pooled_label(code: str) -> str:
+    """The row that pools every real pose mapped onto emotion ``code``."""
+    return f"all {facs.expression_name(code)} poses"
+
+
+def evaluate_real(data, train_subjects, poses, methods=None, level: Optional[int] = None,
+                  units: str = "cm", progress=None) -> RealEvaluation:
+    """Train each method on ``train_subjects`` of the simulated ``data`` (a FaceSet of the
+    ICT face area) and predict each of ``poses``' (a ``face_poses.FacePoses``) mapped
+    expressions from its neutral, at ``level`` (default the highest in the data)."""
+    from .face_poses import EMOTION_OF
+
+    f = LabelledFaces.of(data)
+    if f.vertices.shape[1] != poses.faces.shape[1]:
+        raise ValueError(f"the simulated faces have {f.vertices.shape[1]} vertices, the real ones "
+                         f"{poses.faces.shape[1]}: simulate the face area")
+    mapped = [(n, EMOTION_OF[n]) for n in poses.expressions if n in EMOTION_OF]
+    emotions = tuple(c for c in facs.EMOTIONS if c in {c for _, c in mapped})
+    levels = tuple(sorted(set(f.level[np.isin(f.expression, emotions)].tolist())))
+    level = max(levels) if level is None else int(level)
+    names = list(METHODS) if methods is None else list(methods)
+    chosen = [METHODS[n] for n in names if METHODS[n].implemented]
+    training = Training(f, tuple(str(s) for s in train_subjects), emotions, levels, units)
+    keep = poses.covered
+    neutral = poses.neutral[None].astype(np.float64)
+    truth = {n: poses.expression(n)[None].astype(np.float64) for n, _ in mapped}
+
+    def stats(pred_by_pose, pose_names):
+        err = np.concatenate([vertex_errors_mm(pred_by_pose[n], truth[n], units)[:, keep] for n in pose_names])
+        return ErrorStats.of(err)
+
+    reference = {n: neutral for n, _ in mapped}
+    result = RealEvaluation([], chosen, level, int(keep.sum()), float(poses.scale), training.subjects)
+    for m in chosen:
+        if progress:
+            progress(f"real face: fitting {m.label}")
+        predict = m.fit(training)
+        try:
+            pred = {n: np.asarray(predict(neutral, code, level), np.float64) for n, code in mapped}
+        except ValueError as e:  # e.g. a spline through template points the registration put together
+            result.failed[m.name] = str(e)
+            continue
+        groups = [([n], n, c) for n, c in mapped] + [([n for n, c2 in mapped if c2 == c], pooled_label(c), c)
+                                                    for c in emotions]
+        for pose_names, label, code in groups:
+            s, s0 = stats(pred, pose_names), stats(reference, pose_names)
+            result.rows.append(RealRow(m.name, label, code, s.mean_mm, s.p95_mm, s0.mean_mm, s0.p95_mm))
+    return result
+
+
+def real_markdown(result: RealEvaluation, poses) -> str:
+    """Per pose and per emotion: each method's mean / p95 error beside the unchanged neutral's,
+    and a plain statement of which methods do not beat the mean displacement."""
+    from .face_poses import EMOTION_OF
+    shown = [m for m in result.methods if m.name != "no-change" and m.name not in result.failed]
+    head = "| pose (as emotion) | neutral unchanged | " + " | ".join(m.label for m in shown) + " |"
+    lines = [head, "|---|---|" + "---|" * len(shown)]
+    labels = [n for n in poses.expressions if n in EMOTION_OF] + \
+        [pooled_label(c) for c in facs.EMOTIONS if c in set(EMOTION_OF.values())]
+    for label in labels:
+        r0 = result.row(shown[0].name, label)
+        cells = []
+        for m in shown:
+            r = result.row(m.name, label)
+            bold = "**" if r.mean_mm < r0.no_change_mean_mm else ""
+            cells.append(f"{bold}{r.mean_mm:.2f}{bold} / {r.p95_mm:.2f}")
+        what = f"{label} ({facs.expression_name(r0.emotion)})" if label in EMOTION_OF else label
+        lines.append(f"| {what} | {r0.no_change_mean_mm:.2f} / {r0.no_change_p95_mm:.2f} | " + " | ".join(cells) + " |")
+    verdicts = []
+    if "mean-displacement" in {m.name for m in result.methods}:
+        for m in shown:
+            if m.name == "mean-displacement":
+                continue
+            beats = [label for label in labels
+                     if result.row(m.name, label).mean_mm < result.row("mean-displacement", label).mean_mm]
+            poses_beaten = [b for b in beats if b in EMOTION_OF]
+            n_poses = sum(1 for l in labels if l in EMOTION_OF)
+            if not poses_beaten:
+                verdicts.append(f"- {m.label} does **not** beat the mean displacement on any real pose.")
+            else:
+                verdicts.append(f"- {m.label} beats the mean displacement on {len(poses_beaten)} of {n_poses} "
+                                f"poses ({', '.join(poses_beaten)}).")
+    verdicts += [f"- {METHODS[name].label} could not predict the real face: {why}"
+                 for name, why in result.failed.items()]
+    return "\n".join(lines + [""] + verdicts)
+
+
+# --- symmetry of controls ----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ControlSymmetry:
+    control: str
+    asymmetry_mm: float   # mean |d - mirror(d)| of the control's displacement at t = 1
+    mean_mm: float        # its mean displacement
+
+
+def control_symmetry(data, train_subjects, mirror, emotions=facs.EMOTIONS, units: str = "cm") -> list:
+    """Each control's mirror asymmetry against its size at t = 1: the mean displacement at
+    level 4, the two-class direction (neutral vs the emotion, all levels) and the tensor's
+    neutral -> emotion direction, fitted plainly and with the mirror images
+    (``fit_tensor(mirror=...)``)."""
+    from facetensor.data.mirror import mirror_asymmetry
+    from facetensor.model.tensor import fit_tensor
+    from facetensor.model.two_class import fit_two_class
+
+    f = LabelledFaces.of(data)
+    keep = np.isin(f.subject, list(train_subjects)) & (np.isin(f.expression, [facs.NEUTRAL, *emotions]))
+    V, S, E, L = f.vertices[keep], f.subject[keep], f.expression[keep], f.level[keep]
+    mm = MM_PER[units]
+
+    def sym(name, d):
+        d = np.asarray(d, np.float64)
+        return ControlSymmetry(name, float(mirror_asymmetry(d, mirror)) * mm,
+                               float(np.linalg.norm(d, axis=1).mean()) * mm)
+
+    fit = dict(class_names=facs.EXPRESSIONS, pairs=[(facs.NEUTRAL, e) for e in emotions], units=units)
+    plain, mirrored = fit_tensor(V, S, E, L, **fit), fit_tensor(V, S, E, L, mirror=mirror, **fit)
+    out = []
+    ne = V[E == facs.NEUTRAL].astype(np.float64)
+    for e in emotions:
+        name = facs.expression_name(e)
+        top = max(L[E == e])
+        out.append(sym(f"{name}: mean displacement, level {top}",
+                       (V[(E == e) & (L == top)].astype(np.float64) - ne).mean(0)))
+        idx = np.flatnonzero((E == facs.NEUTRAL) | (E == e))
+        tc = fit_two_class(V[idx], np.where(E[idx] == e, name, "neutral"), ("neutral", name), units=units)
+        out.append(sym(f"{name}: two-class", tc.delta))
+        out.append(sym(f"{name}: tensor", plain.pair("neutral", name).delta))
+        out.append(sym(f"{name}: tensor with mirror images", mirrored.pair("neutral", name).delta))
+    return out

@@ -43,7 +43,7 @@ from facetensor.data.face_set import (MANIFEST, PARAMS_JSON, WEIGHTS_NPZ, FaceSe
 from facetensor.data.ict import ICTModel, REGIONS, load_ict
 
 FORMAT_NAME = "facetensor-simulated-bu3dfe"
-FORMAT_VERSION = 2  # 2: manifest.csv in the data-set schema (file, subject, expression, level, units)
+FORMAT_VERSION = 3  # 2: manifest.csv in the data-set schema; 3: expressions calibrated on a real person
 
 SIMULATED_NOTE = (
     "SIMULATED data: every face is a linear combination of the ICT Face Model Light's "
@@ -55,14 +55,31 @@ SIMULATED_NOTE = (
 STYLE_MODES = 10  # K: the first identity weights the style depends on
 TAU_GAIN = 0.30  # sd of the identity-explained part of log AU gain
 SIGMA_GAIN = 0.10  # sd of the idiosyncratic part of log AU gain
-TAU_ASYM = 0.15  # sd of the identity-explained part of AU asymmetry
-SIGMA_ASYM = 0.05  # sd of the idiosyncratic part of AU asymmetry
-ASYM_MAX = 0.5  # asymmetry clipped to [-ASYM_MAX, ASYM_MAX]
+TAU_ASYM = 0.30  # sd of the identity-explained part of AU asymmetry
+SIGMA_ASYM = 0.15  # sd of the idiosyncratic part of AU asymmetry
+ASYM_MAX = 0.7  # asymmetry clipped to [-ASYM_MAX, ASYM_MAX]
 SIGMA_EMOTION = 0.10  # sd of the per-(subject, emotion, AU) log-weight noise
 SIGMA_RAMP = 0.25  # sd of the log of the subject's intensity-ramp exponent
 N_LEVELS = 4  # level l gives the fraction (l / 4) ** gamma of the apex weights
 
-AUS = facs.EMOTION_AUS  # the AUs the style is drawn for (fixed, whatever is simulated)
+# The apex AU weights the simulator composes, per emotion: the FACS prototypes of
+# facs.EMOTION_PROTOTYPES, strengthened and with co-activations (chin raiser, jaw drop, nose
+# wrinkler, upper-lip raiser, lid tightener, lowered lids) so that level 4 moves the face about as
+# much, and over the same regions, as one real person's expressions do (face-poses, Sumner &
+# Popovic 2004 / Vlasic et al. 2004; docs/simulated-dataset.md, "Checked against a real face").
+# The co-activations are our choice, calibrated on that one person: an assumption, not FACS.
+SIMULATION_PROTOTYPES = {
+    "AN": (("AU4", 1.00), ("AU5", 0.40), ("AU7", 0.80), ("AU9", 0.40), ("AU10", 0.30), ("AU17", 0.60),
+           ("AU24", 0.60)),
+    "DI": (("AU9", 1.00), ("AU10", 0.50), ("AU15", 0.60), ("AU16", 0.50), ("AU17", 0.40)),
+    "FE": (("AU1", 0.80), ("AU2", 0.60), ("AU4", 0.55), ("AU5", 0.80), ("AU7", 0.40), ("AU20", 0.80),
+           ("AU26", 0.80)),
+    "HA": (("AU6", 0.90), ("AU7", 0.40), ("AU10", 0.25), ("AU12", 1.00), ("AU26", 0.60)),
+    "SA": (("AU1", 1.00), ("AU4", 0.90), ("AU15", 1.00), ("AU17", 0.80), ("AU26", 0.40), ("AU45", 0.50)),
+    "SU": (("AU1", 1.00), ("AU2", 1.00), ("AU5", 0.60), ("AU26", 1.00), ("AU27", 0.30)),
+}
+# the AUs the style is drawn for (fixed, whatever is simulated), in FACS order
+AUS = tuple(sorted({a for p in SIMULATION_PROTOTYPES.values() for a, _ in p}, key=lambda a: int(a[2:])))
 CHUNK = 256  # faces composed per matrix product
 
 
@@ -104,6 +121,15 @@ def _au_weights(proto, log_gain, asym, emotion_noise, gamma, e: int, level: int)
     ramp = (level / N_LEVELS) ** gamma
     lr = np.stack([apex * (1.0 + asym), apex * (1.0 - asym)], axis=1) * ramp
     return np.clip(lr, 0.0, 1.0)
+
+
+def prototype_matrix() -> np.ndarray:
+    """(6, len(AUS)) the simulator's apex AU weights (``SIMULATION_PROTOTYPES``), 0 where unused."""
+    P = np.zeros((len(facs.EMOTIONS), len(AUS)))
+    for i, e in enumerate(facs.EMOTIONS):
+        for au, w in SIMULATION_PROTOTYPES[e]:
+            P[i, AUS.index(au)] = w
+    return P
 
 
 def subject_id(k: int) -> str:
@@ -156,7 +182,7 @@ def _simulate(ict: ICTModel, ks: Iterable[int], seed: int, expressions, levels, 
     n = ict.n_vertices if crop is None else REGIONS[crop]
     mesh = ict.neutral if crop is None else ict.neutral.crop_prefix(n)
     maps = _style_maps(seed)
-    proto = facs.prototype_matrix(facs.EMOTIONS, AUS)
+    proto = prototype_matrix()
     ML, MR = facs.side_matrices(AUS, ict.expression_names)
     emotion_row = {e: i for i, e in enumerate(facs.EMOTIONS)}
 
@@ -195,7 +221,7 @@ def _simulate(ict: ICTModel, ks: Iterable[int], seed: int, expressions, levels, 
             "TAU_ASYM": TAU_ASYM, "SIGMA_ASYM": SIGMA_ASYM, "ASYM_MAX": ASYM_MAX,
             "SIGMA_EMOTION": SIGMA_EMOTION, "SIGMA_RAMP": SIGMA_RAMP, "N_LEVELS": N_LEVELS,
             "AU26_JAW_GAIN": facs.AU26_JAW_GAIN,
-            "prototypes": {e: dict(facs.EMOTION_PROTOTYPES[e]) for e in facs.EMOTIONS},
+            "prototypes": {e: dict(SIMULATION_PROTOTYPES[e]) for e in facs.EMOTIONS},
         },
     }
     return FaceSet(

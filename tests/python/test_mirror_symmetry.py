@@ -66,7 +66,7 @@ def test_tensor_happiness_is_symmetric_with_mirror_images(ict, mirror):
         d = model.delta.astype(np.float64)
         asymmetry, size = mirror_asymmetry(d, mirror), np.linalg.norm(d, axis=1).mean()
         if lopsided:
-            assert asymmetry > 0.5 * size  # the cause, reproduced
+            assert asymmetry > 0.2 * size  # the cause, reproduced: a visibly one-sided smile
         else:
             assert asymmetry < 0.05 * size
             assert size > 0.05  # cm: still a smile (about 1.5 mm mean)

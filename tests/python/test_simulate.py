@@ -184,9 +184,13 @@ def test_emotions_use_their_shapes(small, model):
     names = np.array(ss.shape_names)
     ha = ss.shape_weights[ss.select(expression="HA", level=4)]
     assert (ha[:, names == "mouthSmile_L"] > 0.2).all()
-    assert not ha[:, names == "jawOpen"].any()
+    # happiness opens the jaw a little (the simulator's AU26 co-activation, as grins and laughs do),
+    # far less than surprise does, and never stretches the lips
+    assert (ha[:, names == "jawOpen"] > 0).all()
+    assert not ha[:, names == "mouthStretch_L"].any()
     su = ss.shape_weights[ss.select(expression="SU", level=4)]
     assert (su[:, names == "jawOpen"] > 0).all() and (su[:, names == "browInnerUp_R"] > 0.2).all()
+    assert su[:, names == "jawOpen"].mean() > 2 * ha[:, names == "jawOpen"].mean()
 
 
 def test_asymmetry_present(small):
