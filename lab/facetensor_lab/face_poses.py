@@ -74,8 +74,7 @@ class FacePoses:
     names : (10,) 'reference' then the nine expressions; faces : (10, n, 3), the
     bound template vertices on each pose, each expression rigidly aligned to the
     reference; covered : (n,) bool, the template vertices on the real mask;
-    scale : the neutral registration's scale; report : its report (surface
-    distance, pose)."""
+    scale : the neutral registration's scale; source : the folder read."""
     names: tuple
     faces: np.ndarray
     covered: np.ndarray
@@ -100,8 +99,7 @@ def _sha(path: Path) -> str:
 
 def stable_vertices(ict, covered: np.ndarray, fraction: float = STABLE_FRACTION) -> np.ndarray:
     """The covered face-area vertices that the ICT's expression shapes move least
-    (largest displacement over all its shapes): the nose bridge, the upper forehead
-    and the temples. The poses are aligned on them."""
+    (largest displacement over all its shapes): where the alignment of a pose starts."""
     n = covered.shape[0]
     motion = np.linalg.norm(ict.expression_deltas[:, :n], axis=2).max(axis=0)
     idx = np.flatnonzero(covered)
@@ -109,25 +107,16 @@ def stable_vertices(ict, covered: np.ndarray, fraction: float = STABLE_FRACTION)
     return np.sort(keep)
 
 
-def _rigid(src: np.ndarray, dst: np.ndarray):
-    """Least-squares rotation and translation taking src onto dst (no scale)."""
-    cs, cd = src.mean(0), dst.mean(0)
-    U, _, Vt = np.linalg.svd((src - cs).T @ (dst - cd))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    R = (U @ D @ Vt).T
-    return R, cd - R @ cs
-
-
 def align_rigidly(face: np.ndarray, neutral: np.ndarray, covered: np.ndarray, start: np.ndarray,
                   keep: float = ALIGN_KEEP, rounds: int = ALIGN_ROUNDS) -> np.ndarray:
     """``face`` moved rigidly onto ``neutral``: first on the ``start`` vertices, then
     ``rounds`` times on the ``keep`` fraction of covered vertices that moved least
     (a trimmed fit: the skin this expression left in place, wherever it is)."""
+    from facetensor import _native
     idx = np.flatnonzero(covered)
     sel = start
     for _ in range(rounds + 1):
-        R, t = _rigid(face[sel], neutral[sel])
-        face = face @ R.T + t
+        face = _native.register.procrustes(face[sel], neutral[sel], False).transform.apply(face)
         moved = np.linalg.norm(face[idx] - neutral[idx], axis=1)
         sel = idx[np.argsort(moved)[: max(10, int(keep * len(idx)))]]
     return face
