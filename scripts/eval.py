@@ -133,7 +133,7 @@ def real_stage(ict, data, result, args, timings):
 
     folder = fp.find_face_poses(args.data)
     if folder is None:
-        where = args.data or f"${fp.DATA_ENV} or {fp.data_root()}"
+        where = args.data or f"{fp.data_root()} (${fp.DATA_ENV}, default ../shared/data beside the checkout)"
         say(f"real-face section skipped: no expressions/face-poses/{fp.NPZ} under {where} "
             "(set FACETENSOR_DATA or pass --data)")
         return []
