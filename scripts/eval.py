@@ -129,7 +129,8 @@ def real_stage(ict, data, result, args, timings):
     predicts their expressions from their registered neutral; and their expressions' size,
     symmetry and spread beside the simulated set's level 4. None when the data are absent."""
     from facetensor.data.mirror import ict_mirror_map
-    from facetensor_lab import face_poses as fp, realism
+    from facetensor_lab import face_poses as fp
+    from facetensor_lab import realism
 
     folder = fp.find_face_poses(args.data)
     if folder is None:
@@ -151,13 +152,12 @@ def real_stage(ict, data, result, args, timings):
                   for n in poses.expressions]
     sim_stats = []
     for code in result.emotions:
-        per = [realism.expression_stats(code, data.vertices[data.select(code, level=4, subjects=s)[0]].astype(np.float64)
-                                        - data.vertices[data.select(facs.NEUTRAL, subjects=s)[0]], poses.covered,
-                                        mirror, labels) for s in result.train_subjects]
-        avg = lambda a: float(np.mean([getattr(p, a) for p in per]))
-        sim_stats.append(realism.ExpressionStats(
-            f"simulated {facs.expression_name(code)} level 4", avg("mean_mm"), avg("p95_mm"), avg("asymmetry_mm"),
-            {r: float(np.mean([p.share[r] for p in per])) for r in realism.REGIONS}))
+        per = []
+        for s in result.train_subjects:
+            expression = data.vertices[data.select(code, level=4, subjects=s)[0]].astype(np.float64)
+            neutral = data.vertices[data.select(facs.NEUTRAL, subjects=s)[0]]
+            per.append(realism.expression_stats(code, expression - neutral, poses.covered, mirror, labels))
+        sim_stats.append(realism.mean_stats(f"simulated {facs.expression_name(code)} level 4", per))
     cite = ("Real data: face-poses (Sumner & Popović, *Deformation Transfer for Triangle Meshes*, ACM TOG 23(3), "
             "2004; scans by Vlasic, Brand, Pfister & Popović, *Multilinear Models for Facial Synthesis*, "
             "SIGGRAPH 2004 sketch), one person, registered once onto the ICT face area and carried through "

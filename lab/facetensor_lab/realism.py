@@ -75,3 +75,11 @@ def expression_stats(name: str, displacement: np.ndarray, vertices: np.ndarray, 
              for i, r in enumerate(REGIONS)}
     return ExpressionStats(name, float(length[keep].mean()), float(np.percentile(length[keep], 95)),
                            float(asym[paired].mean()), share)
+
+
+def mean_stats(name: str, stats: list) -> ExpressionStats:
+    """The mean of several faces' figures (e.g. one emotion over the simulated subjects)."""
+    def avg(attr):
+        return float(np.mean([getattr(x, attr) for x in stats]))
+    return ExpressionStats(name, avg("mean_mm"), avg("p95_mm"), avg("asymmetry_mm"),
+                           {r: float(np.mean([x.share[r] for x in stats])) for r in REGIONS})

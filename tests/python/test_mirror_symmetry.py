@@ -3,8 +3,14 @@ import numpy as np
 import pytest
 
 from facetensor.data import facs
-from facetensor.data.mirror import (FLIP_X, ict_mirror_map, mirror_asymmetry, mirror_field, mirror_map,
-                                    with_mirror_images)
+from facetensor.data.mirror import (
+    FLIP_X,
+    ict_mirror_map,
+    mirror_asymmetry,
+    mirror_field,
+    mirror_map,
+    with_mirror_images,
+)
 from facetensor.model.tensor import fit_tensor
 
 
