@@ -94,23 +94,28 @@ def test_tensor_expressions_and_transition_end_to_end(ft, models, tmp_path):
     assert ft.controls.controls_of(obj) == names
     groups = ft.controls.controls_by_group(obj)
     assert groups == {"expression": names[:6], "transition": names[6:], "asm_mode": [], "landmark": []}
-    deltas = {f"facetensor_{e}": m.pair("neutral", e) for e in EXPRESSIONS}
-    deltas["facetensor_surprise_to_sadness"] = m.pair("surprise", "sadness")
-    for prop, pair in deltas.items():
+    specs = {s.property_name: s for s in ft.controls.tensor_control_specs(m, True, "surprise:sadness")}
+    assert list(specs) == names
+    for prop, spec in specs.items():
+        pair = m.pair("surprise", "sadness") if "_to_" in prop else m.pair("neutral", prop[len("facetensor_"):])
+        # the slider convention: expressions' 1 is the strongest training level, transitions' the
+        # "to" class's mean; both keep the pair's ±3 sd range, expressed in the slider's units
+        scale = 1.0 if "_to_" in prop else m.level_position("neutral", prop[len("facetensor_"):], max(m.levels))
+        np.testing.assert_allclose(spec.delta, pair.delta * scale, rtol=1e-4, atol=1e-6)
+        assert spec.range == pytest.approx(tuple(v / scale for v in pair.control_range))
         ui = obj.id_properties_ui(prop).as_dict()
-        assert (ui["min"], ui["max"]) == pytest.approx(pair.control_range)
+        assert (ui["min"], ui["max"]) == pytest.approx(spec.range)
         assert ui["min"] < 0 < 1 < ui["max"]
-        assert ui["description"].startswith("facetensor: ")
+        assert ui["description"].startswith("facetensor: ") and " sd" not in ui["description"]
         block = obj.data.shape_keys.key_blocks["ft_" + prop[len("facetensor_"):]]
-        assert (block.slider_min, block.slider_max) == pytest.approx(pair.control_range)
-        np.testing.assert_allclose(key_co(obj, block.name), rest + pair.delta, atol=1e-5)
-    where = ", ".join(f"{m.level_position('neutral', 'anger', l):.2f}" for l in m.levels)
-    assert f"training levels 1, 2 sit at {where}" in obj.id_properties_ui("facetensor_anger").as_dict()["description"]
+        assert (block.slider_min, block.slider_max) == pytest.approx(spec.range)
+        np.testing.assert_allclose(key_co(obj, block.name), rest + spec.delta, atol=1e-5)
+    assert "1 the full expression" in obj.id_properties_ui("facetensor_anger").as_dict()["description"]
     assert_python_free(obj, expected_count=7)
     record = obj[RECORD].to_dict()
     check_record(record, models.path.tensor, "tensor_expression",
-                 {prop: ("transition" if "_to_" in prop else "expression", pair.control_range)
-                  for prop, pair in deltas.items()})
+                 {prop: ("transition" if "_to_" in prop else "expression", spec.range)
+                  for prop, spec in specs.items()})
 
     # the artist's keys, driver and properties are as they were
     after = snapshot()["object:ArtistHead"]
@@ -139,8 +144,8 @@ def test_tensor_expressions_and_transition_end_to_end(ft, models, tmp_path):
     for frame in (1, 6, 11, 16, 21):
         bpy.context.scene.frame_set(frame)
         expected = rest + artist_shape(obj, rest)
-        for prop, pair in deltas.items():
-            expected += obj[prop] * pair.delta
+        for prop, spec in specs.items():
+            expected += obj[prop] * spec.delta
         if frame in (1, 11, 21):
             assert obj["facetensor_surprise_to_sadness"] == pytest.approx((frame - 1) / 20, abs=1e-6)
         np.testing.assert_allclose(evaluated(ft.objects, obj), expected, atol=1e-4)
@@ -150,7 +155,8 @@ def test_transition_styles_compose_with_the_expressions(ft, models):
     """direction: surprise 1 + transition t adds t * pair(surprise, sadness).delta;
     blend: surprise 1 + transition 1 is exactly sadness 1."""
     m = models.tensor
-    d_su, d_sa = m.pair("neutral", "surprise").delta, m.pair("neutral", "sadness").delta
+    keys = {s.name: s.delta for s in ft.controls.tensor_control_specs(m, ["surprise", "sadness"])}
+    d_su, d_sa = keys["surprise"], keys["sadness"]
     d_pair = m.pair("surprise", "sadness").delta
     for style in ("direction", "blend"):
         obj = artist_head_without_lookalike()
@@ -169,7 +175,7 @@ def test_transition_styles_compose_with_the_expressions(ft, models):
             np.testing.assert_allclose(got, d_sa, atol=1e-4)
             assert "exactly sadness at 1" in description
         else:
-            assert "discriminant direction" in description
+            assert "best tells them apart" in description
 
 
 def test_all_transitions(ft, models):
@@ -402,8 +408,8 @@ def test_21_controls_on_the_ict_head(ft, empty_scene, ict_path):
                                base + model.pair("sadness", "surprise").delta, atol=1e-4)
     obj["facetensor_happiness"] = 1.0
     obj.update_tag()
-    np.testing.assert_allclose(evaluated(ft.objects, obj), base + model.pair("neutral", "happiness").delta,
-                               atol=1e-4)
+    (happiness,) = ft.controls.tensor_control_specs(model, ["happiness"])
+    np.testing.assert_allclose(evaluated(ft.objects, obj), base + happiness.delta, atol=1e-4)
 
 
 def test_editing_a_tooltip_keeps_the_family(ft, models, tmp_path):
@@ -456,8 +462,9 @@ def test_controls_made_by_0_1_0_are_read_from_their_tooltips(ft, models):
     assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_anger_to_fear",
                                             "facetensor_asm_mode_1"]  # updated in place, not duplicated
     assert len(obj.data.shape_keys.key_blocks) == 6
+    (happiness,) = ft.controls.tensor_control_specs(models.tensor, ["happiness"])
     np.testing.assert_allclose(key_co(obj, "ft_happiness"), ft.objects.base_coordinates(obj)
-                               + models.tensor.pair("neutral", "happiness").delta, atol=1e-5)
+                               + happiness.delta, atol=1e-5)
     assert set(obj[RECORD]["controls"].keys()) == {"facetensor_happiness"}  # the one it wrote
     ft.controls.remove_control(obj, "anger_to_fear")  # one without a record entry
     assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_asm_mode_1"]

@@ -173,7 +173,8 @@ def test_two_class_spec(two_class):
     assert s.range == pytest.approx(two_class.control_range)
     np.testing.assert_array_equal(s.delta, two_class.delta)
     lo, hi = two_class.control_range
-    assert s.text == f"expression, neutral (0) to happiness (1), ±3 sd range [{lo:.3g}, {hi:.3g}]"
+    assert s.text == "expression, happiness: 0 neutral, 1 the typical happiness of the training faces"
+    assert "sd" not in s.text  # the statistics are in the docs, not in an artist's tooltip
     assert s.source == records.ModelSource("two_class_direction", "", "", "test")
     other = controls.two_class_spec(two_class, name="smile", family="transition")
     assert (other.name, other.family) == ("smile", "transition")
@@ -185,19 +186,23 @@ def test_tensor_expressions(tensor):
     assert {s.family for s in got} == {"expression"}
     for s in got:
         pair = tensor.pair("neutral", s.name)
-        np.testing.assert_array_equal(s.delta, pair.delta)
-        assert s.range == pytest.approx(pair.control_range)
-        where = ", ".join(f"{tensor.level_position('neutral', s.name, level):.2f}" for level in tensor.levels)
-        assert s.text.endswith(f"training levels 1, 2 sit at {where}")
         np.testing.assert_allclose(controls.level_positions(tensor, pair, s.name),
                                    [tensor.level_position("neutral", s.name, level) for level in tensor.levels],
                                    atol=1e-9)
+        # the slider convention: 1 is the strongest training level, the range still ±3 sd
+        strongest = tensor.level_position("neutral", s.name, max(tensor.levels))
+        assert strongest > 0.5
+        np.testing.assert_allclose(s.delta, pair.delta * strongest, rtol=1e-5, atol=1e-7)
+        lo, hi = pair.control_range
+        assert s.range == pytest.approx((lo / strongest, hi / strongest))
+        # base + 1 * key is the strongest level's mean face on the pair's axis; the ends are ±3 sd
+        np.testing.assert_allclose(s.range[1] * s.delta, hi * pair.delta, rtol=1e-4, atol=1e-6)
+        assert s.text.startswith(f"expression, {s.name}: 0 neutral, 1 the full expression")
     assert [s.name for s in controls.tensor_control_specs(tensor, expressions=["fear"])] == ["fear"]
     assert controls.tensor_control_specs(tensor, expressions=False) == []
 
 
 def test_tensor_transitions_in_both_styles(tensor):
-    su, sa = tensor.pair("neutral", "surprise").delta, tensor.pair("neutral", "sadness").delta
     pair = tensor.pair("surprise", "sadness")
     (direction,) = controls.tensor_control_specs(tensor, False, "surprise:sadness")
     (blend,) = controls.tensor_control_specs(tensor, False, [("surprise", "sadness")], "blend")
@@ -205,9 +210,11 @@ def test_tensor_transitions_in_both_styles(tensor):
         assert (s.name, s.family) == ("surprise_to_sadness", "transition")
         assert s.range == pytest.approx(pair.control_range)
     np.testing.assert_array_equal(direction.delta, pair.delta)
+    keys = {s.name: s.delta for s in controls.tensor_control_specs(tensor, ["surprise", "sadness"])}
+    su, sa = keys["surprise"], keys["sadness"]
     np.testing.assert_allclose(blend.delta, sa.astype(np.float64) - su, atol=1e-6)
     np.testing.assert_allclose(su + blend.delta, sa, atol=1e-5)  # surprise 1 + blend 1 is sadness 1
-    assert "discriminant direction" in direction.text and "exactly sadness at 1" in blend.text
+    assert "best tells them apart" in direction.text and "exactly sadness at 1" in blend.text
     every = controls.tensor_control_specs(tensor, expressions=False, transitions="all")
     assert len(every) == 15
     assert (every[0].name, every[-1].name) == ("anger_to_disgust", "sadness_to_surprise")
@@ -232,7 +239,7 @@ def test_asm_modes(asm):
     for m, s in enumerate(got):
         assert (s.family, s.range) == ("asm_mode", (-LIMIT_SD, LIMIT_SD))
         np.testing.assert_allclose(s.delta, np.sqrt(asm.variances[m]) * asm.modes[m], rtol=1e-6)
-        assert s.text.startswith(f"ASM mode {m + 1} of {k} in units of its sd")
+        assert s.text.startswith(f"ASM mode {m + 1} of {k}: 0 the average face")
     assert [s.name for s in controls.asm_control_specs(asm, 1, name="jaw")] == ["jaw_mode_1"]
     assert [s.name for s in controls.asm_control_specs(asm, [2])] == ["asm_mode_2"]
     with pytest.raises(InputError, match="modes are numbered 1 to"):

@@ -139,19 +139,42 @@ def slider_range(lo: float, hi: float) -> tuple[float, float]:
     return (float(np.clip(lo, -SLIDER_LIMIT, SLIDER_LIMIT)), float(np.clip(hi, -SLIDER_LIMIT, SLIDER_LIMIT)))
 
 
-def _walk_text(a: str, b: str, lo: float, hi: float) -> str:
-    return f"{a} (0) to {b} (1), ±{LIMIT_SD:g} sd range [{lo:.3g}, {hi:.3g}]"
+def _walk_text(a: str, b: str) -> str:
+    return f"{a} (0) to {b} (1)"
 
 
 def two_class_spec(model, name: Optional[str] = None, source: Optional[Source] = None,
                    family: Optional[str] = None, extra: str = "") -> ControlSpec:
-    """A two-class model's control: ``model.delta`` over its ±3 sd range. From the neutral it is
-    an expression, between two other classes a transition (unless ``family`` says otherwise)."""
+    """A two-class model's control: ``model.delta`` (0 the first class's mean face, 1 the
+    second's) over its ±3 sd range. From the neutral it is an expression, between two other
+    classes a transition (unless ``family`` says otherwise). ``extra`` ends the tooltip."""
     lo, hi = slider_range(*model.control_range)
     a, b = model.classes
     family = family or (EXPRESSION if a == "neutral" else TRANSITION)
+    if family == EXPRESSION and a == "neutral":
+        text = f"expression, {b}: 0 neutral, 1 the typical {b} of the training faces{extra}"
+    else:
+        text = f"{family}, {_walk_text(a, b)}{extra}"
     return control_from_displacement(name or control_name(model), model.delta, (lo, hi), family,
-                                     source or model_source(model), f"{family}, {_walk_text(a, b, lo, hi)}{extra}")
+                                     source or model_source(model), text)
+
+
+def strongest_level_spec(model, pair, e: str, source: Source) -> ControlSpec:
+    """A tensor model's expression control for class ``e`` in the slider convention: 0 is
+    neutral and 1 the model's strongest training level of ``e`` (its full expression); the
+    range is still the pair's ±3 sd range, expressed in those units. The key holds
+    ``scale · pair.delta`` where ``scale`` is where that level sits on the pair's class-mean
+    scale (``level_positions``), so evaluated = base + value · key exactly."""
+    positions = level_positions(model, pair, e)
+    scale = float(positions[int(np.argmax(model.levels))])
+    if not (np.isfinite(scale) and scale > 1e-6):  # degenerate: keep the class-mean scale
+        scale = 1.0
+    lo, hi = pair.control_range
+    lo, hi = slider_range(lo / scale, hi / scale)
+    delta = (pair.delta.astype(np.float64) * scale).astype(np.float32)
+    text = (f"expression, {e}: 0 neutral, 1 the full expression (the strongest seen in training), "
+            f"beyond exaggerates")
+    return control_from_displacement(safe_name(e), delta, (lo, hi), EXPRESSION, source, text)
 
 
 def _expression_names(model, expressions) -> list[str]:
@@ -209,28 +232,24 @@ def level_positions(model, pair, e: str) -> np.ndarray:
 def tensor_control_specs(model, expressions=True, transitions=(), transition_style: str = "direction",
                          source: Optional[Source] = None) -> list[ControlSpec]:
     """The controls of a tensor model: one expression control per class (``expressions`` True,
-    False or a list of names), then the ``transitions`` (see ``transition_pairs``), each
-    ``model.pair(from, to).delta`` ("direction") or the difference of the two expression keys
-    ("blend"). Every range is its direction's ±3 sd range."""
+    False or a list of names; ``strongest_level_spec``: 1 is the strongest training level),
+    then the ``transitions`` (see ``transition_pairs``), each ``model.pair(from, to).delta``
+    ("direction", 0 the from class's mean, 1 the to class's) or the difference of the two
+    expression keys ("blend"). Every range is its direction's ±3 sd range."""
     check_transition_style(transition_style)
     source = source or model_source(model)
     neutral = model.neutral
-    from_neutral = {}
+    expression_specs = {}
 
-    def pair_from_neutral(e):  # each direction is formed once
-        if e not in from_neutral:
-            from_neutral[e] = model.pair(neutral, e)
-        return from_neutral[e]
+    def expression_spec(e):  # each direction is formed once
+        if e not in expression_specs:
+            expression_specs[e] = strongest_level_spec(model, model.pair(neutral, e), e, source)
+        return expression_specs[e]
 
     def expression_delta(e):  # the expression control's key, float64; none for the neutral
-        return np.zeros(model.mean.shape) if e == neutral else pair_from_neutral(e).delta.astype(np.float64)
+        return np.zeros(model.mean.shape) if e == neutral else expression_spec(e).delta.astype(np.float64)
 
-    specs = []
-    for e in _expression_names(model, expressions):
-        m = pair_from_neutral(e)
-        where = ", ".join(f"{p:.2f}" for p in level_positions(model, m, e))
-        specs.append(two_class_spec(m, safe_name(e), source, EXPRESSION,
-                                    f"; training levels {', '.join(map(str, model.levels))} sit at {where}"))
+    specs = [expression_spec(e) for e in _expression_names(model, expressions)]
     for a, b in transition_pairs(model, transitions):
         if a == b:
             raise InputError(f"a transition needs two different expressions, got {a!r} twice")
@@ -238,12 +257,12 @@ def tensor_control_specs(model, expressions=True, transitions=(), transition_sty
         lo, hi = slider_range(*m.control_range)
         if transition_style == "direction":
             delta = m.delta
-            how = f"along their discriminant direction; add to {a} at 1 for the walk {a} -> {b}"
+            how = f"along the direction that best tells them apart; add to {a} at 1 for the walk"
         else:
             delta = (expression_delta(b) - expression_delta(a)).astype(np.float32)
             how = f"blend: with {a} at 1, 1 here is exactly {b} at 1"
         specs.append(control_from_displacement(safe_name(f"{a}_to_{b}"), delta, (lo, hi), TRANSITION, source,
-                                               f"transition, {_walk_text(a, b, lo, hi)}, {how}"))
+                                               f"transition, {_walk_text(a, b)}, {how}"))
     return specs
 
 
@@ -269,8 +288,8 @@ def asm_control_specs(model, modes=None, name: str = "asm", source: Optional[Sou
         specs.append(control_from_displacement(
             safe_name(f"{name}_mode_{m}"), (model.modes[m - 1] * np.float32(sd)).astype(np.float32),
             (-LIMIT_SD, LIMIT_SD), ASM_MODE, source,
-            f"ASM mode {m} of {k} in units of its sd √λ = {sd:.3g} {model.units}, "
-            f"{float(model.explained[m - 1]):.1%} of the variance; range ±{LIMIT_SD:g}"))
+            f"ASM mode {m} of {k}: 0 the average face, ±{LIMIT_SD:g} the limits of a plausible face "
+            f"({float(model.explained[m - 1]):.1%} of the variety of the training faces)"))
     return specs
 
 
