@@ -35,7 +35,7 @@ from ..controls.families import (ASM_MODE, EXPRESSION, FAMILIES, LANDMARK, TRANS
                                  family_from_legacy_text)
 from ..controls.naming import MARK, PROPERTY_PREFIX, SHAPE_KEY_PREFIX, control_name, property_name, shape_key_name
 from ..controls.records import RECORD_PROPERTY, ControlRecord, ModelSource
-from ..controls.specs import (SLIDER_LIMIT, ControlSpec, asm_control_specs, check_batch, model_source,
+from ..controls.specs import (SLIDER_LIMIT, ControlSpec, asm_control_specs, check_batch, in_frame, model_source,
                               parse_pairs, tensor_control_specs, two_class_spec)
 from ..controls.specs import check_correspondence as _check_rest_shape
 from ..errors import InputError
@@ -160,14 +160,16 @@ def _check_mesh(obj, what: str = "controls") -> None:
         raise InputError(f"{what} need a mesh object, got {getattr(obj, 'type', None)!r}")
 
 
-def check_correspondence(obj, model, min_similarity: float = 0.9) -> None:
-    """Raise unless ``obj``'s rest shape can be in vertex correspondence with the model.
+def check_correspondence(obj, model, min_similarity: float = 0.9):
+    """Raise unless ``obj``'s rest shape can be in vertex correspondence with the model, in any
+    rotation, scale or position (its rotation or scale applied, or imported with other axes);
+    returns the 3 x 3 map from the model's displacements to the object's local frame and units.
 
     ``model`` is any model with ``vertex_count``, ``mean`` and ``source``
     (two-class, tensor, ASM).
     """
     _check_mesh(obj, "expression controls")
-    _check_rest_shape(base_coordinates(obj), model, f"object {obj.name!r}", min_similarity)
+    return _check_rest_shape(base_coordinates(obj), model, f"object {obj.name!r}", min_similarity)
 
 
 # --- the model kinds ---------------------------------------------------------------------
@@ -182,8 +184,7 @@ def add_expression_control(obj, model: TwoClassModel, name: str | None = None, r
     (``facetensor.controls.model_source(model, path)``; default: not from a file).
     """
     spec = two_class_spec(model, name, source)
-    check_correspondence(obj, model)
-    (control,) = add_controls(obj, [spec], replace)
+    (control,) = add_controls(obj, in_frame([spec], check_correspondence(obj, model)), replace)
     return control
 
 
@@ -207,8 +208,7 @@ def add_tensor_controls(obj, model: TensorModel, expressions=True, transitions=(
     specs = tensor_control_specs(model, expressions, transitions, transition_style, source)
     if not specs:
         raise InputError("nothing to add: ask for expressions, transitions or both")
-    check_correspondence(obj, model)
-    return add_controls(obj, specs, replace)
+    return add_controls(obj, in_frame(specs, check_correspondence(obj, model)), replace)
 
 
 def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm", replace: bool = False,
@@ -223,8 +223,7 @@ def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm", repl
     specs = asm_control_specs(model, modes, name, source)
     if not specs:
         raise InputError("nothing to add: the model has no modes")
-    check_correspondence(obj, model)
-    return add_controls(obj, specs, replace)
+    return add_controls(obj, in_frame(specs, check_correspondence(obj, model)), replace)
 
 
 def add_controls_from_file(obj, path, *, name: str | None = None, expressions=True, transitions=(),

@@ -41,8 +41,21 @@ class _PicksFile:
 
 
 
+_AXES = [("X", "X", "Positive X axis"), ("Y", "Y", "Positive Y axis"), ("Z", "Z", "Positive Z axis"),
+         ("-X", "-X", "Negative X axis"), ("-Y", "-Y", "Negative Y axis"), ("-Z", "-Z", "Negative Z axis")]
+
+
+def axis_matrix(forward: str, up: str):
+    """The rotation from a file whose front is ``forward`` and top is ``up`` into Blender's
+    Z-up frame, the face looking to -Y (the front view), as Blender's own importers do it."""
+    from bpy_extras.io_utils import axis_conversion
+    if forward[-1] == up[-1]:
+        raise ValueError(f"the forward axis ({forward}) and the up axis ({up}) must differ")
+    return axis_conversion(from_forward=forward, from_up=up).to_4x4()
+
+
 class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
-    """Import a face mesh keeping its vertex order (needed for correspondence) and UVs"""
+    """Import a face mesh as it is (vertex order and UVs kept, which the models need), standing upright"""
     bl_idname = "facetensor.import_face"
     bl_label = "Import Face Mesh"
     bl_options = {"REGISTER", "UNDO"}
@@ -50,18 +63,32 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
     filepath: StringProperty(subtype="FILE_PATH")
     filter_glob: StringProperty(default="*.obj;*.ply;*.off;*.stl;*.wrl", options={"HIDDEN"})
     scale: FloatProperty(name="Scale", default=0.01, min=1e-6,
-                         description="Object scale; 0.01 shows centimetre data (ICT, the simulated set) "
-                                     "at real size in metres")
+                         description="Object scale: 0.01 shows a head in centimetres (ICT, the simulated set) "
+                                     "at its real size in metres")
+    forward_axis: EnumProperty(name="Forward", items=_AXES, default="-Z",
+                               description="The file's axis that points into the screen in front view "
+                                           "(-Z for a face looking along +Z, as ICT's)")
+    up_axis: EnumProperty(name="Up", items=_AXES, default="Y",
+                          description="The file's axis that points up (Y for ICT and most scanners)")
 
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "scale")
+        layout.prop(self, "forward_axis")
+        layout.prop(self, "up_axis")
 
     def execute(self, context):
+        from mathutils import Matrix
         try:
+            rotation = axis_matrix(self.forward_axis, self.up_axis)
             mesh = read_mesh(self.filepath)
             obj = mesh_to_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
                                  context.collection, self.scale)
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
+        # The vertices stay as in the file; the object's transform stands the head up.
+        obj.matrix_world = rotation @ Matrix.Scale(self.scale, 4)
         for o in context.view_layer.objects.selected:
             o.select_set(False)
         obj.select_set(True)

@@ -8,12 +8,13 @@ the specs of each model kind with it. ``blender/controls.py`` writes them.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import combinations
 from typing import Optional, Sequence
 
 import numpy as np
 
+from .. import _native
 from ..errors import InputError
 from ..model.limits import LIMIT_SD
 from .families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION, check_family, check_transition_style
@@ -91,26 +92,76 @@ def check_batch(specs: Sequence[ControlSpec], n_vertices: int) -> None:
         seen.add(s.name)
 
 
+SNAP_SCALE = 0.15     # a fitted scale this close (relative) to a power of ten is a change of length unit
+SNAP_DEGREES = 10.0   # a fitted rotation this close to an axis-aligned one is an axis convention
+
+
+def _centred(points) -> np.ndarray:
+    p = np.asarray(points, np.float64)
+    return p - p.mean(0)
+
+
+def _snapped_scale(s: float) -> float:
+    unit = 10.0 ** round(np.log10(s))
+    return unit if abs(s / unit - 1.0) <= SNAP_SCALE else s
+
+
+def _snapped_rotation(R: np.ndarray) -> np.ndarray:
+    def angle(Q):  # degrees between R and Q
+        return np.degrees(np.arccos(np.clip((np.trace(Q.T @ R) - 1.0) / 2.0, -1.0, 1.0)))
+    best = min(_native.core.axis_aligned_rotations(), key=angle)
+    return np.asarray(best, np.float64) if angle(best) <= SNAP_DEGREES else R
+
+
+def rest_frame(rest: np.ndarray, mean: np.ndarray) -> tuple[float, np.ndarray]:
+    """How a model's shapes sit in a rest shape in vertex correspondence with its mean:
+    (similarity, A) with A = s R (3 x 3) taking a model displacement into the rest shape's
+    frame and units. The similarity is the cosine of the two centred shapes after the best
+    similarity alignment (Procrustes): near 1 for the same vertex order whatever the
+    rotation, scale or position, far from it for a reordered mesh. A scale within
+    ``SNAP_SCALE`` of a power of ten is taken as exactly that unit change (cm -> m is 0.01),
+    a rotation within ``SNAP_DEGREES`` of an axis-aligned one as exactly that (Y-up -> Z-up):
+    another person's head on the same topology is not a change of frame."""
+    a, b = _centred(mean), _centred(rest)
+    fit = _native.register.procrustes(a, b, True)
+    s, R = float(fit.transform.s), np.asarray(fit.transform.R, np.float64)
+    aligned = a @ R.T
+    similarity = float(np.sum(aligned * b) / (np.linalg.norm(aligned) * np.linalg.norm(b) + 1e-30))
+    return similarity, _snapped_scale(s) * _snapped_rotation(R)
+
+
 def correspondence_similarity(rest: np.ndarray, mean: np.ndarray) -> float:
-    """Cosine of the centred shapes: near 1 for the same vertex order, far from it for a
-    reordered or rotated mesh, which would get the displacements in the wrong places."""
-    a = np.asarray(rest, np.float64) - np.asarray(rest, np.float64).mean(0)
-    b = np.asarray(mean, np.float64) - np.asarray(mean, np.float64).mean(0)
-    return float(np.sum(a * b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-30))
+    """The similarity of ``rest_frame``: invariant to rotation, scale and position."""
+    return rest_frame(rest, mean)[0]
 
 
-def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: float = 0.9) -> None:
+def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: float = 0.9) -> np.ndarray:
     """Raise unless the rest shape ``rest`` ((n, 3), of ``what``, e.g. "object 'Head'") can be in
-    vertex correspondence with ``model`` (anything with ``vertex_count``, ``mean``, ``source``)."""
+    vertex correspondence with ``model`` (anything with ``vertex_count``, ``mean``, ``source``),
+    in any rotation, scale and position; returns the 3 x 3 map of ``rest_frame`` from the
+    model's displacements to the rest shape's frame and units (``in_frame``)."""
     n = len(rest)
     if n != model.vertex_count:
         raise InputError(f"{what} has {n} vertices; the model ({model.source or 'file'}) was made for "
-                         f"{model.vertex_count}")
-    sim = correspondence_similarity(rest, model.mean)
+                         f"{model.vertex_count}. A model is made for one topology: bind this head to the "
+                         "template, or train on faces of this topology (a face-area mask needs a model "
+                         "trained with --crop face, a full head one without)")
+    sim, frame = rest_frame(rest, model.mean)
     if not sim >= min_similarity:
-        raise InputError(f"{what} has the model's vertex count but not its vertex order or orientation "
+        raise InputError(f"{what} has the model's vertex count but not its vertex order "
                          f"(shape similarity {sim:.2f} < {min_similarity}); use a face on the model's "
-                         "template topology, unrotated in its local frame")
+                         "template topology, its vertices in the template's order")
+    return frame
+
+
+def in_frame(specs: Sequence[ControlSpec], frame: np.ndarray) -> list[ControlSpec]:
+    """``specs`` with every displacement taken through ``frame`` (3 x 3, from ``check_correspondence``)
+    into the object's local frame and units; unchanged where ``frame`` is the identity."""
+    frame = np.asarray(frame, np.float64)
+    if np.array_equal(frame, np.eye(3)):
+        return list(specs)
+    return [replace(s, delta=np.ascontiguousarray(s.delta.astype(np.float64) @ frame.T, np.float32))
+            for s in specs]
 
 
 def model_kind(model) -> str:
