@@ -147,8 +147,14 @@ class RecordingLayout:
     def label(self, text="", **kwargs):
         self.log.append(("label", text))
 
-    def operator(self, idname, **kwargs):
+    def operator(self, idname, text=None, **kwargs):
         self.log.append(("operator", idname))
+        log = self.log
+
+        class Options:  # what the panel sets on the button, e.g. the family it acts on
+            def __setattr__(self, name, value):
+                log.append(("option", idname, name, value))
+        return Options()
 
     def prop(self, data, path, text=None, **kwargs):
         self.log.append(("prop", path, text))

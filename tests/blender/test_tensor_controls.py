@@ -357,30 +357,85 @@ def test_failure_half_way_rolls_back_the_whole_batch(ft, models, monkeypatch):
     assert obj.data.shape_keys is None
 
 
+def sliders(log):
+    return [item for item in log if item[0] == "prop"]
+
+
 def test_panel_groups_the_controls(ft, models):
     obj = artist_head_without_lookalike()
     panels = addon_module(ft, "blender.panels")
     ctx = bpy.context
     main = draw_panel(panels.FACETENSOR_PT_controls, ctx)
     assert ("operator", "facetensor.add_model_controls") in main
-    assert ("label", "No controls on this face yet") in main
+    assert ("label", "No controls yet") in main
+    assert ("label", "ArtistHead: 162 vertices") in main  # what it is, not "a face"
+    assert ("operator", "facetensor.reset_controls") not in main
     for sub in (panels.FACETENSOR_PT_expressions, panels.FACETENSOR_PT_transitions, panels.FACETENSOR_PT_asm_modes):
         assert sub.bl_parent_id == "FACETENSOR_PT_controls"
         assert draw_panel(sub, ctx) is None  # hidden while the face has none
     ft.controls.add_tensor_controls(obj, models.tensor, transitions="surprise:sadness")
     ft.controls.add_asm_controls(obj, models.asm, modes=2)
-    assert draw_panel(panels.FACETENSOR_PT_expressions, ctx) == [
-        ("prop", f'["facetensor_{e}"]', e.title()) for e in EXPRESSIONS]
-    assert draw_panel(panels.FACETENSOR_PT_transitions, ctx) == [
+    expressions = draw_panel(panels.FACETENSOR_PT_expressions, ctx)
+    assert sliders(expressions) == [("prop", f'["facetensor_{e}"]', e.title()) for e in EXPRESSIONS]
+    # Key, Reset and Remove for the family, and a remove button on each slider
+    for op in ("key_controls", "reset_controls", "remove_controls"):
+        assert ("option", f"facetensor.{op}", "family", "expression") in expressions
+    assert [i[3] for i in expressions if i[:3] == ("option", "facetensor.remove_controls", "control")] == [
+        f"facetensor_{e}" for e in EXPRESSIONS]
+    assert sliders(draw_panel(panels.FACETENSOR_PT_transitions, ctx)) == [
         ("prop", '["facetensor_surprise_to_sadness"]', "Surprise \u2192 Sadness")]
-    assert draw_panel(panels.FACETENSOR_PT_asm_modes, ctx) == [
+    assert sliders(draw_panel(panels.FACETENSOR_PT_asm_modes, ctx)) == [
         ("prop", '["facetensor_asm_mode_1"]', "Mode 1"), ("prop", '["facetensor_asm_mode_2"]', "Mode 2")]
-    assert ("label", "No controls on this face yet") not in draw_panel(panels.FACETENSOR_PT_controls, ctx)
+    main = draw_panel(panels.FACETENSOR_PT_controls, ctx)
+    assert ("label", "No controls yet") not in main
+    for op in ("reset_controls", "key_controls", "bake_for_export"):
+        assert ("operator", f"facetensor.{op}") in main
     assert hasattr(bpy.types, "FACETENSOR_PT_asm_modes")  # registered with the add-on
-    # the operator's options, grouped by model kind in its file browser / redo panel
-    options = draw_panel(addon_module(ft, "blender.operators").FACETENSOR_OT_add_model_controls, ctx)
-    assert [item[1] for item in options if item[0] == "prop"] == [
-        "expressions", "transitions", "transition_style", "asm_modes", "control_name", "replace"]
+
+
+def draw_operator(ft, ctx, **settings):
+    """What Add Controls shows in its file browser for ``settings`` (filepath, ...)."""
+    from .helpers import RecordingLayout
+    operators = addon_module(ft, "blender.operators")
+    stub = SimpleNamespace(expressions=True, layout=RecordingLayout(), **settings)
+    operators.FACETENSOR_OT_add_model_controls.draw(stub, ctx)
+    return stub.layout.log
+
+
+def test_add_controls_shows_what_a_model_file_holds(ft, models):
+    obj = artist_head_without_lookalike()
+    ctx = bpy.context
+    log = draw_operator(ft, ctx, filepath=models.path.tensor)
+    assert ("label", "Tensor model, 162 vertices") in log
+    assert ("label", ", ".join(models.tensor.classes)) in log
+    assert [i[1] for i in log if i[0] == "prop"] == [
+        "expressions", "chosen_expressions", "chosen_transitions", "transitions", "transition_style", "replace"]
+    operators = addon_module(ft, "blender.operators")
+    stub = SimpleNamespace(filepath=models.path.tensor)
+    assert [i[0] for i in operators._expression_items(stub, ctx)] == list(EXPRESSIONS)
+    assert len(operators._transition_items(stub, ctx)) == 15
+    log = draw_operator(ft, ctx, filepath=models.path.asm)
+    assert ("label", f"{models.asm.modes.shape[0]} shape modes") in log
+    assert [i[1] for i in log if i[0] == "prop"] == ["asm_modes", "control_name", "replace"]
+    assert ("label", "Pick a model file (.npz)") in draw_operator(ft, ctx, filepath="")
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.select_all(action="SELECT")
+    bpy.ops.mesh.subdivide()
+    bpy.ops.object.mode_set(mode="OBJECT")
+    n = len(obj.data.vertices)
+    assert ("label", f"ArtistHead has {n:,} vertices") in draw_operator(ft, ctx, filepath=models.path.tensor)
+
+
+def test_add_controls_takes_the_ticked_expressions_and_transitions(ft, models):
+    obj = artist_head_without_lookalike()
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.facetensor.add_model_controls(
+        filepath=models.path.tensor, chosen_expressions={"fear", "anger"},
+        chosen_transitions={"anger:fear"}, transitions="surprise:sadness") == {"FINISHED"}
+    assert ft.controls.controls_of(obj) == ["facetensor_anger", "facetensor_fear", "facetensor_anger_to_fear",
+                                            "facetensor_surprise_to_sadness"]
 
 
 def test_21_controls_on_the_ict_head(ft, empty_scene, ict_path):
@@ -431,7 +486,7 @@ def test_editing_a_tooltip_keeps_the_family(ft, models, tmp_path):
     obj = bpy.data.objects["ArtistHead"]
     assert ft.controls.controls_by_group(obj) == groups
     panels = addon_module(ft, "blender.panels")
-    assert draw_panel(panels.FACETENSOR_PT_transitions, bpy.context) == [
+    assert sliders(draw_panel(panels.FACETENSOR_PT_transitions, bpy.context)) == [
         ("prop", '["facetensor_anger_to_fear"]', "Anger \u2192 Fear")]
     # running again updates its own control in place, tooltip included
     ft.controls.add_tensor_controls(obj, models.tensor, expressions=False, transitions="anger:fear")
@@ -482,7 +537,7 @@ def test_a_file_made_by_0_1_0(ft, models):
     assert ft.controls.controls_by_group(obj) == expected
     assert obj["facetensor_anger"] == pytest.approx(0.5)
     panels = addon_module(ft, "blender.panels")
-    assert draw_panel(panels.FACETENSOR_PT_asm_modes, bpy.context) == [
+    assert sliders(draw_panel(panels.FACETENSOR_PT_asm_modes, bpy.context)) == [
         ("prop", '["facetensor_asm_mode_1"]', "Mode 1"), ("prop", '["facetensor_asm_mode_2"]', "Mode 2")]
     # the same controls again: updated in place, now with their record; the others as they were
     ft.controls.add_tensor_controls(obj, models.tensor, expressions=["anger", "fear"], transitions="anger:fear")

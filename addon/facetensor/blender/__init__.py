@@ -1,7 +1,7 @@
 """The Blender layer: converts between bpy data and arrays, nothing more."""
-from . import operators, panels
+from . import export, operators, panels
 
-_classes = operators.classes + panels.classes
+_classes = operators.classes + export.classes + panels.classes
 
 
 def register():

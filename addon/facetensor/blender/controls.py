@@ -43,7 +43,7 @@ from ..model import load_model
 from ..model.asm import ShapeModel
 from ..model.tensor import TensorModel
 from ..model.two_class import TwoClassModel
-from .objects import base_coordinates
+from .objects import base_coordinates, fcurves_of, remove_fcurve
 
 GROUPS = FAMILIES  # the families, by the name the panels and the 0.1.0 API used
 
@@ -52,8 +52,8 @@ __all__ = [
     "TRANSITION", "TRANSITION_STYLES", "Control", "ControlSpec", "ExpressionControl", "add_asm_controls",
     "add_controls", "add_controls_from_file", "add_expression_control", "add_tensor_controls",
     "asm_control_specs", "check_correspondence", "control_group", "control_name", "control_records",
-    "controls_by_group", "controls_of", "is_facetensor_property", "parse_pairs", "remove_control",
-    "remove_expression_control", "tensor_control_specs",
+    "controls_by_group", "controls_of", "is_facetensor_property", "key_controls", "parse_pairs",
+    "remove_control", "remove_controls", "remove_expression_control", "reset_controls", "tensor_control_specs",
 ]
 
 
@@ -271,6 +271,26 @@ def _check_batch(obj, specs: Sequence[ControlSpec], replace: bool) -> None:
     if clashes:
         raise InputError(f"object {obj.name!r} already has {', '.join(clashes)} that facetensor did not "
                          "make; choose another name or pass replace=True")
+    records = control_records(obj)
+    others = [f"{s.property_name!r} (from {_source_label(records[s.property_name].source)})"
+              for s in specs if s.property_name in records
+              and _other_model(records[s.property_name].source, s.source)]
+    if others:
+        raise InputError(f"object {obj.name!r} has {', '.join(others)} made from another model than "
+                         f"{_source_label(specs[0].source)}; tick Replace (replace=True) to take them over, "
+                         "or choose another name")
+
+
+def _other_model(old, new) -> bool:
+    """Whether two model sources are different model files (both hashed, different content)."""
+    return (isinstance(old, ModelSource) and isinstance(new, ModelSource) and bool(old.sha256)
+            and bool(new.sha256) and old.sha256 != new.sha256)
+
+
+def _source_label(source) -> str:
+    if isinstance(source, ModelSource) and source.file:
+        return f"{source.file}, sha256 {source.sha256[:12]}"
+    return "a model not read from a file" if isinstance(source, ModelSource) else "a landmark transfer"
 
 
 def add_controls(obj, specs: Sequence[ControlSpec], replace: bool = False) -> list[ExpressionControl]:
@@ -309,6 +329,7 @@ def _apply(obj, key, base: np.ndarray, s: ControlSpec, undo: list) -> Expression
     lo, hi = s.range
     ours = is_facetensor_property(obj, prop)
     block = key.key_blocks.get(key_name)
+    rebuilt = not ours or block is None  # a deleted property or key leaves a dead driver behind
     if block is None:
         block = obj.shape_key_add(name=key_name, from_mix=False)
         undo.append(lambda: obj.shape_key_remove(key.key_blocks[key_name]))
@@ -332,11 +353,15 @@ def _apply(obj, key, base: np.ndarray, s: ControlSpec, undo: list) -> Expression
         description=s.description)
     obj.property_overridable_library_set(f'["{prop}"]', True)
 
-    if not _driven_by(key, key_name, obj, prop):  # else: ours already, keep it as it is
-        if _driver_fcurve(key, key_name) is not None:
-            block.driver_remove("value")  # only reached with replace=True
+    fc = _driver_fcurve(key, key_name)
+    if rebuilt or fc is None or not fc.driver.is_valid or not _driven_by(key, key_name, obj, prop):
+        # Blender does not revive a driver whose target went missing: it is made afresh (an
+        # invalid one of ours, or with replace=True someone else's)
+        if fc is not None:
+            block.driver_remove("value")
         _add_driver(block, obj, prop, s.name)
         undo.append(lambda: block.driver_remove("value"))
+    # else: ours and working, kept as it is
     return ExpressionControl(prop, key_name, (lo, hi), s.family)
 
 
@@ -423,3 +448,63 @@ def remove_expression_control(obj, name: str) -> None:
 
 
 remove_control = remove_expression_control
+
+
+# --- managing the controls on an object ---------------------------------------------------
+
+
+def _chosen(obj, family: Optional[str]) -> list[str]:
+    if family is None:
+        return controls_of(obj)
+    if family not in GROUPS:
+        raise InputError(f"control family {family!r} is not one of {', '.join(GROUPS)}")
+    return controls_by_group(obj).get(family, [])
+
+
+def reset_controls(obj, family: Optional[str] = None) -> list[str]:
+    """Every facetensor control of ``obj`` (or of one ``family``) back to 0, its rest shape;
+    returns their property names. Keyframes are left alone (the next frame change reads them)."""
+    props = _chosen(obj, family)
+    for prop in props:
+        obj[prop] = 0.0
+    obj.update_tag()
+    return props
+
+
+def key_controls(obj, frame: Optional[int] = None, family: Optional[str] = None) -> list[str]:
+    """Keyframe every facetensor control of ``obj`` (or of one ``family``) at ``frame`` (default: the
+    scene's current frame) with its current value; returns their property names."""
+    import bpy
+    frame = bpy.context.scene.frame_current if frame is None else int(frame)
+    props = _chosen(obj, family)
+    for prop in props:
+        obj.keyframe_insert(f'["{prop}"]', frame=frame)
+    return props
+
+
+def remove_controls(obj, family: Optional[str] = None, names: Optional[Sequence[str]] = None) -> list[str]:
+    """Remove facetensor controls (property, driver, shape key, record entry): ``names`` (control
+    names such as "happiness", or property names), else every one of ``family``, else all.
+    Their keyframes go with the property. Returns the property names removed."""
+    if names is not None:
+        props = [n if n.startswith(PROPERTY_PREFIX) else property_name(n) for n in names]
+        missing = [p for p in props if not is_facetensor_property(obj, p)]
+        if missing:
+            raise InputError(f"object {obj.name!r} has no facetensor control {', '.join(map(repr, missing))}")
+    else:
+        props = _chosen(obj, family)
+    for prop in props:
+        _remove_fcurves_of(obj, prop)
+        remove_expression_control(obj, prop[len(PROPERTY_PREFIX):])
+    obj.data.update()
+    return props
+
+
+def _remove_fcurves_of(obj, prop: str) -> None:
+    """The property's keyframes: they would animate nothing once the property is gone."""
+    action = obj.animation_data.action if obj.animation_data else None
+    if action is None:
+        return
+    path = f'["{prop}"]'
+    for fc in [fc for fc in fcurves_of(action) if fc.data_path == path]:
+        remove_fcurve(action, fc)

@@ -54,3 +54,28 @@ def evaluated_coordinates(obj: bpy.types.Object, depsgraph=None) -> np.ndarray:
     finally:
         ev.to_mesh_clear()
     return co.reshape(-1, 3)
+
+
+def fcurves_of(action) -> list:
+    """An action's F-curves, in Blender 3.x (action.fcurves) and 5.0 (layered actions: the
+    channelbags of its layers' strips)."""
+    if hasattr(action, "fcurves") and not hasattr(action, "layers"):
+        return list(action.fcurves)
+    out = []
+    for layer in getattr(action, "layers", []):
+        for strip in layer.strips:
+            for bag in getattr(strip, "channelbags", []):
+                out.extend(bag.fcurves)
+    if not out and hasattr(action, "fcurves"):
+        out = list(action.fcurves)
+    return out
+
+
+def remove_fcurve(action, fc) -> None:
+    for layer in getattr(action, "layers", []):
+        for strip in layer.strips:
+            for bag in getattr(strip, "channelbags", []):
+                if any(f == fc for f in bag.fcurves):
+                    bag.fcurves.remove(fc)
+                    return
+    action.fcurves.remove(fc)

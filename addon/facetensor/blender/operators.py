@@ -6,22 +6,46 @@ what it started, so a failed run leaves the scene as it was.
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
+from itertools import combinations
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..io.mesh import read_mesh
-from ..model import asm, tensor, two_class
+from ..model import asm, load_model, tensor, two_class
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
 from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
 from ..controls.specs import model_source
-from .controls import add_controls_from_file, add_expression_control
+from .controls import (add_controls_from_file, add_expression_control, key_controls, remove_controls,
+                       reset_controls)
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
 from .objects import mesh_to_object
 from . import registration
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
+
+
+@contextmanager
+def busy(context, text: str):
+    """Progress for a long step: the busy cursor (window_manager.progress_*) and ``text`` in
+    the status bar, drawn before the step starts; both cleared after, whatever happens."""
+    wm = context.window_manager
+    workspace = getattr(context, "workspace", None)
+    wm.progress_begin(0, 1)
+    wm.progress_update(0)
+    if workspace is not None:
+        workspace.status_text_set(text)
+        if not bpy.app.background and context.window is not None:  # show it before the UI blocks
+            bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
+    try:
+        yield
+        wm.progress_update(1)
+    finally:
+        wm.progress_end()
+        if workspace is not None:
+            workspace.status_text_set(None)
 
 
 class _OnFace:
@@ -130,8 +154,57 @@ class FACETENSOR_OT_add_expression_control(_OnFace, _PicksFile, bpy.types.Operat
         return {"FINISHED"}
 
 
+_summaries: dict = {}  # model file -> what it holds, read once per file version
+_enum_items: dict = {}  # Blender needs Python to keep dynamic enum items alive
+
+
+def model_summary(path: str) -> dict:
+    """What a model file holds, for the file browser: kind, classes, neutral, levels,
+    vertex count, modes, what it was learnt from; ``{"error": text}`` if it cannot be read."""
+    path = bpy.path.abspath(path) if path else ""
+    if not path or not os.path.isfile(path):
+        return {"error": "Pick a model file (.npz)"}
+    stat = os.stat(path)
+    cache_key = (path, stat.st_mtime_ns, stat.st_size)
+    if cache_key not in _summaries:
+        try:
+            model = load_model(path)
+            summary = {"kind": KIND_NAMES.get(peek_kind(path), "?"), "vertex_count": int(model.vertex_count),
+                       "learnt_from": getattr(model, "source", "") or ""}
+            if isinstance(model, tensor.TensorModel):
+                summary.update(classes=list(model.classes), neutral=model.neutral, levels=list(model.levels))
+            elif isinstance(model, two_class.TwoClassModel):
+                summary.update(classes=list(model.classes))
+            elif isinstance(model, asm.ShapeModel):
+                summary.update(modes=int(model.modes.shape[0]))
+        except (OSError, ValueError) as e:
+            summary = {"error": str(e)}
+        _summaries.clear()  # one file at a time is all the browser shows
+        _summaries[cache_key] = summary
+    return _summaries[cache_key]
+
+
+def _expressions_of(summary: dict) -> list[str]:
+    return [c for c in summary.get("classes", []) if c != summary.get("neutral")] if "neutral" in summary else []
+
+
+def _expression_items(self, context):
+    items = [(e, e.title(), f"A control for {e}", 1 << i)
+             for i, e in enumerate(_expressions_of(model_summary(self.filepath))[:32])]
+    _enum_items["expressions"] = items
+    return items
+
+
+def _transition_items(self, context):
+    pairs = list(combinations(_expressions_of(model_summary(self.filepath)), 2))[:32]
+    items = [(f"{a}:{b}", f"{a.title()} \u2192 {b.title()}", f"A transition from {a} to {b}", 1 << i)
+             for i, (a, b) in enumerate(pairs)]
+    _enum_items["transitions"] = items
+    return items
+
+
 class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
-    """Add the controls of any facetensor model file to the active face: an expression (two-class model), every expression and chosen transitions (tensor model), or shape-mode sliders (ASM)"""
+    """Add a model's expression sliders to the active head: an expression (two-class model), every expression and chosen transitions (tensor model), or face-shape sliders (ASM)"""
     bl_idname = "facetensor.add_model_controls"
     bl_label = "Add Controls from Model"
     bl_options = {"REGISTER", "UNDO"}
@@ -140,48 +213,83 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
                                                               "tensor or ASM; the kind is read from the file")
     filter_glob: StringProperty(default="*.npz", options={"HIDDEN"})
     expressions: BoolProperty(name="Expressions", default=True,
-                              description="Tensor model: one control per expression, from neutral (0) to the "
-                                          "expression's mean (1)")
+                              description="A slider per expression: 0 neutral, 1 the full expression")
+    chosen_expressions: EnumProperty(name="Only", items=_expression_items, options={"ENUM_FLAG"},
+                                     description="Only these expressions (none ticked: all of them)")
     transitions: StringProperty(name="Transitions", default="",
-                                description="Tensor model: 'all' for every pair of expressions, or pairs "
-                                            "from:to such as 'surprise:sadness, anger:fear'; empty for none")
+                                description="More transitions as text: 'all', or from:to pairs such as "
+                                            "'surprise:sadness, anger:fear'")
+    chosen_transitions: EnumProperty(name="Transitions", items=_transition_items, options={"ENUM_FLAG"},
+                                     description="Sliders that turn one expression into another")
     transition_style: EnumProperty(
         name="Transition Style", default="direction",
-        items=[("direction", "Discriminant Direction",
-                "The pair's discriminant direction (the paper's walk), added to the 'from' expression"),
-               ("blend", "Blend", "The difference of the two expression keys: with 'from' at 1, the "
+        items=[("direction", "Walk", "Along the direction that best tells the two apart, added on top of "
+                                     "the 'from' expression"),
+               ("blend", "Blend", "From the 'from' expression to the 'to' one: with 'from' at 1, the "
                                   "transition at 1 is exactly 'to' at 1")],
-        description="Tensor model: what a transition's shape key holds")
-    asm_modes: IntProperty(name="ASM Modes", default=0, min=0,
-                           description="ASM model: sliders for the leading modes (0 for all)")
+        description="What a transition slider does")
+    asm_modes: IntProperty(name="Shape Sliders", default=0, min=0,
+                           description="ASM model: sliders for the largest face-shape variations (0 for all)")
     control_name: StringProperty(name="Name", default="",
-                                 description="Two-class model: the control name (default: the target class); "
-                                             "ASM: the prefix of its sliders (default: asm)")
+                                 description="Two-class model: the slider's name (default: the expression); "
+                                             "ASM: the start of its sliders' names (default: asm)")
     replace: BoolProperty(name="Replace", default=False,
-                          description="Overwrite properties or shape keys of the same names that "
-                                      "facetensor did not make")
-
+                          description="Take over sliders or shape keys of the same names that facetensor did "
+                                      "not make, or made from another model")
 
     def draw(self, context):
         layout = self.layout
+        summary = model_summary(self.filepath)
         box = layout.box()
-        box.label(text="Tensor model")
-        box.prop(self, "expressions")
-        box.prop(self, "transitions")
-        box.prop(self, "transition_style", text="Style")
-        box = layout.box()
-        box.label(text="ASM")
-        box.prop(self, "asm_modes")
-        layout.prop(self, "control_name")
+        if "error" in summary:
+            box.label(text=summary["error"], icon="INFO")
+        else:
+            box.label(text=f"{summary['kind'].title()} model, {summary['vertex_count']:,} vertices")
+            if "classes" in summary:
+                box.label(text=", ".join(summary["classes"]))
+            if "modes" in summary:
+                box.label(text=f"{summary['modes']} shape modes")
+            obj = context.active_object
+            if obj is not None and obj.type == "MESH" and len(obj.data.vertices) != summary["vertex_count"]:
+                box.label(text=f"{obj.name} has {len(obj.data.vertices):,} vertices", icon="ERROR")
+        if "neutral" in summary:
+            box = layout.box()
+            box.prop(self, "expressions")
+            if self.expressions:
+                box.prop(self, "chosen_expressions", expand=True)
+            box.label(text="Transitions")
+            box.prop(self, "chosen_transitions", expand=True)
+            box.prop(self, "transitions", text="More")
+            box.prop(self, "transition_style", text="Style")
+        if summary.get("kind") == "ASM":
+            layout.prop(self, "asm_modes")
+        if summary.get("kind") in ("two-class", "ASM"):
+            layout.prop(self, "control_name")
         layout.prop(self, "replace")
+
+    def _choices(self):
+        """(expressions, transitions) for the API, from the ticks and the text."""
+        expressions = sorted(self.chosen_expressions) if self.expressions and self.chosen_expressions \
+            else self.expressions
+        if isinstance(expressions, list):  # keep the model's order
+            order = _expressions_of(model_summary(self.filepath))
+            expressions.sort(key=lambda e: order.index(e) if e in order else len(order))
+        text = self.transitions.strip()
+        if text.lower() == "all" or not self.chosen_transitions:
+            return expressions, text
+        order = [item[0] for item in _enum_items.get("transitions", [])] or sorted(self.chosen_transitions)
+        chosen = sorted(self.chosen_transitions, key=lambda p: order.index(p) if p in order else len(order))
+        return expressions, ", ".join(chosen + ([text] if text else []))
 
     def execute(self, context):
         obj = context.active_object
         try:
-            model, controls = add_controls_from_file(
-                obj, self.filepath, name=self.control_name or None, expressions=self.expressions,
-                transitions=self.transitions, transition_style=self.transition_style,
-                asm_modes=self.asm_modes or None, replace=self.replace)
+            expressions, transitions = self._choices()
+            with busy(context, f"Adding controls from {os.path.basename(self.filepath)}..."):
+                model, controls = add_controls_from_file(
+                    obj, self.filepath, name=self.control_name or None, expressions=expressions,
+                    transitions=transitions, transition_style=self.transition_style,
+                    asm_modes=self.asm_modes or None, replace=self.replace)
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -189,6 +297,75 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
         what = ", ".join(f"{n} {label}" for n, label in
                          zip(counts.values(), ("expressions", "transitions", "ASM modes")) if n)
         self.report({"INFO"}, f"{len(controls)} controls ({what}) from {os.path.basename(self.filepath)}")
+        return {"FINISHED"}
+
+
+_FAMILY = StringProperty(name="Family", default="", options={"SKIP_SAVE"},
+                         description="Only the controls of this family (expression, transition, asm_mode, "
+                                     "landmark); empty for all")
+
+
+def _which(n: int, family: str) -> str:
+    what = f"{family.replace('_', ' ')} control" if family else "control"
+    return f"{n} {what}{'' if n == 1 else 's'}"
+
+
+class FACETENSOR_OT_reset_controls(_OnFace, bpy.types.Operator):
+    """Set the face's controls back to 0, its rest shape"""
+    bl_idname = "facetensor.reset_controls"
+    bl_label = "Reset All"
+    bl_options = {"REGISTER", "UNDO"}
+
+    family: _FAMILY
+
+    def execute(self, context):
+        try:
+            props = reset_controls(context.active_object, self.family or None)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"reset {_which(len(props), self.family)}")
+        return {"FINISHED"}
+
+
+class FACETENSOR_OT_key_controls(_OnFace, bpy.types.Operator):
+    """Insert a keyframe on every control of the face at the current frame"""
+    bl_idname = "facetensor.key_controls"
+    bl_label = "Key All"
+    bl_options = {"REGISTER", "UNDO"}
+
+    family: _FAMILY
+
+    def execute(self, context):
+        try:
+            props = key_controls(context.active_object, context.scene.frame_current, self.family or None)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"keyed {_which(len(props), self.family)} at frame {context.scene.frame_current}")
+        return {"FINISHED"}
+
+
+class FACETENSOR_OT_remove_controls(_OnFace, bpy.types.Operator):
+    """Remove a control (its slider, shape key and keyframes), or every control of a family"""
+    bl_idname = "facetensor.remove_controls"
+    bl_label = "Remove Controls"
+    bl_options = {"REGISTER", "UNDO"}
+
+    family: _FAMILY
+    control: StringProperty(name="Control", default="", options={"SKIP_SAVE"},
+                            description="The control to remove (e.g. facetensor_happiness); empty for "
+                                        "the whole family")
+
+    def execute(self, context):
+        obj = context.active_object
+        try:
+            props = remove_controls(obj, self.family or None, [self.control] if self.control else None)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"removed {', '.join(props) if len(props) < 4 else _which(len(props), self.family)}"
+                    if props else "no controls to remove")
         return {"FINISHED"}
 
 
@@ -308,9 +485,10 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         try:
-            obj = registration.register_scan_object(scan, path or None,
-                                                    None if self.units == "AUTO" else self.units,
-                                                    name=self.result_name or None)
+            with busy(context, f"Registering the template to {scan.name} (a few seconds)..."):
+                obj = registration.register_scan_object(scan, path or None,
+                                                        None if self.units == "AUTO" else self.units,
+                                                        name=self.result_name or None)
         except Exception as e:  # the API removed whatever it had made
             self.report({"ERROR"}, f"registration of {scan.name} failed: {e}")
             return {"CANCELLED"}
@@ -329,4 +507,5 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
 
 
 classes = (FACETENSOR_OT_import_face, FACETENSOR_OT_add_expression_control, FACETENSOR_OT_add_model_controls,
+           FACETENSOR_OT_reset_controls, FACETENSOR_OT_key_controls, FACETENSOR_OT_remove_controls,
            FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer, FACETENSOR_OT_register_scan)

@@ -1,6 +1,11 @@
 """The sidebar panel (3D View > N > facetensor): import, register the template
 to a scan, add controls, landmark sets and transfer, and the active face's
-controls in sub-panels: expressions, transitions, ASM modes, landmark transfers."""
+controls in sub-panels by family (expressions, transitions, ASM modes,
+landmark transfers), each with Key, Reset and Remove.
+
+Labels are short (``text=`` overrides, two buttons a row at most) so that
+nothing is cut off at the sidebar's default width; the operators' tooltips say
+the rest."""
 from __future__ import annotations
 
 import bpy
@@ -9,7 +14,9 @@ from ..controls.families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION
 from ..controls.naming import name_of_property
 from .controls import controls_by_group
 from .operators import (FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer,
-                        FACETENSOR_OT_add_model_controls, FACETENSOR_OT_import_face, FACETENSOR_OT_register_scan)
+                        FACETENSOR_OT_add_model_controls, FACETENSOR_OT_import_face, FACETENSOR_OT_key_controls,
+                        FACETENSOR_OT_register_scan, FACETENSOR_OT_remove_controls, FACETENSOR_OT_reset_controls)
+from .export import FACETENSOR_OT_bake_for_export
 
 
 def _face(context):
@@ -29,6 +36,14 @@ def label_of(prop: str, group: str) -> str:
     return name.replace("_", " ").title()
 
 
+def what_is_missing(context) -> str:
+    """Why there is nothing to control: no active object, or not a mesh (say what it is)."""
+    obj = context.active_object
+    if obj is None:
+        return "Select a head (a mesh)"
+    return f"{obj.name} is a {obj.type.lower()}, not a mesh"
+
+
 class FACETENSOR_PT_controls(bpy.types.Panel):
     bl_label = "Face Controls"
     bl_idname = "FACETENSOR_PT_controls"
@@ -38,22 +53,30 @@ class FACETENSOR_PT_controls(bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        layout.operator(FACETENSOR_OT_import_face.bl_idname, icon="IMPORT")
+        layout.operator(FACETENSOR_OT_import_face.bl_idname, text="Import Head", icon="IMPORT")
         obj = _face(context)
         if obj is None:
-            layout.label(text="Select a face mesh")
+            layout.label(text=what_is_missing(context), icon="INFO")
             return
-        layout.operator(FACETENSOR_OT_register_scan.bl_idname, icon="MOD_SHRINKWRAP")
-        layout.operator(FACETENSOR_OT_add_model_controls.bl_idname, icon="SHAPEKEY_DATA")
+        layout.label(text=f"{obj.name}: {len(obj.data.vertices):,} vertices", icon="MESH_DATA")
+        col = layout.column(align=True)
+        col.operator(FACETENSOR_OT_add_model_controls.bl_idname, text="Add Controls", icon="SHAPEKEY_DATA")
+        col.operator(FACETENSOR_OT_register_scan.bl_idname, text="Register to Scan", icon="MOD_SHRINKWRAP")
         row = layout.row(align=True)
-        row.operator(FACETENSOR_OT_add_landmark_groups.bl_idname, icon="GROUP_VERTEX")
-        row.operator(FACETENSOR_OT_add_landmark_transfer.bl_idname, icon="MOD_MESHDEFORM")
+        row.operator(FACETENSOR_OT_add_landmark_groups.bl_idname, text="Landmarks", icon="GROUP_VERTEX")
+        row.operator(FACETENSOR_OT_add_landmark_transfer.bl_idname, text="Transfer", icon="MOD_MESHDEFORM")
         if not any(controls_by_group(obj).values()):
-            layout.label(text="No controls on this face yet")
+            layout.label(text="No controls yet")
+            return
+        row = layout.row(align=True)
+        row.operator(FACETENSOR_OT_reset_controls.bl_idname, text="Reset All", icon="LOOP_BACK")
+        row.operator(FACETENSOR_OT_key_controls.bl_idname, text="Key All", icon="KEY_HLT")
+        layout.operator(FACETENSOR_OT_bake_for_export.bl_idname, text="Bake for Export", icon="EXPORT")
 
 
 class _GroupPanel:
-    """A sub-panel listing one family of controls as sliders; hidden when the face has none."""
+    """A sub-panel listing one family of controls as sliders, each with a remove button, and
+    Key / Reset / Remove for the family; hidden when the face has none."""
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "facetensor"
@@ -67,9 +90,17 @@ class _GroupPanel:
 
     def draw(self, context):
         obj = _face(context)
-        col = self.layout.column(align=True)
+        layout = self.layout
+        row = layout.row(align=True)
+        row.operator(FACETENSOR_OT_key_controls.bl_idname, text="Key", icon="KEY_HLT").family = self.group
+        row.operator(FACETENSOR_OT_reset_controls.bl_idname, text="Reset", icon="LOOP_BACK").family = self.group
+        row.operator(FACETENSOR_OT_remove_controls.bl_idname, text="Remove", icon="TRASH").family = self.group
+        col = layout.column(align=True)
         for prop in controls_by_group(obj)[self.group]:
-            col.prop(obj, f'["{prop}"]', text=label_of(prop, self.group), slider=True)
+            row = col.row(align=True)
+            row.prop(obj, f'["{prop}"]', text=label_of(prop, self.group), slider=True)
+            op = row.operator(FACETENSOR_OT_remove_controls.bl_idname, text="", icon="X")
+            op.control = prop
 
 
 class FACETENSOR_PT_expressions(_GroupPanel, bpy.types.Panel):

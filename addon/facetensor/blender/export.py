@@ -1,0 +1,168 @@
+"""Bake for Export: driven shape-key values into a shape-key action, for glTF and FBX.
+
+Exporters carry shape-key *animation* (an action on the Key datablock, keyframes on
+``key_blocks["..."].value``), not properties or drivers. ``bake_shape_keys`` samples
+every animated shape key (driven by a control, or keyed) at each frame of the range
+and writes the values into a new action on the Key. The drivers stay: in Blender
+a driver overrides the action's value, so the .blend animates as before, and an
+exporter that samples the scene reads the same values it would read from the
+action. ``unbake_shape_keys`` puts the Key's previous action back and removes
+the baked one. docs/export.md: the exporters' settings for Unity and Unreal.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, IntProperty
+
+from ..errors import InputError
+
+BAKED_ACTION = "_facetensor_baked_action"    # on the Key: the name of the action baked
+PREVIOUS_ACTION = "_facetensor_previous_action"  # on the Key: the action it had before ("" none)
+
+
+def _animated_blocks(key) -> list[str]:
+    """Names of the key blocks whose value is driven or keyed (the reference key never is)."""
+    anim = key.animation_data
+    if anim is None:
+        return []
+    paths = {fc.data_path for fc in anim.drivers}
+    if anim.action is not None:
+        from .objects import fcurves_of
+        paths |= {fc.data_path for fc in fcurves_of(anim.action)}
+    ref = key.reference_key.name
+    return [b.name for b in key.key_blocks if b.name != ref and f'key_blocks["{b.name}"].value' in paths]
+
+
+def sample_shape_keys(obj, frames) -> tuple[list[str], np.ndarray]:
+    """(names, values (frames, keys)): every animated shape key's evaluated value at each frame."""
+    key = obj.data.shape_keys if obj is not None and obj.type == "MESH" else None
+    if key is None:
+        raise InputError(f"object {getattr(obj, 'name', None)!r} has no shape keys to bake")
+    names = _animated_blocks(key)
+    if not names:
+        raise InputError(f"object {obj.name!r} has no driven or keyed shape keys to bake")
+    scene = bpy.context.scene
+    current = scene.frame_current
+    values = np.empty((len(frames), len(names)), np.float32)
+    try:
+        for i, f in enumerate(frames):
+            scene.frame_set(int(f))
+            evaluated = key.evaluated_get(bpy.context.evaluated_depsgraph_get())
+            blocks = evaluated.key_blocks
+            values[i] = [blocks[n].value for n in names]
+    finally:
+        scene.frame_set(current)
+    return names, values
+
+
+def _new_fcurve(action, key, data_path: str):
+    if hasattr(action, "fcurve_ensure_for_datablock"):  # Blender 4.4+: layered actions with slots
+        return action.fcurve_ensure_for_datablock(key, data_path)
+    return action.fcurves.new(data_path, index=0, action_group="facetensor")
+
+
+def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[int] = None,
+                    step: int = 1, name: Optional[str] = None):
+    """Bake ``obj``'s animated shape-key values over ``frame_start..frame_end`` (default: the
+    scene's range) into a new action assigned to its Key: one F-curve per shape key,
+    linear keys on every ``step``-th frame and the last. The drivers and the controls'
+    keyframes are kept; the Key's previous action is kept aside (``unbake_shape_keys``).
+    Baking again replaces the earlier bake. Returns the action."""
+    scene = bpy.context.scene
+    start = scene.frame_start if frame_start is None else int(frame_start)
+    end = scene.frame_end if frame_end is None else int(frame_end)
+    if end < start or step < 1:
+        raise InputError(f"frame range {start}..{end} step {step}: needs start <= end and step >= 1")
+    if obj is None or obj.type != "MESH" or obj.data.shape_keys is None:
+        raise InputError(f"object {getattr(obj, 'name', None)!r} has no shape keys to bake")
+    key = obj.data.shape_keys
+    if BAKED_ACTION in key.keys():
+        unbake_shape_keys(obj)  # the baked action must not feed a new bake
+    frames = list(range(start, end + 1, step))
+    if frames[-1] != end:
+        frames.append(end)
+    names, values = sample_shape_keys(obj, frames)
+
+    anim = key.animation_data or key.animation_data_create()
+    previous = anim.action
+    action = bpy.data.actions.new(name or f"{obj.name}_shape_keys_baked")
+    try:
+        anim.action = action
+        if hasattr(anim, "action_slot") and anim.action_slot is None and len(action.slots):
+            anim.action_slot = action.slots[0]
+        for j, n in enumerate(names):
+            fc = _new_fcurve(action, key, f'key_blocks["{n}"].value')
+            fc.keyframe_points.add(len(frames))
+            co = np.column_stack([np.asarray(frames, np.float32), values[:, j]]).ravel()
+            fc.keyframe_points.foreach_set("co", co)
+            fc.keyframe_points.foreach_set("interpolation", [1] * len(frames))  # LINEAR
+            fc.update()
+    except Exception:
+        anim.action = previous
+        bpy.data.actions.remove(action)
+        raise
+    action.use_fake_user = False
+    key[BAKED_ACTION] = action.name
+    key[PREVIOUS_ACTION] = previous.name if previous is not None else ""
+    return action
+
+
+def unbake_shape_keys(obj) -> bool:
+    """Undo ``bake_shape_keys``: the Key's previous action back, the baked one removed.
+    Returns False when there was no bake."""
+    key = obj.data.shape_keys if obj is not None and obj.type == "MESH" else None
+    if key is None or BAKED_ACTION not in key.keys():
+        return False
+    baked = bpy.data.actions.get(key[BAKED_ACTION])
+    previous = bpy.data.actions.get(key[PREVIOUS_ACTION]) if key[PREVIOUS_ACTION] else None
+    if key.animation_data is not None:
+        key.animation_data.action = previous
+    if baked is not None:
+        bpy.data.actions.remove(baked)
+    del key[BAKED_ACTION], key[PREVIOUS_ACTION]
+    return True
+
+
+class FACETENSOR_OT_bake_for_export(bpy.types.Operator):
+    """Bake the face's animated shape keys over the frame range into an action, so glTF and FBX export the expression animation (the drivers stay)"""
+    bl_idname = "facetensor.bake_for_export"
+    bl_label = "Bake for Export"
+    bl_options = {"REGISTER", "UNDO"}
+
+    use_scene_range: BoolProperty(name="Scene Range", default=True,
+                                  description="Bake the scene's frame range (else the frames below)")
+    frame_start: IntProperty(name="Start", default=1, description="First frame to bake")
+    frame_end: IntProperty(name="End", default=250, description="Last frame to bake")
+    step: IntProperty(name="Step", default=1, min=1, description="Bake every n-th frame")
+    remove: BoolProperty(name="Remove Bake", default=False, options={"SKIP_SAVE"},
+                         description="Remove an earlier bake instead, giving the shape keys their "
+                                     "previous animation back")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH" and obj.data.shape_keys is not None
+
+    def execute(self, context):
+        obj = context.active_object
+        if self.remove:
+            done = unbake_shape_keys(obj)
+            self.report({"INFO"}, "bake removed" if done else "there was no bake to remove")
+            return {"FINISHED"}
+        try:
+            if self.use_scene_range:
+                action = bake_shape_keys(obj, step=self.step)
+            else:
+                action = bake_shape_keys(obj, self.frame_start, self.frame_end, self.step)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        from .objects import fcurves_of
+        self.report({"INFO"}, f"baked {len(fcurves_of(action))} shape keys into {action.name}")
+        return {"FINISHED"}
+
+
+classes = (FACETENSOR_OT_bake_for_export,)
