@@ -1,16 +1,18 @@
 """The Blender layer: converts between bpy data and arrays, nothing more."""
-from . import export, operators, panels
+from . import export, operators, panels, preferences
 
-_classes = operators.classes + export.classes + panels.classes
+_classes = preferences.classes + operators.classes + export.classes + panels.classes
 
 
 def register():
     import bpy
     for cls in _classes:
         bpy.utils.register_class(cls)
+    preferences.register()
 
 
 def unregister():
     import bpy
+    preferences.unregister()
     for cls in reversed(_classes):
         bpy.utils.unregister_class(cls)

@@ -240,7 +240,8 @@ def _region_size(region: Union[str, int, None]) -> Optional[int]:
 def _how_to_get() -> str:
     return (f"Get the ICT Face Model Light (public, MIT licence) by cloning {REPO_URL} "
             f"(git clone {REPO_URL}), then set {ENV_VAR}=/path/to/ICT-FaceKit "
-            f"or pass that folder as the path argument.")
+            f"or pass that folder as the path argument (in Blender: Preferences > Add-ons > "
+            f"facetensor > ICT Data).")
 
 
 def _normalise_root(p: Path) -> Path:
@@ -253,10 +254,14 @@ def _normalise_root(p: Path) -> Path:
     return p
 
 
+fallback_path: Optional[str] = None  # the Blender add-on's preference (blender/preferences.py) sets it
+
+
 def find_ict(path: Optional[PathLike] = None) -> Tuple[Path, str]:
     """``(folder, layout)`` of the ICT data, layout ``"packed"`` or ``"original"``.
 
-    Looks at ``path`` if given, else at ``$FACETENSOR_ICT``; raises
+    Looks at ``path`` if given, else at ``$FACETENSOR_ICT``, else at ``fallback_path``
+    (the Blender add-on's preference "ICT Data", when set); raises
     FileNotFoundError saying what was looked for, where, and how to get it.
     """
     if path is not None:
@@ -265,6 +270,9 @@ def find_ict(path: Optional[PathLike] = None) -> Tuple[Path, str]:
     elif os.environ.get(ENV_VAR):
         origin = f"{ENV_VAR}={os.environ[ENV_VAR]!r}"
         root = Path(os.environ[ENV_VAR]).expanduser()
+    elif fallback_path:
+        origin = f"the add-on preference 'ICT Data' ({fallback_path!r})"
+        root = Path(fallback_path).expanduser()
     else:
         raise FileNotFoundError(
             f"ICT Face Model data not found: no path was given and {ENV_VAR} is not set. "
