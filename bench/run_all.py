@@ -22,6 +22,7 @@ runs = [
     [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_shape_keys.py")],
     [sys.executable, script("bench_tensor_controls.py")],  # the add-on's own controls, bpy 5.0
     [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_tensor_controls.py")],
+    [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_playback.py")],
 ]
 # A Blender binary's embedded Python finds its standard library through PATH: keep
 # this (pip) Python's bin folder out of it, or Blender 3.4 loses its own numpy.
@@ -33,7 +34,7 @@ for cmd in runs:
     env = os.environ if cmd[0] == sys.executable else blender_env
     out = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True, env=env)
     lines = [l for l in out.stdout.splitlines()
-             if ":" in l and ("ms" in l or "mm" in l or "MB" in l or "modes" in l or "Blender" in l or "not" in l)]
+             if ":" in l and ("ms" in l or "fps" in l or "mm" in l or "MB" in l or "modes" in l or "Blender" in l or "not" in l)]
     print("\n".join(lines) or out.stdout[-2000:], flush=True)
     if out.returncode:
         failed += 1
