@@ -90,3 +90,19 @@ def test_a_reordered_head_is_still_refused(ft, empty_scene, ict_path, ict_smile_
     obj.data.vertices.foreach_set("co", np.roll(co, 1000, axis=0).ravel())
     with pytest.raises(RuntimeError, match="not its vertex order"):
         bpy.ops.facetensor.add_expression_control(filepath=path)
+
+
+def test_applying_the_transform_after_adding_controls_keeps_them(ft, empty_scene, ict_path, ict_smile_model):  # noqa: F811
+    """Apply All Transforms before export (docs/export.md): the keys are transformed with the mesh."""
+    _, path = ict_smile_model
+    obj = import_head(ict_path)
+    plain = world_displacement(ft, obj, path)
+    bpy.ops.object.transform_apply(location=False, rotation=True, scale=True)
+    bpy.context.view_layer.update()
+    assert tuple(obj.scale) == pytest.approx((1, 1, 1)) and tuple(obj.rotation_euler) == pytest.approx((0, 0, 0))
+    obj["facetensor_happiness"] = 0.0
+    obj.update_tag()
+    rest = world(obj, evaluated(ft.objects, obj))
+    obj["facetensor_happiness"] = 1.0
+    obj.update_tag()
+    np.testing.assert_allclose(world(obj, evaluated(ft.objects, obj)) - rest, plain, atol=1e-6)
