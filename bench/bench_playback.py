@@ -24,7 +24,7 @@ from facetensor.blender.objects import base_coordinates, evaluated_coordinates  
 from facetensor.controls import control_from_displacement  # noqa: E402
 from facetensor.controls.records import ModelSource  # noqa: E402
 
-N_CONTROLS, FRAMES, REPEAT = 60, 100, 3
+N_CONTROLS, FRAMES, REPEAT = 60, 100, 5
 
 
 def head(u=252, v=200):
@@ -60,41 +60,46 @@ def controlled_head():
     return obj
 
 
-def to_python_drivers(obj):
+def set_drivers(obj, python: bool):
+    """Every control's driver as facetensor makes it (AVERAGE of the property), or as a Python
+    scripted driver of the same value."""
     bpy.context.preferences.filepaths.use_scripts_auto_execute = True  # else Python drivers are blocked
     for fc in obj.data.shape_keys.animation_data.drivers:
         d = fc.driver
-        d.type = "SCRIPTED"
-        d.expression = f"float({d.variables[0].name})"
-        assert not d.is_simple_expression
+        if python:
+            d.type = "SCRIPTED"
+            d.expression = f"float({d.variables[0].name})"
+            assert not d.is_simple_expression
+        else:
+            d.type = "AVERAGE"
     bpy.context.view_layer.update()
 
 
 def fps():
     scene = bpy.context.scene
-    for f in range(1, FRAMES + 1):  # warm-up
+    for f in range(1, 11):  # warm-up
         scene.frame_set(f)
-    best = []
-    for _ in range(REPEAT):
-        start = time.perf_counter()
-        for f in range(1, FRAMES + 1):
-            scene.frame_set(f)
-        best.append(FRAMES / (time.perf_counter() - start))
-    return float(np.median(best))
+    start = time.perf_counter()
+    for f in range(1, FRAMES + 1):
+        scene.frame_set(f)
+    return FRAMES / (time.perf_counter() - start)
 
 
 obj = controlled_head()
 n = len(obj.data.vertices)
-ours = fps()
-bpy.context.scene.frame_set(37)
-ours_at_37 = evaluated_coordinates(obj)
-to_python_drivers(obj)
-python = fps()
-bpy.context.scene.frame_set(37)
-assert np.allclose(evaluated_coordinates(obj), ours_at_37, atol=1e-5), "the two kinds of driver disagree"
+at_37 = {}
+runs = {False: [], True: []}
+for _ in range(REPEAT):  # interleaved, so a busy machine slows both kinds alike
+    for python in (False, True):
+        set_drivers(obj, python)
+        runs[python].append(fps())
+        bpy.context.scene.frame_set(37)
+        at_37[python] = evaluated_coordinates(obj)
+assert np.allclose(at_37[True], at_37[False], atol=1e-5), "the two kinds of driver disagree"
+ours, python = float(np.median(runs[False])), float(np.median(runs[True]))
 print(f"Blender version: {bpy.app.version_string}; load average {os.getloadavg()[0]:.1f} on "
-      f"{os.cpu_count()} cores (a busy machine slows both kinds alike)")
+      f"{os.cpu_count()} cores")
 print(f"playback, {n:,} vertices, {N_CONTROLS} driven shape keys: {ours:.1f} fps with facetensor's "
       f"AVERAGE drivers (target >= 60 fps: {'met' if ours >= 60 else 'NOT met'}), "
       f"{python:.1f} fps with Python scripted drivers; ratio {ours / python:.2f}x "
-      f"({1e3 / ours:.1f} ms vs {1e3 / python:.1f} ms a frame)")
+      f"({1e3 / ours:.1f} ms vs {1e3 / python:.1f} ms a frame; medians of {REPEAT} interleaved runs)")

@@ -382,8 +382,9 @@ def test_panel_groups_the_controls(ft, models):
         assert ("option", f"facetensor.{op}", "family", "expression") in expressions
     assert [i[3] for i in expressions if i[:3] == ("option", "facetensor.remove_controls", "control")] == [
         f"facetensor_{e}" for e in EXPRESSIONS]
-    assert sliders(draw_panel(panels.FACETENSOR_PT_transitions, ctx)) == [
-        ("prop", '["facetensor_surprise_to_sadness"]', "Surprise \u2192 Sadness")]
+    transitions = draw_panel(panels.FACETENSOR_PT_transitions, ctx)
+    assert sliders(transitions) == [("prop", '["facetensor_surprise_to_sadness"]', "")]  # a long label: two rows
+    assert ("label", "Surprise \u2192 Sadness") in transitions
     assert sliders(draw_panel(panels.FACETENSOR_PT_asm_modes, ctx)) == [
         ("prop", '["facetensor_asm_mode_1"]', "Mode 1"), ("prop", '["facetensor_asm_mode_2"]', "Mode 2")]
     main = draw_panel(panels.FACETENSOR_PT_controls, ctx)

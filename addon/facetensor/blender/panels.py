@@ -19,6 +19,9 @@ from .operators import (FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_lan
 from .export import FACETENSOR_OT_bake_for_export
 
 
+SLIDER_LABEL_MAX = 13  # characters a slider shows beside its value at the default sidebar width
+
+
 def _face(context):
     obj = context.active_object
     return obj if obj is not None and obj.type == "MESH" else None
@@ -94,11 +97,15 @@ class _GroupPanel:
         row = layout.row(align=True)
         row.operator(FACETENSOR_OT_key_controls.bl_idname, text="Key", icon="KEY_HLT").family = self.group
         row.operator(FACETENSOR_OT_reset_controls.bl_idname, text="Reset", icon="LOOP_BACK").family = self.group
-        row.operator(FACETENSOR_OT_remove_controls.bl_idname, text="Remove", icon="TRASH").family = self.group
+        row.operator(FACETENSOR_OT_remove_controls.bl_idname, text="", icon="TRASH").family = self.group
         col = layout.column(align=True)
         for prop in controls_by_group(obj)[self.group]:
+            label = label_of(prop, self.group)
+            if len(label) > SLIDER_LABEL_MAX:  # two rows, or the default sidebar cuts it
+                col.label(text=label)
+                label = ""
             row = col.row(align=True)
-            row.prop(obj, f'["{prop}"]', text=label_of(prop, self.group), slider=True)
+            row.prop(obj, f'["{prop}"]', text=label, slider=True)
             op = row.operator(FACETENSOR_OT_remove_controls.bl_idname, text="", icon="X")
             op.control = prop
 
