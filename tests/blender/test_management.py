@@ -114,3 +114,15 @@ def test_a_control_from_another_model_needs_replace(ft, files):
     assert record["file"] == "smile.npz"
     assert bpy.ops.facetensor.add_model_controls(filepath=files["other_smile"], replace=True) == {"FINISHED"}
     assert obj["_facetensor_controls"]["controls"]["facetensor_happiness"]["source"]["file"] == "other_smile.npz"
+
+
+def test_the_panel_says_what_is_selected_when_it_is_not_a_mesh(ft, empty_scene):
+    from .helpers import draw_panel
+    panels = addon_module(ft, "blender.panels")
+    assert ("label", "Select a head (a mesh)") in draw_panel(panels.FACETENSOR_PT_controls, bpy.context)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    bpy.context.scene.collection.objects.link(cam)
+    bpy.context.view_layer.objects.active = cam
+    log = draw_panel(panels.FACETENSOR_PT_controls, bpy.context)
+    assert ("label", "Camera is a camera, not a mesh") in log
+    assert ("operator", "facetensor.add_model_controls") not in log
