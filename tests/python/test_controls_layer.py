@@ -322,3 +322,26 @@ def test_a_record_facetensor_cannot_write_is_refused():
     newer = {**records.empty_record(), "format_version": 2}
     with pytest.raises(InputError, match="format version 2; this facetensor writes version 1"):
         records.check_writable(newer)
+
+
+def test_a_region_mismatch_says_what_to_do():
+    from types import SimpleNamespace
+    full_head = SimpleNamespace(vertex_count=26719, mean=np.zeros((26719, 3)), source="full heads")
+    with pytest.raises(InputError, match=r"has 9409 vertices.*This mesh is the ICT face area and the model is "
+                                         r"for the full ICT head: train the model on this region \(.*--crop face"):
+        specs.check_correspondence(np.zeros((9409, 3)), full_head, "object 'Mask'")
+    with pytest.raises(InputError, match="bind this head to the template"):
+        specs.check_correspondence(np.zeros((5000, 3)), full_head, "object 'Scan'")
+
+
+def test_the_rest_frame_is_similarity_invariant(two_class):
+    from scipy.spatial.transform import Rotation
+    mean = two_class.mean.astype(np.float64)
+    for R, s in ((np.eye(3), 1.0), (Rotation.from_euler("x", 90, degrees=True).as_matrix(), 0.01),
+                 (Rotation.from_euler("xyz", (30, -20, 5), degrees=True).as_matrix(), 0.37)):
+        rest = s * mean @ R.T + np.array([1.0, -2.0, 3.0])
+        sim, frame = specs.rest_frame(rest, mean)
+        assert sim == pytest.approx(1.0, abs=1e-9)
+        np.testing.assert_allclose(frame, s * R, atol=1e-9)
+        (moved,) = specs.in_frame([controls.two_class_spec(two_class)], frame)
+        np.testing.assert_allclose(moved.delta, s * two_class.delta @ R.T, rtol=1e-5, atol=1e-7)

@@ -143,15 +143,27 @@ def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: flo
     n = len(rest)
     if n != model.vertex_count:
         raise InputError(f"{what} has {n} vertices; the model ({model.source or 'file'}) was made for "
-                         f"{model.vertex_count}. A model is made for one topology: bind this head to the "
-                         "template, or train on faces of this topology (a face-area mask needs a model "
-                         "trained with --crop face, a full head one without)")
+                         f"{model.vertex_count}. {_what_to_do(n, model.vertex_count)}")
     sim, frame = rest_frame(rest, model.mean)
     if not sim >= min_similarity:
         raise InputError(f"{what} has the model's vertex count but not its vertex order "
                          f"(shape similarity {sim:.2f} < {min_similarity}); use a face on the model's "
                          "template topology, its vertices in the template's order")
     return frame
+
+
+def _what_to_do(n_mesh: int, n_model: int) -> str:
+    """The way forward for a vertex-count mismatch, naming the ICT regions when they are the cause."""
+    from ..data.ict import REGIONS, N_VERTICES
+    regions = {N_VERTICES: "the full ICT head", **{v: f"the ICT {k} area" for k, v in REGIONS.items()}}
+    if n_mesh in regions and n_model in regions:
+        crop = next((k for k, v in REGIONS.items() if v == n_mesh), None)
+        how = f"--crop {crop}" if crop else "no --crop"
+        return (f"This mesh is {regions[n_mesh]} and the model is for {regions[n_model]}: train the "
+                f"model on this region (python -m facetensor_lab simulate ... {how}, then train-*), "
+                "or use a mesh of the model's region")
+    return ("A model is made for one topology: bind this head to the template, or train on faces "
+            "of this topology")
 
 
 def in_frame(specs: Sequence[ControlSpec], frame: np.ndarray) -> list[ControlSpec]:
