@@ -33,8 +33,8 @@ for cmd in runs:
     print(f"== {' '.join(os.path.basename(c) for c in cmd)}", flush=True)
     env = os.environ if cmd[0] == sys.executable else blender_env
     out = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True, env=env)
-    lines = [l for l in out.stdout.splitlines()
-             if ":" in l and ("ms" in l or "fps" in l or "mm" in l or "MB" in l or "modes" in l or "Blender" in l or "not" in l)]
+    words = ("ms", "fps", "mm", "MB", "modes", "Blender", "not")
+    lines = [l for l in out.stdout.splitlines() if ":" in l and any(w in l for w in words)]
     print("\n".join(lines) or out.stdout[-2000:], flush=True)
     if out.returncode:
         failed += 1

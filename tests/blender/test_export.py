@@ -16,7 +16,7 @@ ANIMATION = {"facetensor_happiness": [(1, 0.0), (11, 1.0), (21, 0.0)],
 
 
 def linear(keys, frame):
-    xs, ys = zip(*keys)
+    xs, ys = zip(*keys, strict=True)
     return float(np.interp(frame, xs, ys))
 
 
@@ -111,7 +111,8 @@ def export_and_reimport(ft, tensor_file, tmp_path, fmt):
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.context.scene.render.fps = 24
     if fmt == "glb":
-        if bpy.app.version < (4, 0, 0) and "bool" not in np.__dict__:  # 3.4.s glTF importer says np.bool (gone in numpy 1.24)
+        if bpy.app.version < (4, 0, 0) and "bool" not in np.__dict__:  # Blender 3.4's glTF importer
+            # still says np.bool, which numpy 1.24 removed
             np.bool = bool
         assert bpy.ops.import_scene.gltf(filepath=path) == {"FINISHED"}
     else:

@@ -127,7 +127,7 @@ def unbake_shape_keys(obj) -> bool:
 
 
 class FACETENSOR_OT_bake_for_export(bpy.types.Operator):
-    """Bake the face's animated shape keys over the frame range into an action, so glTF and FBX export the expression animation (the drivers stay)"""
+    """Bake the face's animated shape keys into an action, so glTF and FBX carry the animation"""
     bl_idname = "facetensor.bake_for_export"
     bl_label = "Bake for Export"
     bl_options = {"REGISTER", "UNDO"}

@@ -204,7 +204,7 @@ def _transition_items(self, context):
 
 
 class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
-    """Add a model's expression sliders to the active head: an expression (two-class model), every expression and chosen transitions (tensor model), or face-shape sliders (ASM)"""
+    """Add a model's sliders to the active head: an expression (two-class model), the expressions and chosen transitions (tensor model), or face-shape sliders (ASM)"""
     bl_idname = "facetensor.add_model_controls"
     bl_label = "Add Controls from Model"
     bl_options = {"REGISTER", "UNDO"}

@@ -154,7 +154,7 @@ def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: flo
 
 def _what_to_do(n_mesh: int, n_model: int) -> str:
     """The way forward for a vertex-count mismatch, naming the ICT regions when they are the cause."""
-    from ..data.ict import REGIONS, N_VERTICES
+    from ..data.ict import N_VERTICES, REGIONS
     regions = {N_VERTICES: "the full ICT head", **{v: f"the ICT {k} area" for k, v in REGIONS.items()}}
     if n_mesh in regions and n_model in regions:
         crop = next((k for k, v in REGIONS.items() if v == n_mesh), None)
