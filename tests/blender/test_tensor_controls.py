@@ -94,23 +94,28 @@ def test_tensor_expressions_and_transition_end_to_end(ft, models, tmp_path):
     assert ft.controls.controls_of(obj) == names
     groups = ft.controls.controls_by_group(obj)
     assert groups == {"expression": names[:6], "transition": names[6:], "asm_mode": [], "landmark": []}
-    deltas = {f"facetensor_{e}": m.pair("neutral", e) for e in EXPRESSIONS}
-    deltas["facetensor_surprise_to_sadness"] = m.pair("surprise", "sadness")
-    for prop, pair in deltas.items():
+    specs = {s.property_name: s for s in ft.controls.tensor_control_specs(m, True, "surprise:sadness")}
+    assert list(specs) == names
+    for prop, spec in specs.items():
+        pair = m.pair("surprise", "sadness") if "_to_" in prop else m.pair("neutral", prop[len("facetensor_"):])
+        # the slider convention: expressions' 1 is the strongest training level, transitions' the
+        # "to" class's mean; both keep the pair's ±3 sd range, expressed in the slider's units
+        scale = 1.0 if "_to_" in prop else m.level_position("neutral", prop[len("facetensor_"):], max(m.levels))
+        np.testing.assert_allclose(spec.delta, pair.delta * scale, rtol=1e-4, atol=1e-6)
+        assert spec.range == pytest.approx(tuple(v / scale for v in pair.control_range))
         ui = obj.id_properties_ui(prop).as_dict()
-        assert (ui["min"], ui["max"]) == pytest.approx(pair.control_range)
+        assert (ui["min"], ui["max"]) == pytest.approx(spec.range)
         assert ui["min"] < 0 < 1 < ui["max"]
-        assert ui["description"].startswith("facetensor: ")
+        assert ui["description"].startswith("facetensor: ") and " sd" not in ui["description"]
         block = obj.data.shape_keys.key_blocks["ft_" + prop[len("facetensor_"):]]
-        assert (block.slider_min, block.slider_max) == pytest.approx(pair.control_range)
-        np.testing.assert_allclose(key_co(obj, block.name), rest + pair.delta, atol=1e-5)
-    where = ", ".join(f"{m.level_position('neutral', 'anger', l):.2f}" for l in m.levels)
-    assert f"training levels 1, 2 sit at {where}" in obj.id_properties_ui("facetensor_anger").as_dict()["description"]
+        assert (block.slider_min, block.slider_max) == pytest.approx(spec.range)
+        np.testing.assert_allclose(key_co(obj, block.name), rest + spec.delta, atol=1e-5)
+    assert "1 the full expression" in obj.id_properties_ui("facetensor_anger").as_dict()["description"]
     assert_python_free(obj, expected_count=7)
     record = obj[RECORD].to_dict()
     check_record(record, models.path.tensor, "tensor_expression",
-                 {prop: ("transition" if "_to_" in prop else "expression", pair.control_range)
-                  for prop, pair in deltas.items()})
+                 {prop: ("transition" if "_to_" in prop else "expression", spec.range)
+                  for prop, spec in specs.items()})
 
     # the artist's keys, driver and properties are as they were
     after = snapshot()["object:ArtistHead"]
@@ -139,8 +144,8 @@ def test_tensor_expressions_and_transition_end_to_end(ft, models, tmp_path):
     for frame in (1, 6, 11, 16, 21):
         bpy.context.scene.frame_set(frame)
         expected = rest + artist_shape(obj, rest)
-        for prop, pair in deltas.items():
-            expected += obj[prop] * pair.delta
+        for prop, spec in specs.items():
+            expected += obj[prop] * spec.delta
         if frame in (1, 11, 21):
             assert obj["facetensor_surprise_to_sadness"] == pytest.approx((frame - 1) / 20, abs=1e-6)
         np.testing.assert_allclose(evaluated(ft.objects, obj), expected, atol=1e-4)
@@ -150,7 +155,8 @@ def test_transition_styles_compose_with_the_expressions(ft, models):
     """direction: surprise 1 + transition t adds t * pair(surprise, sadness).delta;
     blend: surprise 1 + transition 1 is exactly sadness 1."""
     m = models.tensor
-    d_su, d_sa = m.pair("neutral", "surprise").delta, m.pair("neutral", "sadness").delta
+    keys = {s.name: s.delta for s in ft.controls.tensor_control_specs(m, ["surprise", "sadness"])}
+    d_su, d_sa = keys["surprise"], keys["sadness"]
     d_pair = m.pair("surprise", "sadness").delta
     for style in ("direction", "blend"):
         obj = artist_head_without_lookalike()
@@ -169,7 +175,7 @@ def test_transition_styles_compose_with_the_expressions(ft, models):
             np.testing.assert_allclose(got, d_sa, atol=1e-4)
             assert "exactly sadness at 1" in description
         else:
-            assert "discriminant direction" in description
+            assert "best tells them apart" in description
 
 
 def test_all_transitions(ft, models):
@@ -351,30 +357,86 @@ def test_failure_half_way_rolls_back_the_whole_batch(ft, models, monkeypatch):
     assert obj.data.shape_keys is None
 
 
+def sliders(log):
+    return [item for item in log if item[0] == "prop"]
+
+
 def test_panel_groups_the_controls(ft, models):
     obj = artist_head_without_lookalike()
     panels = addon_module(ft, "blender.panels")
     ctx = bpy.context
     main = draw_panel(panels.FACETENSOR_PT_controls, ctx)
     assert ("operator", "facetensor.add_model_controls") in main
-    assert ("label", "No controls on this face yet") in main
+    assert ("label", "No controls yet") in main
+    assert ("label", "ArtistHead: 162 vertices") in main  # what it is, not "a face"
+    assert ("operator", "facetensor.reset_controls") not in main
     for sub in (panels.FACETENSOR_PT_expressions, panels.FACETENSOR_PT_transitions, panels.FACETENSOR_PT_asm_modes):
         assert sub.bl_parent_id == "FACETENSOR_PT_controls"
         assert draw_panel(sub, ctx) is None  # hidden while the face has none
     ft.controls.add_tensor_controls(obj, models.tensor, transitions="surprise:sadness")
     ft.controls.add_asm_controls(obj, models.asm, modes=2)
-    assert draw_panel(panels.FACETENSOR_PT_expressions, ctx) == [
-        ("prop", f'["facetensor_{e}"]', e.title()) for e in EXPRESSIONS]
-    assert draw_panel(panels.FACETENSOR_PT_transitions, ctx) == [
-        ("prop", '["facetensor_surprise_to_sadness"]', "Surprise \u2192 Sadness")]
-    assert draw_panel(panels.FACETENSOR_PT_asm_modes, ctx) == [
+    expressions = draw_panel(panels.FACETENSOR_PT_expressions, ctx)
+    assert sliders(expressions) == [("prop", f'["facetensor_{e}"]', e.title()) for e in EXPRESSIONS]
+    # Key, Reset and Remove for the family, and a remove button on each slider
+    for op in ("key_controls", "reset_controls", "remove_controls"):
+        assert ("option", f"facetensor.{op}", "family", "expression") in expressions
+    assert [i[3] for i in expressions if i[:3] == ("option", "facetensor.remove_controls", "control")] == [
+        f"facetensor_{e}" for e in EXPRESSIONS]
+    transitions = draw_panel(panels.FACETENSOR_PT_transitions, ctx)
+    assert sliders(transitions) == [("prop", '["facetensor_surprise_to_sadness"]', "")]  # a long label: two rows
+    assert ("label", "Surprise \u2192 Sadness") in transitions
+    assert sliders(draw_panel(panels.FACETENSOR_PT_asm_modes, ctx)) == [
         ("prop", '["facetensor_asm_mode_1"]', "Mode 1"), ("prop", '["facetensor_asm_mode_2"]', "Mode 2")]
-    assert ("label", "No controls on this face yet") not in draw_panel(panels.FACETENSOR_PT_controls, ctx)
+    main = draw_panel(panels.FACETENSOR_PT_controls, ctx)
+    assert ("label", "No controls yet") not in main
+    for op in ("reset_controls", "key_controls", "bake_for_export"):
+        assert ("operator", f"facetensor.{op}") in main
     assert hasattr(bpy.types, "FACETENSOR_PT_asm_modes")  # registered with the add-on
-    # the operator's options, grouped by model kind in its file browser / redo panel
-    options = draw_panel(addon_module(ft, "blender.operators").FACETENSOR_OT_add_model_controls, ctx)
-    assert [item[1] for item in options if item[0] == "prop"] == [
-        "expressions", "transitions", "transition_style", "asm_modes", "control_name", "replace"]
+
+
+def draw_operator(ft, ctx, **settings):
+    """What Add Controls shows in its file browser for ``settings`` (filepath, ...)."""
+    from .helpers import RecordingLayout
+    operators = addon_module(ft, "blender.operators")
+    stub = SimpleNamespace(expressions=True, layout=RecordingLayout(), **settings)
+    operators.FACETENSOR_OT_add_model_controls.draw(stub, ctx)
+    return stub.layout.log
+
+
+def test_add_controls_shows_what_a_model_file_holds(ft, models):
+    obj = artist_head_without_lookalike()
+    ctx = bpy.context
+    log = draw_operator(ft, ctx, filepath=models.path.tensor)
+    assert ("label", "Tensor model, 162 vertices") in log
+    assert ("label", ", ".join(models.tensor.classes)) in log
+    assert [i[1] for i in log if i[0] == "prop"] == [
+        "expressions", "chosen_expressions", "chosen_transitions", "transitions", "transition_style", "replace"]
+    operators = addon_module(ft, "blender.operators")
+    stub = SimpleNamespace(filepath=models.path.tensor)
+    assert [i[0] for i in operators._expression_items(stub, ctx)] == list(EXPRESSIONS)
+    assert len(operators._transition_items(stub, ctx)) == 15
+    log = draw_operator(ft, ctx, filepath=models.path.asm)
+    assert ("label", f"{models.asm.modes.shape[0]} shape modes") in log
+    assert [i[1] for i in log if i[0] == "prop"] == ["asm_modes", "control_name", "replace"]
+    assert ("label", "Pick a model file (.npz)") in draw_operator(ft, ctx, filepath="")
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.select_all(action="SELECT")
+    bpy.ops.mesh.subdivide()
+    bpy.ops.object.mode_set(mode="OBJECT")
+    n = len(obj.data.vertices)
+    assert ("label", f"ArtistHead has {n:,} vertices") in draw_operator(ft, ctx, filepath=models.path.tensor)
+
+
+def test_add_controls_takes_the_ticked_expressions_and_transitions(ft, models):
+    obj = artist_head_without_lookalike()
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.facetensor.add_model_controls(
+        filepath=models.path.tensor, chosen_expressions={"fear", "anger"},
+        chosen_transitions={"anger:fear"}, transitions="surprise:sadness") == {"FINISHED"}
+    assert ft.controls.controls_of(obj) == ["facetensor_anger", "facetensor_fear", "facetensor_anger_to_fear",
+                                            "facetensor_surprise_to_sadness"]
 
 
 def test_21_controls_on_the_ict_head(ft, empty_scene, ict_path):
@@ -402,8 +464,8 @@ def test_21_controls_on_the_ict_head(ft, empty_scene, ict_path):
                                base + model.pair("sadness", "surprise").delta, atol=1e-4)
     obj["facetensor_happiness"] = 1.0
     obj.update_tag()
-    np.testing.assert_allclose(evaluated(ft.objects, obj), base + model.pair("neutral", "happiness").delta,
-                               atol=1e-4)
+    (happiness,) = ft.controls.tensor_control_specs(model, ["happiness"])
+    np.testing.assert_allclose(evaluated(ft.objects, obj), base + happiness.delta, atol=1e-4)
 
 
 def test_editing_a_tooltip_keeps_the_family(ft, models, tmp_path):
@@ -425,7 +487,7 @@ def test_editing_a_tooltip_keeps_the_family(ft, models, tmp_path):
     obj = bpy.data.objects["ArtistHead"]
     assert ft.controls.controls_by_group(obj) == groups
     panels = addon_module(ft, "blender.panels")
-    assert draw_panel(panels.FACETENSOR_PT_transitions, bpy.context) == [
+    assert sliders(draw_panel(panels.FACETENSOR_PT_transitions, bpy.context)) == [
         ("prop", '["facetensor_anger_to_fear"]', "Anger \u2192 Fear")]
     # running again updates its own control in place, tooltip included
     ft.controls.add_tensor_controls(obj, models.tensor, expressions=False, transitions="anger:fear")
@@ -456,8 +518,9 @@ def test_controls_made_by_0_1_0_are_read_from_their_tooltips(ft, models):
     assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_anger_to_fear",
                                             "facetensor_asm_mode_1"]  # updated in place, not duplicated
     assert len(obj.data.shape_keys.key_blocks) == 6
+    (happiness,) = ft.controls.tensor_control_specs(models.tensor, ["happiness"])
     np.testing.assert_allclose(key_co(obj, "ft_happiness"), ft.objects.base_coordinates(obj)
-                               + models.tensor.pair("neutral", "happiness").delta, atol=1e-5)
+                               + happiness.delta, atol=1e-5)
     assert set(obj[RECORD]["controls"].keys()) == {"facetensor_happiness"}  # the one it wrote
     ft.controls.remove_control(obj, "anger_to_fear")  # one without a record entry
     assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_asm_mode_1"]
@@ -475,7 +538,7 @@ def test_a_file_made_by_0_1_0(ft, models):
     assert ft.controls.controls_by_group(obj) == expected
     assert obj["facetensor_anger"] == pytest.approx(0.5)
     panels = addon_module(ft, "blender.panels")
-    assert draw_panel(panels.FACETENSOR_PT_asm_modes, bpy.context) == [
+    assert sliders(draw_panel(panels.FACETENSOR_PT_asm_modes, bpy.context)) == [
         ("prop", '["facetensor_asm_mode_1"]', "Mode 1"), ("prop", '["facetensor_asm_mode_2"]', "Mode 2")]
     # the same controls again: updated in place, now with their record; the others as they were
     ft.controls.add_tensor_controls(obj, models.tensor, expressions=["anger", "fear"], transitions="anger:fear")

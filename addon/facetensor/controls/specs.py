@@ -8,12 +8,13 @@ the specs of each model kind with it. ``blender/controls.py`` writes them.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import combinations
 from typing import Optional, Sequence
 
 import numpy as np
 
+from .. import _native
 from ..errors import InputError
 from ..model.limits import LIMIT_SD
 from .families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION, check_family, check_transition_style
@@ -91,26 +92,88 @@ def check_batch(specs: Sequence[ControlSpec], n_vertices: int) -> None:
         seen.add(s.name)
 
 
+SNAP_SCALE = 0.15     # a fitted scale this close (relative) to a power of ten is a change of length unit
+SNAP_DEGREES = 10.0   # a fitted rotation this close to an axis-aligned one is an axis convention
+
+
+def _centred(points) -> np.ndarray:
+    p = np.asarray(points, np.float64)
+    return p - p.mean(0)
+
+
+def _snapped_scale(s: float) -> float:
+    unit = 10.0 ** round(np.log10(s))
+    return unit if abs(s / unit - 1.0) <= SNAP_SCALE else s
+
+
+def _snapped_rotation(R: np.ndarray) -> np.ndarray:
+    def angle(Q):  # degrees between R and Q
+        return np.degrees(np.arccos(np.clip((np.trace(Q.T @ R) - 1.0) / 2.0, -1.0, 1.0)))
+    best = min(_native.core.axis_aligned_rotations(), key=angle)
+    return np.asarray(best, np.float64) if angle(best) <= SNAP_DEGREES else R
+
+
+def rest_frame(rest: np.ndarray, mean: np.ndarray) -> tuple[float, np.ndarray]:
+    """How a model's shapes sit in a rest shape in vertex correspondence with its mean:
+    (similarity, A) with A = s R (3 x 3) taking a model displacement into the rest shape's
+    frame and units. The similarity is the cosine of the two centred shapes after the best
+    similarity alignment (Procrustes): near 1 for the same vertex order whatever the
+    rotation, scale or position, far from it for a reordered mesh. A scale within
+    ``SNAP_SCALE`` of a power of ten is taken as exactly that unit change (cm -> m is 0.01),
+    a rotation within ``SNAP_DEGREES`` of an axis-aligned one as exactly that (Y-up -> Z-up):
+    another person's head on the same topology is not a change of frame."""
+    a, b = _centred(mean), _centred(rest)
+    fit = _native.register.procrustes(a, b, True)
+    s, R = float(fit.transform.s), np.asarray(fit.transform.R, np.float64)
+    aligned = a @ R.T
+    similarity = float(np.sum(aligned * b) / (np.linalg.norm(aligned) * np.linalg.norm(b) + 1e-30))
+    return similarity, _snapped_scale(s) * _snapped_rotation(R)
+
+
 def correspondence_similarity(rest: np.ndarray, mean: np.ndarray) -> float:
-    """Cosine of the centred shapes: near 1 for the same vertex order, far from it for a
-    reordered or rotated mesh, which would get the displacements in the wrong places."""
-    a = np.asarray(rest, np.float64) - np.asarray(rest, np.float64).mean(0)
-    b = np.asarray(mean, np.float64) - np.asarray(mean, np.float64).mean(0)
-    return float(np.sum(a * b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-30))
+    """The similarity of ``rest_frame``: invariant to rotation, scale and position."""
+    return rest_frame(rest, mean)[0]
 
 
-def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: float = 0.9) -> None:
+def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: float = 0.9) -> np.ndarray:
     """Raise unless the rest shape ``rest`` ((n, 3), of ``what``, e.g. "object 'Head'") can be in
-    vertex correspondence with ``model`` (anything with ``vertex_count``, ``mean``, ``source``)."""
+    vertex correspondence with ``model`` (anything with ``vertex_count``, ``mean``, ``source``),
+    in any rotation, scale and position; returns the 3 x 3 map of ``rest_frame`` from the
+    model's displacements to the rest shape's frame and units (``in_frame``)."""
     n = len(rest)
     if n != model.vertex_count:
         raise InputError(f"{what} has {n} vertices; the model ({model.source or 'file'}) was made for "
-                         f"{model.vertex_count}")
-    sim = correspondence_similarity(rest, model.mean)
+                         f"{model.vertex_count}. {_what_to_do(n, model.vertex_count)}")
+    sim, frame = rest_frame(rest, model.mean)
     if not sim >= min_similarity:
-        raise InputError(f"{what} has the model's vertex count but not its vertex order or orientation "
+        raise InputError(f"{what} has the model's vertex count but not its vertex order "
                          f"(shape similarity {sim:.2f} < {min_similarity}); use a face on the model's "
-                         "template topology, unrotated in its local frame")
+                         "template topology, its vertices in the template's order")
+    return frame
+
+
+def _what_to_do(n_mesh: int, n_model: int) -> str:
+    """The way forward for a vertex-count mismatch, naming the ICT regions when they are the cause."""
+    from ..data.ict import N_VERTICES, REGIONS
+    regions = {N_VERTICES: "the full ICT head", **{v: f"the ICT {k} area" for k, v in REGIONS.items()}}
+    if n_mesh in regions and n_model in regions:
+        crop = next((k for k, v in REGIONS.items() if v == n_mesh), None)
+        how = f"--crop {crop}" if crop else "no --crop"
+        return (f"This mesh is {regions[n_mesh]} and the model is for {regions[n_model]}: train the "
+                f"model on this region (python -m facetensor_lab simulate ... {how}, then train-*), "
+                "or use a mesh of the model's region")
+    return ("A model is made for one topology: bind this head to the template, or train on faces "
+            "of this topology")
+
+
+def in_frame(specs: Sequence[ControlSpec], frame: np.ndarray) -> list[ControlSpec]:
+    """``specs`` with every displacement taken through ``frame`` (3 x 3, from ``check_correspondence``)
+    into the object's local frame and units; unchanged where ``frame`` is the identity."""
+    frame = np.asarray(frame, np.float64)
+    if np.array_equal(frame, np.eye(3)):
+        return list(specs)
+    return [replace(s, delta=np.ascontiguousarray(s.delta.astype(np.float64) @ frame.T, np.float32))
+            for s in specs]
 
 
 def model_kind(model) -> str:
@@ -139,19 +202,42 @@ def slider_range(lo: float, hi: float) -> tuple[float, float]:
     return (float(np.clip(lo, -SLIDER_LIMIT, SLIDER_LIMIT)), float(np.clip(hi, -SLIDER_LIMIT, SLIDER_LIMIT)))
 
 
-def _walk_text(a: str, b: str, lo: float, hi: float) -> str:
-    return f"{a} (0) to {b} (1), ±{LIMIT_SD:g} sd range [{lo:.3g}, {hi:.3g}]"
+def _walk_text(a: str, b: str) -> str:
+    return f"{a} (0) to {b} (1)"
 
 
 def two_class_spec(model, name: Optional[str] = None, source: Optional[Source] = None,
                    family: Optional[str] = None, extra: str = "") -> ControlSpec:
-    """A two-class model's control: ``model.delta`` over its ±3 sd range. From the neutral it is
-    an expression, between two other classes a transition (unless ``family`` says otherwise)."""
+    """A two-class model's control: ``model.delta`` (0 the first class's mean face, 1 the
+    second's) over its ±3 sd range. From the neutral it is an expression, between two other
+    classes a transition (unless ``family`` says otherwise). ``extra`` ends the tooltip."""
     lo, hi = slider_range(*model.control_range)
     a, b = model.classes
     family = family or (EXPRESSION if a == "neutral" else TRANSITION)
+    if family == EXPRESSION and a == "neutral":
+        text = f"expression, {b}: 0 neutral, 1 the typical {b} of the training faces{extra}"
+    else:
+        text = f"{family}, {_walk_text(a, b)}{extra}"
     return control_from_displacement(name or control_name(model), model.delta, (lo, hi), family,
-                                     source or model_source(model), f"{family}, {_walk_text(a, b, lo, hi)}{extra}")
+                                     source or model_source(model), text)
+
+
+def strongest_level_spec(model, pair, e: str, source: Source) -> ControlSpec:
+    """A tensor model's expression control for class ``e`` in the slider convention: 0 is
+    neutral and 1 the model's strongest training level of ``e`` (its full expression); the
+    range is still the pair's ±3 sd range, expressed in those units. The key holds
+    ``scale · pair.delta`` where ``scale`` is where that level sits on the pair's class-mean
+    scale (``level_positions``), so evaluated = base + value · key exactly."""
+    positions = level_positions(model, pair, e)
+    scale = float(positions[int(np.argmax(model.levels))])
+    if not (np.isfinite(scale) and scale > 1e-6):  # degenerate: keep the class-mean scale
+        scale = 1.0
+    lo, hi = pair.control_range
+    lo, hi = slider_range(lo / scale, hi / scale)
+    delta = (pair.delta.astype(np.float64) * scale).astype(np.float32)
+    text = (f"expression, {e}: 0 neutral, 1 the full expression (the strongest seen in training), "
+            f"beyond exaggerates")
+    return control_from_displacement(safe_name(e), delta, (lo, hi), EXPRESSION, source, text)
 
 
 def _expression_names(model, expressions) -> list[str]:
@@ -209,28 +295,24 @@ def level_positions(model, pair, e: str) -> np.ndarray:
 def tensor_control_specs(model, expressions=True, transitions=(), transition_style: str = "direction",
                          source: Optional[Source] = None) -> list[ControlSpec]:
     """The controls of a tensor model: one expression control per class (``expressions`` True,
-    False or a list of names), then the ``transitions`` (see ``transition_pairs``), each
-    ``model.pair(from, to).delta`` ("direction") or the difference of the two expression keys
-    ("blend"). Every range is its direction's ±3 sd range."""
+    False or a list of names; ``strongest_level_spec``: 1 is the strongest training level),
+    then the ``transitions`` (see ``transition_pairs``), each ``model.pair(from, to).delta``
+    ("direction", 0 the from class's mean, 1 the to class's) or the difference of the two
+    expression keys ("blend"). Every range is its direction's ±3 sd range."""
     check_transition_style(transition_style)
     source = source or model_source(model)
     neutral = model.neutral
-    from_neutral = {}
+    expression_specs = {}
 
-    def pair_from_neutral(e):  # each direction is formed once
-        if e not in from_neutral:
-            from_neutral[e] = model.pair(neutral, e)
-        return from_neutral[e]
+    def expression_spec(e):  # each direction is formed once
+        if e not in expression_specs:
+            expression_specs[e] = strongest_level_spec(model, model.pair(neutral, e), e, source)
+        return expression_specs[e]
 
     def expression_delta(e):  # the expression control's key, float64; none for the neutral
-        return np.zeros(model.mean.shape) if e == neutral else pair_from_neutral(e).delta.astype(np.float64)
+        return np.zeros(model.mean.shape) if e == neutral else expression_spec(e).delta.astype(np.float64)
 
-    specs = []
-    for e in _expression_names(model, expressions):
-        m = pair_from_neutral(e)
-        where = ", ".join(f"{p:.2f}" for p in level_positions(model, m, e))
-        specs.append(two_class_spec(m, safe_name(e), source, EXPRESSION,
-                                    f"; training levels {', '.join(map(str, model.levels))} sit at {where}"))
+    specs = [expression_spec(e) for e in _expression_names(model, expressions)]
     for a, b in transition_pairs(model, transitions):
         if a == b:
             raise InputError(f"a transition needs two different expressions, got {a!r} twice")
@@ -238,12 +320,12 @@ def tensor_control_specs(model, expressions=True, transitions=(), transition_sty
         lo, hi = slider_range(*m.control_range)
         if transition_style == "direction":
             delta = m.delta
-            how = f"along their discriminant direction; add to {a} at 1 for the walk {a} -> {b}"
+            how = f"along the direction that best tells them apart; add to {a} at 1 for the walk"
         else:
             delta = (expression_delta(b) - expression_delta(a)).astype(np.float32)
             how = f"blend: with {a} at 1, 1 here is exactly {b} at 1"
         specs.append(control_from_displacement(safe_name(f"{a}_to_{b}"), delta, (lo, hi), TRANSITION, source,
-                                               f"transition, {_walk_text(a, b, lo, hi)}, {how}"))
+                                               f"transition, {_walk_text(a, b)}, {how}"))
     return specs
 
 
@@ -269,8 +351,8 @@ def asm_control_specs(model, modes=None, name: str = "asm", source: Optional[Sou
         specs.append(control_from_displacement(
             safe_name(f"{name}_mode_{m}"), (model.modes[m - 1] * np.float32(sd)).astype(np.float32),
             (-LIMIT_SD, LIMIT_SD), ASM_MODE, source,
-            f"ASM mode {m} of {k} in units of its sd √λ = {sd:.3g} {model.units}, "
-            f"{float(model.explained[m - 1]):.1%} of the variance; range ±{LIMIT_SD:g}"))
+            f"ASM mode {m} of {k}: 0 the average face, ±{LIMIT_SD:g} the limits of a plausible face "
+            f"({float(model.explained[m - 1]):.1%} of the variety of the training faces)"))
     return specs
 
 
