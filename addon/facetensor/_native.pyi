@@ -571,6 +571,14 @@ class register:
         def stages(self, arg0: collections.abc.Sequence[NonrigidStage]) -> None:
             ...
         @property
+        def tangential_weight(self) -> float:
+            """
+            0..1: the share of each target's sliding from the start (tangential) that is removed
+            """
+        @tangential_weight.setter
+        def tangential_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
         def tolerance(self) -> float:
             """
             x the mean template edge

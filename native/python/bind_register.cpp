@@ -195,6 +195,8 @@ void bind_register(py::module_& m) {
       .def_readwrite("gamma", &NonrigidIcpOptions::gamma)
       .def_readwrite("tolerance", &NonrigidIcpOptions::tolerance, "x the mean template edge")
       .def_readwrite("refactor_fraction", &NonrigidIcpOptions::refactor_fraction)
+      .def_readwrite("tangential_weight", &NonrigidIcpOptions::tangential_weight,
+                     "0..1: the share of each target's sliding from the start (tangential) that is removed")
       .def_readwrite("rules", &NonrigidIcpOptions::rules);
 
   py::class_<NonrigidStageReport>(m, "NonrigidStageReport")

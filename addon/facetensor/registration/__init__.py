@@ -5,8 +5,10 @@
   ``ict_template``);
 - ``scan_registration``: one scan, cleaned, posed, cropped, rigidly then non-rigidly
   registered (``register_scan``, ``RegistrationOptions``, ``Registration``);
+- ``subject``: one person's scans with one identity and scale (``register_subject``);
 - ``batch``: a data set in parallel over processes or a Dask cluster (``register_dataset``).
 """
 from .scan_registration import Registration, RegistrationOptions, register_scan
+from .subject import register_subject, subject_template
 from .template import RegistrationTemplate, ict_template
 from .units import units_of

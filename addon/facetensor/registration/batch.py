@@ -23,6 +23,7 @@ from .. import _native
 from ..errors import InputError
 from ..io.mesh import Mesh
 from .scan_registration import RegistrationOptions, register_scan
+from .subject import register_expression, register_neutral, subject_template
 from .template import RegistrationTemplate, ict_template
 
 SET_FORMAT = "facetensor-registered-set"
@@ -125,32 +126,74 @@ def _worker_template(template: Optional[RegistrationTemplate]) -> RegistrationTe
     return _WORKER["template"]
 
 
+def _read_record(record, options: Optional[RegistrationOptions]):
+    """(scan mesh, landmarks or None, note on skipped landmarks or None, the record's options)."""
+    from ..io.landmarks import read_scan_landmarks
+    from ..io.mesh import read_mesh
+    scan = read_mesh(record.path)
+    lm, skipped = None, None
+    if record.landmarks_path:
+        if record.landmarks_path.lower().endswith(UNUSABLE_LANDMARKS):
+            skipped = (f"{record.landmarks_path}: not used (BU-3DFE's 83 .bnd points and 2D .pts points "
+                       f"have no template vertices); registered without landmarks")
+        else:
+            lm = read_scan_landmarks(record.landmarks_path, scan.vertices)
+    opts = options or RegistrationOptions()
+    if record.units and opts.units is None:
+        opts = replace(opts, units=record.units)
+    return scan, lm, skipped, opts
+
+
+def _result(r, skipped: Optional[str]) -> dict:
+    if skipped:
+        r.report["landmarks_skipped"] = skipped
+    return {"normalised": r.normalised.astype(np.float32), "residual_mm": r.residuals_mm.astype(np.float32),
+            "report": r.report}
+
+
+def _error(record, e: Exception) -> dict:  # the scan's own errors already name it (.path)
+    return {"error": str(e) if getattr(e, "path", None) == record.path else f"{record.path}: {e}"}
+
+
 def register_record(record, template: Optional[RegistrationTemplate] = None,
                     options: Optional[RegistrationOptions] = None) -> dict:
     """Register one data-set record (a ScanRecord-like object with path, landmarks_path, units).
     Returns a dict with 'normalised' (n, 3) float32, 'residual_mm', 'report', or 'error' (message)."""
-    from ..io.landmarks import read_scan_landmarks
-    from ..io.mesh import read_mesh
     try:
         tmpl = _worker_template(template)
-        scan = read_mesh(record.path)
-        lm, skipped = None, None
-        if record.landmarks_path:
-            if record.landmarks_path.lower().endswith(UNUSABLE_LANDMARKS):
-                skipped = (f"{record.landmarks_path}: not used (BU-3DFE's 83 .bnd points and 2D .pts points "
-                           f"have no template vertices); registered without landmarks")
+        scan, lm, skipped, opts = _read_record(record, options)
+        return _result(register_scan(scan, tmpl, lm, opts), skipped)
+    except (ValueError, OSError) as e:
+        return _error(record, e)
+
+
+def _neutral_first(records) -> List[int]:
+    """The order in which a subject's scans are tried as the one fixing its identity: neutral ones first."""
+    from ..data.facs import NEUTRAL
+    return sorted(range(len(records)), key=lambda k: records[k].expression != NEUTRAL)
+
+
+def register_subject_records(records: Sequence, template: Optional[RegistrationTemplate] = None,
+                             options: Optional[RegistrationOptions] = None) -> List[dict]:
+    """Register one subject's records consistently (``subject.register_subject``): the neutral
+    (the first that registers, neutral expressions first) fixes the identity and scale, the others
+    are registered with them held. One result dict per record, as ``register_record`` gives."""
+    tmpl = _worker_template(template)
+    results: List[Optional[dict]] = [None] * len(records)
+    order = _neutral_first(records)
+    first = person = None
+    for k in order:
+        try:
+            scan, lm, skipped, opts = _read_record(records[k], options)
+            if first is None:
+                first = register_neutral(scan, tmpl, lm, opts)
+                person = subject_template(tmpl, first)
+                results[k] = _result(first, skipped)
             else:
-                lm = read_scan_landmarks(record.landmarks_path, scan.vertices)
-        opts = options or RegistrationOptions()
-        if record.units and opts.units is None:
-            opts = replace(opts, units=record.units)
-        r = register_scan(scan, tmpl, lm, opts)
-        if skipped:
-            r.report["landmarks_skipped"] = skipped
-        return {"normalised": r.normalised.astype(np.float32), "residual_mm": r.residuals_mm.astype(np.float32),
-                "report": r.report}
-    except (ValueError, OSError) as e:  # the scan's own errors already name it (.path)
-        return {"error": str(e) if getattr(e, "path", None) == record.path else f"{record.path}: {e}"}
+                results[k] = _result(register_expression(scan, person, first, lm, opts), skipped)
+        except (ValueError, OSError) as e:
+            results[k] = _error(records[k], e)
+    return results
 
 
 def _print_progress(done: int, total: int, path: str, error: Optional[str]) -> None:
@@ -161,7 +204,7 @@ def _print_progress(done: int, total: int, path: str, error: Optional[str]) -> N
 def register_dataset(records: Sequence, template: Optional[RegistrationTemplate] = None,
                      options: Optional[RegistrationOptions] = None, workers: Optional[int] = None,
                      scheduler: Optional[str] = None, progress: Optional[Progress] = _print_progress,
-                     client=None) -> RegisteredSet:
+                     client=None, by_subject: bool = True) -> RegisteredSet:
     """Register every record (from ``facetensor.io.dataset.read_dataset``).
 
     ``template``: default the ICT face; it goes to each worker once. ``workers``:
@@ -169,7 +212,10 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     ``scheduler``: a Dask scheduler address ("tcp://host:8786"), or ``client``:
     a dask.distributed Client; then the scans run on that cluster instead (its
     workers must import facetensor and read the scan paths).
-    ``progress(done, total, file, error)`` is called as each scan finishes."""
+    ``progress(done, total, file, error)`` is called as each scan finishes.
+    ``by_subject`` (default): the scans are grouped by their record's subject (a BU-3DFE name's or
+    the manifest's column) and each subject registered consistently (``register_subject_records``:
+    one identity and one scale per person, from their neutral); False: every scan on its own."""
     records = list(records)
     if not records:
         raise ValueError("register_dataset: the data set is empty")
@@ -179,19 +225,29 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     report = progress or (lambda *a: None)
     start = time.perf_counter()
 
-    def finished(i: int, res: dict, done: int) -> None:
-        results[i] = res
-        report(done, total, records[i].path, res.get("error"))
+    done = 0
 
+    def finished(indices: List[int], res: List[dict]) -> None:
+        nonlocal done
+        for i, r in zip(indices, res):
+            results[i] = r
+            done += 1
+            report(done, total, records[i].path, r.get("error"))
+
+    # The units of work: one subject's scans (registered together), or one scan.
+    groups: Dict[str, List[int]] = {}
+    for i, rec in enumerate(records):
+        groups.setdefault(rec.subject if by_subject else str(i), []).append(i)
+    tasks = list(groups.values())
     if scheduler is not None or client is not None:
-        _run_dask(records, template, options, scheduler, client, finished)
+        _run_dask(records, tasks, template, options, scheduler, client, finished)
     else:
         n = _native.core.available_threads() if workers is None else int(workers)
         if n < 1:
             raise ValueError(f"register_dataset: workers={workers} must be >= 1")
         if n == 1:  # in this process, with its own BLAS threads
-            for i, rec in enumerate(records):
-                finished(i, register_record(rec, template, options), i + 1)
+            for task in tasks:
+                finished(task, _register_task([records[i] for i in task], template, options))
         else:
             # Imported here: Blender 3.4 (on Python 3.11) crashes at exit once multiprocessing was
             # imported in its process, and the Blender layer only needs RegisteredSet from here.
@@ -199,15 +255,24 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
             from concurrent.futures import ProcessPoolExecutor, as_completed
             # Spawned, not forked: a fork copies the parent's OpenMP/BLAS thread pools in whatever
             # state they are, and can deadlock. The template goes to each worker once.
-            with ProcessPoolExecutor(max_workers=min(n, total), mp_context=multiprocessing.get_context("spawn"),
+            with ProcessPoolExecutor(max_workers=min(n, len(tasks)), mp_context=multiprocessing.get_context("spawn"),
                                      initializer=_init_worker, initargs=(template, 1)) as pool:
-                futures = {pool.submit(register_record, rec, None, options): i for i, rec in enumerate(records)}
-                for done, fut in enumerate(as_completed(futures), 1):
-                    finished(futures[fut], fut.result(), done)
+                futures = {pool.submit(_register_task, [records[i] for i in task], None, options): task
+                           for task in tasks}
+                for fut in as_completed(futures):
+                    finished(futures[fut], fut.result())
     return _collect(records, results, template, time.perf_counter() - start)
 
 
-def _run_dask(records, template, options, scheduler, client, finished) -> None:
+def _register_task(records: Sequence, template: Optional[RegistrationTemplate],
+                   options: Optional[RegistrationOptions]) -> List[dict]:
+    """One unit of work: a single scan on its own, or one subject's scans together."""
+    if len(records) == 1:
+        return [register_record(records[0], template, options)]
+    return register_subject_records(records, template, options)
+
+
+def _run_dask(records, tasks, template, options, scheduler, client, finished) -> None:
     try:
         from dask.distributed import Client, as_completed as dask_completed
     except ImportError:
@@ -218,10 +283,11 @@ def _run_dask(records, template, options, scheduler, client, finished) -> None:
     try:
         client.run(_init_worker, None, 1)  # single-threaded BLAS in every worker
         tmpl = client.scatter(template, broadcast=True)
-        futures = [client.submit(register_record, rec, tmpl, options, pure=False) for rec in records]
-        index = {f.key: i for i, f in enumerate(futures)}
-        for done, fut in enumerate(dask_completed(futures), 1):
-            finished(index[fut.key], fut.result(), done)
+        futures = [client.submit(_register_task, [records[i] for i in task], tmpl, options, pure=False)
+                   for task in tasks]
+        index = {f.key: task for f, task in zip(futures, tasks)}
+        for fut in dask_completed(futures):
+            finished(index[fut.key], fut.result())
     finally:
         if own:
             client.close()

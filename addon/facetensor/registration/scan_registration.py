@@ -19,6 +19,7 @@ per-vertex residuals in mm, and a report (JSON-ready) of every step.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
@@ -41,7 +42,8 @@ class RegistrationOptions:
     "nose_tip" (the posed template's) or "landmarks" (their centroid; the radius
     then defaults to ``crop_margin`` x their largest distance from it). ``stages``:
     non-rigid ICP (stiffness, landmark weight, iterations), None for the default
-    (a short soft schedule after a model fit, the full one without)."""
+    (a short soft schedule after a model fit, the full one without). ``tangential_weight`` (0..1):
+    the non-rigid ICP's prior against sliding along the surface away from the model fit (0: off)."""
     units: Optional[str] = None
     clean: bool = True
     crop_radius: Optional[float] = None
@@ -57,6 +59,7 @@ class RegistrationOptions:
     normalise_scale: bool = True
     with_scale: bool = True   # the pose has a uniform scale (Procrustes, ICP, model fit); False: rigid
     threads: int = 1
+    tangential_weight: float = 0.0
 
     def validate(self) -> "RegistrationOptions":
         if self.crop_radius is not None and not self.crop_radius >= 0:
@@ -70,6 +73,8 @@ class RegistrationOptions:
             raise ValueError(f"crop_around={self.crop_around!r}: use 'nose_tip' or 'landmarks'")
         if not self.crop_margin > 0:
             raise ValueError("crop_margin must be > 0")
+        if not 0 <= self.tangential_weight <= 1:
+            raise ValueError(f"tangential_weight={self.tangential_weight!r} must be in [0, 1]")
         if not self.reject_factor > 1:
             raise ValueError("reject_factor must be > 1")
         return self
@@ -77,6 +82,8 @@ class RegistrationOptions:
 
 # After a model fit the shape is already close: a short soft schedule refines it.
 STAGES_AFTER_MODEL_FIT = ((5.0, 0.5, 3), (2.0, 0.2, 3), (1.0, 0.1, 3))
+# The landmark-free start warns when fewer of its starting orientations than this survived.
+FEW_STARTS = 5
 
 
 @dataclass
@@ -118,7 +125,7 @@ def _rigid_options(o: "RegistrationOptions", iterations: int) -> "_native.regist
     return r
 
 
-def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.core.Similarity", List[Dict]]:
+def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.core.Similarity", List[Dict], Dict]:
     """The best rigid ICP (with scale) over starting orientations: the identity,
     +-30 degrees about each axis and the other 23 axis-aligned rotations, each with
     the template's centroid and RMS size moved
@@ -134,21 +141,25 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
               + core.axis_aligned_rotations()[1:])
     sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
     trial = _rigid_options(options, 15)  # without source normals: no angle rule
-    tried = []
+    tried, failures = [], {}
     for R0 in starts:
         t0 = scan_V.mean(0) - s0 * R0 @ tc
         try:
             r = _native.register.rigid_icp(sample, scan_V, scan_N, initial=core.Similarity(R0, t0, s0), options=trial)
-        except ValueError:
+        except ValueError as e:  # counted and reported, by reason
+            reason = str(e).split(";")[0]
+            failures[reason] = failures.get(reason, 0) + 1
             continue
         tried.append({"pose": r.transform, "rms": r.final_rms, "inlier_fraction": r.n_inliers / len(sample)})
     # A scale ICP can shrink the template into a small patch of the scan (a cropped scan especially):
     # such starts are out, and the others are ranked by their RMS relative to the template's size.
     good = [c for c in tried if c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0]
+    counts = {"ran": len(starts), "survived": len(tried), "accepted": len(good), "failed": failures}
     if not good:
-        raise ValueError("no starting orientation aligned the template to the scan "
-                         "(give landmarks, or check that the scan is a face)")
-    return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried
+        raise ValueError(f"no starting orientation aligned the template to the scan ({len(tried)} of "
+                         f"{len(starts)} starts survived, none kept half the points at a plausible scale; "
+                         f"failures: {failures or 'none'}); give landmarks, or check that the scan is a face")
+    return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried, counts
 
 
 def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
@@ -229,10 +240,18 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         pose = p.transform
         report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p.rms * MM_PER_CM)}
     else:
-        pose, tried = _landmark_free_pose(tV, V, _native.register.vertex_normals(V, T), o)
-        report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {len(tried)} orientations",
+        pose, tried, counts = _landmark_free_pose(tV, V, _native.register.vertex_normals(V, T), o)
+        report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {counts['survived']} of "
+                                            f"{counts['ran']} orientations ({counts['accepted']} accepted)",
+                                  **{k: counts[k] for k in ("ran", "survived", "accepted")},
+                                  "failed": counts["failed"],
                                   "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
                                              for c in tried]}
+        if counts["accepted"] < FEW_STARTS:
+            warn = (f"{where}: only {counts['accepted']} of {counts['ran']} landmark-free starts survived and were "
+                    f"accepted ({counts['survived']} ran to the end); the initial pose may be wrong: give landmarks")
+            report.setdefault("warnings", []).append(warn)
+            warnings.warn(warn, stacklevel=3)
     lap("initial_pose")
 
     # 4. Crop around the posed template's nose tip, or around the landmarks.
@@ -298,6 +317,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         no.stages = [_native.register.NonrigidStage(*s) for s in stages]
     no.rules.reject_angle_degrees = o.reject_angle_degrees
     no.rules.threads = o.threads
+    no.tangential_weight = o.tangential_weight
     nr = _native.register.nonrigid_icp(start, tT, surf, lmv, lmp, no)
     lap("nonrigid_icp")
     X = nr.vertices
@@ -306,8 +326,14 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
                               "stages": [{"stiffness": s.stiffness, "landmark_weight": s.landmark_weight,
                                           "iterations": s.iterations, "rms_mm": s.rms * MM_PER_CM,
                                           "n_inliers": s.n_inliers} for s in nr.stages]}
+    # Observed: the closest scan point is inside the scan; filled: it is on the scan's border, so the
+    # vertex lies beyond the scan and the model (and the stiffness) put it there.
+    beyond = np.asarray(surf.boundary)[T[np.asarray(surf.closest_points(X, threads=o.threads).triangles)]].any(1)
     report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
-                                     "all": _mm_summary(nr.residuals)}
+                                     "all": _mm_summary(nr.residuals),
+                                     "observed": _mm_summary(nr.residuals[~beyond]),
+                                     "filled_beyond_scan": _mm_summary(nr.residuals[beyond])}
+    report["filled_beyond_scan_fraction"] = float(beyond.mean())
     report["inlier_fraction"] = float(inlier_mask.mean())
     if len(lm_idx):
         report["landmark_error_mm"] = _mm_summary(np.linalg.norm(X[lm_idx] - lm_pts, axis=1))

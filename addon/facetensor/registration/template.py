@@ -17,7 +17,9 @@ class RegistrationTemplate:
     indices (``"ibug68"``: the 68 iBUG / Multi-PIE points, in their order; the ICT
     template also has ``"set33"`` and ``"set43"``, the paper's sets);
     nose_tip : a vertex (crop centre); basis : (k, 3n) float32 shape displacements
-    or None; sd : (k,) their prior standard deviations."""
+    or None; sd : (k,) their prior standard deviations; n_identity : how many of the first
+    shapes are identity (the person), the rest being expression (``register_subject`` holds the
+    identity over a person's scans)."""
     mesh: Mesh
     landmarks: Dict[str, np.ndarray] = field(default_factory=dict)
     nose_tip: int = 0
@@ -25,6 +27,7 @@ class RegistrationTemplate:
     sd: Optional[np.ndarray] = None
     units: str = "cm"
     name: str = "template"
+    n_identity: int = 0
 
     def __post_init__(self):
         n = self.mesh.n_vertices
@@ -44,6 +47,9 @@ class RegistrationTemplate:
                                  f"{self.basis.dtype} {self.basis.shape}")
             if self.sd.shape != (self.basis.shape[0],) or not (self.sd > 0).all():
                 raise ValueError(f"{self.name}: sd must be ({self.basis.shape[0]},) and > 0")
+        k = 0 if self.basis is None else self.basis.shape[0]
+        if not 0 <= self.n_identity <= k:
+            raise ValueError(f"{self.name}: n_identity={self.n_identity} outside 0..{k} (the shapes)")
 
     @property
     def n_vertices(self) -> int:
@@ -77,4 +83,4 @@ def ict_template(model=None, n_vertices: Optional[int] = None, n_identity: Optio
         if idx.max() < n:
             landmarks[f"set{name}"] = idx
     return RegistrationTemplate(mesh, landmarks, NOSE_TIP if NOSE_TIP < n else 0, basis, sd, "cm",
-                                f"ICT face ({n} vertices, {ni} identity + {ne} expression shapes)")
+                                f"ICT face ({n} vertices, {ni} identity + {ne} expression shapes)", n_identity=ni if ni + ne else 0)

@@ -178,6 +178,8 @@ void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>
   if (!(o.gamma > 0) || !std::isfinite(o.gamma)) throw InputError("nonrigid_icp: gamma must be > 0");
   if (!(o.tolerance >= 0)) throw InputError("nonrigid_icp: the tolerance must be >= 0");
   if (!(o.refactor_fraction >= 0)) throw InputError("nonrigid_icp: refactor_fraction must be >= 0");
+  if (!(o.tangential_weight >= 0 && o.tangential_weight <= 1))
+    throw InputError("nonrigid_icp: tangential_weight must be in [0, 1]");
   check_rules(o.rules, "nonrigid_icp");
 }
 
@@ -237,6 +239,15 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
   RowMatrixXd rhs(4 * n, 3);
   const Eigen::Index need = 4;  // points in general position fix one affine map
 
+  const RowMatrixXd start_normals = o.tangential_weight > 0 ? vertex_normals(V0, F) : RowMatrixXd();
+  // The target of vertex i: its closest point, less the tangential_weight share of its sliding from the start.
+  auto target_of = [&](Eigen::Index i) -> Eigen::RowVector3d {
+    const Eigen::RowVector3d u = cp.points.row(i);
+    if (o.tangential_weight <= 0) return u;
+    const Eigen::RowVector3d offset = u - V0.row(i), normal = start_normals.row(i);
+    return u - o.tangential_weight * (offset - offset.dot(normal) * normal);
+  };
+
   Eigen::Index matched = -1;  // >= 0: cp and keep hold V's correspondences (that many kept)
   for (const NonrigidStage& stage : stages) {
     NonrigidStageReport report;
@@ -285,7 +296,7 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
           for (int d = 0, k = 0; d < 4; k += 4 - d, ++d) values[sys.block[size_t(i)][size_t(k)]] += anchor;
       rhs = anchor * X;
       for (Eigen::Index i = 0; i < n; ++i)
-        if (factored[size_t(i)]) add(i, to_normalised(cp.points.row(i)), 1.0);
+        if (factored[size_t(i)]) add(i, to_normalised(target_of(i)), 1.0);
       if (b2 > 0)
         for (size_t l = 0; l < L; ++l) add(landmark_vertices[l], to_normalised(landmark_points.row(Eigen::Index(l))), b2);
       // The preconditioner stays good while the stiffness is within a factor 2.5 of the one it was made

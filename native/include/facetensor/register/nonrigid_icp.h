@@ -54,6 +54,11 @@ struct NonrigidIcpOptions {
   // Within a stage the matrix changes only with the inlier set: it is factorised again when more than
   // this fraction of the pairs changed status since the last factorisation, else only the targets move.
   double refactor_fraction = 0.05;
+  // A correspondence prior against sliding: each vertex's target u_i (its closest scan point) gives up
+  // this fraction (0..1) of its offset from the vertex's start x0_i that is tangential to the start's
+  // surface, u_i - w (I - n0_i n0_i^T)(u_i - x0_i). 0: plain closest points; 1: a vertex moves only
+  // along its start normal, so the start (a model fit) fixes where on the surface it lands.
+  double tangential_weight = 0;
   CorrespondenceRules rules;          // normals: the deformed template's; threads: for the queries only
 };
 

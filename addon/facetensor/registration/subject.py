@@ -1,0 +1,102 @@
+"""One person's scans onto the template, consistently: identity and scale once per subject.
+
+Registering each scan on its own lets every scan choose its own identity
+coefficients, scale and non-rigid detail, so the same skin point lands on
+different template vertices from one expression to the next (drift), and the
+scale follows the expression. Here the subject's neutral (or first) scan is
+registered as usual; its result, in the template's frame at its own scale,
+becomes the subject's template: the person's shape, detail included, with the
+template's expression shapes (scaled to the person) as the only model. Every
+other scan of the subject is registered onto that template with the scale held
+(a rigid pose), so only the pose, the expression coefficients and the non-rigid
+residual are fitted per scan, and all of them are normalised by the one
+subject scale.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from .. import _native
+from ..io.mesh import Mesh
+from .scan_registration import Registration, RegistrationOptions, register_scan
+from .template import RegistrationTemplate
+
+
+def subject_template(template: RegistrationTemplate, neutral: Registration) -> RegistrationTemplate:
+    """The subject's template from its neutral registration: that face in the template's frame at the
+    subject's scale (pose rotation and translation removed), with the template's expression shapes
+    (``template.n_identity`` onwards) scaled by the subject's scale as its shape model."""
+    f = float(neutral.report["units"]["cm_per_unit"])
+    s = float(neutral.scale)
+    rigid = _native.core.Similarity(neutral.rotation, neutral.translation, 1.0).inverse()
+    person = rigid.apply(neutral.vertices * f)  # template frame, the subject's size (cm)
+    basis = sd = None
+    if template.basis is not None and template.basis.shape[0] > template.n_identity:
+        basis = np.ascontiguousarray(template.basis[template.n_identity:] * np.float32(s))
+        sd = template.sd[template.n_identity:]
+    return RegistrationTemplate(template.mesh.with_vertices(person), template.landmarks, template.nose_tip,
+                                basis, sd, template.units, f"{template.name}, subject of {neutral.report['scan']}",
+                                n_identity=0)
+
+
+def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
+                     landmarks: Optional[Sequence[Optional[np.ndarray]]] = None,
+                     options: Optional[RegistrationOptions] = None, neutral: int = 0,
+                     landmark_set: str = "ibug68") -> List[Registration]:
+    """Register one person's ``scans`` (the same person, any expressions) consistently.
+
+    ``neutral``: the index of the scan whose registration fixes the person's identity and scale
+    (their neutral expression where there is one). ``landmarks``: one entry per scan (None for none),
+    as in ``register_scan``. Returns the registrations in the order of ``scans``; each has the
+    subject's scale, and ``normalised`` divides by that one scale (with ``normalise_scale``).
+    Raises what ``register_scan`` raises, naming the scan."""
+    scans = list(scans)
+    if not scans:
+        raise ValueError("register_subject: no scans")
+    if not 0 <= neutral < len(scans):
+        raise ValueError(f"register_subject: neutral={neutral} outside 0..{len(scans) - 1}")
+    lms = list(landmarks) if landmarks is not None else [None] * len(scans)
+    if len(lms) != len(scans):
+        raise ValueError(f"register_subject: {len(lms)} landmark entries for {len(scans)} scans")
+    o = (options or RegistrationOptions()).validate()
+    first = register_neutral(scans[neutral], template, lms[neutral], o, landmark_set)
+    person = subject_template(template, first)
+    out: List[Optional[Registration]] = [None] * len(scans)
+    out[neutral] = first
+    for k, scan in enumerate(scans):
+        if k != neutral:
+            out[k] = register_expression(scan, person, first, lms[k], o, landmark_set)
+    return out
+
+
+def register_neutral(scan: Mesh, template: RegistrationTemplate, landmarks: Optional[np.ndarray],
+                     options: RegistrationOptions, landmark_set: str = "ibug68") -> Registration:
+    """The scan that fixes a subject's identity and scale: registered as ``register_scan`` does."""
+    r = register_scan(scan, template, landmarks, options, landmark_set)
+    r.report["subject"] = {"role": "neutral: fixes the identity and scale", "scale": float(r.scale)}
+    return r
+
+
+def register_expression(scan: Mesh, person: RegistrationTemplate, neutral: Registration,
+                        landmarks: Optional[np.ndarray], options: RegistrationOptions,
+                        landmark_set: str = "ibug68") -> Registration:
+    """Another scan of the subject onto ``person`` (``subject_template``), the person's size held
+    (a rigid pose), in the neutral's units unless ``options.units`` says otherwise."""
+    held = replace(options, with_scale=False, units=options.units or neutral.report["units"]["name"])
+    return _held(register_scan(scan, person, landmarks, held, landmark_set), neutral, options.normalise_scale)
+
+
+def _held(r: Registration, neutral: Registration, normalise_scale: bool) -> Registration:
+    """A registration onto the subject's template, expressed with the subject's scale: the pose
+    becomes (s R, t) from the template's frame, and ``normalised`` divides by s (when asked)."""
+    s = float(neutral.scale)
+    if normalise_scale:
+        r.normalised = r.normalised / s
+    r.scale = s
+    r.report["pose"]["scale"] = s
+    r.report["subject"] = {"role": "expression: identity and scale held from the neutral",
+                           "neutral": neutral.report["scan"], "scale": s}
+    return r

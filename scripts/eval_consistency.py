@@ -1,0 +1,170 @@
+"""`make eval-consistency`: drift of correspondence between one person's neutral and expression registrations.
+
+    PYTHONPATH=addon:lab python3 scripts/eval_consistency.py [--subjects 3] [--seed 0] [--out out/consistency]
+        [--methods independent subject ...] [--landmarks both|with|without] [--no-face-poses]
+
+Simulated subjects outside the model's span, each scan re-tessellated, holed,
+cropped, spiked and noised on its own (``facetensor_lab.consistency``), and the
+real face-poses person (ten poses, one topology, registered without landmarks).
+Drift (mm) = where the expression registration puts a material point minus where
+the neutral registration's point truly moved; mean and p95 over the vertices seen
+on both scans, beside the true motion of those points. Methods:
+
+    independent        today's pipeline: register_scan on every scan on its own (defaults)
+    subject            register_subject: identity (the neutral's registration) and scale held
+                       over the subject's expressions; pose, expression and residual per scan
+    subject-tangential subject, plus the non-rigid ICP's tangential prior (the template may not
+                       slide along the surface away from the model fit)
+
+Writes consistency.md and consistency.csv under --out. SIMULATED subjects are made from
+a model, not real people; the face-poses person is real (Sumner & Popovic 2004; Vlasic et al. 2004).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
+
+from facetensor.data.ict import load_ict  # noqa: E402
+from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
+from facetensor_lab import consistency as cons  # noqa: E402
+
+METHODS = {
+    "independent": "today's pipeline, every scan on its own",
+    "subject": "subject-consistent (identity and scale from the neutral, held)",
+    "subject-tangential": "subject-consistent + tangential prior in the non-rigid ICP",
+}
+
+
+def parse(argv=None):
+    ap = argparse.ArgumentParser(prog="scripts/eval_consistency.py", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--subjects", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=os.path.join(ROOT, "out", "consistency"))
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--landmarks", choices=("both", "with", "without"), default="both")
+    ap.add_argument("--no-face-poses", action="store_true", help="skip the real face-poses person")
+    ap.add_argument("--data", default=os.path.join(ROOT, "..", "shared", "data"),
+                    help="the shared data folder (holds expressions/face-poses)")
+    args = ap.parse_args(argv)
+    if args.subjects < 0:
+        ap.error("--subjects must be >= 0")
+    return args
+
+
+def say(text):
+    print(f"eval-consistency: {text}", flush=True)
+
+
+def register_all(method, meshes, landmarks, template, units):
+    """Registrations (Registration objects) of one person's scans, the neutral first."""
+    options = RegistrationOptions(units=units)
+    if method == "independent":
+        return [register_scan(m, template, lm, options) for m, lm in zip(meshes, landmarks)]
+    from facetensor.registration import register_subject
+    if method == "subject-tangential":
+        options = replace(options, tangential_weight=1.0)
+    return register_subject(meshes, template, landmarks, options)
+
+
+def simulated_rows(args, model, template, method, use_landmarks, timings):
+    rows = []
+    T = template.triangles()
+    for s in range(args.subjects):
+        seed = 100 * args.seed + s
+        subject = cons.simulated_subject(model, T, template.n_vertices, seed)
+        scans = cons.simulated_scans(subject, template.mesh, seed)
+        names = list(scans)
+        lm = [cons.true_landmarks(scans[n], template.landmarks["ibug68"]) if use_landmarks else None
+              for n in names]
+        t0 = time.perf_counter()
+        regs = register_all(method, [scans[n].mesh for n in names], lm, template, "cm")
+        timings[method] = timings.get(method, 0.0) + time.perf_counter() - t0
+        for n, reg in zip(names[1:], regs[1:]):
+            drift, motion, _ = cons.simulated_drift_mm(regs[0].vertices, reg.vertices, scans["NE"], scans[n])
+            rows.append(dict(data="simulated", method=method, landmarks=use_landmarks, subject=f"S{seed}",
+                             expression=n, **_stats(drift, motion), scale_ratio=(reg.scale / scans[n].scale) / (regs[0].scale / scans['NE'].scale)))
+    return rows
+
+
+def face_poses_rows(args, template, method, timings):
+    names, V, F = cons.read_face_poses(args.data)
+    meshes = [cons.face_poses_mesh(V[k], F, names[k]) for k in range(len(names))]
+    t0 = time.perf_counter()
+    regs = register_all(method, meshes, [None] * len(meshes), template, "cm")
+    timings[method + " face-poses"] = time.perf_counter() - t0
+    T = template.triangles()
+    rows = []
+    for k in range(1, len(names)):
+        drift, motion, _ = cons.carried_drift_mm(V[0], V[k], regs[0].vertices, regs[k].vertices, T,
+                                                 max_distance=0.1, mm_per_unit=10.0)
+        rows.append(dict(data="face-poses", method=method, landmarks=False, subject="face-poses",
+                         expression=names[k], **_stats(drift, motion), scale_ratio=regs[k].scale / regs[0].scale))
+    return rows
+
+
+def _stats(drift, motion):
+    d, m = cons.summary(drift), cons.summary(motion)
+    return {"drift_mean_mm": d["mean"], "drift_p95_mm": d["p95"], "motion_mean_mm": m["mean"], "points": d["n"]}
+
+
+def table(rows):
+    """One line per data x method x landmarks: the means over its scans of each scan's mean and p95."""
+    out = ["| data | method | landmarks | drift mean (mm) | drift p95 (mm) | motion mean (mm) | "
+           "scale ratio expr/neutral (min-max) | scans |", "|---|---|---|---|---|---|---|---|"]
+    keys = list(dict.fromkeys((r["data"], r["method"], r["landmarks"]) for r in rows))
+    for key in keys:
+        g = [r for r in rows if (r["data"], r["method"], r["landmarks"]) == key]
+        sr = [r["scale_ratio"] for r in g]
+        out.append(f"| {key[0]} | {key[1]} | {'yes' if key[2] else 'no'} | "
+                   f"{np.mean([r['drift_mean_mm'] for r in g]):.2f} | {np.mean([r['drift_p95_mm'] for r in g]):.2f} | "
+                   f"{np.mean([r['motion_mean_mm'] for r in g]):.2f} | {min(sr):.3f}-{max(sr):.3f} | {len(g)} |")
+    return "\n".join(out)
+
+
+def main(argv=None):
+    args = parse(argv)
+    os.makedirs(args.out, exist_ok=True)
+    model = load_ict()
+    template = ict_template(model)
+    lms = {"both": (True, False), "with": (True,), "without": (False,)}[args.landmarks]
+    rows, timings = [], {}
+    for method in args.methods:
+        for use in lms:
+            if args.subjects:
+                say(f"simulated, {method}, landmarks {'yes' if use else 'no'}")
+                rows += simulated_rows(args, model, template, method, use, timings)
+        if not args.no_face_poses:
+            say(f"face-poses, {method}")
+            rows += face_poses_rows(args, template, method, timings)
+    with open(os.path.join(args.out, "consistency.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    text = table(rows)
+    per_scan = "\n".join(f"- {r['data']} {r['method']} lm={'y' if r['landmarks'] else 'n'} {r['subject']} "
+                         f"{r['expression']}: drift {r['drift_mean_mm']:.2f} / p95 {r['drift_p95_mm']:.2f} mm, "
+                         f"motion {r['motion_mean_mm']:.2f} mm" for r in rows)
+    md = (f"# Correspondence drift between a person's neutral and expression registrations\n\n"
+          f"Goal: mean <= {cons.GOAL_MEAN_MM} mm, p95 <= {cons.GOAL_P95_MM} mm. {args.subjects} simulated "
+          f"subjects (SIMULATED, outside the model's span; seed {args.seed}) and the real face-poses person. "
+          f"Each figure is the mean over the scans of that scan's mean (or p95) over its points; motion: "
+          f"the points' true expression motion (face-poses: the head's rigid motion removed).\n\n"
+          f"{text}\n\nSeconds: {', '.join(f'{k} {v:.1f}' for k, v in timings.items())}\n\n## Per scan\n\n{per_scan}\n")
+    with open(os.path.join(args.out, "consistency.md"), "w") as fh:
+        fh.write(md)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
