@@ -73,6 +73,15 @@ eval-registration: build
 	    --out $(OUT)/registration/james.blend --png $(OUT)/registration/james.png | grep -v '^Fra:'; \
 	    rc=$${PIPESTATUS[0]}; rm -rf $$tmp; exit $$rc
 
+# Correspondence drift between one person's neutral and expression registrations (docs/registration.md):
+# simulated subjects outside the model's span and the real face-poses person, under $(OUT)/consistency.
+CONS_SUBJECTS ?= 3
+.PHONY: eval-consistency
+eval-consistency: build
+	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
+	PYTHONPATH=addon:lab $(PYTHON) scripts/eval_consistency.py --subjects $(CONS_SUBJECTS) --seed $(EVAL_SEED) \
+	    --out $(OUT)/consistency
+
 # Benchmarks compare against peers on pip's numpy (OpenBLAS); these two variables,
 # set on these machines for old OpenBLAS builds, slow a current one: unset for the runs only.
 bench: build
