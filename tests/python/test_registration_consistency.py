@@ -123,3 +123,15 @@ def test_report_separates_observed_from_filled_and_counts_the_starts(template, p
     assert sd["observed"]["n"] + sd["filled_beyond_scan"]["n"] == template.n_vertices
     assert 0.2 < r.report["filled_beyond_scan_fraction"] < 0.9  # the face area reaches past the ears
     assert sd["observed"]["median"] < sd["filled_beyond_scan"]["median"]
+
+
+def test_a_stuck_expression_fit_is_tried_again_from_an_open_mouth(template, person, monkeypatch):
+    from facetensor.registration import subject as subject_module
+    _, scans = person
+    monkeypatch.setattr(subject_module, "RETRY_FIT_RMS", 0.0)  # every fit counts as stuck now
+    ne, ex = register_subject([scans["NE"].mesh, scans["smile"].mesh], template, None,
+                              RegistrationOptions(units="cm"))
+    retry = ex.report["retried_from_open_shape"]
+    assert retry["kept"] in ("first", "retry") and len(retry["fit_rms_mm"]) == 2
+    assert ex.report["morphable_model_fit"]["rms_mm"] == pytest.approx(min(retry["fit_rms_mm"]))
+    assert "retried_from_open_shape" not in ne.report and ex.scale == ne.scale

@@ -43,7 +43,10 @@ class RegistrationOptions:
     then defaults to ``crop_margin`` x their largest distance from it). ``stages``:
     non-rigid ICP (stiffness, landmark weight, iterations), None for the default
     (a short soft schedule after a model fit, the full one without). ``tangential_weight`` (0..1):
-    the non-rigid ICP's prior against sliding along the surface away from the model fit (0: off)."""
+    the non-rigid ICP's prior against sliding along the surface away from the model fit (0: off).
+    ``start_rotation`` (3x3, nested tuples) with ``start_rms_mm``: the landmark-free start tries this
+    orientation first and keeps it, skipping the other starts, when it is accepted with an RMS within
+    ``HINT_RMS_FACTOR`` (5) x ``start_rms_mm`` (``register_subject`` passes the neutral's for the person's other scans)."""
     units: Optional[str] = None
     clean: bool = True
     crop_radius: Optional[float] = None
@@ -60,6 +63,8 @@ class RegistrationOptions:
     with_scale: bool = True   # the pose has a uniform scale (Procrustes, ICP, model fit); False: rigid
     threads: int = 1
     tangential_weight: float = 0.0
+    start_rotation: Optional[Tuple[Tuple[float, float, float], ...]] = None
+    start_rms_mm: Optional[float] = None
 
     def validate(self) -> "RegistrationOptions":
         if self.crop_radius is not None and not self.crop_radius >= 0:
@@ -73,6 +78,9 @@ class RegistrationOptions:
             raise ValueError(f"crop_around={self.crop_around!r}: use 'nose_tip' or 'landmarks'")
         if not self.crop_margin > 0:
             raise ValueError("crop_margin must be > 0")
+        if self.start_rotation is not None and (np.shape(self.start_rotation) != (3, 3)
+                                                or not np.isfinite(self.start_rotation).all()):
+            raise ValueError("start_rotation must be a finite 3 x 3 rotation (nested tuples) or None")
         if not 0 <= self.tangential_weight <= 1:
             raise ValueError(f"tangential_weight={self.tangential_weight!r} must be in [0, 1]")
         if not self.reject_factor > 1:
@@ -84,6 +92,9 @@ class RegistrationOptions:
 STAGES_AFTER_MODEL_FIT = ((5.0, 0.5, 3), (2.0, 0.2, 3), (1.0, 0.1, 3))
 # The landmark-free start warns when fewer of its starting orientations than this survived.
 FEW_STARTS = 5
+# A landmark-free start hint (start_rotation) is kept alone when its RMS is within this factor of start_rms_mm
+# (an expression scan fits the neutral-shaped template 1.3-3.1x worse than the neutral did, measured).
+HINT_RMS_FACTOR = 5.0
 
 
 @dataclass
@@ -142,7 +153,10 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
     trial = _rigid_options(options, 15)  # without source normals: no angle rule
     tried, failures = [], {}
-    for R0 in starts:
+    ok = lambda c: c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0
+    if options.start_rotation is not None:  # a hint (the same person's neutral): tried first
+        starts = [np.asarray(options.start_rotation, np.float64)] + starts
+    for n_run, R0 in enumerate(starts, 1):
         t0 = scan_V.mean(0) - s0 * R0 @ tc
         try:
             r = _native.register.rigid_icp(sample, scan_V, scan_N, initial=core.Similarity(R0, t0, s0), options=trial)
@@ -151,9 +165,13 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
             failures[reason] = failures.get(reason, 0) + 1
             continue
         tried.append({"pose": r.transform, "rms": r.final_rms, "inlier_fraction": r.n_inliers / len(sample)})
+        if n_run == 1 and options.start_rotation is not None and options.start_rms_mm is not None \
+                and ok(tried[0]) and tried[0]["rms"] * MM_PER_CM <= HINT_RMS_FACTOR * options.start_rms_mm:
+            starts = starts[:1]
+            break
     # A scale ICP can shrink the template into a small patch of the scan (a cropped scan especially):
     # such starts are out, and the others are ranked by their RMS relative to the template's size.
-    good = [c for c in tried if c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0]
+    good = [c for c in tried if ok(c)]
     counts = {"ran": len(starts), "survived": len(tried), "accepted": len(good), "failed": failures}
     if not good:
         raise ValueError(f"no starting orientation aligned the template to the scan ({len(tried)} of "
@@ -247,7 +265,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
                                   "failed": counts["failed"],
                                   "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
                                              for c in tried]}
-        if counts["accepted"] < FEW_STARTS:
+        if counts["accepted"] < FEW_STARTS and not (o.start_rotation is not None and counts["ran"] == 1):
             warn = (f"{where}: only {counts['accepted']} of {counts['ran']} landmark-free starts survived and were "
                     f"accepted ({counts['survived']} ran to the end); the initial pose may be wrong: give landmarks")
             report.setdefault("warnings", []).append(warn)

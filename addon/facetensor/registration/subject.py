@@ -10,7 +10,10 @@ template's expression shapes (scaled to the person) as the only model. Every
 other scan of the subject is registered onto that template with the scale held
 (a rigid pose), so only the pose, the expression coefficients and the non-rigid
 residual are fitted per scan, and all of them are normalised by the one
-subject scale.
+subject scale. An expression whose model fit stays far worse than the
+neutral's (a wide-open mouth the closed template cannot reach by closest
+points) is fitted again from the largest expression shape half on, and the
+better fit is kept.
 """
 from __future__ import annotations
 
@@ -23,6 +26,9 @@ from .. import _native
 from ..io.mesh import Mesh
 from .scan_registration import Registration, RegistrationOptions, register_scan
 from .template import RegistrationTemplate
+
+# An expression's model fit whose RMS exceeds this many times its neutral's is tried again (below).
+RETRY_FIT_RMS = 2.0
 
 
 def subject_template(template: RegistrationTemplate, neutral: Registration) -> RegistrationTemplate:
@@ -86,7 +92,30 @@ def register_expression(scan: Mesh, person: RegistrationTemplate, neutral: Regis
     """Another scan of the subject onto ``person`` (``subject_template``), the person's size held
     (a rigid pose), in the neutral's units unless ``options.units`` says otherwise."""
     held = replace(options, with_scale=False, units=options.units or neutral.report["units"]["name"])
-    return _held(register_scan(scan, person, landmarks, held, landmark_set), neutral, options.normalise_scale)
+    if landmarks is None and "starts" in neutral.report.get("initial_pose", {}):
+        # Landmark-free: the person in one session mostly faces the same way, so the neutral's
+        # orientation is tried first, and kept when it fits about as well as the neutral's best start.
+        held = replace(held, start_rotation=tuple(map(tuple, np.asarray(neutral.rotation, float))),
+                       start_rms_mm=min(c["rms_mm"] for c in neutral.report["initial_pose"]["starts"]))
+    r = register_scan(scan, person, landmarks, held, landmark_set)
+    base, fit = _fit_rms(neutral), _fit_rms(r)
+    if person.basis is not None and base and fit and fit > RETRY_FIT_RMS * base:
+        # A model fit stuck far above the neutral's: most often a wide-open mouth whose chin the closed
+        # template slid onto. Start again from the largest expression shape half on (the ICT's jawOpen)
+        # and keep whichever fits the scan better.
+        k = int(np.argmax(np.linalg.norm(person.basis, axis=1)))
+        start = person.mesh.vertices + 0.5 * person.basis[k].reshape(-1, 3)
+        again = register_scan(scan, replace(person, mesh=person.mesh.with_vertices(start)), landmarks, held,
+                              landmark_set)
+        retry = {"shape": k, "fit_rms_mm": [fit, _fit_rms(again)], "kept": "retry" if _fit_rms(again) < fit else "first"}
+        if _fit_rms(again) < fit:
+            r = again
+        r.report["retried_from_open_shape"] = retry
+    return _held(r, neutral, options.normalise_scale)
+
+
+def _fit_rms(r: Registration) -> Optional[float]:
+    return r.report.get("morphable_model_fit", {}).get("rms_mm")
 
 
 def _held(r: Registration, neutral: Registration, normalise_scale: bool) -> Registration:
