@@ -81,6 +81,8 @@ def test_register_dataset_groups_scans_by_subject(template, person, tmp_path):
     roles = [r["subject"]["role"] for r in out.reports]
     assert roles[0].startswith("expression") and roles[1].startswith("neutral")
     assert out.reports[0]["pose"]["scale"] == out.reports[1]["pose"]["scale"]
+    # landmark-free: the neutral's orientation is tried first, alone when it fits (else all 30 after it)
+    assert out.reports[0]["initial_pose"]["ran"] in (1, 31) and out.reports[1]["initial_pose"]["ran"] == 30
     alone = register_dataset(records, template, workers=1, progress=None, by_subject=False)
     assert "subject" not in alone.reports[0]
     assert alone.reports[0]["pose"]["scale"] != alone.reports[1]["pose"]["scale"]
