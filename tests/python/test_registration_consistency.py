@@ -57,6 +57,7 @@ def test_register_subject_holds_identity_and_scale(template, person):
     ne, ex = regs
     assert ex.scale == ne.scale  # one scale per person
     assert ex.report["subject"]["neutral"] == ne.report["scan"] and "neutral" in ne.report["subject"]["role"]
+    assert ne.report["cues"][1] == "landmarks: 68 of ibug68" and "identity and scale" in ex.report["cues"][-1]
     # normalised by the one subject scale: pose it back with (scale, R, t) and it is the registration
     back = _native.core.Similarity(ex.rotation, ex.translation, ex.scale).apply(ex.normalised)
     np.testing.assert_allclose(back, ex.vertices, atol=1e-6)

@@ -347,6 +347,11 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     # Observed: the closest scan point is inside the scan; filled: it is on the scan's border, so the
     # vertex lies beyond the scan and the model (and the stiffness) put it there.
     beyond = np.asarray(surf.boundary)[T[np.asarray(surf.closest_points(X, threads=o.threads).triangles)]].any(1)
+    # Which cues placed the correspondence (texture and vertex colour are not used yet).
+    report["cues"] = (["geometry: closest points and normals"]
+                      + ([f"landmarks: {int(len(lm_idx))} of {landmark_set}"] if len(lm_idx) else [])
+                      + (["shape model fit"] if fitted else [])
+                      + ([f"tangential prior {o.tangential_weight:g}"] if o.tangential_weight > 0 else []))
     report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
                                      "all": _mm_summary(nr.residuals),
                                      "observed": _mm_summary(nr.residuals[~beyond]),

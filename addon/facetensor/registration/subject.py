@@ -128,4 +128,5 @@ def _held(r: Registration, neutral: Registration, normalise_scale: bool) -> Regi
     r.report["pose"]["scale"] = s
     r.report["subject"] = {"role": "expression: identity and scale held from the neutral",
                            "neutral": neutral.report["scan"], "scale": s}
+    r.report["cues"] = r.report.get("cues", []) + ["the subject's identity and scale (from the neutral)"]
     return r
