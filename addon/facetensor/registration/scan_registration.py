@@ -19,6 +19,7 @@ per-vertex residuals in mm, and a report (JSON-ready) of every step.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
@@ -41,7 +42,11 @@ class RegistrationOptions:
     "nose_tip" (the posed template's) or "landmarks" (their centroid; the radius
     then defaults to ``crop_margin`` x their largest distance from it). ``stages``:
     non-rigid ICP (stiffness, landmark weight, iterations), None for the default
-    (a short soft schedule after a model fit, the full one without)."""
+    (a short soft schedule after a model fit, the full one without). ``tangential_weight`` (0..1):
+    the non-rigid ICP's prior against sliding along the surface away from the model fit (0: off).
+    ``start_rotation`` (3x3, nested tuples) with ``start_rms_mm``: the landmark-free start tries this
+    orientation first and keeps it, skipping the other starts, when it is accepted with an RMS within
+    ``HINT_RMS_FACTOR`` (5) x ``start_rms_mm`` (``register_subject`` passes the neutral's for the person's other scans)."""
     units: Optional[str] = None
     clean: bool = True
     crop_radius: Optional[float] = None
@@ -57,6 +62,9 @@ class RegistrationOptions:
     normalise_scale: bool = True
     with_scale: bool = True   # the pose has a uniform scale (Procrustes, ICP, model fit); False: rigid
     threads: int = 1
+    tangential_weight: float = 0.0
+    start_rotation: Optional[Tuple[Tuple[float, float, float], ...]] = None
+    start_rms_mm: Optional[float] = None
 
     def validate(self) -> "RegistrationOptions":
         if self.crop_radius is not None and not self.crop_radius >= 0:
@@ -70,6 +78,11 @@ class RegistrationOptions:
             raise ValueError(f"crop_around={self.crop_around!r}: use 'nose_tip' or 'landmarks'")
         if not self.crop_margin > 0:
             raise ValueError("crop_margin must be > 0")
+        if self.start_rotation is not None and (np.shape(self.start_rotation) != (3, 3)
+                                                or not np.isfinite(self.start_rotation).all()):
+            raise ValueError("start_rotation must be a finite 3 x 3 rotation (nested tuples) or None")
+        if not 0 <= self.tangential_weight <= 1:
+            raise ValueError(f"tangential_weight={self.tangential_weight!r} must be in [0, 1]")
         if not self.reject_factor > 1:
             raise ValueError("reject_factor must be > 1")
         return self
@@ -77,6 +90,11 @@ class RegistrationOptions:
 
 # After a model fit the shape is already close: a short soft schedule refines it.
 STAGES_AFTER_MODEL_FIT = ((5.0, 0.5, 3), (2.0, 0.2, 3), (1.0, 0.1, 3))
+# The landmark-free start warns when fewer of its starting orientations than this survived.
+FEW_STARTS = 5
+# A landmark-free start hint (start_rotation) is kept alone when its RMS is within this factor of start_rms_mm
+# (an expression scan fits the neutral-shaped template 1.3-3.1x worse than the neutral did, measured).
+HINT_RMS_FACTOR = 5.0
 
 
 @dataclass
@@ -118,7 +136,7 @@ def _rigid_options(o: "RegistrationOptions", iterations: int) -> "_native.regist
     return r
 
 
-def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.core.Similarity", List[Dict]]:
+def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.core.Similarity", List[Dict], Dict]:
     """The best rigid ICP (with scale) over starting orientations: the identity,
     +-30 degrees about each axis and the other 23 axis-aligned rotations, each with
     the template's centroid and RMS size moved
@@ -134,21 +152,32 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
               + core.axis_aligned_rotations()[1:])
     sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
     trial = _rigid_options(options, 15)  # without source normals: no angle rule
-    tried = []
-    for R0 in starts:
+    tried, failures = [], {}
+    ok = lambda c: c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0
+    if options.start_rotation is not None:  # a hint (the same person's neutral): tried first
+        starts = [np.asarray(options.start_rotation, np.float64)] + starts
+    for n_run, R0 in enumerate(starts, 1):
         t0 = scan_V.mean(0) - s0 * R0 @ tc
         try:
             r = _native.register.rigid_icp(sample, scan_V, scan_N, initial=core.Similarity(R0, t0, s0), options=trial)
-        except ValueError:
+        except ValueError as e:  # counted and reported, by reason
+            reason = str(e).split(";")[0]
+            failures[reason] = failures.get(reason, 0) + 1
             continue
         tried.append({"pose": r.transform, "rms": r.final_rms, "inlier_fraction": r.n_inliers / len(sample)})
+        if n_run == 1 and options.start_rotation is not None and options.start_rms_mm is not None \
+                and ok(tried[0]) and tried[0]["rms"] * MM_PER_CM <= HINT_RMS_FACTOR * options.start_rms_mm:
+            starts = starts[:1]
+            break
     # A scale ICP can shrink the template into a small patch of the scan (a cropped scan especially):
     # such starts are out, and the others are ranked by their RMS relative to the template's size.
-    good = [c for c in tried if c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0]
+    good = [c for c in tried if ok(c)]
+    counts = {"ran": len(starts), "survived": len(tried), "accepted": len(good), "failed": failures}
     if not good:
-        raise ValueError("no starting orientation aligned the template to the scan "
-                         "(give landmarks, or check that the scan is a face)")
-    return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried
+        raise ValueError(f"no starting orientation aligned the template to the scan ({len(tried)} of "
+                         f"{len(starts)} starts survived, none kept half the points at a plausible scale; "
+                         f"failures: {failures or 'none'}); give landmarks, or check that the scan is a face")
+    return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried, counts
 
 
 def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
@@ -229,10 +258,18 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         pose = p.transform
         report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p.rms * MM_PER_CM)}
     else:
-        pose, tried = _landmark_free_pose(tV, V, _native.register.vertex_normals(V, T), o)
-        report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {len(tried)} orientations",
+        pose, tried, counts = _landmark_free_pose(tV, V, _native.register.vertex_normals(V, T), o)
+        report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {counts['survived']} of "
+                                            f"{counts['ran']} orientations ({counts['accepted']} accepted)",
+                                  **{k: counts[k] for k in ("ran", "survived", "accepted")},
+                                  "failed": counts["failed"],
                                   "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
                                              for c in tried]}
+        if counts["accepted"] < FEW_STARTS and not (o.start_rotation is not None and counts["ran"] == 1):
+            warn = (f"{where}: only {counts['accepted']} of {counts['ran']} landmark-free starts survived and were "
+                    f"accepted ({counts['survived']} ran to the end); the initial pose may be wrong: give landmarks")
+            report.setdefault("warnings", []).append(warn)
+            warnings.warn(warn, stacklevel=3)
     lap("initial_pose")
 
     # 4. Crop around the posed template's nose tip, or around the landmarks.
@@ -298,6 +335,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         no.stages = [_native.register.NonrigidStage(*s) for s in stages]
     no.rules.reject_angle_degrees = o.reject_angle_degrees
     no.rules.threads = o.threads
+    no.tangential_weight = o.tangential_weight
     nr = _native.register.nonrigid_icp(start, tT, surf, lmv, lmp, no)
     lap("nonrigid_icp")
     X = nr.vertices
@@ -306,8 +344,19 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
                               "stages": [{"stiffness": s.stiffness, "landmark_weight": s.landmark_weight,
                                           "iterations": s.iterations, "rms_mm": s.rms * MM_PER_CM,
                                           "n_inliers": s.n_inliers} for s in nr.stages]}
+    # Observed: the closest scan point is inside the scan; filled: it is on the scan's border, so the
+    # vertex lies beyond the scan and the model (and the stiffness) put it there.
+    beyond = np.asarray(surf.boundary)[T[np.asarray(surf.closest_points(X, threads=o.threads).triangles)]].any(1)
+    # Which cues placed the correspondence (texture and vertex colour are not used yet).
+    report["cues"] = (["geometry: closest points and normals"]
+                      + ([f"landmarks: {int(len(lm_idx))} of {landmark_set}"] if len(lm_idx) else [])
+                      + (["shape model fit"] if fitted else [])
+                      + ([f"tangential prior {o.tangential_weight:g}"] if o.tangential_weight > 0 else []))
     report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
-                                     "all": _mm_summary(nr.residuals)}
+                                     "all": _mm_summary(nr.residuals),
+                                     "observed": _mm_summary(nr.residuals[~beyond]),
+                                     "filled_beyond_scan": _mm_summary(nr.residuals[beyond])}
+    report["filled_beyond_scan_fraction"] = float(beyond.mean())
     report["inlier_fraction"] = float(inlier_mask.mean())
     if len(lm_idx):
         report["landmark_error_mm"] = _mm_summary(np.linalg.norm(X[lm_idx] - lm_pts, axis=1))
