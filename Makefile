@@ -73,6 +73,13 @@ eval-registration: build
 	    --out $(OUT)/registration/james.blend --png $(OUT)/registration/james.png | grep -v '^Fra:'; \
 	    rc=$${PIPESTATUS[0]}; rm -rf $$tmp; exit $$rc
 
+# The photo fit (docs/photo.md): synthetic photos with known faces, the james scan seen frontally, the
+# real photos, and eos-py 1.5.0 side by side (when installed: requirements-bench.txt); under $(OUT)/photo.
+.PHONY: eval-photo
+eval-photo: build
+	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
+	PYTHONPATH=addon:lab $(PYTHON) scripts/eval_photo.py --seed $(EVAL_SEED) --out $(OUT)/photo
+
 # Benchmarks compare against peers on pip's numpy (OpenBLAS); these two variables,
 # set on these machines for old OpenBLAS builds, slow a current one: unset for the runs only.
 bench: build

@@ -27,6 +27,7 @@ add_library(facetensor_core STATIC
   src/synthesise/walk.cpp
 )
 target_include_directories(facetensor_core PUBLIC include)
+target_sources(facetensor_core PRIVATE src/reconstruct/camera.cpp src/reconstruct/fit_face.cpp)  # photo reconstruction
 target_include_directories(facetensor_core PRIVATE ${CHOLMOD_INCLUDE_DIR})
 find_package(Threads REQUIRED)
 target_link_libraries(facetensor_core PUBLIC Eigen3::Eigen OpenMeshCore ${CHOLMOD_LIBRARY} ${OPENBLAS_LIBRARY} Threads::Threads)
@@ -43,6 +44,7 @@ pybind11_add_module(_native MODULE
   python/bind_model.cpp
   python/bind_synthesise.cpp)
 target_link_libraries(_native PRIVATE facetensor_core)
+target_sources(_native PRIVATE python/bind_reconstruct.cpp)  # photo reconstruction: cameras, shape fit
 # The add-on ships the libraries it needs beside the module, so look there first;
 # DT_RPATH (not RUNPATH) so that their own dependencies (libgfortran) are found there too.
 target_link_options(_native PRIVATE -Wl,--disable-new-dtags)

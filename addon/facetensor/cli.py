@@ -6,6 +6,7 @@
     register         register the template to every scan of a data set (-> a registered set .npz,
                      which the train-* commands take as --data)
     info             describe a model file (any kind)
+    reconstruct      a face on the ICT topology from a photo and its 68 landmarks (-> OBJ + JSON report)
 
 From a checkout, the lab's command line (lab/, not shipped; see the README) offers these and the
 lab's commands (``simulate``, and a held-out report after ``train-two-class``).
@@ -181,9 +182,18 @@ def register(argv: Sequence[str]) -> int:
     return 0
 
 
+def reconstruct(argv: Sequence[str]) -> int:
+    from .reconstruct.command import reconstruct_parser, write_reconstruction
+
+    args = reconstruct_parser().parse_args(argv)
+    outputs = write_reconstruction(args)
+    print(outputs.summary())
+    return 0
+
+
 COMMANDS: Dict[str, Callable[[Sequence[str]], int]] = {
     "train-two-class": train_two_class, "train-tensor": train_tensor, "train-asm": train_asm,
-    "register": register, "info": info}
+    "register": register, "info": info, "reconstruct": reconstruct}
 
 
 def main(argv: Optional[Sequence[str]] = None, commands: Optional[Dict[str, Callable]] = None,

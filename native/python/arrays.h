@@ -134,6 +134,7 @@ void bind_preprocess(py::module_& m);
 void bind_register(py::module_& m);
 void bind_model(py::module_& m);
 void bind_synthesise(py::module_& m);
+void bind_reconstruct(py::module_& m);
 
 }  // namespace facetensor::python
 

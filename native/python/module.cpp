@@ -60,4 +60,5 @@ PYBIND11_MODULE(_native, m) {
   python::bind_register(register_);
   python::bind_model(model);
   python::bind_synthesise(synthesise);
+  auto reconstruct = m.def_submodule("reconstruct", "From a photo's landmarks to a face: cameras, shape fit, texture"); python::bind_reconstruct(reconstruct);
 }

@@ -332,3 +332,64 @@ def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndar
         raise InputError(f"{path}: has {len(pts)} landmarks; registration needs the {IBUG68_POINTS} "
                          f"iBUG points, in their order", path)
     return pts
+
+
+@_file_errors
+def read_image_landmarks(path: str | os.PathLike) -> np.ndarray:
+    """(68, 2) float64 iBUG-68 image landmarks in pixels (u right, v down), NaN rows where missing.
+
+    ``.pts`` (iBUG), ``.ljson`` (menpo, 2D points, put in iBUG order by its labels; ``null`` points are
+    missing), ``.json`` (a list of 68 ``[x, y]`` or ``null``, or an object with ``"points"`` holding
+    one), else CSV / text: 68 rows of ``x y`` (``nan nan`` for a missing point; a first line of column
+    names is skipped). Raises MissingFileError, FileError or InputError naming the file."""
+    _require_file(path, "landmark")
+    lower = path.lower()
+    if lower.endswith(".pts"):
+        pts = read_pts(path).points
+    elif lower.endswith(".ljson"):
+        lms = read_ljson(path)
+        pts = lms.points[ibug68_order(lms.labels, len(lms.points))]
+    elif lower.endswith(".json"):
+        data = _load_json(path)
+        if isinstance(data, dict):
+            data = data.get("points", data.get("landmarks"))
+        if not isinstance(data, list):
+            raise InputError(f"{path}: expected a list of [x, y] points (null for a missing one)", path)
+        rows = []
+        for i, item in enumerate(data):
+            row = [np.nan, np.nan] if item is None else (
+                [np.nan if v is None else _as_float(v) for v in item] if isinstance(item, list) else [None])
+            if None in row:
+                raise InputError(f"{path}: landmark {i} is not [x, y] numbers or null: {str(item)[:60]}", path)
+            rows.append(row)
+        pts = np.array(rows, np.float64) if rows and len({len(r) for r in rows}) == 1 else np.zeros((0, 0))
+    else:
+        rows = []
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            for lineno, line in enumerate(fh, 1):
+                text = line.split("#", 1)[0].strip()
+                if not text:
+                    continue
+                fields = [f for f in re.split(r"[,\s;]+", text) if f]
+                try:
+                    rows.append([float(f) for f in fields])
+                except ValueError:
+                    if not rows and lineno == 1:
+                        continue  # a header
+                    raise InputError(f"{path}: line {lineno} is not numbers: {text[:60]!r}", path) from None
+        pts = np.array(rows, np.float64) if rows and len({len(r) for r in rows}) == 1 else np.zeros((0, 0))
+    pts = np.asarray(pts, np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise InputError(f"{path}: image landmarks must be 2D points (x y), one per row; got "
+                         f"{'rows of differing lengths' if pts.size == 0 else f'shape {pts.shape}'}", path)
+    if len(pts) != IBUG68_POINTS:
+        raise InputError(f"{path}: has {len(pts)} landmarks; a photo needs the {IBUG68_POINTS} iBUG points in "
+                         f"their order (NaN or null for a missing one)", path)
+    if np.isinf(pts).any():
+        raise InputError(f"{path}: landmark {int(np.flatnonzero(np.isinf(pts).any(1))[0])} has an infinite "
+                         "coordinate", path)
+    half = np.isnan(pts).any(1) & ~np.isnan(pts).all(1)
+    if half.any():
+        raise InputError(f"{path}: landmark {int(np.flatnonzero(half)[0])} has one coordinate missing (NaN): "
+                         "give both or neither", path)
+    return pts
