@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from common import ROOT, median_time, report
+from common import ROOT, ict_folder, median_time, report
 
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab"), os.path.join(ROOT, "scripts")]
 from eval_photo import PHOTOS, measure, photo_set, rms  # noqa: E402
@@ -17,7 +17,7 @@ from facetensor.reconstruct import PhotoFitOptions, PhotoModel, fit_photo, read_
 from facetensor_lab.eos_peer import eos_fit, eos_model  # noqa: E402
 from tests.data_paths import shared_data  # noqa: E402
 
-model = PhotoModel(load_ict())
+model = PhotoModel(load_ict(ict_folder()))
 peer = eos_model(model.ict, FACE_AREA)  # eos composes its whole mesh each iteration: give it the face area only
 folder = shared_data() / "photos"
 for name, image, landmarks in PHOTOS:

@@ -26,12 +26,12 @@ from facetensor.io.landmarks import read_image_landmarks, read_scan_landmarks  #
 from facetensor.io.mesh import read_mesh  # noqa: E402
 from facetensor.reconstruct import PhotoFitOptions, PhotoModel, fit_photo, read_photo_header  # noqa: E402
 from facetensor_lab.photo import FRONTAL, face_error_mm, synthetic_photo  # noqa: E402
-from tests.data_paths import shared_data  # noqa: E402
+from tests.data_paths import ict_folder, shared_data  # noqa: E402
 
 PHOTOS = (("einstein", "einstein.jpg", "einstein.pts"), ("breakingbad", "breakingbad.jpg", "breakingbad.pts"),
           ("takeo", "takeo.ppm", "takeo.pts"), ("lenna", "lenna.png", "lenna.ljson"))
-IDENTITY_GRID = (0.1, 0.3, 1.0, 3.0, 10.0)
-EXPRESSION_GRID = (0.5, 2.0, 8.0, 32.0)
+IDENTITY_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
+EXPRESSION_GRID = (2.0, 8.0, 32.0, 128.0)
 
 
 def parse(argv=None):
@@ -159,7 +159,7 @@ def real_photos(model, eos_model):
 def main(argv=None):
     args = parse(argv)
     os.makedirs(args.out, exist_ok=True)
-    model = PhotoModel(load_ict())
+    model = PhotoModel(load_ict(ict_folder()))
     eos_model = None
     if not args.no_eos:
         try:

@@ -1054,3 +1054,327 @@ class synthesise:
         """
         base + t * direction for every t: k x d float32.
         """
+
+
+class reconstruct:
+    """
+    From a photo's landmarks to a face: cameras, shape fit, texture
+    """
+    class ScaledOrthographicCamera:
+        """
+        (u, v) = s R[:2] X + t; R's rows: the camera's right, down, forward axes.
+        """
+        def __init__(self, R: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"] = ..., s: typing.SupportsFloat | typing.SupportsIndex = 1.0, t: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ...) -> None:
+            ...
+        def project(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
+            """
+            n x 3 model points -> n x 2 pixels
+            """
+        @property
+        def R(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+            ...
+        @R.setter
+        def R(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"]) -> None:
+            ...
+        @property
+        def s(self) -> float:
+            """
+            pixels per model unit
+            """
+        @s.setter
+        def s(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def t(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]:
+            """
+            pixels
+            """
+        @t.setter
+        def t(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"]) -> None:
+            ...
+    class PerspectiveCamera:
+        """
+        (u, v) = focal (R X + t)_xy / (R X + t)_z + principal_point.
+        """
+        def __init__(self, R: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"] = ..., t: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., focal: typing.SupportsFloat | typing.SupportsIndex = 1.0, principal_point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ...) -> None:
+            ...
+        def project(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
+            """
+            n x 3 model points -> n x 2 pixels
+            """
+        @property
+        def R(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+            ...
+        @R.setter
+        def R(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"]) -> None:
+            ...
+        @property
+        def focal(self) -> float:
+            """
+            pixels
+            """
+        @focal.setter
+        def focal(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def principal_point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]:
+            """
+            pixels
+            """
+        @principal_point.setter
+        def principal_point(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"]) -> None:
+            ...
+        @property
+        def t(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            """
+            model units
+            """
+        @t.setter
+        def t(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+            ...
+    class PerspectiveRefinementOptions:
+        def __init__(self) -> None:
+            ...
+        @property
+        def iterations(self) -> int:
+            ...
+        @iterations.setter
+        def iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def tolerance(self) -> float:
+            ...
+        @tolerance.setter
+        def tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+    class ContourOptions:
+        def __init__(self) -> None:
+            ...
+        @property
+        def grazing_cosine(self) -> float:
+            ...
+        @grazing_cosine.setter
+        def grazing_cosine(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def half_width(self) -> float:
+            """
+            model units
+            """
+        @half_width.setter
+        def half_width(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def inward(self) -> float:
+            """
+            model units
+            """
+        @inward.setter
+        def inward(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def max_vertex(self) -> int:
+            ...
+        @max_vertex.setter
+        def max_vertex(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def radius(self) -> float:
+            """
+            model units
+            """
+        @radius.setter
+        def radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+    class LandmarkContour:
+        """
+        The sliding landmarks' candidate rows.
+        """
+        def __init__(self) -> None:
+            ...
+        @property
+        def candidates(self) -> list[list[int]]:
+            """
+            per landmark, its candidate vertices (empty: fixed)
+            """
+        @property
+        def grazing_cosine(self) -> float:
+            ...
+        @grazing_cosine.setter
+        def grazing_cosine(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def normals(self) -> list[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]]:
+            """
+            per landmark, its candidates' unit normals on the mean
+            """
+        @property
+        def outward(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+            """
+            L x 3
+            """
+    class FaceFitOptions:
+        fit_expression: bool
+        fit_identity: bool
+        perspective: bool
+        def __init__(self) -> None:
+            ...
+        @property
+        def compose(self) -> bool:
+            """
+            fill FaceFit.vertices
+            """
+        @compose.setter
+        def compose(self, arg0: bool) -> None:
+            ...
+        @property
+        def contour_weight(self) -> float:
+            ...
+        @contour_weight.setter
+        def contour_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def expression_regularisation(self) -> float:
+            """
+            model units squared
+            """
+        @expression_regularisation.setter
+        def expression_regularisation(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def focal(self) -> float:
+            """
+            pixels
+            """
+        @focal.setter
+        def focal(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def identity_regularisation(self) -> float:
+            """
+            model units squared
+            """
+        @identity_regularisation.setter
+        def identity_regularisation(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def iterations(self) -> int:
+            ...
+        @iterations.setter
+        def iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def n_identity(self) -> int:
+            """
+            -1: all
+            """
+        @n_identity.setter
+        def n_identity(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def principal_point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]:
+            """
+            pixels
+            """
+        @principal_point.setter
+        def principal_point(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"]) -> None:
+            ...
+    class FaceFit:
+        """
+        fit_face's result.
+        """
+        @property
+        def expression(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+            """
+            in [0, 1]
+            """
+        @property
+        def identity(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+            ...
+        @property
+        def is_perspective(self) -> bool:
+            ...
+        @property
+        def iterations(self) -> int:
+            ...
+        @property
+        def landmark_model_points(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+            """
+            L x 3, model frame
+            """
+        @property
+        def landmark_vertices(self) -> numpy.typing.NDArray[numpy.int64]:
+            """
+            after sliding
+            """
+        @property
+        def orthographic(self) -> ScaledOrthographicCamera:
+            ...
+        @property
+        def perspective(self) -> PerspectiveCamera:
+            ...
+        @property
+        def projected(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+            """
+            L x 2 pixels
+            """
+        @property
+        def residuals(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+            """
+            L pixels
+            """
+        @property
+        def rms(self) -> numpy.typing.NDArray[numpy.float64]:
+            """
+            per iteration, pixels
+            """
+        @property
+        def vertices(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+            """
+            n x 3, model frame
+            """
+    @staticmethod
+    def box_quadratic(H: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"], g: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], lower: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], upper: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], start: typing.Any = None) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], int]:
+        """
+        (x, active-set steps): min 1/2 x^T H x - g^T x within lower <= x <= upper (H positive definite).
+        """
+    @staticmethod
+    def compose_face(mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], identity: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], expression: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], c: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], e: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        mean + identity^T c + expression^T e (n x 3).
+        """
+    @staticmethod
+    def default_focal_length(width: typing.SupportsFloat | typing.SupportsIndex, height: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        Pixels: a 50 mm lens on a 36 mm film side along the image's longer side.
+        """
+    @staticmethod
+    def fit_face(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], landmark_vertices: typing.Any, mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], identity: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], expression: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], contour: LandmarkContour = ..., options: FaceFitOptions = ...) -> FaceFit:
+        """
+        Camera, identity and expression coefficients from L x 2 landmark pixels (see fit_face.h). identity and expression: k x n x 3 (or k x 3n) float32 displacements, read in place.
+        """
+    @staticmethod
+    def fit_scaled_orthographic(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], model: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> ScaledOrthographicCamera:
+        """
+        The scaled-orthographic camera of L >= 4 pairs (L x 2 pixels, L x 3 model points): linear least squares, projected to the nearest scaled rotation.
+        """
+    @staticmethod
+    def focal_length_from_35mm(focal_35mm: typing.SupportsFloat | typing.SupportsIndex, width: typing.SupportsFloat | typing.SupportsIndex, height: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        Pixels, from EXIF's FocalLengthIn35mmFilm.
+        """
+    @staticmethod
+    def head_angles(R: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (yaw, pitch, roll) degrees of a camera rotation.
+        """
+    @staticmethod
+    def landmark_contour(mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], landmark_vertices: typing.Any, sliding: collections.abc.Sequence[bool], options: ContourOptions = ...) -> LandmarkContour:
+        """
+        The candidate rows of the sliding landmarks (the jaw outline) on the mean shape.
+        """
+    @staticmethod
+    def refine_perspective(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], model: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], initial: ScaledOrthographicCamera, focal: typing.SupportsFloat | typing.SupportsIndex, principal_point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"], options: PerspectiveRefinementOptions = ...) -> tuple[PerspectiveCamera, float]:
+        """
+        (PerspectiveCamera, rms pixels): Gauss-Newton on rotation and translation from a scaled-orthographic start.
+        """

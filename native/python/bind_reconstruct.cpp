@@ -126,8 +126,8 @@ void bind_reconstruct(py::module_& m) {
       .def_property_readonly("rms", vector_property(&FaceFit::rms), "per iteration, pixels")
       .def_readonly("vertices", &FaceFit::vertices, "n x 3, model frame")
       .def_readonly("iterations", &FaceFit::iterations);
-  m.def("fit_face", [](const Array<double>& points, const py::object& landmark_vertices, const LandmarkContour& contour,
-                       const Array<double>& mean, const Array<float>& identity, const Array<float>& expression,
+  m.def("fit_face", [](const Array<double>& points, const py::object& landmark_vertices, const Array<double>& mean,
+                       const Array<float>& identity, const Array<float>& expression, const LandmarkContour& contour,
                        const FaceFitOptions& options) {
     const auto p = matrix_view(points, "points");
     const auto v = index_list(landmark_vertices, "landmark_vertices");
@@ -136,9 +136,8 @@ void bind_reconstruct(py::module_& m) {
     const auto E = basis_view(expression, "expression");
     py::gil_scoped_release nogil;
     return fit_face(p, v, contour, M, I, E, options);
-  }, py::arg("points"), py::arg("landmark_vertices"), py::arg_v("contour", LandmarkContour(), "LandmarkContour()"),
-        py::arg("mean"), py::arg("identity"), py::arg("expression"),
-        py::arg_v("options", FaceFitOptions(), "FaceFitOptions()"),
+  }, py::arg("points"), py::arg("landmark_vertices"), py::arg("mean"), py::arg("identity"), py::arg("expression"),
+        py::arg_v("contour", LandmarkContour(), "LandmarkContour()"), py::arg_v("options", FaceFitOptions(), "FaceFitOptions()"),
         "Camera, identity and expression coefficients from L x 2 landmark pixels (see fit_face.h). identity and "
         "expression: k x n x 3 (or k x 3n) float32 displacements, read in place.");
   m.def("box_quadratic", [](const Eigen::MatrixXd& H, const Eigen::VectorXd& g, const Eigen::VectorXd& lower,

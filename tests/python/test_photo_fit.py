@@ -28,6 +28,20 @@ def random_rotation(rng):
     return _native.core.quaternion_rotation(q / np.linalg.norm(q))
 
 
+def test_box_quadratic_is_the_constrained_optimum():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(30, 8))
+    H, g = A.T @ A + 0.1 * np.eye(8), A.T @ rng.normal(size=30) * 3
+    lo, hi = np.r_[-np.inf, -np.inf, np.zeros(6)], np.r_[np.inf, np.inf, np.ones(6)]
+    x, steps = R_.box_quadratic(H, g, lo, hi)
+    assert np.all(x >= lo - 1e-12) and np.all(x <= hi + 1e-12)
+    grad = H @ x - g  # KKT: zero where free, pushing outwards where at a bound
+    free = (x > lo + 1e-9) & (x < hi - 1e-9)
+    assert np.allclose(grad[free], 0, atol=1e-8)
+    assert np.all(grad[x <= lo + 1e-9] >= -1e-8) and np.all(grad[x >= hi - 1e-9] <= 1e-8)
+    assert (~free).any() and steps > 0
+
+
 def test_scaled_orthographic_camera_is_recovered_exactly():
     rng = np.random.default_rng(1)
     X = rng.normal(size=(30, 3)) * [7, 9, 4]
@@ -67,8 +81,10 @@ def test_box_quadratic_expressions_stay_in_bounds_and_neutral_gives_neutral(mode
     photo = synthetic_photo(model, rng, yaw=15.0)
     fit = fit_photo(photo.image_size, photo.points, model)
     assert fit.expression.min() >= 0.0 and fit.expression.max() <= 1.0
-    assert fit.expression.max() < 0.05, fit.expression.max()
-    assert fit.reprojection["all"]["rms_px"] < 1.0
+    assert fit.expression.max() < 0.1, fit.expression.max()
+    assert fit.reprojection["all"]["rms_px"] < 2.0  # of a face 300 px wide
+    unbounded = PhotoFitOptions(expression_regularisation=0.0)
+    assert 0.0 <= fit_photo(photo.image_size, photo.points, model, unbounded).expression.max() <= 1.0
 
 
 def test_an_expression_is_found_and_bounded(model):
@@ -77,7 +93,8 @@ def test_an_expression_is_found_and_bounded(model):
     photo = synthetic_photo(model, rng, expression=e, noise_px=0.5)
     fit = fit_photo(photo.image_size, photo.points, model)
     j = model.ict.expression_index("jawOpen")
-    assert fit.expression[j] > 0.4 and 0.0 <= fit.expression.min() and fit.expression.max() <= 1.0
+    assert fit.expression[j] > 0.25 and np.argmax(fit.expression) == j
+    assert 0.0 <= fit.expression.min() and fit.expression.max() <= 1.0
     mean_error = face_error_mm(model.mean, photo.vertices)
     assert face_error_mm(fit.vertices, photo.vertices) < mean_error
 

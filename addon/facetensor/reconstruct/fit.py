@@ -168,11 +168,15 @@ def fit_photo(image_size: Optional[Tuple[int, int]], landmarks: np.ndarray, mode
             focal = _R.focal_length_from_35mm(focal_35mm, *image_size)
     contour = model.contour(present) if options.contour else _R.LandmarkContour()
     native = options.native(image_size or (0, 0), focal)
+    native.compose = False  # composed below, timed on its own: the fit is camera + shape + outline
     timings["checks"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    fit = _R.fit_face(np.ascontiguousarray(pts[idx]), model.landmarks68[idx], contour, model.mean,
-                      model.identity, model.expression, native)
+    fit = _R.fit_face(np.ascontiguousarray(pts[idx]), model.landmarks68[idx], model.mean, model.identity,
+                      model.expression, contour, native)
     timings["fit"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    vertices = _R.compose_face(model.mean, model.identity, model.expression, fit.identity, fit.expression)
+    timings["compose"] = time.perf_counter() - t0
 
     projected = np.full((IBUG68_POINTS, 2), np.nan)
     projected[idx] = fit.projected
@@ -203,7 +207,7 @@ def fit_photo(image_size: Optional[Tuple[int, int]], landmarks: np.ndarray, mode
         _warnings.warn(f"{source or 'fit_photo'}: {w}", stacklevel=2)
     return PhotoFit(camera=camera, orthographic=fit.orthographic, identity=np.array(fit.identity),
                     expression=np.array(fit.expression), expression_names=list(model.ict.expression_names),
-                    vertices=np.array(fit.vertices), landmarks=pts, projected=projected,
+                    vertices=vertices, landmarks=pts, projected=projected,
                     landmark_vertices=vertices68, reprojection=reprojection, inter_ocular_px=iod,
                     angles={"yaw": yaw, "pitch": pitch, "roll": roll}, timings=timings, warnings=warns,
                     focal=float(native.focal) if fit.is_perspective else None, source=source)

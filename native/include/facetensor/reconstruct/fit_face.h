@@ -54,8 +54,8 @@ LandmarkContour landmark_contour(const Eigen::Ref<const RowMatrixXd>& mean, cons
 
 struct FaceFitOptions {
   int iterations = 8;
-  double identity_regularisation = 2.0;      // lambda_id, model units squared (chosen by make eval-photo)
-  double expression_regularisation = 0.5;    // lambda_exp, model units squared (ditto)
+  double identity_regularisation = 0.03;     // lambda_id, model units squared (chosen by make eval-photo, docs/photo.md)
+  double expression_regularisation = 8.0;    // lambda_exp, model units squared (ditto)
   int n_identity = -1;                       // identity modes used (-1: all)
   bool fit_identity = true;
   bool fit_expression = true;
