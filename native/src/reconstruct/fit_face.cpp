@@ -183,8 +183,8 @@ Eigen::VectorXd solve_coefficients(const Eigen::MatrixXd& H, const Eigen::Vector
     Hcc.compute(H.topLeftCorner(k, k));
     HccInvHce = Hcc.solve(H.topRightCorner(k, m));
     HccInvGc = Hcc.solve(g.head(k));
-    S.noalias() -= H.bottomLeftCorner(m, k) * HccInvHce;
-    r.noalias() -= H.bottomLeftCorner(m, k) * HccInvGc;
+    S.noalias() -= H.bottomLeftCorner(m, k).lazyProduct(HccInvHce);
+    r.noalias() -= H.bottomLeftCorner(m, k).lazyProduct(HccInvGc);
   }
   const Eigen::VectorXd e = box_quadratic(S, r, Eigen::VectorXd::Zero(m), Eigen::VectorXd::Ones(m), start.tail(m));
   x.tail(m) = e;
@@ -310,11 +310,12 @@ FaceFit fit_face(const Eigen::Ref<const RowMatrixXd>& points, const std::vector<
         b.segment<2>(2 * l) = bl - PR * local.mean.segment<3>(3 * s);
         w.segment<2>(2 * l).setConstant(weight(l));
       }
-      // One product for the normal equations (small per-landmark products would each be a BLAS call).
+      // The normal equations by Eigen's own kernels: these products are small, and a (threaded)
+      // BLAS call for each costs more than it does, the more so on a busy machine.
       const Eigen::MatrixXd WJ = w.asDiagonal() * J;
-      Eigen::MatrixXd H = J.transpose() * WJ;
+      Eigen::MatrixXd H = J.transpose().lazyProduct(WJ);
       H.diagonal() += ridge;
-      const Eigen::VectorXd g = WJ.transpose() * b;
+      const Eigen::VectorXd g = WJ.transpose().lazyProduct(b);
       x = solve_coefficients(H, g, k, x);
       fit_camera();
     }
