@@ -186,3 +186,15 @@ def test_reconstruct_command_writes_the_face_and_the_report(ict_path, tmp_path, 
     assert main(["reconstruct", "--image", str(photos / "takeo.ppm"), "--landmarks", str(photos / "lenna.ljson"),
                  "--out", str(tmp_path / "bad"), "--ict", ict_path]) == 1
     assert "lenna.ljson" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+
+
+def test_detect_without_mediapipe_says_how_to_get_it(ict_path, tmp_path, capsys):
+    try:
+        import mediapipe  # noqa: F401
+        pytest.skip("mediapipe is installed")
+    except ImportError:
+        pass
+    photos = shared_data() / "photos"
+    assert main(["reconstruct", "--image", str(photos / "takeo.ppm"), "--detect", "--out", str(tmp_path),
+                 "--ict", ict_path]) == 1
+    assert "pip install mediapipe==0.10.21" in capsys.readouterr().err

@@ -61,7 +61,10 @@ def write_reconstruction(args: argparse.Namespace, model: Optional[PhotoModel] =
     header = read_photo_header(args.image)
     if args.detect:
         from .detect import detect_landmarks
-        landmarks, source = detect_landmarks(args.image), f"{args.image} (mediapipe)"
+        try:
+            landmarks, source = detect_landmarks(args.image), f"{args.image} (mediapipe)"
+        except ImportError as e:  # the command line prints InputErrors as one line
+            raise InputError(str(e)) from None
     elif args.landmarks:
         landmarks, source = read_image_landmarks(args.landmarks), args.landmarks
     else:
