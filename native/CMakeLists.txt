@@ -25,6 +25,10 @@ add_library(facetensor_core STATIC
   src/synthesise/deformation_transfer.cpp
   src/synthesise/thin_plate_spline.cpp
   src/synthesise/walk.cpp
+  src/reconstruct/image.cpp
+  src/reconstruct/camera.cpp
+  src/reconstruct/texture_bake.cpp
+  src/reconstruct/lighting.cpp
 )
 target_include_directories(facetensor_core PUBLIC include)
 target_include_directories(facetensor_core PRIVATE ${CHOLMOD_INCLUDE_DIR})
@@ -41,7 +45,8 @@ pybind11_add_module(_native MODULE
   python/bind_preprocess.cpp
   python/bind_register.cpp
   python/bind_model.cpp
-  python/bind_synthesise.cpp)
+  python/bind_synthesise.cpp
+  python/bind_reconstruct_texture.cpp)
 target_link_libraries(_native PRIVATE facetensor_core)
 # The add-on ships the libraries it needs beside the module, so look there first;
 # DT_RPATH (not RUNPATH) so that their own dependencies (libgfortran) are found there too.

@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
 
-APT_PACKAGES=(blender cmake g++ make libeigen3-dev libopenmesh-dev libopenblas-dev libsuitesparse-dev python3-numpy python3-pytest)
+APT_PACKAGES=(blender cmake g++ make libeigen3-dev libopenmesh-dev libopenblas-dev libsuitesparse-dev libstb-dev python3-numpy python3-pytest)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1054,3 +1054,266 @@ class synthesise:
         """
         base + t * direction for every t: k x d float32.
         """
+
+
+class reconstruct:
+    """
+    From a photo to a textured, animatable face
+    """
+    class Camera:
+        """
+        How model points land on pixels (x right, y down; the camera looks along its +z).
+        scaled orthographic: p = scale * (R X)[:2] + translation[:2];
+        perspective: Xc = R X + translation, p = focal * Xc[:2] / Xc[2] + principal.
+        """
+        def __init__(self, rotation: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], translation: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, perspective: bool = False, focal: typing.SupportsFloat | typing.SupportsIndex = 0.0, principal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64] = [0.0, 0.0]) -> None:
+            ...
+        def project(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
+            """
+            (pixels n x 2, camera depths n) of model points n x 3.
+            """
+        @property
+        def focal(self) -> float:
+            ...
+        @property
+        def perspective(self) -> bool:
+            ...
+        @property
+        def principal(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]:
+            ...
+        @property
+        def rotation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+            ...
+        @property
+        def scale(self) -> float:
+            ...
+        @property
+        def translation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            ...
+    class TextureBakeOptions:
+        def __init__(self) -> None:
+            ...
+        @property
+        def depth_tolerance(self) -> float:
+            """
+            visibility slack / bounding-box diagonal
+            """
+        @depth_tolerance.setter
+        def depth_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def dilate(self) -> int:
+            """
+            texels the colours grow past the islands
+            """
+        @dilate.setter
+        def dilate(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def feather(self) -> int:
+            """
+            texels the weight fades in from an occlusion edge
+            """
+        @feather.setter
+        def feather(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def full_cos(self) -> float:
+            """
+            cosine from which texels count fully
+            """
+        @full_cos.setter
+        def full_cos(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def grazing_cos(self) -> float:
+            """
+            view-angle cosine below which texels are dropped
+            """
+        @grazing_cos.setter
+        def grazing_cos(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def mirror_fill(self) -> bool:
+            """
+            fill unseen texels from u -> 1 - u
+            """
+        @mirror_fill.setter
+        def mirror_fill(self, arg0: bool) -> None:
+            ...
+        @property
+        def size(self) -> int:
+            """
+            texels along each side
+            """
+        @size.setter
+        def size(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def threads(self) -> int:
+            """
+            0: all this process may use
+            """
+        @threads.setter
+        def threads(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+    class BakedTexture:
+        """
+        bake_texture's result: texture-space arrays, row 0 at v = 1.
+        """
+        def texel_values(self, triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], vertex_values: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            Per-vertex values (n x k) at every texel (size*size x k), 0 outside the layout.
+            """
+        @property
+        def barycentric(self) -> numpy.typing.NDArray[numpy.float32]:
+            ...
+        @property
+        def colour(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            size x size x 3 float32 RGB in [0, 1]
+            """
+        @property
+        def confidence(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            size x size float32 in [0, 1]: the photo's share of the colour (own view or mirror)
+            """
+        @property
+        def fill_colour(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            """
+            the median colour of the seen texels
+            """
+        @property
+        def n_filled(self) -> int:
+            ...
+        @property
+        def n_mirrored(self) -> int:
+            ...
+        @property
+        def n_observed(self) -> int:
+            ...
+        @property
+        def n_texels(self) -> int:
+            ...
+        @property
+        def normal(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            size x size x 3 float32 unit normals (model axes), 0 outside the layout
+            """
+        @property
+        def observed(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            size x size float32: the texel's own view weight
+            """
+        @property
+        def size(self) -> int:
+            ...
+        @property
+        def triangle(self) -> numpy.typing.NDArray[numpy.int32]:
+            """
+            size x size int32: the baked triangle under each texel, -1 outside the layout
+            """
+    class ShLightingOptions:
+        def __init__(self) -> None:
+            ...
+        @property
+        def regularisation(self) -> float:
+            ...
+        @regularisation.setter
+        def regularisation(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def trim(self) -> float:
+            """
+            robust sigmas beyond which samples are dropped
+            """
+        @trim.setter
+        def trim(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def trim_rounds(self) -> int:
+            ...
+        @trim_rounds.setter
+        def trim_rounds(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+    class ShLighting:
+        """
+        fit_sh_lighting's result.
+        """
+        @property
+        def albedo(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            """
+            the one skin colour the fit assumes
+            """
+        @property
+        def coefficients(self) -> numpy.typing.NDArray[numpy.float64]:
+            """
+            9 x 3: shading per unit albedo
+            """
+        @property
+        def direction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            """
+            unit direction of the first-order part (model axes)
+            """
+        @property
+        def directional_ratio(self) -> float:
+            ...
+        @property
+        def n_samples(self) -> int:
+            ...
+        @property
+        def n_used(self) -> int:
+            ...
+        @property
+        def r2(self) -> float:
+            ...
+        @property
+        def r2_all(self) -> float:
+            """
+            R^2 on every sample, the trimmed ones included
+            """
+        @property
+        def r2_channel(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            ...
+    @staticmethod
+    def apply_lighting(albedo: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], normals: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], coefficients: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        albedo * shading (k x 3), clipped to [0, 1].
+        """
+    @staticmethod
+    def bake_texture(vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], triangle_uvs: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], occluders: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], camera: Camera, image: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], options: TextureBakeOptions = ...) -> BakedTexture:
+        """
+        Bakes the photo into the UV layout of `triangles` (UVs m x 6, per corner), z-buffered against `occluders`.
+        """
+    @staticmethod
+    def fit_sh_lighting(colours: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], normals: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], options: ShLightingOptions = ...) -> ShLighting:
+        """
+        9 SH lighting coefficients per channel from skin samples (k x 3 colours, k x 3 unit normals).
+        """
+    @staticmethod
+    def neutral_lighting() -> numpy.typing.NDArray[numpy.float64]:
+        """
+        9 x 3 coefficients that shade every normal by 1.
+        """
+    @staticmethod
+    def read_image(path: str) -> numpy.typing.NDArray[numpy.uint8]:
+        """
+        A JPEG, PNG or PPM/PGM file as H x W x C uint8 (C = 1, 2, 3 or 4, as stored).
+        """
+    @staticmethod
+    def remove_shading(colours: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], normals: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], coefficients: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], floor: typing.SupportsFloat | typing.SupportsIndex = 0.2) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        colour / shading: the albedo (k x 3).
+        """
+    @staticmethod
+    def sh_basis(normal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+    @staticmethod
+    def sh_shading(coefficients: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], normals: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> numpy.typing.NDArray[numpy.float32]:
+        ...
+    @staticmethod
+    def write_png(path: str, pixels: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8]) -> None:
+        """
+        Writes H x W (x C) uint8 pixels as a PNG, atomically.
+        """
+    MAX_IMAGE_PIXELS: int = 268435456

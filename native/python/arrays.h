@@ -134,6 +134,7 @@ void bind_preprocess(py::module_& m);
 void bind_register(py::module_& m);
 void bind_model(py::module_& m);
 void bind_synthesise(py::module_& m);
+void bind_reconstruct_texture(py::module_& m);  // the reconstruct submodule's texture half
 
 }  // namespace facetensor::python
 

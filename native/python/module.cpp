@@ -54,10 +54,12 @@ PYBIND11_MODULE(_native, m) {
   auto register_ = m.def_submodule("register", "Nearest neighbours, closest points, rigid and non-rigid ICP");
   auto model = m.def_submodule("model", "PCA, mLDA, HOSVD and the tensor expression model");
   auto synthesise = m.def_submodule("synthesise", "Walks, thin-plate splines and deformation transfer");
+  auto reconstruct = m.def_submodule("reconstruct", "From a photo to a textured, animatable face");
   python::bind_core(core);
   python::bind_io(io);
   python::bind_preprocess(preprocess);
   python::bind_register(register_);
   python::bind_model(model);
   python::bind_synthesise(synthesise);
+  python::bind_reconstruct_texture(reconstruct);
 }

@@ -1,7 +1,7 @@
 """The Blender layer: converts between bpy data and arrays, nothing more."""
-from . import operators, panels
+from . import operators, panels, photo_operators, photo_panels
 
-_classes = operators.classes + panels.classes
+_classes = operators.classes + panels.classes + photo_operators.classes + photo_panels.classes
 
 
 def register():

@@ -1,0 +1,160 @@
+#include "facetensor/reconstruct/lighting.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "facetensor/core/errors.h"
+
+namespace facetensor {
+
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+void check_rows(const Eigen::Ref<const RowMatrixXf>& a, const Eigen::Ref<const RowMatrixXf>& normals, const char* what) {
+  if (a.cols() != 3 || normals.cols() != 3 || a.rows() != normals.rows())
+    throw InputError(std::string(what) + ": colours and normals must both be k x 3 (got " + std::to_string(a.rows()) +
+                     " x " + std::to_string(a.cols()) + " and " + std::to_string(normals.rows()) + " x " +
+                     std::to_string(normals.cols()) + ")");
+  if (!a.allFinite() || !normals.allFinite()) throw InputError(std::string(what) + ": colours and normals must be finite");
+}
+
+constexpr double kY0 = 0.282094791773878;
+
+}  // namespace
+
+Eigen::Matrix<double, 9, 1> sh_basis(const Eigen::Vector3d& n) {
+  const double x = n.x(), y = n.y(), z = n.z();
+  Eigen::Matrix<double, 9, 1> b;
+  b << kY0, 0.488602511902920 * y, 0.488602511902920 * z, 0.488602511902920 * x, 1.092548430592079 * x * y,
+      1.092548430592079 * y * z, 0.315391565252520 * (3 * z * z - 1), 1.092548430592079 * x * z,
+      0.546274215296040 * (x * x - y * y);
+  return b;
+}
+
+ShCoefficients neutral_lighting() {
+  ShCoefficients l = ShCoefficients::Zero();
+  l.row(0).setConstant(1 / kY0);
+  return l;
+}
+
+ShLighting fit_sh_lighting(const Eigen::Ref<const RowMatrixXf>& colours, const Eigen::Ref<const RowMatrixXf>& normals,
+                           const ShLightingOptions& o) {
+  check_rows(colours, normals, "fit_sh_lighting");
+  const Eigen::Index k = colours.rows();
+  if (k < 50) throw InputError("fit_sh_lighting: needs at least 50 skin samples, got " + std::to_string(k));
+  if (!(o.trim > 0) || o.trim_rounds < 0 || !(o.regularisation >= 0))
+    throw InputError("fit_sh_lighting: trim must be > 0, trim_rounds and regularisation >= 0");
+  Eigen::MatrixXd basis(k, 9);
+  for (Eigen::Index i = 0; i < k; ++i) basis.row(i) = sh_basis(normals.row(i).cast<double>().normalized()).transpose();
+  const Eigen::MatrixXd y = colours.cast<double>();
+
+  ShLighting out;
+  out.n_samples = k;
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> v(y.col(c).data(), y.col(c).data() + k);
+    out.albedo[c] = std::max(median(v), 1e-6);
+  }
+  std::vector<char> keep(k, 1);
+  Eigen::Matrix<double, 9, 3> fit;  // colour = basis * fit: albedo folded in
+  for (int round = 0; round <= o.trim_rounds; ++round) {
+    Eigen::Matrix<double, 9, 9> normal_matrix = Eigen::Matrix<double, 9, 9>::Zero();
+    Eigen::Matrix<double, 9, 3> rhs = Eigen::Matrix<double, 9, 3>::Zero();
+    for (Eigen::Index i = 0; i < k; ++i)
+      if (keep[i]) {
+        normal_matrix.selfadjointView<Eigen::Lower>().rankUpdate(basis.row(i).transpose());
+        rhs += basis.row(i).transpose() * y.row(i);
+      }
+    normal_matrix = normal_matrix.selfadjointView<Eigen::Lower>();
+    const double ridge = o.regularisation * normal_matrix(0, 0);
+    for (int j = 1; j < 9; ++j) normal_matrix(j, j) += ridge;
+    fit = normal_matrix.ldlt().solve(rhs);
+    if (round == o.trim_rounds) break;
+    // Luminance residuals, trimmed both ways: highlights above, shadows below.
+    const Eigen::VectorXd residual = (y - basis * fit).rowwise().mean();
+    std::vector<double> kept;
+    for (Eigen::Index i = 0; i < k; ++i)
+      if (keep[i]) kept.push_back(residual[i]);
+    const double centre = median(kept);
+    for (double& r : kept) r = std::abs(r - centre);
+    const double sigma = 1.4826 * median(kept);
+    if (!(sigma > 0)) break;
+    long long used = 0;
+    for (Eigen::Index i = 0; i < k; ++i) used += keep[i] = std::abs(residual[i] - centre) <= o.trim * sigma;
+    if (used < 50) throw InputError("fit_sh_lighting: trimming left fewer than 50 samples");
+  }
+  const Eigen::MatrixXd prediction = basis * fit;
+  double ss_res = 0, ss_tot = 0, ss_res_all = 0, ss_tot_all = 0;
+  for (int c = 0; c < 3; ++c) {
+    double mean = 0, mean_all = y.col(c).mean();
+    long long used = 0;
+    for (Eigen::Index i = 0; i < k; ++i)
+      if (keep[i]) mean += y(i, c), ++used;
+    mean /= double(std::max(1LL, used));
+    double res = 0, tot = 0;
+    for (Eigen::Index i = 0; i < k; ++i) {
+      const double e = y(i, c) - prediction(i, c);
+      ss_res_all += e * e;
+      ss_tot_all += (y(i, c) - mean_all) * (y(i, c) - mean_all);
+      if (!keep[i]) continue;
+      res += e * e;
+      tot += (y(i, c) - mean) * (y(i, c) - mean);
+    }
+    ss_res += res, ss_tot += tot;
+    out.r2_channel[c] = tot > 0 ? 1 - res / tot : 1.0;
+    out.n_used = used;
+  }
+  out.r2 = ss_tot > 0 ? 1 - ss_res / ss_tot : 1.0;
+  out.r2_all = ss_tot_all > 0 ? 1 - ss_res_all / ss_tot_all : 1.0;
+  for (int c = 0; c < 3; ++c) out.coefficients.col(c) = fit.col(c) / out.albedo[c];
+  // The luminance lighting's first-order part points at the light: (x, y, z) = (l3, l1, l2).
+  const Eigen::Matrix<double, 9, 1> luminance = out.coefficients.rowwise().mean();
+  const Eigen::Vector3d first(luminance[3], luminance[1], luminance[2]);
+  if (first.norm() > 0) out.direction = first.normalized();
+  out.directional_ratio = std::abs(luminance[0]) > 0 ? first.norm() / std::abs(luminance[0]) : 0.0;
+  return out;
+}
+
+RowMatrixXf sh_shading(const ShCoefficients& l, const Eigen::Ref<const RowMatrixXf>& normals) {
+  if (normals.cols() != 3) throw InputError("sh_shading: normals must be k x 3");
+  if (!l.allFinite()) throw InputError("sh_shading: the lighting coefficients must be finite");
+  RowMatrixXf out(normals.rows(), 3);
+  for (Eigen::Index i = 0; i < normals.rows(); ++i) {
+    const Eigen::Vector3d n = normals.row(i).cast<double>();
+    if (n.squaredNorm() > 0)
+      out.row(i) = (sh_basis(n.normalized()).transpose() * l).cast<float>();
+    else
+      out.row(i).setOnes();
+  }
+  return out;
+}
+
+RowMatrixXf remove_shading(const Eigen::Ref<const RowMatrixXf>& colours, const Eigen::Ref<const RowMatrixXf>& normals,
+                           const ShCoefficients& l, double floor) {
+  check_rows(colours, normals, "remove_shading");
+  if (!(floor > 0)) throw InputError("remove_shading: floor must be > 0");
+  RowMatrixXf shading = sh_shading(l, normals);
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> v(size_t(shading.rows()));
+    for (Eigen::Index i = 0; i < shading.rows(); ++i) v[size_t(i)] = shading(i, c);
+    const float low = float(floor * std::max(median(v), 1e-6));
+    shading.col(c) = shading.col(c).cwiseMax(low);
+  }
+  return colours.cwiseQuotient(shading);
+}
+
+RowMatrixXf apply_lighting(const Eigen::Ref<const RowMatrixXf>& albedo, const Eigen::Ref<const RowMatrixXf>& normals,
+                           const ShCoefficients& l) {
+  check_rows(albedo, normals, "apply_lighting");
+  return albedo.cwiseProduct(sh_shading(l, normals)).cwiseMax(0.0f).cwiseMin(1.0f);
+}
+
+}  // namespace facetensor
