@@ -13,9 +13,11 @@ from typing import Any, Optional
 
 import bpy
 import numpy as np
+from mathutils import Matrix
 
 from .. import _native
 from ..errors import InputError
+from ..reconstruct import lighting as _lighting
 from ..reconstruct import texture as _texture
 from .objects import mesh_to_object
 
@@ -51,7 +53,8 @@ def _image_datablock(name: str, pixels: np.ndarray) -> "bpy.types.Image":
 
 def _material(name: str, image) -> "bpy.types.Material":
     mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
+    if bpy.app.version < (5, 0, 0):  # node trees are always on from 5.0
+        mat.use_nodes = True
     nodes = mat.node_tree.nodes
     bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
     if image is not None:
@@ -92,7 +95,7 @@ def _camera_object(name: str, camera, vertices: np.ndarray, width: int, height: 
     matrix = np.eye(4)
     matrix[:3, :3] = basis
     matrix[:3, 3] = centre * scale
-    obj.matrix_world = [list(r) for r in matrix]
+    obj.matrix_world = Matrix(matrix.tolist())  # rows (a plain nested list would be read as columns)
     return obj
 
 
@@ -122,7 +125,7 @@ def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, cam
         rest_mat = _material(f"{name}_rest", None)
         made.append((bpy.data.materials, rest_mat))
         bsdf = next(n for n in rest_mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
-        rgb = _texture.lighting.srgb_to_linear(result.fill_albedo)
+        rgb = _lighting.srgb_to_linear(result.fill_albedo)
         bsdf.inputs["Base Color"].default_value = (*map(float, rgb), 1.0)
         obj = mesh_to_object(mesh.with_vertices(vertices), name, context.collection, scale)
         made.append((bpy.data.meshes, obj.data))
@@ -150,6 +153,7 @@ def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, cam
             from .controls import add_controls_from_file
             add_controls_from_file(obj, bpy.path.abspath(model_path))
         scene.camera = cam
+        context.view_layer.update()
     except BaseException:
         for collection, block in made:
             try:

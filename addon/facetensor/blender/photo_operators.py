@@ -52,4 +52,4 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = [FACETENSOR_OT_face_from_photo]
+classes = (FACETENSOR_OT_face_from_photo,)

@@ -19,4 +19,4 @@ class FACETENSOR_PT_face_from_photo(bpy.types.Panel):
         self.layout.operator(FACETENSOR_OT_face_from_photo.bl_idname, icon="IMAGE_DATA")
 
 
-classes = [FACETENSOR_PT_face_from_photo]
+classes = (FACETENSOR_PT_face_from_photo,)
