@@ -43,6 +43,8 @@ ICT_FACE_VERTICES = 9409
 ICT_SEE_THROUGH_FROM = 25351
 
 DEFAULT_SIZE = 1024
+# An evenly spaced subset of the skin texels is plenty for 27 coefficients (and keeps the fit fast).
+MAX_LIGHTING_SAMPLES = 30_000
 
 
 @dataclass(frozen=True)
@@ -203,7 +205,8 @@ def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: Any, image
         samples = skin & (np.asarray(baked.observed).reshape(-1) >= 0.5)
         if samples.sum() < 50:
             raise InputError(f"the photo shows too little skin to fit its lighting ({int(samples.sum())} texels)")
-        fit = _lighting.fit_lighting(flat_colour[samples], flat_normal[samples])
+        chosen = np.flatnonzero(samples)[:: max(1, int(samples.sum()) // MAX_LIGHTING_SAMPLES)]
+        fit = _lighting.fit_lighting(flat_colour[chosen], flat_normal[chosen])
         unlit = _lighting.remove_lighting(flat_colour, flat_normal, fit.coefficients)
         fill_albedo = np.median(unlit[samples], axis=0).astype(np.float32)
         # what the photo did not show fades to the skin's albedo, as the colour faded to its median

@@ -3,11 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <Eigen/Dense>
 
 #include "facetensor/core/errors.h"
+#include "facetensor/core/threads.h"
 
 namespace facetensor {
 
@@ -53,60 +55,74 @@ ShLighting fit_sh_lighting(const Eigen::Ref<const RowMatrixXf>& colours, const E
   if (k < 50) throw InputError("fit_sh_lighting: needs at least 50 skin samples, got " + std::to_string(k));
   if (!(o.trim > 0) || o.trim_rounds < 0 || !(o.regularisation >= 0))
     throw InputError("fit_sh_lighting: trim must be > 0, trim_rounds and regularisation >= 0");
-  Eigen::MatrixXd basis(k, 9);
-  for (Eigen::Index i = 0; i < k; ++i) basis.row(i) = sh_basis(normals.row(i).cast<double>().normalized()).transpose();
-  const Eigen::MatrixXd y = colours.cast<double>();
+  // Row-major samples and plain loops: the sums are 9 x 9, far too small to be worth a BLAS call.
+  std::vector<Eigen::Matrix<double, 9, 1>> basis(static_cast<size_t>(k));
+  std::vector<Eigen::Vector3d> y(static_cast<size_t>(k));
+  for (Eigen::Index i = 0; i < k; ++i) {
+    basis[size_t(i)] = sh_basis(normals.row(i).cast<double>().normalized());
+    y[size_t(i)] = colours.row(i).cast<double>().transpose();
+  }
 
   ShLighting out;
   out.n_samples = k;
   for (int c = 0; c < 3; ++c) {
-    std::vector<double> v(y.col(c).data(), y.col(c).data() + k);
+    std::vector<double> v(static_cast<size_t>(k));
+    for (Eigen::Index i = 0; i < k; ++i) v[size_t(i)] = y[size_t(i)][c];
     out.albedo[c] = std::max(median(v), 1e-6);
   }
   std::vector<char> keep(k, 1);
-  Eigen::Matrix<double, 9, 3> fit;  // colour = basis * fit: albedo folded in
+  Eigen::Matrix<double, 9, 3> fit;  // colour = basis^T fit: albedo folded in
+  std::vector<double> residual(static_cast<size_t>(k));
   for (int round = 0; round <= o.trim_rounds; ++round) {
     Eigen::Matrix<double, 9, 9> normal_matrix = Eigen::Matrix<double, 9, 9>::Zero();
     Eigen::Matrix<double, 9, 3> rhs = Eigen::Matrix<double, 9, 3>::Zero();
     for (Eigen::Index i = 0; i < k; ++i)
       if (keep[i]) {
-        normal_matrix.selfadjointView<Eigen::Lower>().rankUpdate(basis.row(i).transpose());
-        rhs += basis.row(i).transpose() * y.row(i);
+        const auto& b = basis[size_t(i)];
+        for (int r = 0; r < 9; ++r) {
+          for (int q = 0; q <= r; ++q) normal_matrix(r, q) += b[r] * b[q];
+          for (int c = 0; c < 3; ++c) rhs(r, c) += b[r] * y[size_t(i)][c];
+        }
       }
-    normal_matrix = normal_matrix.selfadjointView<Eigen::Lower>();
+    for (int r = 0; r < 9; ++r)
+      for (int q = r + 1; q < 9; ++q) normal_matrix(r, q) = normal_matrix(q, r);
     const double ridge = o.regularisation * normal_matrix(0, 0);
     for (int j = 1; j < 9; ++j) normal_matrix(j, j) += ridge;
     fit = normal_matrix.ldlt().solve(rhs);
+    for (Eigen::Index i = 0; i < k; ++i)
+      residual[size_t(i)] = (y[size_t(i)] - fit.transpose() * basis[size_t(i)]).mean();
     if (round == o.trim_rounds) break;
     // Luminance residuals, trimmed both ways: highlights above, shadows below.
-    const Eigen::VectorXd residual = (y - basis * fit).rowwise().mean();
     std::vector<double> kept;
     for (Eigen::Index i = 0; i < k; ++i)
-      if (keep[i]) kept.push_back(residual[i]);
+      if (keep[i]) kept.push_back(residual[size_t(i)]);
     const double centre = median(kept);
     for (double& r : kept) r = std::abs(r - centre);
     const double sigma = 1.4826 * median(kept);
     if (!(sigma > 0)) break;
     long long used = 0;
-    for (Eigen::Index i = 0; i < k; ++i) used += keep[i] = std::abs(residual[i] - centre) <= o.trim * sigma;
+    for (Eigen::Index i = 0; i < k; ++i) used += keep[i] = std::abs(residual[size_t(i)] - centre) <= o.trim * sigma;
     if (used < 50) throw InputError("fit_sh_lighting: trimming left fewer than 50 samples");
   }
-  const Eigen::MatrixXd prediction = basis * fit;
   double ss_res = 0, ss_tot = 0, ss_res_all = 0, ss_tot_all = 0;
   for (int c = 0; c < 3; ++c) {
-    double mean = 0, mean_all = y.col(c).mean();
+    double mean = 0, mean_all = 0;
     long long used = 0;
-    for (Eigen::Index i = 0; i < k; ++i)
-      if (keep[i]) mean += y(i, c), ++used;
+    for (Eigen::Index i = 0; i < k; ++i) {
+      mean_all += y[size_t(i)][c];
+      if (keep[i]) mean += y[size_t(i)][c], ++used;
+    }
     mean /= double(std::max(1LL, used));
+    mean_all /= double(k);
     double res = 0, tot = 0;
     for (Eigen::Index i = 0; i < k; ++i) {
-      const double e = y(i, c) - prediction(i, c);
+      const double yi = y[size_t(i)][c];
+      const double e = yi - fit.col(c).dot(basis[size_t(i)]);
       ss_res_all += e * e;
-      ss_tot_all += (y(i, c) - mean_all) * (y(i, c) - mean_all);
+      ss_tot_all += (yi - mean_all) * (yi - mean_all);
       if (!keep[i]) continue;
       res += e * e;
-      tot += (y(i, c) - mean) * (y(i, c) - mean);
+      tot += (yi - mean) * (yi - mean);
     }
     ss_res += res, ss_tot += tot;
     out.r2_channel[c] = tot > 0 ? 1 - res / tot : 1.0;
@@ -127,13 +143,21 @@ RowMatrixXf sh_shading(const ShCoefficients& l, const Eigen::Ref<const RowMatrix
   if (normals.cols() != 3) throw InputError("sh_shading: normals must be k x 3");
   if (!l.allFinite()) throw InputError("sh_shading: the lighting coefficients must be finite");
   RowMatrixXf out(normals.rows(), 3);
-  for (Eigen::Index i = 0; i < normals.rows(); ++i) {
-    const Eigen::Vector3d n = normals.row(i).cast<double>();
-    if (n.squaredNorm() > 0)
-      out.row(i) = (sh_basis(n.normalized()).transpose() * l).cast<float>();
-    else
-      out.row(i).setOnes();
-  }
+  const Eigen::Index k = normals.rows();
+  const int threads = int(std::max<Eigen::Index>(1, std::min<Eigen::Index>(available_threads(), k / 65536 + 1)));
+  auto block = [&](Eigen::Index begin, Eigen::Index end) {
+    for (Eigen::Index i = begin; i < end; ++i) {
+      const Eigen::Vector3d n = normals.row(i).cast<double>();
+      if (n.squaredNorm() > 0)
+        out.row(i) = (sh_basis(n.normalized()).transpose() * l).cast<float>();
+      else
+        out.row(i).setOnes();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(block, k * t / threads, k * (t + 1) / threads);
+  block(0, k / threads);
+  for (auto& th : pool) th.join();
   return out;
 }
 
@@ -143,8 +167,10 @@ RowMatrixXf remove_shading(const Eigen::Ref<const RowMatrixXf>& colours, const E
   if (!(floor > 0)) throw InputError("remove_shading: floor must be > 0");
   RowMatrixXf shading = sh_shading(l, normals);
   for (int c = 0; c < 3; ++c) {
-    std::vector<double> v(size_t(shading.rows()));
-    for (Eigen::Index i = 0; i < shading.rows(); ++i) v[size_t(i)] = shading(i, c);
+    // the median of an evenly spaced subsample: a floor needs no exact median
+    const Eigen::Index step = std::max<Eigen::Index>(1, shading.rows() / 65536);
+    std::vector<double> v;
+    for (Eigen::Index i = 0; i < shading.rows(); i += step) v.push_back(shading(i, c));
     const float low = float(floor * std::max(median(v), 1e-6));
     shading.col(c) = shading.col(c).cwiseMax(low);
   }
