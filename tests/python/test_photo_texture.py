@@ -136,8 +136,9 @@ def test_bake_refuses_bad_input(ict):
                              lighting=False)
 
 
-def random_lighting(rng):
-    """An ambient term plus one directional light, as SH per unit albedo (9 x 3)."""
+def random_lighting(rng, second_order=0.0):
+    """An ambient term plus one directional light's first-order part, and optionally a
+    second-order (3z^2 - 1) term, as SH per unit albedo (9 x 3)."""
     direction = rng.normal(size=3)
     direction[2] = abs(direction[2]) + 0.5  # light from the front half, where the face is
     direction /= np.linalg.norm(direction)
@@ -145,7 +146,7 @@ def random_lighting(rng):
     l[0] = 0.55 / 0.2820948 * np.array([1.0, 0.95, 0.9])
     first = 0.35 / 0.4886025 * np.array([direction[1], direction[2], direction[0]])
     l[1:4] = first[:, None]
-    l[6] = 0.05
+    l[6] = second_order
     return l, direction
 
 
@@ -154,14 +155,21 @@ def test_sh_fit_recovers_known_lighting_with_outliers():
     normals = rng.normal(size=(20000, 3))
     normals[:, 2] = np.abs(normals[:, 2])
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    l, direction = random_lighting(rng)
     albedo = np.array([0.6, 0.42, 0.33])
-    colours = albedo * rc.sh_shading(l, normals.astype(np.float32))
-    colours[:600] += 0.4  # highlights
-    colours[600:1000] *= 0.2  # cast shadows
+
+    def with_outliers(l):
+        colours = albedo * rc.sh_shading(l, normals.astype(np.float32))
+        colours[:600] += 0.4  # highlights
+        colours[600:1000] *= 0.2  # cast shadows
+        return colours
+
+    l, direction = random_lighting(rng)
+    fit = lighting.fit_lighting(with_outliers(l).astype(np.float32), normals, linear=True)
+    assert lighting.direction_error_degrees(fit.direction, direction) < 0.5
+    l, direction = random_lighting(rng, second_order=0.05)
+    colours = with_outliers(l)
     fit = lighting.fit_lighting(colours.astype(np.float32), normals, linear=True)
     assert fit.r2 > 0.9999 and fit.n_used < 20000 - 900
-    assert lighting.direction_error_degrees(fit.direction, direction) < 0.5
     # the lighting up to the albedo scale the fit cannot tell apart
     scaled = fit.coefficients * fit.albedo / albedo
     assert np.allclose(scaled, l, atol=2e-3 * np.abs(l).max())

@@ -131,11 +131,21 @@ ShLighting fit_sh_lighting(const Eigen::Ref<const RowMatrixXf>& colours, const E
   out.r2 = ss_tot > 0 ? 1 - ss_res / ss_tot : 1.0;
   out.r2_all = ss_tot_all > 0 ? 1 - ss_res_all / ss_tot_all : 1.0;
   for (int c = 0; c < 3; ++c) out.coefficients.col(c) = fit.col(c) / out.albedo[c];
-  // The luminance lighting's first-order part points at the light: (x, y, z) = (l3, l1, l2).
-  const Eigen::Matrix<double, 9, 1> luminance = out.coefficients.rowwise().mean();
-  const Eigen::Vector3d first(luminance[3], luminance[1], luminance[2]);
+  // The direction: a first-order fit (constant + linear) of the luminance on the kept samples.
+  // On one face's hemisphere of normals the joint fit's first-order terms trade off against the
+  // second-order ones (z against 3z^2 - 1, x against xz), so they do not point at the light.
+  Eigen::Matrix4d n4 = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d r4 = Eigen::Vector4d::Zero();
+  for (Eigen::Index i = 0; i < k; ++i)
+    if (keep[i]) {
+      const Eigen::Vector4d b = basis[size_t(i)].head<4>();
+      n4 += b * b.transpose();
+      r4 += b * (y[size_t(i)].cwiseQuotient(out.albedo).mean());
+    }
+  const Eigen::Vector4d first_order = n4.ldlt().solve(r4);
+  const Eigen::Vector3d first(first_order[3], first_order[1], first_order[2]);
   if (first.norm() > 0) out.direction = first.normalized();
-  out.directional_ratio = std::abs(luminance[0]) > 0 ? first.norm() / std::abs(luminance[0]) : 0.0;
+  out.directional_ratio = std::abs(first_order[0]) > 0 ? first.norm() / std::abs(first_order[0]) : 0.0;
   return out;
 }
 

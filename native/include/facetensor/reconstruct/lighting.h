@@ -32,8 +32,11 @@ struct ShLighting {
   double r2_all = 0;        // on every sample, the trimmed ones included
   long long n_samples = 0;
   long long n_used = 0;     // after trimming
-  Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();  // of the first-order (directional) part, unit
-  double directional_ratio = 0;  // |first-order| / constant term of the luminance lighting
+  // Where the light comes from (unit, model axes): of a first-order fit (constant + linear) of the
+  // luminance on the kept samples, since on a face's hemisphere of normals the joint fit's
+  // first-order terms trade off against its second-order ones.
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
+  double directional_ratio = 0;  // |linear| / constant of that first-order fit
 };
 
 // colours: k x 3 (linear or not: the fit is the same), normals: k x 3 unit, of the skin samples.
