@@ -73,6 +73,14 @@ eval-registration: build
 	    --out $(OUT)/registration/james.blend --png $(OUT)/registration/james.png | grep -v '^Fra:'; \
 	    rc=$${PIPESTATUS[0]}; rm -rf $$tmp; exit $$rc
 
+# Texture and lighting from Cycles renders with known truth (docs/photo-texture.md): lighting
+# direction error in degrees and albedo error, as JSON and Markdown under $(OUT)/photo.
+.PHONY: eval-photo-texture
+eval-photo-texture: build
+	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
+	FACETENSOR_ICT=$(FACETENSOR_ICT) PYTHONPATH=addon $(PYTHON) scripts/eval_photo_texture.py --out $(OUT)/photo \
+	    | grep -v '^Fra:'
+
 # Benchmarks compare against peers on pip's numpy (OpenBLAS); these two variables,
 # set on these machines for old OpenBLAS builds, slow a current one: unset for the runs only.
 bench: build

@@ -17,6 +17,7 @@ runs = [
     [sys.executable, script("bench_landmark_transfer.py")],
     [sys.executable, script("bench_nearest_neighbours.py")],
     [sys.executable, script("bench_rigid_icp.py")],
+    [sys.executable, script("bench_photo_texture.py")],  # eos extract_texture takes seconds a run
     [sys.executable, script("bench_nonrigid_icp.py")],  # trimesh's nricp_amberg runs twice: about 2 minutes
     [sys.executable, script("bench_shape_keys.py")],  # Blender as a module (bpy 5.0)
     [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_shape_keys.py")],
