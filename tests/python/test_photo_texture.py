@@ -58,7 +58,7 @@ def vertex_texels(layout):
 def test_the_face_tile_mirrors_as_u_to_one_minus_u(ict):
     _, mesh, layout = ict
     error = texture.mirror_uv_error(mesh, layout)
-    assert np.mean(error < 1e-4) > 0.97  # the rest sit on UV seams
+    assert np.mean(error < 1e-4) > 0.99  # 99.75 %: the rest sit on UV seams
 
 
 def test_bake_reads_the_photo_at_each_visible_texel(ict):
