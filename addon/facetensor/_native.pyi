@@ -1161,6 +1161,10 @@ class reconstruct:
         """
         bake_texture's result: texture-space arrays, row 0 at v = 1.
         """
+        def compose(self, colours: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], fill_colour: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], mirror_fill: bool = True, dilate: typing.SupportsInt | typing.SupportsIndex = 4) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            Per-texel colours (size x size x 3, e.g. the albedo of `seen`) composed as the bake composes its own: view weights, mirror, fill colour, dilation.
+            """
         def texel_values(self, triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], vertex_values: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> numpy.typing.NDArray[numpy.float32]:
             """
             Per-vertex values (n x k) at every texel (size*size x k), 0 outside the layout.
@@ -1204,6 +1208,11 @@ class reconstruct:
         def observed(self) -> numpy.typing.NDArray[numpy.float32]:
             """
             size x size float32: the texel's own view weight
+            """
+        @property
+        def seen(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            size x size x 3 float32: each texel's own photo colour (0 where unseen), before mirror and fill
             """
         @property
         def size(self) -> int:

@@ -130,6 +130,29 @@ void bind_reconstruct_texture(py::module_& m) {
         const auto& t = self.cast<const BakedTexture&>();
         return view<float>(t.colour.data(), {t.size, t.size, 3}, self);
       }, "size x size x 3 float32 RGB in [0, 1]")
+      .def_property_readonly("seen", [](py::object self) {
+        const auto& t = self.cast<const BakedTexture&>();
+        return view<float>(t.seen.data(), {t.size, t.size, 3}, self);
+      }, "size x size x 3 float32: each texel's own photo colour (0 where unseen), before mirror and fill")
+      .def(
+          "compose",
+          [](const BakedTexture& t, const Array<float>& own, const Array<double>& fill_colour, bool mirror_fill,
+             int dilate) {
+            if (own.ndim() != 3 || own.shape(0) != t.size || own.shape(1) != t.size || own.shape(2) != 3)
+              throw InputError("compose: colours must be size x size x 3");
+            if (fill_colour.size() != 3) throw InputError("compose: fill_colour must have 3 entries");
+            std::vector<float> colours(own.data(), own.data() + own.size());
+            const Eigen::Vector3d fill(fill_colour.data()[0], fill_colour.data()[1], fill_colour.data()[2]);
+            std::vector<float> out;
+            {
+              py::gil_scoped_release nogil;
+              out = compose_texture(t, colours, fill, mirror_fill, dilate);
+            }
+            return give<float>(std::move(out), {t.size, t.size, 3});
+          },
+          py::arg("colours"), py::arg("fill_colour"), py::arg("mirror_fill") = true, py::arg("dilate") = 4,
+          "Per-texel colours (size x size x 3, e.g. the albedo of `seen`) composed as the bake composes its "
+          "own: view weights, mirror, fill colour, dilation.")
       .def_property_readonly("confidence", [](py::object self) {
         const auto& t = self.cast<const BakedTexture&>();
         return view<float>(t.confidence.data(), {t.size, t.size}, self);

@@ -113,6 +113,10 @@ def test_unseen_side_is_filled_from_its_mirror(ict):
     colour = np.asarray(baked.colour)
     assert np.abs(colour[taken] - colour[:, ::-1][taken]).max() < 1e-5
     assert np.asarray(baked.confidence)[taken].min() > 0.999
+    # the albedo is mirrored after the shading came out with each texel's own normal
+    lit = texture.texture_face(mesh.vertices, layout, yaw_camera(70), photo, size=SIZE)
+    assert np.abs(lit.albedo[taken] - lit.albedo[:, ::-1][taken]).max() < 1e-5
+    assert not np.allclose(lit.albedo[taken], lit.colour[taken], atol=1e-3)
     # where neither side saw anything, the skin's median colour
     neither = inside & (observed == 0) & (~mirror_inside | (observed[:, ::-1] == 0))
     if neither.any():

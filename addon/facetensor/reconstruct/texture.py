@@ -194,7 +194,6 @@ def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: Any, image
     colour = np.asarray(baked.colour)
     alpha = np.asarray(baked.confidence)
     n = baked.size
-    flat_colour = colour.reshape(-1, 3)
     flat_normal = np.asarray(baked.normal).reshape(-1, 3)
     fit = None
     albedo = colour.copy()
@@ -206,14 +205,14 @@ def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: Any, image
         if samples.sum() < 50:
             raise InputError(f"the photo shows too little skin to fit its lighting ({int(samples.sum())} texels)")
         chosen = np.flatnonzero(samples)[:: max(1, int(samples.sum()) // MAX_LIGHTING_SAMPLES)]
-        fit = _lighting.fit_lighting(flat_colour[chosen], flat_normal[chosen])
-        unlit = _lighting.remove_lighting(flat_colour, flat_normal, fit.coefficients)
+        seen = np.asarray(baked.seen).reshape(-1, 3)
+        fit = _lighting.fit_lighting(seen[chosen], flat_normal[chosen])
+        # the shading comes out of each texel's own view, with its own normal, before mirroring:
+        # a mirrored cheek then carries its twin's albedo, not its twin's light
+        unlit = _lighting.remove_lighting(seen, flat_normal, fit.coefficients)
         fill_albedo = np.median(unlit[samples], axis=0).astype(np.float32)
-        # what the photo did not show fades to the skin's albedo, as the colour faded to its median
-        a = alpha.reshape(-1, 1)
-        albedo = (a * unlit + (1 - a) * fill_albedo).reshape(n, n, 3).astype(np.float32)
-        outside = np.asarray(baked.triangle).reshape(-1) < 0
-        albedo.reshape(-1, 3)[outside] = unlit[outside]  # the grown border keeps its own colour
+        albedo = baked.compose(unlit.reshape(n, n, 3), fill_albedo.astype(np.float64), opts.mirror_fill,
+                               opts.dilate)
         seconds["lighting"] = time.perf_counter() - start
     return FaceTexture(albedo, colour, alpha, fit, baked, fill_albedo, seconds)
 

@@ -225,35 +225,51 @@ BakedTexture bake_texture(const Eigen::Ref<const RowMatrixXd>& vertices, const E
     }
   }
 
-  // Own colour, then the mirror's where the own weight falls short, then the fill colour.
-  t.colour.assign(texels * 3, 0.0f);
-  t.confidence.assign(texels, 0.0f);
+  t.seen = std::move(seen);
+  t.colour = compose_texture(t, t.seen, t.fill_colour, o.mirror_fill, o.dilate, &t);
+  return t;
+}
+
+std::vector<float> compose_texture(const BakedTexture& t, const std::vector<float>& own,
+                                   const Eigen::Vector3d& fill_colour, bool mirror_fill, int dilate,
+                                   BakedTexture* counts) {
+  const int n = t.size;
+  const size_t texels = size_t(n) * n;
+  if (t.triangle.size() != texels || t.observed.size() != texels)
+    throw InputError("compose_texture: not a baked texture");
+  if (own.size() != texels * 3)
+    throw InputError("compose_texture: the colours must be size x size x 3 (" + std::to_string(texels * 3) +
+                     " values), got " + std::to_string(own.size()));
+  if (dilate < 0) throw InputError("compose_texture: dilate must be >= 0");
+  std::vector<float> colour(texels * 3, 0.0f);
+  std::vector<float> confidence(texels, 0.0f);
+  long long n_texels = 0, n_observed = 0, n_mirrored = 0, n_filled = 0;
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) {
       const size_t k = size_t(i) * n + j;
       if (t.triangle[k] < 0) continue;
-      ++t.n_texels;
+      ++n_texels;
       const double w = t.observed[k];
       const size_t m = size_t(i) * n + (n - 1 - j);
-      const double wm = o.mirror_fill && t.triangle[m] >= 0 ? (1 - w) * t.observed[m] : 0.0;
+      const double wm = mirror_fill && t.triangle[m] >= 0 ? (1 - w) * t.observed[m] : 0.0;
       const double total = w + wm;
-      Eigen::Vector3d rgb = t.fill_colour;
+      Eigen::Vector3d rgb = fill_colour;
       if (total > 0) {
-        for (int c = 0; c < 3; ++c) rgb[c] = (w * seen[3 * k + c] + wm * seen[3 * m + c]) / total;
-        rgb = total * rgb + (1 - total) * t.fill_colour;
+        for (int c = 0; c < 3; ++c) rgb[c] = (w * own[3 * k + c] + wm * own[3 * m + c]) / total;
+        rgb = total * rgb + (1 - total) * fill_colour;
       }
-      for (int c = 0; c < 3; ++c) t.colour[3 * k + c] = float(rgb[c]);
-      t.confidence[k] = float(total);
-      if (w > 0) ++t.n_observed;
-      else if (wm > 0) ++t.n_mirrored;
-      else ++t.n_filled;
+      for (int c = 0; c < 3; ++c) colour[3 * k + c] = float(rgb[c]);
+      confidence[k] = float(total);
+      if (w > 0) ++n_observed;
+      else if (wm > 0) ++n_mirrored;
+      else ++n_filled;
     }
 
   // Grow the colours a few texels past the islands' borders, then the fill colour everywhere else,
   // so that filtered look-ups near a border do not mix in black.
   std::vector<char> known(texels);
   for (size_t k = 0; k < texels; ++k) known[k] = t.triangle[k] >= 0;
-  for (int step = 0; step < o.dilate; ++step) {
+  for (int step = 0; step < dilate; ++step) {
     std::vector<char> next = known;
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j) {
@@ -265,11 +281,12 @@ BakedTexture bake_texture(const Eigen::Ref<const RowMatrixXd>& vertices, const E
           for (int dj = -1; dj <= 1; ++dj) {
             const int ii = i + di, jj = j + dj;
             if (ii < 0 || jj < 0 || ii >= n || jj >= n || !known[size_t(ii) * n + jj]) continue;
-            sum += Eigen::Map<const Eigen::Vector3f>(&t.colour[3 * (size_t(ii) * n + jj)]);
+            sum += Eigen::Map<const Eigen::Vector3f>(&colour[3 * (size_t(ii) * n + jj)]);
             ++count;
           }
         if (count) {
-          Eigen::Map<Eigen::Vector3f>(&t.colour[3 * k]) = sum / float(count);
+          Eigen::Map<Eigen::Vector3f> target(&colour[3 * k]);
+          target = sum / float(count);
           next[k] = 1;
         }
       }
@@ -277,8 +294,13 @@ BakedTexture bake_texture(const Eigen::Ref<const RowMatrixXd>& vertices, const E
   }
   for (size_t k = 0; k < texels; ++k)
     if (!known[k])
-      for (int c = 0; c < 3; ++c) t.colour[3 * k + c] = float(t.fill_colour[c]);
-  return t;
+      for (int c = 0; c < 3; ++c) colour[3 * k + c] = float(fill_colour[c]);
+  if (counts) {
+    counts->confidence = std::move(confidence);
+    counts->n_texels = n_texels, counts->n_observed = n_observed;
+    counts->n_mirrored = n_mirrored, counts->n_filled = n_filled;
+  }
+  return colour;
 }
 
 RowMatrixXf texel_values(const BakedTexture& t, const Eigen::Ref<const TriangleIndices>& triangles,

@@ -35,6 +35,7 @@ struct TextureBakeOptions {
 struct BakedTexture {
   int size = 0;
   std::vector<float> colour;       // size x size x 3, RGB in [0, 1], row 0 at v = 1 (image order)
+  std::vector<float> seen;         // size x size x 3, the texel's own photo colour (0 where unseen)
   std::vector<float> confidence;   // size x size, in [0, 1]: how much of the colour is the photo's
   std::vector<float> observed;     // size x size, the texel's own view weight (before mirroring)
   std::vector<float> normal;       // size x size x 3, the unit surface normal (model axes)
@@ -54,6 +55,15 @@ BakedTexture bake_texture(const Eigen::Ref<const RowMatrixXd>& vertices, const E
                           const Eigen::Ref<const RowMatrixXd>& triangle_uvs,
                           const Eigen::Ref<const TriangleIndices>& occluders, const Camera& camera, const Image& image,
                           const TextureBakeOptions& options = {});
+
+// A texture from per-texel colours the way the bake composes its own (size x size x 3): each
+// texel's colour by its view weight, the mirror texel's where that falls short, `fill_colour`
+// where neither saw it, grown `dilate` texels past the islands. For the albedo: the shading is
+// divided out of `seen` with each texel's own normal, then mirrored, so a mirrored cheek does not
+// carry the other cheek's light. With `counts`, its confidence and texel counts are set too.
+std::vector<float> compose_texture(const BakedTexture& texture, const std::vector<float>& own,
+                                   const Eigen::Vector3d& fill_colour, bool mirror_fill, int dilate,
+                                   BakedTexture* counts = nullptr);
 
 // Per-vertex values (n x k) interpolated at every texel of a baked texture: size*size x k, zero
 // outside the layout (for masks and other vertex attributes in texture space).
