@@ -27,9 +27,14 @@ add_library(facetensor_core STATIC
   src/synthesise/deformation_transfer.cpp
   src/synthesise/thin_plate_spline.cpp
   src/synthesise/walk.cpp
+  src/reconstruct/image.cpp
+  src/reconstruct/camera.cpp
+  src/reconstruct/fit_face.cpp
+  src/reconstruct/photo_camera.cpp
+  src/reconstruct/texture_bake.cpp
+  src/reconstruct/lighting.cpp
 )
 target_include_directories(facetensor_core PUBLIC include)
-target_sources(facetensor_core PRIVATE src/reconstruct/camera.cpp src/reconstruct/fit_face.cpp)  # photo reconstruction
 target_include_directories(facetensor_core PRIVATE ${CHOLMOD_INCLUDE_DIR})
 find_package(Threads REQUIRED)
 target_link_libraries(facetensor_core PUBLIC Eigen3::Eigen OpenMeshCore ${CHOLMOD_LIBRARY} ${OPENBLAS_LIBRARY} Threads::Threads)
@@ -44,7 +49,8 @@ pybind11_add_module(_native MODULE
   python/bind_preprocess.cpp
   python/bind_register.cpp
   python/bind_model.cpp
-  python/bind_synthesise.cpp)
+  python/bind_synthesise.cpp
+  python/bind_reconstruct_texture.cpp)
 target_link_libraries(_native PRIVATE facetensor_core)
 target_sources(_native PRIVATE python/bind_reconstruct.cpp)  # photo reconstruction: cameras, shape fit
 # The add-on ships the libraries it needs beside the module, so look there first;

@@ -135,6 +135,7 @@ void bind_register(py::module_& m);
 void bind_model(py::module_& m);
 void bind_synthesise(py::module_& m);
 void bind_reconstruct(py::module_& m);
+void bind_reconstruct_texture(py::module_& m);  // the reconstruct submodule's texture half
 
 }  // namespace facetensor::python
 

@@ -1,7 +1,8 @@
 """The Blender layer: converts between bpy data and arrays, nothing more."""
-from . import export, operators, panels, preferences
+from . import export, operators, panels, photo_operators, photo_panels, preferences
 
-_classes = preferences.classes + operators.classes + export.classes + panels.classes
+_classes = (preferences.classes + operators.classes + export.classes + panels.classes
+            + photo_operators.classes + photo_panels.classes)
 
 
 def register():

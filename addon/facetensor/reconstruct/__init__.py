@@ -1,5 +1,7 @@
-"""From one photo to a face on the ICT topology (issue 12): the landmark checks and the shape fit
-(fit.py), and what the fit reads from the image file (photo_header.py)."""
+"""From one photo to a textured, animatable face on the ICT topology (issue 12): the landmark checks
+and the shape fit (fit.py), what the fit reads from the image file (photo_header.py), the photo baked
+into ICT's UV layout with the OBJ + MTL + PNG output (texture.py), and the spherical-harmonic
+illumination fit that turns it into an albedo (lighting.py)."""
 from .fit import PhotoFit, PhotoFitOptions, PhotoModel, check_landmarks, fit_photo
 from .photo_header import PhotoHeader, read_photo_header
 
