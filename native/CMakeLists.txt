@@ -24,6 +24,7 @@ add_library(facetensor_core STATIC
   src/preprocess/clean_mesh.cpp
   src/synthesise/deformation_transfer.cpp
   src/synthesise/thin_plate_spline.cpp
+  src/synthesise/surface_binding.cpp
   src/synthesise/walk.cpp
 )
 target_include_directories(facetensor_core PUBLIC include)

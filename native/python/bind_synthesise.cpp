@@ -1,6 +1,7 @@
-// synthesise: walks along a direction, thin-plate splines and deformation transfer.
+// synthesise: walks along a direction, thin-plate splines, deformation transfer and surface bindings.
 #include "arrays.h"
 #include "facetensor/synthesise/deformation_transfer.h"
+#include "facetensor/synthesise/surface_binding.h"
 #include "facetensor/synthesise/thin_plate_spline.h"
 #include "facetensor/synthesise/walk.h"
 
@@ -61,6 +62,74 @@ void bind_synthesise(py::module_& m) {
           },
           py::arg("source_neutral"), py::arg("source_expression"),
           "The target's displacement (n x 3) reproducing the source's change.");
+  py::class_<SurfaceBindingOptions>(m, "SurfaceBindingOptions", "How bind_to_surface chooses each point's triangle.")
+      .def(py::init<>())
+      .def_readwrite("neighbours", &SurfaceBindingOptions::neighbours,
+                     "surface vertices whose triangles are searched per point")
+      .def_readwrite("max_normal_angle_degrees", &SurfaceBindingOptions::max_normal_angle_degrees,
+                     "a candidate triangle's normal within this of the point's own is preferred")
+      .def_readwrite("region_rings", &SurfaceBindingOptions::region_rings,
+                     "rings of the point's own mesh voting for its region")
+      .def_readwrite("trust_distance", &SurfaceBindingOptions::trust_distance,
+                     "a point this close to its nearest triangle keeps that triangle's region")
+      .def_readwrite("near_distance", &SurfaceBindingOptions::near_distance, "weight 1 up to this distance")
+      .def_readwrite("far_distance", &SurfaceBindingOptions::far_distance, "weight 0 from this distance")
+      .def_readwrite("still_piece_fraction", &SurfaceBindingOptions::still_piece_fraction,
+                     "a piece of the points' mesh with fewer of its points near the surface stays still (0: off)")
+      .def_readwrite("threads", &SurfaceBindingOptions::threads, "0: all this process may use");
+
+  py::class_<SurfaceBinding>(m, "SurfaceBinding", "Each point's triangle, barycentric coordinates, offset and weight.")
+      .def_property_readonly("triangles", vector_property(&SurfaceBinding::triangle), "q, into the surface's triangles")
+      .def_readonly("barycentric", &SurfaceBinding::barycentric, "q x 3")
+      .def_readonly("offset", &SurfaceBinding::offset, "q, signed distance along the bound triangle's normal")
+      .def_readonly("distance", &SurfaceBinding::distance, "q, to the bound surface point")
+      .def_readonly("weight", &SurfaceBinding::weight, "q, in [0, 1]")
+      .def_property_readonly("region", vector_property(&SurfaceBinding::region), "q, each point's region label")
+      .def_property_readonly(
+          "normal_compatible", [](const SurfaceBinding& b) { return bool_array(b.normal_compatible); },
+          "q, the bound triangle passed the normal rule")
+      .def_readonly("n_region_constrained", &SurfaceBinding::n_region_constrained,
+                    "points whose nearest triangle was in the region opposite their own")
+      .def_readonly("n_still_pieces", &SurfaceBinding::n_still_pieces, "pieces of the points' mesh left still");
+
+  m.def(
+      "bind_to_surface",
+      [](const SurfaceIndex& surface, const Array<double>& points, const Array<int>& point_triangles,
+         const Array<int>& vertex_region, const Array<int>& opposite, const SurfaceBindingOptions& options) {
+        const auto p = vertex_view(points, "points");
+        const auto t = triangle_view(point_triangles);
+        const std::vector<int32_t> labels = to_labels(vertex_region), opp = to_labels(opposite);
+        py::gil_scoped_release nogil;
+        return bind_to_surface(surface, p, t, labels, opp, options);
+      },
+      py::arg("surface"), py::arg("points"), py::arg("point_triangles"), py::arg("vertex_region"),
+      py::arg("opposite"), py::arg("options") = SurfaceBindingOptions(),
+      "Bind every point (a mesh of any topology, with its triangles) to the surface: triangle, barycentric "
+      "coordinates, offset and weight; points never bind to the region opposite their own.");
+
+  m.def(
+      "transfer_through_binding",
+      [](const Array<int>& corners, const Array<double>& barycentric, const Array<double>& weight,
+         const Array<float>& displacements, const Array<double>& linear) {
+        const auto c = matrix_view(corners, "corners");
+        const auto b = matrix_view(barycentric, "barycentric");
+        const auto w = vector_view(weight, "weight");
+        const auto d = matrix_view(displacements, "displacements");
+        const auto l = matrix_view(linear, "linear");
+        if (c.cols() != 3) throw InputError("corners must be q x 3");
+        if (l.rows() != 3 || l.cols() != 3) throw InputError("linear must be 3 x 3");
+        const Eigen::Matrix3d L = l;
+        RowMatrixXf out;
+        {
+          py::gil_scoped_release nogil;
+          out = transfer_through_binding(c, b, w, d, L);
+        }
+        const py::ssize_t r = out.rows(), cols = out.cols();
+        return give<float>(std::move(out), {r, cols});
+      },
+      py::arg("corners"), py::arg("barycentric"), py::arg("weight"), py::arg("displacements"), py::arg("linear"),
+      "K x 3q float32: linear x weight x the barycentric mix of each point's corner displacements "
+      "(K x 3n float32; corners at or beyond n count as still).");
 }
 
 }  // namespace facetensor::python

@@ -1,7 +1,7 @@
 """The Blender layer: converts between bpy data and arrays, nothing more."""
-from . import operators, panels
+from . import binding_operators, binding_panels, operators, panels
 
-_classes = operators.classes + panels.classes
+_classes = operators.classes + binding_operators.classes + panels.classes + binding_panels.classes
 
 
 def register():

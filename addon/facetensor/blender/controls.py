@@ -241,6 +241,13 @@ def add_controls_from_file(obj, path, *, name: str | None = None, expressions=Tr
     if not isinstance(model, (TwoClassModel, TensorModel, ShapeModel)):
         raise InputError(f"{path}: a {type(model).__name__} has no Blender controls", path)
     source = model_source(model, path)
+    from . import binding  # a head of another topology, bound to the template: through its binding
+    if binding.is_bound(obj) and len(obj.data.vertices) != model.vertex_count:
+        return model, binding.add_bound_model_controls(
+            obj, model, source, replace, name=name, expressions=expressions, transitions=transitions,
+            transition_style=transition_style, asm_modes=asm_modes)
+    _check_mesh(obj)
+    binding.explain_mismatch(obj, model)
     if isinstance(model, TwoClassModel):
         return model, [add_expression_control(obj, model, name, replace, source)]
     if isinstance(model, TensorModel):

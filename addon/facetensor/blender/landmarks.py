@@ -28,25 +28,45 @@ def group_name(landmarks: str) -> str:
     return GROUP_PREFIX + landmarks
 
 
+def check_ict_topology(obj, what: str) -> None:
+    """Refuse a head of another topology that is not bound: ICT vertex indices would land anywhere."""
+    from .binding import ICT_COUNTS
+    n = len(obj.data.vertices)
+    if n not in ICT_COUNTS:
+        raise InputError(f"object {obj.name!r} has {n} vertices, not the ICT template's topology "
+                         f"({', '.join(f'{c:,}' for c in ICT_COUNTS)}): {what} would use the template's vertex "
+                         "numbers in the wrong places. Bind the head first (facetensor > Own Head > Bind Head)",
+                         path=obj.name)
+
+
 def add_landmark_groups(obj, sets=("33", "43")) -> list[str]:
-    """Vertex groups ``ft_landmarks_<set>`` on ``obj`` (ICT topology), one per set.
+    """Vertex groups ``ft_landmarks_<set>`` on ``obj`` (ICT topology, or a head bound to it:
+    then the vertices that follow the landmark vertices most), one per set.
 
     A group that already exists is left as it is: it may hold the artist's edits.
     """
+    from .binding import is_bound, landmark_vertices
     if obj is None or obj.type != "MESH":
         raise InputError(f"landmark groups need a mesh object, got {getattr(obj, 'type', None)!r}")
     n = len(obj.data.vertices)
-    made = []
+    bound = is_bound(obj)
+    if not bound:
+        check_ict_topology(obj, "the landmark sets")
+    indices = {}
     for name in sets:
         idx = landmark_indices(name)
-        if max(idx) >= n:
+        if bound:
+            idx = landmark_vertices(obj, idx).tolist()
+        elif max(idx) >= n:
             raise InputError(f"object {obj.name!r} has {n} vertices, too few for the ICT landmark set "
                              f"{name!r} (needs vertex {max(idx)})")
+        indices[name] = idx
+    made = []
     for name in sets:
         if group_name(name) in obj.vertex_groups:
             continue
         group = obj.vertex_groups.new(name=group_name(name))
-        group.add(landmark_indices(name), 1.0, "REPLACE")
+        group.add(indices[name], 1.0, "REPLACE")
         made.append(group.name)
     return made
 
@@ -118,6 +138,12 @@ def add_landmark_transfer_control(target, source_neutral, source_expression, nam
     """
     if target is None or target.type != "MESH":
         raise InputError(f"landmark transfer needs a mesh target, got {getattr(target, 'type', None)!r}")
+    from .binding import ICT_COUNTS, add_bound_landmark_transfer, is_bound
+    if is_bound(target) and len(target.data.vertices) not in ICT_COUNTS:
+        return add_bound_landmark_transfer(target, source_neutral, source_expression, name, landmarks, align,
+                                           max_intensity, replace)
+    if group_name(landmarks) not in target.vertex_groups:
+        check_ict_topology(target, "landmark transfer")
     if not 1 <= max_intensity <= 10:
         raise InputError(f"max_intensity must be between 1 and 10, got {max_intensity}")
     indices = landmarks_of(target, landmarks)

@@ -5,7 +5,9 @@ A family says what a control's 0 and 1 mean and which sub-panel lists it:
 - ``expression``: neutral (0) to an expression's mean (1), from a two-class or a tensor model;
 - ``transition``: one expression towards another, from a tensor model's pair;
 - ``asm_mode``: one shape mode of an ASM in units of its sd √λ;
-- ``landmark``: a source's expression moved onto the face through landmarks.
+- ``landmark``: a source's expression moved onto the face through landmarks;
+- ``arkit``: an ARKit blendshape of the ICT model (0 none, 1 full), its shape key named as
+  Apple spells it (``eyeBlinkLeft``) so that mocap retargets by name.
 
 New families (ARKit blendshapes, a user's own head) add a name here.
 """
@@ -15,8 +17,8 @@ from typing import Optional
 
 from ..errors import InputError
 
-EXPRESSION, TRANSITION, ASM_MODE, LANDMARK = "expression", "transition", "asm_mode", "landmark"
-FAMILIES = (EXPRESSION, TRANSITION, ASM_MODE, LANDMARK)
+EXPRESSION, TRANSITION, ASM_MODE, LANDMARK, ARKIT = "expression", "transition", "asm_mode", "landmark", "arkit"
+FAMILIES = (EXPRESSION, TRANSITION, ASM_MODE, LANDMARK, ARKIT)
 TRANSITION_STYLES = ("direction", "blend")
 
 

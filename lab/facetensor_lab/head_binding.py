@@ -1,0 +1,114 @@
+"""Measuring a head binding on heads of another topology with a known truth.
+
+The head is the ICT template with another identity, re-tessellated by the scan simulator
+(``facetensor_lab.scan_simulator``: every vertex lies on a known template triangle), posed and
+given in millimetres. It is bound with ``facetensor.synthesise.binding.bind_head`` (the full
+registration included); an ICT expression shape is carried through the binding and compared
+with the same shape on the same surface (the true triangle's barycentric mix, posed), in mm.
+Flips: a vertex whose true seam region (upper/lower lip, upper/lower eyelid) is the opposite
+of the region of the triangle it was bound to. A vertex that lies on both sides at once (within
+``CONTACT_MM`` of the opposite side's true surface too: where the lips touch) is a contact
+vertex: counted apart, not as a flip, since either side is true there. The peer is nearest-vertex copying: each vertex
+takes the displacement of the nearest fitted template vertex (scipy's cKDTree).
+
+SIMULATED heads made from the ICT model, not real scans.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Dict, Sequence
+
+import numpy as np
+
+from facetensor.io.mesh import Mesh
+from facetensor.synthesise import binding as hb
+from facetensor.units import ErrorStats
+
+from .scan_simulator import ScanParams, simulate_scan
+
+EXPRESSIONS = ("jawOpen", "mouthSmile_L", "eyeBlink_R", "mouthFunnel", "browInnerUp_L", "mouthRollUpper")
+LIPS = (hb.UPPER_LIP, hb.LOWER_LIP)
+CONTACT_MM = 0.2
+
+
+@dataclass
+class BindingMeasurement:
+    vertices: int
+    seconds: float
+    flips: int
+    flips_nearest_vertex: int
+    seam_vertices: int
+    contact_vertices: int
+    face_mm: ErrorStats
+    lips_mm: ErrorStats
+    face_mm_nearest_vertex: ErrorStats
+    lips_mm_nearest_vertex: ErrorStats
+    report: Dict[str, object]
+
+
+def simulated_head(model, template, target_vertices: int = 20000, seed: int = 0, identity_sd: float = 0.7,
+                   mm: bool = True):
+    """A head of another topology: ``template``'s region of the ICT model with a random identity,
+    re-tessellated to about ``target_vertices``, posed (30 degrees, scale 1), in mm (``mm``)."""
+    rng = np.random.default_rng([seed, 99])
+    n = template.n_vertices
+    person = model.compose(identity_weights=identity_sd * rng.standard_normal(model.n_identity), n_vertices=n)
+    face = template.mesh.with_vertices(person)
+    scan = simulate_scan(face, ScanParams(target_vertices=target_vertices), seed=seed)
+    factor = 10.0 if mm else 1.0
+    mesh = Mesh(scan.mesh.vertices * factor, scan.mesh.face_indices, scan.mesh.face_offsets,
+                source=f"simulated head ({n}-vertex template, seed {seed})")
+    return mesh, scan, factor
+
+
+def _contact(scan, labels, true_region, template, factor) -> np.ndarray:
+    """Seam vertices whose true position lies within CONTACT_MM of the opposite side's true surface."""
+    from facetensor import _native
+    T = scan.template.triangles()
+    X = scan.to_template(scan.clean_vertices)  # true positions, template frame (cm)
+    out = np.zeros(len(X), bool)
+    for side in range(1, len(hb.OPPOSITE)):
+        mine = np.flatnonzero(true_region == side)
+        tri = T[(labels[T] == hb.OPPOSITE[side]).all(1)]
+        if len(mine) == 0 or len(tri) == 0:
+            continue
+        d = _native.register.Surface(scan.template.vertices, tri.astype(np.int32)).closest_points(X[mine]).distances
+        out[mine] = np.asarray(d) * 10.0 <= CONTACT_MM
+    return out
+
+
+def measure(model, template, target_vertices: int = 20000, seed: int = 0,
+            expressions: Sequence[str] = EXPRESSIONS, options=None) -> BindingMeasurement:
+    from scipy.spatial import cKDTree
+
+    mesh, scan, factor = simulated_head(model, template, target_vertices, seed)
+    start = time.perf_counter()
+    binding = hb.bind_head(mesh, template, options=options)
+    seconds = time.perf_counter() - start
+    T = template.triangles()
+    labels = hb.template_regions(template.mesh.vertices, template.landmarks["ibug68"])
+    true_corners = T[scan.source_triangle]
+    true_region = labels[true_corners[np.arange(len(true_corners)), scan.source_barycentric.argmax(1)]]
+    bound_region = labels[binding.corners[np.arange(binding.n_vertices), binding.barycentric.argmax(1)]]
+    nearest = cKDTree(binding.fitted).query(mesh.vertices)[1]
+    seam = true_region > 0
+    contact = _contact(scan, labels, true_region, template, factor)
+    counted = seam & ~contact
+    flips = int((counted & (bound_region == hb.OPPOSITE[true_region])).sum())
+    flips_nv = int((counted & (labels[nearest] == hb.OPPOSITE[true_region])).sum())
+
+    n = template.n_vertices
+    D = np.stack([model.expression_delta(e)[:n] for e in expressions]).astype(np.float32)
+    pose = scan.scale * scan.rotation * factor  # template cm -> the head's frame, mm
+    truth = np.einsum("vc,kvcd->kvd", scan.source_barycentric, D[:, true_corners]) @ pose.T
+    ours = binding.transfer(D)
+    peer = D[:, nearest] @ binding.to_mesh.T
+    lips = np.isin(true_region, LIPS)
+
+    def stats(pred, where):
+        return ErrorStats.of(np.linalg.norm(pred - truth, axis=2)[:, where])
+
+    return BindingMeasurement(mesh.n_vertices, seconds, flips, flips_nv, int(counted.sum()), int(contact.sum()),
+                              stats(ours, slice(None)), stats(ours, lips), stats(peer, slice(None)),
+                              stats(peer, lips), binding.report)

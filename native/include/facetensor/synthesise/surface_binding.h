@@ -1,0 +1,70 @@
+#pragma once
+// Binding the vertices of a mesh of any topology (a user's head) to a triangle surface (the
+// template fitted onto it), so that a displacement of the surface's vertices carries over:
+// each point follows sum_k b_k D[T[triangle, k]], times its weight.
+//
+// The closest surface point alone flips across narrow openings: a point on the upper lip
+// whose nearest template point is on the lower lip. Two rules keep it on its own side:
+// - normal compatibility: a candidate triangle whose normal is more than
+//   max_normal_angle_degrees from the point's own normal is passed over while another is found;
+// - regions: template vertices carry labels (e.g. upper lip 1, lower lip 2) and each label may
+//   have an opposite (opposite[1] = 2). A point takes the label its closest triangle has, or that
+//   of a clear majority (twice its own) of its mesh neighbourhood (rings of its own mesh) when it is
+//   not on the surface itself (farther than trust_distance), and is never bound to a triangle of
+//   the opposite label.
+// Points far from the surface (hair, eyeballs, accessories) get a smaller weight:
+// 1 within near_distance, 0 beyond far_distance, a smoothstep between; and a connected piece of
+// the points' mesh (an eyeball, teeth, a hair card) with less than still_piece_fraction of its
+// points within near_distance stays still as a whole (weight 0).
+#include <cstdint>
+#include <vector>
+
+#include "facetensor/core/types.h"
+#include "facetensor/register/closest_point.h"
+
+namespace facetensor {
+
+struct SurfaceBindingOptions {
+  int neighbours = 8;                     // surface vertices whose triangles are searched per point
+  double max_normal_angle_degrees = 80;   // between the point's normal and a candidate triangle's
+  int region_rings = 2;                   // rings of the point's own mesh voting for its region
+  double trust_distance = 0.05;           // a point this close to its nearest triangle keeps its region
+  double near_distance = 1.0;             // weight 1 up to here (the data's units) ...
+  double far_distance = 2.0;              // ... 0 from here (infinity: every point weight 1)
+  double still_piece_fraction = 0.5;      // pieces with fewer points near the surface stay still (0: off)
+  int threads = 0;                        // of the searches (0: all this process may use)
+};
+
+struct SurfaceBinding {
+  std::vector<int32_t> triangle;  // q, into the surface's triangles
+  RowMatrixXd barycentric;        // q x 3
+  Eigen::VectorXd offset;         // q, signed distance along the bound triangle's normal
+  Eigen::VectorXd distance;       // q, to the bound surface point
+  Eigen::VectorXd weight;         // q, in [0, 1]
+  std::vector<int32_t> region;    // q, the point's region label (0: none)
+  std::vector<bool> normal_compatible;  // q, the bound triangle passed the normal rule
+  Eigen::Index n_region_constrained = 0;  // points whose nearest triangle was of the opposite region
+  Eigen::Index n_still_pieces = 0;        // pieces of the points' mesh left still as a whole
+};
+
+// points q x 3 with their mesh's triangles (point_triangles, indices < q; used for normals and
+// rings); vertex_region: one label per surface vertex (or empty: no regions), labels in
+// [0, opposite.size()); opposite[r]: the label region r may not bind to, or -1.
+// Throws InputError for empty or non-finite points, bad indices or labels, or bad options.
+SurfaceBinding bind_to_surface(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& points,
+                               const Eigen::Ref<const TriangleIndices>& point_triangles,
+                               const std::vector<int32_t>& vertex_region, const std::vector<int32_t>& opposite,
+                               const SurfaceBindingOptions& options = {});
+
+// The displacement of every bound point for K displacements of the surface vertices:
+// corners q x 3 (surface vertex indices, T[triangle]), barycentric q x 3, weight q;
+// displacements K x 3n float32 (row k: n x 3 flattened); linear: a 3 x 3 map applied to each
+// result (units and frame). out K x 3q float32: linear * weight * sum_c b_c D[corners_c].
+// A corner at or beyond n (the model covers fewer vertices than the surface) counts as still.
+RowMatrixXf transfer_through_binding(const Eigen::Ref<const TriangleIndices>& corners,
+                                     const Eigen::Ref<const RowMatrixXd>& barycentric,
+                                     const Eigen::Ref<const Eigen::VectorXd>& weight,
+                                     const Eigen::Ref<const RowMatrixXf>& displacements,
+                                     const Eigen::Ref<const Eigen::Matrix3d>& linear);
+
+}  // namespace facetensor

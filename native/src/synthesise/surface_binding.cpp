@@ -1,0 +1,263 @@
+#include "facetensor/synthesise/surface_binding.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include <Eigen/Geometry>
+
+#include "facetensor/core/checks.h"
+#include "facetensor/core/errors.h"
+#include "facetensor/core/threads.h"
+#include "facetensor/register/nearest_neighbours.h"
+#include "facetensor/register/rigid_icp.h"  // vertex_normals
+
+namespace facetensor {
+
+namespace {
+
+struct Candidate {
+  int32_t triangle = -1;
+  Eigen::Vector3d barycentric{1, 0, 0};
+  double squared_distance = std::numeric_limits<double>::infinity();
+  int32_t region = 0;  // the label of the triangle's corner nearest the point
+};
+
+// The label of a triangle seen from a point: that of its corner with the largest weight.
+int32_t corner_region(const std::vector<int32_t>& vertex_region, const SurfaceIndex& s, int32_t f,
+                      const Eigen::Vector3d& bary) {
+  if (vertex_region.empty()) return 0;
+  int c = 0;
+  bary.maxCoeff(&c);
+  return vertex_region[size_t(s.triangles(f, c))];
+}
+
+// The vertex rings of a triangle mesh (compressed rows), for the region vote.
+void mesh_rings(const Eigen::Ref<const TriangleIndices>& T, Eigen::Index n, std::vector<int32_t>& offsets,
+                std::vector<int32_t>& neighbours) {
+  std::vector<std::vector<int32_t>> adj(static_cast<size_t>(n));
+  for (Eigen::Index f = 0; f < T.rows(); ++f)
+    for (int c = 0; c < 3; ++c) {
+      const int32_t a = T(f, c), b = T(f, (c + 1) % 3);
+      adj[size_t(a)].push_back(b);
+      adj[size_t(b)].push_back(a);
+    }
+  offsets.assign(size_t(n) + 1, 0);
+  neighbours.clear();
+  for (Eigen::Index v = 0; v < n; ++v) {
+    auto& a = adj[size_t(v)];
+    std::sort(a.begin(), a.end());
+    a.erase(std::unique(a.begin(), a.end()), a.end());
+    neighbours.insert(neighbours.end(), a.begin(), a.end());
+    offsets[size_t(v) + 1] = int32_t(neighbours.size());
+  }
+}
+
+double smoothstep_weight(double d, double near, double far) {
+  if (!(d > near)) return 1.0;
+  if (!(d < far)) return 0.0;
+  const double x = (d - near) / (far - near);
+  return 1.0 - x * x * (3.0 - 2.0 * x);
+}
+
+}  // namespace
+
+SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const RowMatrixXd>& P,
+                               const Eigen::Ref<const TriangleIndices>& PT, const std::vector<int32_t>& vertex_region,
+                               const std::vector<int32_t>& opposite, const SurfaceBindingOptions& o) {
+  const Eigen::Index q = P.rows();
+  if (q == 0 || P.cols() != 3) throw InputError("bind_to_surface: the points must be q x 3 with q >= 1");
+  if (!P.allFinite()) throw InputError("bind_to_surface: the points have NaN or infinite coordinates");
+  if (PT.rows() == 0) throw InputError("bind_to_surface: the points' mesh has no triangles");
+  if (PT.minCoeff() < 0 || PT.maxCoeff() >= q)
+    throw InputError("bind_to_surface: the points' triangles index outside 0.." + std::to_string(q - 1));
+  if (o.neighbours < 1) throw InputError("bind_to_surface: neighbours must be >= 1");
+  if (o.region_rings < 0) throw InputError("bind_to_surface: region_rings must be >= 0");
+  if (!(o.max_normal_angle_degrees > 0)) throw InputError("bind_to_surface: max_normal_angle_degrees must be > 0");
+  if (!(o.trust_distance >= 0)) throw InputError("bind_to_surface: trust_distance must be >= 0");
+  if (!(o.near_distance >= 0) || !(o.far_distance > o.near_distance))
+    throw InputError("bind_to_surface: need 0 <= near_distance < far_distance");
+  const int32_t n_labels = int32_t(opposite.size());
+  if (!vertex_region.empty()) {
+    if (Eigen::Index(vertex_region.size()) != s.vertices.rows())
+      throw InputError("bind_to_surface: " + std::to_string(vertex_region.size()) + " region labels for " +
+                       std::to_string(s.vertices.rows()) + " surface vertices");
+    for (int32_t r : vertex_region)
+      if (r < 0 || r >= n_labels) throw InputError("bind_to_surface: a region label is outside 0..opposite.size()-1");
+    for (int32_t r : opposite)
+      if (r < -1 || r >= n_labels) throw InputError("bind_to_surface: an opposite label is outside -1..opposite.size()-1");
+  }
+  const int threads = resolve_threads(o.threads, "bind_to_surface");
+
+  const RowMatrixXd PN = vertex_normals(P, PT);
+  const double cos_max = std::cos(o.max_normal_angle_degrees * M_PI / 180.0);
+  const int k = int(std::min<Eigen::Index>(o.neighbours, s.tree.size()));
+  const Neighbours nn = nearest_neighbours(s.tree, P, k, std::numeric_limits<double>::infinity(), threads);
+
+  // Triangle normals of the surface, once.
+  RowMatrixXd TN(s.triangles.rows(), 3);
+  for (Eigen::Index f = 0; f < s.triangles.rows(); ++f) {
+    const Eigen::Vector3d a = s.vertices.row(s.triangles(f, 0)), b = s.vertices.row(s.triangles(f, 1)),
+                          c = s.vertices.row(s.triangles(f, 2));
+    Eigen::Vector3d nf = (b - a).cross(c - a);
+    const double len = nf.norm();
+    TN.row(f) = len > 0 ? Eigen::RowVector3d(nf.transpose() / len) : Eigen::RowVector3d::Zero();
+  }
+
+  // The best candidate of point r: normal-compatible first, then any; forbidden: a region to avoid (-1: none).
+  auto best_of = [&](Eigen::Index r, int32_t forbidden, bool& compatible) {
+    const Eigen::Vector3d p = P.row(r).transpose(), pn = PN.row(r).transpose();
+    Candidate good, any;
+    for (int j = 0; j < k; ++j) {
+      const int64_t v = nn.indices(r, j);
+      if (v < 0) break;
+      for (int32_t t = s.vertex_triangle_offsets[size_t(v)]; t < s.vertex_triangle_offsets[size_t(v) + 1]; ++t) {
+        const int32_t f = s.vertex_triangles[size_t(t)];
+        const Eigen::Vector3d a = s.vertices.row(s.triangles(f, 0)), b = s.vertices.row(s.triangles(f, 1)),
+                              c = s.vertices.row(s.triangles(f, 2));
+        const Eigen::Vector3d bary = closest_point_barycentric(p, a, b, c);
+        const int32_t region = corner_region(vertex_region, s, f, bary);
+        if (forbidden >= 0 && region == forbidden) continue;
+        const double d2 = (bary(0) * a + bary(1) * b + bary(2) * c - p).squaredNorm();
+        const bool ok = pn.squaredNorm() == 0 || pn.dot(TN.row(f).transpose()) >= cos_max;
+        Candidate& slot = ok ? good : any;
+        if (d2 < slot.squared_distance) slot = {f, bary, d2, region};
+      }
+    }
+    compatible = good.triangle >= 0;
+    return compatible ? good : any;
+  };
+
+  // Pass 1: each point's own best, and its region.
+  std::vector<Candidate> first(static_cast<size_t>(q));
+  std::vector<bool> compatible(static_cast<size_t>(q));
+  for (Eigen::Index r = 0; r < q; ++r) {
+    bool ok = false;
+    first[size_t(r)] = best_of(r, -1, ok);
+    compatible[size_t(r)] = ok;
+  }
+  SurfaceBinding out;
+  out.region.assign(size_t(q), 0);
+  for (Eigen::Index r = 0; r < q; ++r) out.region[size_t(r)] = first[size_t(r)].region;
+
+  // The region vote over rings of the point's own mesh: a point not on the surface (farther than
+  // trust_distance) takes the label of a clear majority of its labelled neighbourhood, repeated
+  // region_rings times. Points on the surface keep theirs: where a scan's mesh bridges closed
+  // lips its rings cross the opening, and only the surface itself can tell.
+  if (!vertex_region.empty() && o.region_rings > 0 && n_labels > 1) {
+    std::vector<int32_t> offsets, neighbours;
+    mesh_rings(PT, q, offsets, neighbours);
+    std::vector<int32_t> votes(static_cast<size_t>(n_labels));
+    for (int ring = 0; ring < o.region_rings; ++ring) {
+      std::vector<int32_t> next = out.region;
+      for (Eigen::Index r = 0; r < q; ++r) {
+        std::fill(votes.begin(), votes.end(), 0);
+        votes[size_t(out.region[size_t(r)])] += 1;
+        for (int32_t i = offsets[size_t(r)]; i < offsets[size_t(r) + 1]; ++i)
+          votes[size_t(out.region[size_t(neighbours[size_t(i)])])] += 1;
+        votes[0] = 0;  // unlabelled neighbours do not vote
+        const int32_t own = out.region[size_t(r)];
+        int32_t best = own;
+        for (int32_t l = 1; l < n_labels; ++l)
+          if (votes[size_t(l)] > votes[size_t(best)]) best = l;
+        // Only a clear majority relabels (twice the point's own side): where the mesh itself
+        // bridges the opening (closed lips of a scan) the rings are split and nothing changes.
+        const bool trusted = first[size_t(r)].squared_distance <= o.trust_distance * o.trust_distance;
+        if (!trusted && best != 0 && votes[size_t(best)] > 0 &&
+            (own == 0 || votes[size_t(best)] >= 2 * votes[size_t(own)]))
+          next[size_t(r)] = best;
+      }
+      out.region.swap(next);
+    }
+  }
+
+  // Pass 2: a point whose best lies in the region opposite its own searches again without it.
+  out.triangle.resize(size_t(q));
+  out.barycentric.resize(q, 3);
+  out.offset.resize(q);
+  out.distance.resize(q);
+  out.weight.resize(q);
+  out.normal_compatible = compatible;
+  for (Eigen::Index r = 0; r < q; ++r) {
+    Candidate c = first[size_t(r)];
+    const int32_t own = out.region[size_t(r)];
+    const int32_t forbidden = (!vertex_region.empty() && own > 0) ? opposite[size_t(own)] : -1;
+    double weight_factor = 1.0;
+    if (forbidden >= 0 && c.region == forbidden) {
+      ++out.n_region_constrained;
+      bool ok = false;
+      const Candidate again = best_of(r, forbidden, ok);
+      if (again.triangle >= 0) {
+        c = again;
+        out.normal_compatible[size_t(r)] = ok;
+      } else {
+        weight_factor = 0.0;  // nothing allowed nearby: the point stays still rather than follow the other side
+      }
+    }
+    if (c.triangle < 0) throw InputError("bind_to_surface: a point found no surface triangle (is the surface empty?)");
+    const Eigen::Vector3d a = s.vertices.row(s.triangles(c.triangle, 0)), b = s.vertices.row(s.triangles(c.triangle, 1)),
+                          cc = s.vertices.row(s.triangles(c.triangle, 2));
+    const Eigen::Vector3d x = c.barycentric(0) * a + c.barycentric(1) * b + c.barycentric(2) * cc;
+    const Eigen::Vector3d p = P.row(r).transpose();
+    out.triangle[size_t(r)] = c.triangle;
+    out.barycentric.row(r) = c.barycentric.transpose();
+    out.offset(r) = (p - x).dot(TN.row(c.triangle).transpose());
+    out.distance(r) = (p - x).norm();
+    out.weight(r) = weight_factor * smoothstep_weight(out.distance(r), o.near_distance, o.far_distance);
+  }
+  if (o.still_piece_fraction > 0) {  // pieces of the points' mesh mostly off the surface stay still
+    std::vector<int32_t> parent(static_cast<size_t>(q));
+    for (Eigen::Index r = 0; r < q; ++r) parent[size_t(r)] = int32_t(r);
+    auto root = [&](int32_t v) {
+      while (parent[size_t(v)] != v) v = parent[size_t(v)] = parent[size_t(parent[size_t(v)])];
+      return v;
+    };
+    for (Eigen::Index f = 0; f < PT.rows(); ++f)
+      for (int c = 1; c < 3; ++c) {
+        const int32_t a = root(PT(f, 0)), b = root(PT(f, c));
+        if (a != b) parent[size_t(std::max(a, b))] = std::min(a, b);
+      }
+    std::vector<int32_t> size(static_cast<size_t>(q), 0), near(static_cast<size_t>(q), 0);
+    for (Eigen::Index r = 0; r < q; ++r) {
+      const int32_t g = root(int32_t(r));
+      ++size[size_t(g)];
+      if (out.distance(r) <= o.near_distance) ++near[size_t(g)];
+    }
+    for (Eigen::Index r = 0; r < q; ++r) {
+      const int32_t g = root(int32_t(r));
+      if (near[size_t(g)] < o.still_piece_fraction * size[size_t(g)]) out.weight(r) = 0;
+    }
+    for (Eigen::Index r = 0; r < q; ++r)
+      if (root(int32_t(r)) == r && near[size_t(r)] < o.still_piece_fraction * size[size_t(r)]) ++out.n_still_pieces;
+  }
+  return out;
+}
+
+RowMatrixXf transfer_through_binding(const Eigen::Ref<const TriangleIndices>& C, const Eigen::Ref<const RowMatrixXd>& B,
+                                     const Eigen::Ref<const Eigen::VectorXd>& W, const Eigen::Ref<const RowMatrixXf>& D,
+                                     const Eigen::Ref<const Eigen::Matrix3d>& L) {
+  const Eigen::Index q = C.rows();
+  if (B.rows() != q || B.cols() != 3 || W.size() != q)
+    throw InputError("transfer_through_binding: corners, barycentric and weight must be q x 3, q x 3 and q");
+  if (D.cols() % 3 != 0) throw InputError("transfer_through_binding: the displacements must be K x 3n");
+  if (!L.allFinite()) throw InputError("transfer_through_binding: the linear map has NaN or infinite entries");
+  const Eigen::Index n = D.cols() / 3;
+  if (q && C.minCoeff() < 0) throw InputError("transfer_through_binding: a corner index is negative");
+  const Eigen::Matrix3f Lf = L.cast<float>();
+  RowMatrixXf out = RowMatrixXf::Zero(D.rows(), 3 * q);
+  for (Eigen::Index r = 0; r < q; ++r) {
+    const double w = W(r);
+    if (w == 0) continue;
+    for (int c = 0; c < 3; ++c) {
+      const int64_t v = C(r, c);
+      const float bw = float(w * B(r, c));
+      if (v >= n || bw == 0) continue;  // beyond what the model covers: no motion from that corner
+      out.middleCols(3 * r, 3) += bw * D.middleCols(3 * v, 3);
+    }
+    if (!L.isIdentity()) out.middleCols(3 * r, 3) = out.middleCols(3 * r, 3) * Lf.transpose();
+  }
+  return out;
+}
+
+}  // namespace facetensor
