@@ -181,7 +181,7 @@ def test_unbound_heads_of_another_topology_are_refused(ft, mods, data, tmp_path)
     bpy.ops.wm.read_homefile(use_empty=True)
     obj = head_object(ft, mesh)
     n = mesh.n_vertices
-    with pytest.raises(Exception, match=f"has {n:,} vertices, not the ICT template's topology.*Bind the head"):
+    with pytest.raises(Exception, match=f"has {n} vertices, not the ICT template's topology.*Bind the head"):
         mods.landmarks.add_landmark_groups(obj)
     src = template.mesh.vertices
     with pytest.raises(Exception, match="Bind the head first"):

@@ -371,21 +371,18 @@ def replace_delta(spec, delta):
 # --- landmarks through the binding ---------------------------------------------------------------
 
 
-def landmark_vertices(obj, template_vertices: np.ndarray) -> np.ndarray:
-    """For each template vertex, the bound object's vertex that follows it most (the largest
-    barycentric weight on it); the landmark sets on a head of another topology."""
+def landmark_vertices(obj, template_vertices: np.ndarray, template=None) -> np.ndarray:
+    """For each template vertex, the bound object's vertex nearest to it on the template (each
+    vertex placed on the template by its binding: sum_c b_c V[corners_c]); the landmark sets on a
+    head of another topology. Vertices that stay still (weight 0) are not chosen."""
     b = read_binding(obj)
-    want = np.asarray(template_vertices, np.int64)
-    score = np.zeros((len(want), b.n_vertices))
-    for c in range(3):
-        hit = b.corners[:, c][None, :] == want[:, None]
-        score += hit * b.barycentric[:, c][None, :]
-    score *= b.weight[None, :] > 0
-    missing = score.max(1) <= 0
-    if missing.any():
-        raise InputError(f"object {obj.name!r}: no vertex follows template vertices "
-                         f"{want[missing][:5].tolist()} (not covered by the binding)")
-    return score.argmax(1).astype(np.int64)
+    template = template or templates.get(_stored(obj).get("region", "face"))
+    V = template.mesh.vertices
+    on_template = np.einsum("vc,vcd->vd", b.barycentric, V[b.corners])
+    on_template[b.weight <= 0] = np.inf
+    want = V[np.asarray(template_vertices, np.int64)]
+    d = ((on_template[None, :, :] - want[:, None, :]) ** 2).sum(2)
+    return d.argmin(1).astype(np.int64)
 
 
 def add_bound_landmark_transfer(obj, source_neutral, source_expression, name: str = "transfer",
