@@ -244,18 +244,32 @@ RowMatrixXf transfer_through_binding(const Eigen::Ref<const TriangleIndices>& C,
   if (!L.allFinite()) throw InputError("transfer_through_binding: the linear map has NaN or infinite entries");
   const Eigen::Index n = D.cols() / 3;
   if (q && C.minCoeff() < 0) throw InputError("transfer_through_binding: a corner index is negative");
-  const Eigen::Matrix3f Lf = L.cast<float>();
-  RowMatrixXf out = RowMatrixXf::Zero(D.rows(), 3 * q);
-  for (Eigen::Index r = 0; r < q; ++r) {
-    const double w = W(r);
-    if (w == 0) continue;
+  // Each point's corner weights once (weight x barycentric, -1 for a corner the model does not
+  // cover), then one sequential pass over each displacement row (a row fits in cache).
+  std::vector<int64_t> vertex(size_t(3 * q));
+  std::vector<float> w(size_t(3 * q));
+  for (Eigen::Index r = 0; r < q; ++r)
     for (int c = 0; c < 3; ++c) {
       const int64_t v = C(r, c);
-      const float bw = float(w * B(r, c));
-      if (v >= n || bw == 0) continue;  // beyond what the model covers: no motion from that corner
-      out.middleCols(3 * r, 3) += bw * D.middleCols(3 * v, 3);
+      const float bw = float(W(r) * B(r, c));
+      const bool used = v < n && bw != 0;
+      vertex[size_t(3 * r + c)] = used ? v : -1;
+      w[size_t(3 * r + c)] = used ? bw : 0.0f;
     }
-    if (!L.isIdentity()) out.middleCols(3 * r, 3) = out.middleCols(3 * r, 3) * Lf.transpose();
+  const Eigen::Matrix3f Lf = L.cast<float>();
+  const bool identity = L.isIdentity();
+  RowMatrixXf out(D.rows(), 3 * q);
+  for (Eigen::Index k = 0; k < D.rows(); ++k) {
+    const float* d = D.row(k).data();
+    float* o = out.row(k).data();
+    for (Eigen::Index r = 0; r < q; ++r) {
+      Eigen::Vector3f x = Eigen::Vector3f::Zero();
+      for (int c = 0; c < 3; ++c) {
+        const int64_t v = vertex[size_t(3 * r + c)];
+        if (v >= 0) x += w[size_t(3 * r + c)] * Eigen::Map<const Eigen::Vector3f>(d + 3 * v);
+      }
+      Eigen::Map<Eigen::Vector3f>(o + 3 * r) = identity ? x : Eigen::Vector3f(Lf * x);
+    }
   }
   return out;
 }
