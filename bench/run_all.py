@@ -22,6 +22,7 @@ runs = [
     [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_shape_keys.py")],
     [sys.executable, script("bench_tensor_controls.py")],  # the add-on's own controls, bpy 5.0
     [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", script("bench_tensor_controls.py")],
+    [sys.executable, script("bench_binding.py")],  # a bound 50k-vertex head, bpy 5.0 (scipy is the peer)
 ]
 # A Blender binary's embedded Python finds its standard library through PATH: keep
 # this (pip) Python's bin folder out of it, or Blender 3.4 loses its own numpy.

@@ -112,3 +112,51 @@ def measure(model, template, target_vertices: int = 20000, seed: int = 0,
     return BindingMeasurement(mesh.n_vertices, seconds, flips, flips_nv, int(counted.sum()), int(contact.sum()),
                               stats(ours, slice(None)), stats(ours, lips), stats(peer, slice(None)),
                               stats(peer, lips), binding.report)
+
+
+def table(model, cases=((5000, 3), (8000, 2), (12000, 5), (20000, 0), (50000, 1)), region: str = "face") -> str:
+    """Markdown rows of ``measure`` over simulated heads (target vertices, seed)."""
+    template = hb.head_template(region, model)
+    rows = []
+    for target, seed in cases:
+        m = measure(model, template, target, seed)
+        rows.append(f"| simulated, {region} template, re-tessellated to {m.vertices:,} vertices (seed {seed}) | "
+                    f"{m.seconds:.1f} s | {m.face_mm.mean_mm:.3f} / {m.face_mm.p95_mm:.3f} | "
+                    f"{m.lips_mm.mean_mm:.3f} / {m.lips_mm.p95_mm:.3f} | {m.flips} of {m.seam_vertices} "
+                    f"({m.contact_vertices} in contact) | {m.face_mm_nearest_vertex.mean_mm:.3f} / "
+                    f"{m.face_mm_nearest_vertex.p95_mm:.3f} | {m.lips_mm_nearest_vertex.mean_mm:.3f} / "
+                    f"{m.lips_mm_nearest_vertex.p95_mm:.3f} | {m.flips_nearest_vertex} |")
+    return "\n".join(rows)
+
+
+def real_rows(model, data_root: str) -> str:
+    """Markdown rows for the real heads of another topology (no ground truth for the transfer):
+    james (a raw scan, mm, with its 68 landmarks) and the face-poses reference (a 29,299-vertex
+    face mask, cm). Binding time, the registration's fit, vertices that follow / stay still,
+    vertices whose nearest triangle was across a seam (re-bound), and jawOpen's largest motion."""
+    import os
+
+    from facetensor.io.landmarks import read_scan_landmarks
+    from facetensor.io.mesh import read_mesh
+
+    template = hb.head_template("face", model)
+    cases = [("james (real scan, mm, 68 landmarks)", os.path.join(data_root, "scans/james/james.obj"),
+              os.path.join(data_root, "scans/james/james.ljson")),
+             ("james (real scan, mm, no landmarks)", os.path.join(data_root, "scans/james/james.obj"), None),
+             ("face-poses reference (real face mask, cm)",
+              os.path.join(data_root, "expressions/face-poses/face-reference.ply"), None)]
+    rows = []
+    jaw = model.expression_delta("jawOpen")[: template.n_vertices]
+    for label, path, lms in cases:
+        mesh = read_mesh(path)
+        points = read_scan_landmarks(lms, mesh.vertices) if lms else None
+        start = time.perf_counter()
+        b = hb.bind_head(mesh, template, points)
+        seconds = time.perf_counter() - start
+        fit = b.report["registration_surface_distance_mm"]
+        units = b.report["registration"]["units"]
+        motion = np.linalg.norm(b.transfer(jaw), axis=1).max() * units["cm_per_unit"] * 10
+        rows.append(f"| {label}: {mesh.n_vertices:,} vertices | {seconds:.1f} s | {fit['mean']:.2f} / "
+                    f"{fit['p95']:.2f} | {b.report['moving']:,} / {b.report['still']:,} | "
+                    f"{b.report['region_constrained']} | {motion:.1f} mm |")
+    return "\n".join(rows)
