@@ -194,3 +194,20 @@ def test_unbound_heads_of_another_topology_are_refused(ft, mods, data, tmp_path)
     # the operators say so too, and cancel
     with pytest.raises(RuntimeError, match="Bind the head"):
         bpy.ops.facetensor.add_landmark_groups()
+
+
+def test_arkit_on_the_ict_head_itself(ft, mods, data):
+    """Unbound, on the ICT topology: the shapes as they are, keys named as Apple spells them."""
+    model = data[0]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    obj = ft.objects.mesh_to_object(model.neutral, "ICT", bpy.context.scene.collection, scale=0.01)
+    made = mods.binding.add_arkit_controls(obj, model, names=["jawOpen", "eyeBlinkLeft", "browInnerUp"])
+    assert [c.shape_key_name for c in made] == ["jawOpen", "eyeBlinkLeft", "browInnerUp"]
+    record = obj["_facetensor_controls"]["controls"]
+    assert record["facetensor_eyeBlinkLeft"]["family"] == "arkit"
+    assert record["facetensor_eyeBlinkLeft"]["shape_key"] == "eyeBlinkLeft"
+    block = obj.data.shape_keys.key_blocks["browInnerUp"]
+    co = np.empty(len(block.data) * 3, np.float32)
+    block.data.foreach_get("co", co)
+    want = model.neutral.vertices + model.expression_delta("browInnerUp_L") + model.expression_delta("browInnerUp_R")
+    np.testing.assert_allclose(co.reshape(-1, 3), want, atol=1e-4)

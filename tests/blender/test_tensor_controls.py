@@ -93,7 +93,7 @@ def test_tensor_expressions_and_transition_end_to_end(ft, models, tmp_path):
     names = [f"facetensor_{e}" for e in EXPRESSIONS] + ["facetensor_surprise_to_sadness"]
     assert ft.controls.controls_of(obj) == names
     groups = ft.controls.controls_by_group(obj)
-    assert groups == {"expression": names[:6], "transition": names[6:], "asm_mode": [], "landmark": []}
+    assert groups == {"expression": names[:6], "transition": names[6:], "asm_mode": [], "landmark": [], "arkit": []}
     deltas = {f"facetensor_{e}": m.pair("neutral", e) for e in EXPRESSIONS}
     deltas["facetensor_surprise_to_sadness"] = m.pair("surprise", "sadness")
     for prop, pair in deltas.items():
@@ -451,7 +451,7 @@ def test_controls_made_by_0_1_0_are_read_from_their_tooltips(ft, models):
         description=f"facetensor: neutral (0) to happiness (1), ±3 sd range [{lo:.3g}, {hi:.3g}]")
     assert ft.controls.controls_by_group(obj) == {
         "expression": ["facetensor_happiness"], "transition": ["facetensor_anger_to_fear"],
-        "asm_mode": ["facetensor_asm_mode_1"], "landmark": []}
+        "asm_mode": ["facetensor_asm_mode_1"], "landmark": [], "arkit": []}
     ft.controls.add_tensor_controls(obj, models.tensor, expressions=["happiness"])
     assert ft.controls.controls_of(obj) == ["facetensor_happiness", "facetensor_anger_to_fear",
                                             "facetensor_asm_mode_1"]  # updated in place, not duplicated
@@ -471,7 +471,7 @@ def test_a_file_made_by_0_1_0(ft, models):
     assert RECORD not in obj.keys()
     expected = {"expression": ["facetensor_happiness", "facetensor_anger", "facetensor_fear"],
                 "transition": ["facetensor_anger_to_fear"],
-                "asm_mode": ["facetensor_asm_mode_1", "facetensor_asm_mode_2"], "landmark": []}
+                "asm_mode": ["facetensor_asm_mode_1", "facetensor_asm_mode_2"], "landmark": [], "arkit": []}
     assert ft.controls.controls_by_group(obj) == expected
     assert obj["facetensor_anger"] == pytest.approx(0.5)
     panels = addon_module(ft, "blender.panels")
