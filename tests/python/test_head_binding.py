@@ -110,3 +110,19 @@ def test_arkit_names(model):
     for name in ("eyeBlink_L", "mouthSmile_L", "browDown_L"):
         motion = np.linalg.norm(model.expression_delta(name), axis=1)
         assert (N[:, 0] * motion).sum() / motion.sum() > 1.0
+
+
+def test_bind_head_on_the_template_topology_itself(model, template):
+    """The ICT face mesh itself (quads, another identity, metres, rotated and moved) through the whole
+    pipeline: every vertex follows, and an expression comes back as the model has it, in metres."""
+    rng = np.random.default_rng(7)
+    V = model.compose(0.5 * rng.standard_normal(model.n_identity), n_vertices=template.n_vertices)
+    c, s = np.cos(0.4), np.sin(0.4)
+    R = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    head = template.mesh.with_vertices(V @ R.T * 0.01 + [0.2, 0.0, 1.5], source="quad head")
+    assert (head.face_sizes() == 4).any()
+    b = hb.bind_head(head, template)
+    assert b.report["still"] == 0 and b.report["registration"]["units"]["name"] == "m"
+    D = model.expression_delta("jawOpen")[: template.n_vertices]
+    err_mm = np.linalg.norm(b.transfer(D) - D @ R.T * 0.01, axis=1) * 1000
+    assert err_mm.mean() < 0.2 and np.percentile(err_mm, 95) < 0.5
