@@ -85,7 +85,7 @@ def test_the_layer_needs_no_blender():
 
 
 def test_families_and_the_0_1_0_tooltips():
-    assert controls.FAMILIES == ("expression", "transition", "asm_mode", "landmark")
+    assert controls.FAMILIES == ("expression", "transition", "asm_mode", "landmark", "arkit")
     legacy = {"neutral (0) to happiness (1), ±3 sd range [-0.5, 1.5]": "expression",
               "expression, neutral (0) to happiness (1)": "expression",
               " transition, surprise (0) to sadness (1)": "transition",
@@ -93,8 +93,8 @@ def test_families_and_the_0_1_0_tooltips():
               "landmark transfer of a -> b": "landmark"}
     for text, family in legacy.items():
         assert families.family_from_legacy_text(text) == family
-    with pytest.raises(InputError, match="'arkit' is not one of"):
-        families.check_family("arkit")
+    with pytest.raises(InputError, match="'mocap' is not one of"):
+        families.check_family("mocap")
 
 
 @pytest.mark.parametrize("text, pairs", [
@@ -133,7 +133,7 @@ def test_control_from_displacement(base):
     (dict(range=(1.0, 1.0)), "empty range"),
     (dict(range=(0.0, 12.0)), "outside Blender's shape-key slider limits"),
     (dict(range="x"), "two numbers"),
-    (dict(family="arkit"), "'arkit' is not one of"),
+    (dict(family="mocap"), "'mocap' is not one of"),
     (dict(source="file.npz"), "ModelSource or TransferSource"),
 ])
 def test_control_from_displacement_refuses_bad_input(kwargs, message):
