@@ -211,3 +211,7 @@ def test_arkit_on_the_ict_head_itself(ft, mods, data):
     block.data.foreach_get("co", co)
     want = model.neutral.vertices + model.expression_delta("browInnerUp_L") + model.expression_delta("browInnerUp_R")
     np.testing.assert_allclose(co.reshape(-1, 3), want, atol=1e-4)
+    # removing one takes its own key (named as Apple spells it) and driver with it
+    ft.controls.remove_control(obj, "eyeBlinkLeft")
+    assert "eyeBlinkLeft" not in obj.data.shape_keys.key_blocks and "facetensor_eyeBlinkLeft" not in obj.keys()
+    assert all(fc.driver.is_valid for fc in obj.data.shape_keys.animation_data.drivers)

@@ -413,9 +413,11 @@ def _remove_all_shape_keys(obj) -> None:
 
 def remove_expression_control(obj, name: str) -> None:
     """Remove a control facetensor made (property, driver, shape key, record entry); others are left alone."""
-    prop, key_name = property_name(name), shape_key_name(name)
+    prop = property_name(name)
     if not is_facetensor_property(obj, prop):
         raise InputError(f"object {obj.name!r} has no facetensor control {name!r}")
+    records = control_records(obj)  # an ARKit key is named as Apple spells it, not ft_<name>
+    key_name = records[prop].shape_key if prop in records else shape_key_name(name)
     key = obj.data.shape_keys
     if key and _driven_by(key, key_name, obj, prop):
         block = key.key_blocks[key_name]
