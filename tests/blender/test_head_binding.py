@@ -215,3 +215,14 @@ def test_arkit_on_the_ict_head_itself(ft, mods, data):
     ft.controls.remove_control(obj, "eyeBlinkLeft")
     assert "eyeBlinkLeft" not in obj.data.shape_keys.key_blocks and "facetensor_eyeBlinkLeft" not in obj.keys()
     assert all(fc.driver.is_valid for fc in obj.data.shape_keys.animation_data.drivers)
+
+
+def test_a_full_head_model_on_the_face_area_says_what_to_do(ft, mods, data, tmp_path):
+    model = data[0]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    face = ft.objects.mesh_to_object(model.neutral.crop_prefix(N_FACE), "Face", bpy.context.scene.collection)
+    path = str(tmp_path / "full_head.npz")
+    two_class_model(ft.two_class, model.neutral.vertices, np.random.default_rng(4), n_per=4).save(path)
+    with pytest.raises(Exception, match="full heads and this is the face area: train the model on the face area"):
+        ft.controls.add_controls_from_file(face, path)
+    assert face.data.shape_keys is None
