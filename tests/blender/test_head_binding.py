@@ -119,8 +119,16 @@ def test_bind_then_every_family_then_reload(ft, mods, data, tmp_path):
     smile = src + model.expression_delta("mouthSmile_L")[:N_FACE]
     control = mods.landmarks.add_landmark_transfer_control(obj, src, smile, name="smile", landmarks="43")
     assert control.property_name == "facetensor_smile"
+    # sources as objects on the full head's topology (26,719 vertices) work too
+    sources = [ft.objects.mesh_to_object(model.neutral.with_vertices(v), n, bpy.context.scene.collection)
+               for v, n in [(model.neutral.vertices, "SrcNeutral"),
+                            (model.neutral.vertices + model.expression_delta("mouthSmile_L"), "SrcSmile")]]
+    again = mods.landmarks.add_landmark_transfer_control(obj, *sources, name="smile_objects", landmarks="43")
+    bpy.context.view_layer.objects.active = obj
+    np.testing.assert_allclose(world_motion(ft, obj, again.property_name), world_motion(ft, obj, "facetensor_smile"),
+                               atol=1e-6)
     groups = ft.controls.controls_by_group(obj)
-    assert len(groups["arkit"]) == 51 and groups["landmark"] == ["facetensor_smile"]
+    assert len(groups["arkit"]) == 51 and groups["landmark"] == ["facetensor_smile", "facetensor_smile_objects"]
     for fc in obj.data.shape_keys.animation_data.drivers:
         assert fc.driver.type == "AVERAGE"
 

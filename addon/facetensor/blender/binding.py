@@ -403,10 +403,16 @@ def add_bound_landmark_transfer(obj, source_neutral, source_expression, name: st
     indices = np.array(landmark_indices(landmarks), np.int64)
     transfer = LandmarkTransfer(base, indices)
 
-    class _Target:  # the template stands in as the target for the sources' landmark lookup
-        data = type("D", (), {"vertices": range(len(base))})()
-    sn = _source_landmarks(source_neutral, indices, _Target, landmarks)
-    se = _source_landmarks(source_expression, indices, _Target, landmarks)
+    def on_template(source):  # an ICT-topology object (face area or full head) as its rest positions
+        if getattr(source, "type", None) == "MESH" and len(source.data.vertices) in ICT_COUNTS:
+            return base_coordinates(source).astype(np.float64)
+        if getattr(source, "type", None) == "MESH":
+            raise InputError(f"source {source.name!r} has {len(source.data.vertices)} vertices, not the ICT "
+                             "topology: a landmark transfer onto a bound head takes sources on the template")
+        return source
+
+    sn = _source_landmarks(on_template(source_neutral), indices, None, landmarks)
+    se = _source_landmarks(on_template(source_expression), indices, None, landmarks)
     field = transfer.field(sn, se, align)
     source = TransferSource(_source_shape(source_neutral), _source_shape(source_expression), str(landmarks),
                             int(indices.size), align, "")
