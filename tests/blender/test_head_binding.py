@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import asm_model, evaluated, tensor_model, two_class_model
+from .helpers import addon_module, asm_model, draw_panel, evaluated, tensor_model, two_class_model
 
 N_FACE = 9409
 
@@ -88,8 +88,13 @@ def test_bind_then_every_family_then_reload(ft, mods, data, tmp_path):
     bpy.ops.wm.read_homefile(use_empty=True)
     obj = head_object(ft, mesh)
     uv_before = len(obj.data.uv_layers)
+    panels = addon_module(ft, "blender.binding_panels")
+    assert ("label", "Not bound yet") in [item[:2] for item in draw_panel(panels.FACETENSOR_PT_own_head, bpy.context)]
     assert bpy.ops.facetensor.bind_head(region="face") == {"FINISHED"}
     assert mods.binding.is_bound(obj)
+    shown = draw_panel(panels.FACETENSOR_PT_own_head, bpy.context)
+    assert ("label", "Bound: face template") in [item[:2] for item in shown]
+    assert ("operator", "facetensor.add_bound_controls") in [item[:2] for item in shown]
     assert obj["_facetensor_binding"]["n_vertices"] == mesh.n_vertices
     assert len(obj.data.uv_layers) == uv_before and obj.data.shape_keys is None  # nothing of the user's changed
 
