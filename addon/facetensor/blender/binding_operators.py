@@ -2,8 +2,6 @@
 through the binding (``blender/binding.py``). Each checks first and changes nothing on failure."""
 from __future__ import annotations
 
-from dataclasses import replace
-
 import bpy
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
@@ -46,7 +44,7 @@ class FACETENSOR_OT_bind_head(_OnMesh, bpy.types.Operator):
     def execute(self, context):
         obj = context.active_object
         wm = context.window_manager
-        options = RegistrationOptions() if self.units == "AUTO" else replace(RegistrationOptions(), units=self.units)
+        options = RegistrationOptions(threads=0, units=None if self.units == "AUTO" else self.units)
         path = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else None
         wm.progress_begin(0, 1)
         try:

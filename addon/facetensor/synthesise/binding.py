@@ -196,15 +196,17 @@ def bind_head(mesh: Mesh, template, landmarks: Optional[np.ndarray] = None, regi
     """Register ``template`` (a RegistrationTemplate with the ICT 68 landmarks) onto ``mesh`` (any
     topology and units, e.g. a Blender object's vertices in world space) and bind every vertex of
     ``mesh`` to the fitted surface. ``landmarks``: optional (68, 3) points on the mesh (its units),
-    NaN rows for missing ones. Raises InputError naming the mesh for an empty or non-finite mesh,
+    NaN rows for missing ones. ``registration_options``: RegistrationOptions (default: its defaults
+    with ``threads=0``). Raises InputError naming the mesh for an empty or non-finite mesh,
     or a registration that cannot start."""
-    from ..registration import register_scan
+    from ..registration import RegistrationOptions, register_scan
     where = mesh.source or "the mesh"
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
         raise InputError(f"{where}: the mesh is empty; a head to bind needs vertices and faces", path=where)
     if not np.isfinite(mesh.vertices).all():
         raise InputError(f"{where}: the mesh has NaN or infinite vertex coordinates", path=where)
-    reg = register_scan(mesh, template, landmarks, registration_options)
+    # One interactive registration: all the cores this process may use (results do not depend on it).
+    reg = register_scan(mesh, template, landmarks, registration_options or RegistrationOptions(threads=0))
     cm_per_unit = float(reg.report["units"]["cm_per_unit"])
     lm = template.landmarks.get("ibug68")
     regions = template_regions(template.mesh.vertices, lm) if lm is not None and len(lm) == 68 else None
