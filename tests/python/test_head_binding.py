@@ -126,3 +126,19 @@ def test_bind_head_on_the_template_topology_itself(model, template):
     D = model.expression_delta("jawOpen")[: template.n_vertices]
     err_mm = np.linalg.norm(b.transfer(D) - D @ R.T * 0.01, axis=1) * 1000
     assert err_mm.mean() < 0.2 and np.percentile(err_mm, 95) < 0.5
+
+
+def test_the_binding_is_the_same_for_any_thread_count(model, template):
+    mesh, _, _ = lab.simulated_head(model, template, target_vertices=6000, seed=6)
+    V, T = template.mesh.vertices, template.triangles()
+    surface = hb._native.register.Surface(V * 10.0, T)  # the template as "fitted", mm like the head
+    labels = hb.template_regions(V, template.landmarks["ibug68"])
+    out = []
+    for threads in (1, 2, 3):
+        o = hb.BindingOptions().native(0.1)
+        o.threads = threads
+        out.append(hb._native.synthesise.bind_to_surface(surface, mesh.vertices, mesh.triangles(), labels,
+                                                         hb.OPPOSITE, o))
+    for b in out[1:]:
+        assert np.array_equal(np.asarray(b.triangles), np.asarray(out[0].triangles))
+        assert np.array_equal(b.barycentric, out[0].barycentric) and np.array_equal(b.weight, out[0].weight)

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <thread>
+#include <utility>
 
 #include <Eigen/Geometry>
 
@@ -36,22 +38,23 @@ int32_t corner_region(const std::vector<int32_t>& vertex_region, const SurfaceIn
 // The vertex rings of a triangle mesh (compressed rows), for the region vote.
 void mesh_rings(const Eigen::Ref<const TriangleIndices>& T, Eigen::Index n, std::vector<int32_t>& offsets,
                 std::vector<int32_t>& neighbours) {
-  std::vector<std::vector<int32_t>> adj(static_cast<size_t>(n));
+  std::vector<std::pair<int32_t, int32_t>> edges;
+  edges.reserve(size_t(6 * T.rows()));
   for (Eigen::Index f = 0; f < T.rows(); ++f)
     for (int c = 0; c < 3; ++c) {
       const int32_t a = T(f, c), b = T(f, (c + 1) % 3);
-      adj[size_t(a)].push_back(b);
-      adj[size_t(b)].push_back(a);
+      edges.emplace_back(a, b);
+      edges.emplace_back(b, a);
     }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
   offsets.assign(size_t(n) + 1, 0);
-  neighbours.clear();
-  for (Eigen::Index v = 0; v < n; ++v) {
-    auto& a = adj[size_t(v)];
-    std::sort(a.begin(), a.end());
-    a.erase(std::unique(a.begin(), a.end()), a.end());
-    neighbours.insert(neighbours.end(), a.begin(), a.end());
-    offsets[size_t(v) + 1] = int32_t(neighbours.size());
+  neighbours.resize(edges.size());
+  for (size_t e = 0; e < edges.size(); ++e) {
+    ++offsets[size_t(edges[e].first) + 1];
+    neighbours[e] = edges[e].second;
   }
+  for (Eigen::Index v = 0; v < n; ++v) offsets[size_t(v) + 1] += offsets[size_t(v)];
 }
 
 double smoothstep_weight(double d, double near, double far) {
@@ -132,10 +135,26 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
   // Pass 1: each point's own best, and its region.
   std::vector<Candidate> first(static_cast<size_t>(q));
   std::vector<bool> compatible(static_cast<size_t>(q));
-  for (Eigen::Index r = 0; r < q; ++r) {
-    bool ok = false;
-    first[size_t(r)] = best_of(r, -1, ok);
-    compatible[size_t(r)] = ok;
+  {  // each point on its own: shared out in blocks, the same result for any thread count
+    std::vector<char> ok(static_cast<size_t>(q), 0);
+    auto run = [&](Eigen::Index begin, Eigen::Index end) {
+      for (Eigen::Index r = begin; r < end; ++r) {
+        bool good = false;
+        first[size_t(r)] = best_of(r, -1, good);
+        ok[size_t(r)] = good;
+      }
+    };
+    const Eigen::Index per_thread = 2048;
+    const int used = int(std::max<Eigen::Index>(1, std::min<Eigen::Index>(threads, q / per_thread)));
+    if (used == 1) {
+      run(0, q);
+    } else {
+      std::vector<std::thread> pool;
+      const Eigen::Index block = (q + used - 1) / used;
+      for (int t = 0; t < used; ++t) pool.emplace_back(run, t * block, std::min(q, (t + 1) * block));
+      for (auto& th : pool) th.join();
+    }
+    for (Eigen::Index r = 0; r < q; ++r) compatible[size_t(r)] = ok[size_t(r)] != 0;
   }
   SurfaceBinding out;
   out.region.assign(size_t(q), 0);
