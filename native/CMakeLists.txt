@@ -26,6 +26,7 @@ add_library(facetensor_core STATIC
   src/preprocess/clean_mesh.cpp
   src/synthesise/deformation_transfer.cpp
   src/synthesise/thin_plate_spline.cpp
+  src/synthesise/surface_binding.cpp
   src/synthesise/walk.cpp
   src/reconstruct/image.cpp
   src/reconstruct/camera.cpp

@@ -240,6 +240,13 @@ def add_controls_from_file(obj, path, *, name: str | None = None, expressions=Tr
     if not isinstance(model, (TwoClassModel, TensorModel, ShapeModel)):
         raise InputError(f"{path}: a {type(model).__name__} has no Blender controls", path)
     source = model_source(model, path)
+    from . import binding  # a head of another topology, bound to the template: through its binding
+    if binding.is_bound(obj) and len(obj.data.vertices) != model.vertex_count:
+        return model, binding.add_bound_model_controls(
+            obj, model, source, replace, name=name, expressions=expressions, transitions=transitions,
+            transition_style=transition_style, asm_modes=asm_modes)
+    _check_mesh(obj)
+    binding.explain_mismatch(obj, model)
     if isinstance(model, TwoClassModel):
         return model, [add_expression_control(obj, model, name, replace, source)]
     if isinstance(model, TensorModel):
@@ -430,9 +437,11 @@ def _remove_all_shape_keys(obj) -> None:
 
 def remove_expression_control(obj, name: str) -> None:
     """Remove a control facetensor made (property, driver, shape key, record entry); others are left alone."""
-    prop, key_name = property_name(name), shape_key_name(name)
+    prop = property_name(name)
     if not is_facetensor_property(obj, prop):
         raise InputError(f"object {obj.name!r} has no facetensor control {name!r}")
+    records = control_records(obj)  # an ARKit key is named as Apple spells it, not ft_<name>
+    key_name = records[prop].shape_key if prop in records else shape_key_name(name)
     key = obj.data.shape_keys
     if key and _driven_by(key, key_name, obj, prop):
         block = key.key_blocks[key_name]
