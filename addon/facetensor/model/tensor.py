@@ -38,7 +38,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 from itertools import combinations
-from typing import Dict, Iterable, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Dict, Iterable, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -48,6 +48,9 @@ from . import model_file
 from .asm import PCA, _pca
 from .inputs import faces_array, labels_array, sample_matrix
 from .two_class import TwoClassModel
+
+if TYPE_CHECKING:
+    from ..data.mirror import MirrorMap
 
 KIND = "tensor_expression"
 _ROWS = 128  # components rows per block when they are used in double precision (128 x 3n doubles)
@@ -348,44 +351,115 @@ def _choose_neutral_noise(model: "TensorModel", scores: np.ndarray) -> float:
     return float(best)
 
 
+@dataclass(frozen=True)
+class TensorFitOptions:
+    """How ``fit_tensor`` chooses the cells of the tensor and fits it.
+
+    ``classes`` (codes, the neutral first; None: all present) and ``use_levels``
+    (None: all non-zero present) choose the cells; ``neutral`` is the neutral's
+    code. Every subject needs every cell; with ``drop_incomplete`` subjects that
+    lack one are left out, otherwise it is an error naming them. ``ranks`` for the
+    subject, class and level modes (-1 full), ``energy`` likewise as a fraction;
+    ``points_energy`` truncates the PCA basis. ``pairs``: "all", or the (a, b)
+    class codes to find directions between. ``class_names`` maps codes to the
+    names the model uses (e.g. facs.EXPRESSIONS); ``units`` and ``source`` are
+    stored on the model. ``mirror``: a ``facetensor.data.mirror.MirrorMap`` of the faces'
+    template: every subject's mirror image joins the training set as another subject, so each
+    pairwise direction is left-right symmetric (a discriminant direction otherwise turns the
+    sample's small average lean to one side into a one-sided control; docs/evaluation.md,
+    "Symmetry of controls").
+    """
+    classes: Optional[Sequence[str]] = None
+    use_levels: Optional[Sequence[int]] = None
+    neutral: str = NEUTRAL
+    ranks: Sequence[int] = (-1, -1, -1)
+    energy: float = 1.0
+    points_energy: float = 0.99999
+    pairs: str | Iterable = "all"
+    drop_incomplete: bool = False
+    class_names: Optional[dict] = None
+    units: str = "cm"
+    source: str = ""
+    mirror: Optional["MirrorMap"] = None
+
+
+@dataclass(frozen=True)
+class _TensorCells:
+    """The data tensor's cells: per cell (subject, class, level, in that nesting) the face that fills it."""
+    subjects: list        # the complete subjects, mode 0
+    classes: list         # mode 1, the neutral first
+    levels: list          # mode 2
+    faces: list           # (S E L,) face index per cell; the neutral's one face at every level
+    cells: list           # [subject, class, level] index lists, one entry per cell
+
+
 def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, levels: Sequence,
-               classes: Optional[Sequence[str]] = None, use_levels: Optional[Sequence[int]] = None,
-               neutral: str = NEUTRAL, ranks: Sequence[int] = (-1, -1, -1), energy: float = 1.0,
-               points_energy: float = 0.99999, pairs: str | Iterable = "all",
-               drop_incomplete: bool = False, class_names: Optional[dict] = None,
-               units: str = "cm", source: str = "", pca: Optional[PCA] = None,
-               mirror=None) -> TensorModel:
+               options: Optional[TensorFitOptions] = None, *, pca: Optional[PCA] = None,
+               **overrides) -> TensorModel:
     """Fit the tensor model to faces in correspondence.
 
     faces (N, n, 3); per face its subject, expression code and level (0 for
-    neutral). ``classes`` (codes, the neutral first; default: all present) and
-    ``use_levels`` (default: all non-zero present) choose the cells. Every
-    subject needs every cell; with ``drop_incomplete`` subjects that lack one
-    are left out, otherwise it is an error naming them. ``ranks`` for the
-    subject, class and level modes (-1 full), ``energy`` likewise as a
-    fraction; ``points_energy`` truncates the PCA basis. ``class_names`` maps
-    codes to the names the model uses (e.g. facs.EXPRESSIONS). ``pca``:
+    neutral). ``options`` (default ``TensorFitOptions()``) may be adjusted by
+    keyword, e.g. ``fit_tensor(faces, s, e, l, classes=["NE", "HA"], drop_incomplete=True)``;
+    see ``TensorFitOptions`` for what they choose. ``pca``:
     ``asm.fit_pca(faces, component_energy=points_energy)`` of these same faces, to
     reuse (e.g. with ``fit_discriminant``); every face must then be a cell of the tensor.
-    ``mirror``: a ``facetensor.data.mirror.MirrorMap`` of the faces' template: every subject's
-    mirror image joins the training set as another subject, so each pairwise direction is
-    left-right symmetric (a discriminant direction otherwise turns the sample's small average
-    lean to one side into a one-sided control; docs/evaluation.md, "Symmetry of controls").
     """
+    o = _fit_options(options, overrides)
     faces = faces_array(faces)
     N = faces.shape[0]
     subjects, expressions = labels_array(subjects, N, "subjects"), labels_array(expressions, N, "expressions")
     levels = labels_array(levels, N, "levels").astype(np.int64)
-    if mirror is not None:
+    if o.mirror is not None:
         if pca is not None:
             raise ValueError("fit_tensor: a shared pca cannot be used with mirror (the mirror images join the faces)")
         from ..data.mirror import with_mirror_images
-        faces, subjects, expressions, levels = with_mirror_images(faces, subjects, mirror, expressions, levels)
-        N = faces.shape[0]
+        faces, subjects, expressions, levels = with_mirror_images(faces, subjects, o.mirror, expressions, levels)
+    classes, use_levels = _chosen_classes_and_levels(expressions, levels, o)
+    t = _tensor_cells(subjects, expressions, levels, classes, use_levels, o)
+    rows = sorted(set(t.faces))  # the faces in the tensor, each once (the neutral fills L cells)
+    mean, components, variances, row_scores = _points_basis(faces, rows, o.points_energy, pca)
+    k = components.shape[0]
+    row_of_face = {i: j for j, i in enumerate(rows)}
+    scores_full = row_scores[[row_of_face[i] for i in t.faces]]
+    scores = np.ascontiguousarray(scores_full[:, :k])
+    r = _native_tensor_fit(scores, t, o)
+    n = faces.shape[1]
+    names = o.class_names or {}
+    factors = r.hosvd.factors
+    model = TensorModel(
+        classes=tuple(names.get(c, c) for c in classes), levels=tuple(use_levels), subjects=tuple(t.subjects),
+        mean=mean.reshape(n, 3).astype(np.float32), components=components,
+        variances=variances[:k], subject_factor=factors[0], class_factor=factors[1],
+        level_factor=factors[2], core=r.hosvd.core,
+        feature_cell_means=r.feature_cell_means.reshape(len(classes), len(use_levels), k),
+        pairs=_pair_stats(r.pairs), relative_error=_whole_tensor_error(r.relative_error, scores, scores_full),
+        points_energy=float(variances[:k].sum() / max(variances.sum(), 1e-300)),
+        units=o.units, source=o.source)
+    if len(t.subjects) > 2:  # leave-one-subject-out needs two subjects besides the one left out
+        model = dataclasses.replace(model, neutral_noise=_choose_neutral_noise(model, scores))
+    return model
+
+
+def _fit_options(options: Optional[TensorFitOptions], overrides: dict) -> TensorFitOptions:
+    """``options`` (or the defaults) with the keyword arguments of ``fit_tensor`` applied."""
+    if options is not None and not isinstance(options, TensorFitOptions):
+        raise TypeError(f"fit_tensor: options must be a TensorFitOptions, not {type(options).__name__}")
+    known = {f.name for f in dataclasses.fields(TensorFitOptions)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TypeError(f"fit_tensor() got unexpected keyword argument(s) {', '.join(unknown)}; "
+                        f"TensorFitOptions has {', '.join(sorted(known))}")
+    return dataclasses.replace(options or TensorFitOptions(), **overrides)
+
+
+def _chosen_classes_and_levels(expressions: np.ndarray, levels: np.ndarray, o: TensorFitOptions):
+    """The classes (the neutral first) and the levels of the tensor, checked against the faces there are."""
+    neutral = o.neutral
     present = list(dict.fromkeys(expressions))
     if neutral not in present:
         raise ValueError(f"no {neutral!r} (neutral) faces: the tensor model needs each subject's neutral")
-    classes = [neutral] + [c for c in present if c != neutral] if classes is None else list(classes)
+    classes = [neutral] + [c for c in present if c != neutral] if o.classes is None else list(o.classes)
     if classes[0] != neutral:
         raise ValueError(f"the first class must be the neutral {neutral!r}, got {classes[0]!r}")
     unknown = [c for c in classes if c not in present]
@@ -393,15 +467,20 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
         raise ValueError(f"classes {unknown} have no faces")
     if len(classes) < 2:
         raise ValueError("the tensor model needs the neutral and at least one expression")
-    use_levels = sorted({int(l) for l in levels[expressions != neutral]}) if use_levels is None else \
-        [int(l) for l in use_levels]
+    use_levels = sorted({int(l) for l in levels[expressions != neutral]}) if o.use_levels is None else \
+        [int(l) for l in o.use_levels]
     if not use_levels or min(use_levels) < 1:
         raise ValueError(f"levels must be 1 or more (neutral is level 0), got {use_levels}")
+    return classes, use_levels
 
-    # cell -> face index, per subject
-    index = {}
+
+def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorFitOptions) -> _TensorCells:
+    """Which face fills each cell of the tensor: a cell with two faces is an error, and so is a
+    subject missing a cell, unless ``drop_incomplete`` leaves such subjects out."""
+    neutral = o.neutral
+    index = {}  # (subject, class, level; 0 for the neutral) -> face index
     duplicates = []
-    for i, (s, e, l) in enumerate(zip(subjects, expressions, levels)):
+    for i, (s, e, l) in enumerate(zip(subjects, expressions, levels, strict=True)):
         if e not in classes or (e != neutral and l not in use_levels):
             continue
         key = (s, e, 0 if e == neutral else int(l))
@@ -415,7 +494,7 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     all_subjects = list(dict.fromkeys(subjects))
     missing = {s: [f"{e}{l}" for e, l in needed if (s, e, l) not in index] for s in all_subjects}
     incomplete = {s: m for s, m in missing.items() if m}
-    if incomplete and not drop_incomplete:
+    if incomplete and not o.drop_incomplete:
         examples = "; ".join(f"{s} lacks {', '.join(m[:4])}{'…' if len(m) > 4 else ''}"
                              for s, m in list(incomplete.items())[:3])
         raise ValueError(f"{len(incomplete)} subject(s) lack cells of the tensor ({examples}); pass "
@@ -423,65 +502,66 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     keep = [s for s in all_subjects if s not in incomplete]
     if len(keep) < 2:
         raise ValueError(f"the tensor model needs at least 2 complete subjects, got {len(keep)}")
+    faces, cells = [], [[], [], []]
+    for si, s in enumerate(keep):
+        for ei, e in enumerate(classes):
+            for li, l in enumerate(use_levels):
+                faces.append(index[(s, e, 0 if e == neutral else l)])
+                cells[0].append(si), cells[1].append(ei), cells[2].append(li)
+    return _TensorCells(keep, classes, use_levels, faces, cells)
 
-    # Unique faces for the PCA, then tensor rows that repeat the neutral at every level.
-    L = len(use_levels)
-    rows_unique = sorted({index[(s, e, l)] for s in keep for e, l in needed})
-    pos = {i: k for k, i in enumerate(rows_unique)}
-    every_face = rows_unique == list(range(N))
-    X = faces if every_face else faces[rows_unique]  # no copy when every face is a cell
-    X = sample_matrix(X)
+
+def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: Optional[PCA]):
+    """The points mode: the PCA of the faces in the tensor (``rows``, sorted), or the given
+    ``pca`` of all the faces (which must then be those). Returns (mean, components (k, 3n)
+    float32, variances, scores (one row per entry of ``rows``))."""
+    N = faces.shape[0]
+    every_face = rows == list(range(N))
+    X = sample_matrix(faces if every_face else faces[rows])  # no copy when every face is a cell
     if pca is None:
         pca = _pca(X, -1, points_energy, float_components=True)
-        pca_mean, pca_components, pca_variances, pca_scores = pca.mean, pca.components, pca.variances, pca.scores
+        components = pca.components
     else:
         pca.require_fits(faces, "fit_tensor")
         if not every_face:
-            raise ValueError(f"fit_tensor: the tensor uses {len(rows_unique)} of the {N} faces, so a PCA of "
+            raise ValueError(f"fit_tensor: the tensor uses {len(rows)} of the {N} faces, so a PCA of "
                              "all of them cannot be shared; leave pca out")
         if pca.component_energy != points_energy:
             raise ValueError(f"fit_tensor: the given PCA formed components for energy {pca.component_energy}, "
                              f"the tensor's points_energy is {points_energy}")
-        pca_mean, pca_components = pca.mean, pca.components.astype(np.float32, copy=False)
-        pca_variances, pca_scores = pca.variances, pca.scores
-    k = pca_components.shape[0]
-    if k < 1:
+        components = pca.components.astype(np.float32, copy=False)
+    if components.shape[0] < 1:
         raise ValueError("the faces do not vary: no PCA mode to build the tensor on")
-    tensor_rows, cells = [], [[], [], []]
-    for si, s in enumerate(keep):
-        for ei, e in enumerate(classes):
-            for li, l in enumerate(use_levels):
-                tensor_rows.append(pos[index[(s, e, 0 if e == neutral else l)]])
-                cells[0].append(si), cells[1].append(ei), cells[2].append(li)
-    scores_full = pca_scores[tensor_rows]
-    scores = np.ascontiguousarray(scores_full[:, :k])
+    return pca.mean, components, pca.variances, pca.scores
+
+
+def _pair_indices(pairs, classes: list) -> list:
+    """The class index pairs to find directions between: every pair for "all", else the named ones."""
     if pairs == "all":
-        pair_list = list(combinations(range(len(classes)), 2))
-    else:
-        pair_list = [(classes.index(a), classes.index(b)) for a, b in pairs]
+        return list(combinations(range(len(classes)), 2))
+    return [(classes.index(a), classes.index(b)) for a, b in pairs]
+
+
+def _native_tensor_fit(scores: np.ndarray, t: _TensorCells, o: TensorFitOptions):
+    """HOSVD of the tensor of PCA scores and the pairwise directions (``_native.model``)."""
     options = _native.model.TensorExpressionOptions()
-    options.ranks = [int(x) for x in ranks]
-    options.energy = float(energy)
-    options.pairs = pair_list
-    r = _native.model.tensor_expression_model(scores, np.array(cells, np.int32), [len(keep), len(classes), L],
-                                              options)
-    # error over the whole tensor, the truncated PCA modes included
-    resid2 = (r.relative_error * np.linalg.norm(scores)) ** 2 + np.sum(scores_full[:, k:] ** 2)
-    rel = float(np.sqrt(resid2) / max(np.linalg.norm(scores_full), 1e-300))
-    names = class_names or {}
-    n = faces.shape[1]
-    pairs_out = {(int(p.a), int(p.b)): PairStats(p.w, (p.mean_a, p.mean_b), (p.sd_a, p.sd_b),
-                                                 (int(p.n_a), int(p.n_b)), int(p.n_modes), int(p.n_raised))
-                 for p in r.pairs}
-    factors = r.hosvd.factors
-    model = TensorModel(
-        classes=tuple(names.get(c, c) for c in classes), levels=tuple(use_levels), subjects=tuple(keep),
-        mean=pca_mean.reshape(n, 3).astype(np.float32), components=pca_components,
-        variances=pca_variances[:k], subject_factor=factors[0], class_factor=factors[1],
-        level_factor=factors[2], core=r.hosvd.core,
-        feature_cell_means=r.feature_cell_means.reshape(len(classes), L, k), pairs=pairs_out,
-        relative_error=rel, points_energy=float(pca_variances[:k].sum() / max(pca_variances.sum(), 1e-300)),
-        units=units, source=source)
-    if len(keep) > 2:
-        model = dataclasses.replace(model, neutral_noise=_choose_neutral_noise(model, scores))
-    return model
+    options.ranks = [int(x) for x in o.ranks]
+    options.energy = float(o.energy)
+    options.pairs = _pair_indices(o.pairs, t.classes)
+    shape = [len(t.subjects), len(t.classes), len(t.levels)]
+    return _native.model.tensor_expression_model(scores, np.array(t.cells, np.int32), shape, options)
+
+
+def _whole_tensor_error(relative_error: float, scores: np.ndarray, scores_full: np.ndarray) -> float:
+    """The fit's relative error over the whole tensor, the truncated PCA modes included:
+    ``scores`` are the modes the tensor was fitted on, ``scores_full`` every mode."""
+    k = scores.shape[1]
+    resid2 = (relative_error * np.linalg.norm(scores)) ** 2 + np.sum(scores_full[:, k:] ** 2)
+    return float(np.sqrt(resid2) / max(np.linalg.norm(scores_full), 1e-300))
+
+
+def _pair_stats(native_pairs) -> dict:
+    """The native fit's pairwise directions, keyed by their (a, b) class indices."""
+    return {(int(p.a), int(p.b)): PairStats(p.w, (p.mean_a, p.mean_b), (p.sd_a, p.sd_b),
+                                            (int(p.n_a), int(p.n_b)), int(p.n_modes), int(p.n_raised))
+            for p in native_pairs}
