@@ -409,10 +409,60 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
     ``landmarks68`` (default the ICT's Multi-PIE 68) locate the eye and nostril holes;
     ``nose_tip`` centres the crop.  Same template, parameters and seed: same scan.
     """
-    from facetensor.data.ict import LANDMARKS68
-
     if not isinstance(template, Mesh):
         raise ValueError(f"template must be a facetensor Mesh, not {type(template).__name__}")
+    params, seed = _checked_params(params, seed, overrides)
+    V, T, lms = _checked_template(template, params, landmarks68, nose_tip)
+    rngs = {k: np.random.default_rng([seed, s]) for k, s in _STREAMS.items()}
+
+    # 1. tessellation; 2. holes and crop, decided on the template
+    tess = _retessellate(V, T, params, rngs["tessellation"])
+    removed: Dict[str, np.ndarray] = {}
+    drop = np.zeros(tess.vertices.shape[0], bool)
+    for name, mask in (_landmark_holes(V, lms, params) + _patch_holes(V, params, rngs["patches"])):
+        removed[name] = np.flatnonzero(mask)
+        drop |= mask[T[tess.source_triangle]].any(axis=1)  # source triangle touches the region
+    if params.crop_radius is not None:
+        removed["crop"], cropped = _crop(V, tess.vertices, V[nose_tip], params.crop_radius)
+        drop |= cropped
+    kept, kept_triangles, new_index, kept_faces = _keep_vertices(tess.triangles, ~drop)
+
+    # 3. truth per template vertex: closest point of the remaining surface near it
+    truth_t, truth_tri, truth_bary = _template_truth(V, tess, new_index, kept_faces, params.truth_tolerance)
+    holed = np.zeros(V.shape[0], bool)
+    for idx in removed.values():
+        holed[idx] = True
+    truth_t[holed], truth_tri[holed], truth_bary[holed] = np.nan, -1, np.nan
+    removed["uncovered"] = np.flatnonzero(~holed & (truth_tri < 0))
+
+    # 4. pose
+    R, t, s = _random_pose(params, rngs["pose"])
+    pose = _native.core.Similarity(R, t, s)
+    src_tri, src_bary = tess.source_triangle[kept], tess.source_barycentric[kept]
+    clean = pose.apply(tess.vertices[kept])
+    truth_scan = pose.apply(truth_t)  # NaN stays NaN
+    normals = _scan_normals(V, T, src_tri, src_bary, R)
+
+    # 5. spikes and noise
+    spikes, sign = _spikes(clean.shape[0], params, rngs["spikes"])
+    rest = np.ones(clean.shape[0], bool)
+    rest[spikes] = False
+    noisy = _with_noise(clean, normals, rest, params, rngs["noise"])
+    noisy[spikes] += (sign * params.spike_length)[:, None] * normals[spikes]
+
+    k = kept_triangles.shape[0]
+    mesh = Mesh(vertices=noisy, face_indices=kept_triangles.astype(np.int32).ravel(),
+                face_offsets=np.arange(0, 3 * k + 1, 3, dtype=np.int32), uvs=None,
+                source=f"simulated scan (seed {seed})")
+    return SimulatedScan(
+        mesh=mesh, clean_vertices=clean, source_triangle=src_tri.astype(np.int32),
+        source_barycentric=src_bary, template=template, template_truth=truth_scan,
+        truth_triangle=truth_tri, truth_barycentric=truth_bary, rotation=R, translation=t,
+        scale=s, params=params, seed=seed, removed_template=removed, spike_vertices=spikes)
+
+
+def _checked_params(params: Optional[ScanParams], seed, overrides: dict) -> Tuple[ScanParams, int]:
+    """``params`` (or the defaults) with the keyword overrides applied and validated, and the seed."""
     known = {f.name for f in fields(ScanParams)}
     unknown = sorted(set(overrides) - known)
     if unknown:
@@ -424,7 +474,14 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
     params.validate()
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
         raise ValueError(f"seed={seed!r} must be an integer >= 0")
-    seed = int(seed)
+    return params, int(seed)
+
+
+def _checked_template(template: Mesh, params: ScanParams, landmarks68, nose_tip: int):
+    """The template's vertices (m, 3) float64 and triangles, and the 68 landmarks, checked for
+    what ``params`` asks of them."""
+    from facetensor.data.ict import LANDMARKS68
+
     V = np.asarray(template.vertices, np.float64)
     m = V.shape[0]
     if V.ndim != 2 or V.shape[1] != 3 or m < 3 or not np.isfinite(V).all():
@@ -438,9 +495,25 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
         raise ValueError(f"landmarks68 must be 68 vertex indices < {m} for eye/nostril holes")
     if params.crop_radius is not None and not 0 <= nose_tip < m:
         raise ValueError(f"nose_tip={nose_tip} is not a vertex of the {m}-vertex template")
-    rngs = {k: np.random.default_rng([seed, s]) for k, s in _STREAMS.items()}
+    return V, T, lms
 
-    # 1. tessellation: subdivide, then cluster
+
+@dataclass(frozen=True)
+class _Tessellation:
+    """The scan's new tessellation, in the template's frame, and how it came from the dense surface."""
+    vertices: np.ndarray            # (n0, 3) scan vertices, each one of the dense points
+    triangles: np.ndarray           # (f, 3) scan triangles
+    source_triangle: np.ndarray     # (n0,) template triangle of each scan vertex
+    source_barycentric: np.ndarray  # (n0, 3) its barycentric coordinates there
+    dense_faces: np.ndarray         # the subdivided template's faces, into the dense points
+    dense_of_template: np.ndarray   # (m,) dense point of each template vertex, -1 if unused
+    scan_of_dense: np.ndarray       # scan vertex of each dense point's cluster, -1 if it lost its faces
+
+
+def _retessellate(V: np.ndarray, T: np.ndarray, params: ScanParams, rng) -> _Tessellation:
+    """Subdivide every template triangle, then cluster the dense points down to about
+    ``target_vertices`` (the grid's rotation and offset drawn from ``rng``)."""
+    m = V.shape[0]
     tri_area = 0.5 * np.linalg.norm(np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]]), axis=1)
     area = float(tri_area.sum())
     level = params.subdivision or int(np.clip(np.ceil(np.sqrt(4 * params.target_vertices / m)), 1, 8))
@@ -449,13 +522,14 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
         raise ValueError(f"target_vertices={params.target_vertices} is too many for subdivision "
                          f"{level} ({fine_tri.size} dense points); raise subdivision")
     P = np.einsum("kc,kcd->kd", fine_bary, V[T[fine_tri]])
-    rep, S, scan_of_fine = _decimate(P, fine_faces, params.target_vertices, rngs["tessellation"], area)
-    src_tri, src_bary = fine_tri[rep], fine_bary[rep]
-    X = P[rep]  # scan vertices, template frame, before pose
+    rep, S, scan_of_fine = _decimate(P, fine_faces, params.target_vertices, rng, area)
+    return _Tessellation(vertices=P[rep], triangles=S, source_triangle=fine_tri[rep],
+                         source_barycentric=fine_bary[rep], dense_faces=fine_faces,
+                         dense_of_template=fine_of_template, scan_of_dense=scan_of_fine)
 
-    # 2. holes and crop, decided on the template
-    removed: Dict[str, np.ndarray] = {}
-    drop = np.zeros(X.shape[0], bool)
+
+def _landmark_holes(V: np.ndarray, lms: np.ndarray, params: ScanParams):
+    """The eye and nostril holes, as asked: [(name, template vertex mask)], located by the 68 landmarks."""
     regions = []
     if params.eye_holes:
         centres, radii = [], []
@@ -466,37 +540,54 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
         regions.append(("eyes", _region(V, np.array(centres), np.array(radii))))
     if params.nostril_holes:
         regions.append(("nostrils", _region(V, V[lms[list(NOSTRIL_LANDMARKS)]], params.nostril_radius)))
-    if params.n_patches:
-        centres = V[rngs["patches"].choice(m, size=params.n_patches, replace=False)]
-        regions.append(("patches", _region(V, centres, params.patch_radius)))
-    for name, mask in regions:
-        removed[name] = np.flatnonzero(mask)
-        drop |= mask[T[src_tri]].any(axis=1)  # source triangle touches the region
-    if params.crop_radius is not None:
-        tip = V[nose_tip]
-        removed["crop"] = np.flatnonzero(((V - tip) ** 2).sum(1) > params.crop_radius ** 2)
-        drop |= ((X - tip) ** 2).sum(1) > params.crop_radius ** 2
-    kept, S2, new_index, kept_faces = _keep_vertices(S, ~drop)
+    return regions
 
-    # 3. truth per template vertex: closest point of the remaining surface near it
-    n0 = X.shape[0]
-    vt_off, vt_val = _csr(S.ravel(), np.repeat(np.arange(S.shape[0]), 3), n0)
-    edges = np.concatenate([S[:, [0, 1]], S[:, [1, 2]], S[:, [2, 0]]])
-    edges = np.concatenate([edges, edges[:, ::-1], np.stack([np.arange(n0)] * 2, 1)])
-    vv_off, vv_val = _csr(edges[:, 0], edges[:, 1], n0)
-    # a template vertex's home: the scan vertex of its dense point's cluster or, when that
-    # cluster lost all its faces (a sliver), of a neighbouring dense point's cluster
-    # (spread over the dense faces until every dense point has one)
-    home_fine = scan_of_fine.copy()
+
+def _patch_holes(V: np.ndarray, params: ScanParams, rng):
+    """``n_patches`` holes centred on template vertices drawn from ``rng``: [("patches", mask)] or []."""
+    if not params.n_patches:
+        return []
+    centres = V[rng.choice(V.shape[0], size=params.n_patches, replace=False)]
+    return [("patches", _region(V, centres, params.patch_radius))]
+
+
+def _crop(V: np.ndarray, X: np.ndarray, tip: np.ndarray, radius: float):
+    """Beyond ``radius`` from the nose tip: (the template vertices removed, the scan vertices (mask) dropped)."""
+    return (np.flatnonzero(((V - tip) ** 2).sum(1) > radius ** 2),
+            ((X - tip) ** 2).sum(1) > radius ** 2)
+
+
+def _template_homes(tess: _Tessellation) -> np.ndarray:
+    """Per template vertex, its home scan vertex (-1 if it has none): the scan vertex of its dense
+    point's cluster or, when that cluster lost all its faces (a sliver), of a neighbouring dense
+    point's cluster (spread over the dense faces until every dense point has one)."""
+    faces = tess.dense_faces
+    home_fine = tess.scan_of_dense.copy()
     for _ in range(64):
-        fc = home_fine[fine_faces]
+        fc = home_fine[faces]
         if (fc >= 0).all():
             break
         for k in range(3):
             for j in ((k + 1) % 3, (k + 2) % 3):
                 rows = (fc[:, k] < 0) & (fc[:, j] >= 0)
-                home_fine[fine_faces[rows, k]] = fc[rows, j]
-    home = np.where(fine_of_template >= 0, home_fine[np.maximum(fine_of_template, 0)], -1)
+                home_fine[faces[rows, k]] = fc[rows, j]
+    of_template = tess.dense_of_template
+    return np.where(of_template >= 0, home_fine[np.maximum(of_template, 0)], -1)
+
+
+def _template_truth(V: np.ndarray, tess: _Tessellation, new_index: np.ndarray, kept_faces: np.ndarray,
+                    tolerance: Optional[float]):
+    """Per template vertex, the closest point of the remaining (kept) scan surface among the
+    triangles around its home scan vertex: (points (m, 3) in the template frame, kept triangle
+    (m,), barycentric (m, 3)), NaN / -1 where its home vertex is gone or, with ``tolerance``,
+    the surface is farther."""
+    X, S = tess.vertices, tess.triangles
+    m, n0 = V.shape[0], X.shape[0]
+    vt_off, vt_val = _csr(S.ravel(), np.repeat(np.arange(S.shape[0]), 3), n0)
+    edges = np.concatenate([S[:, [0, 1]], S[:, [1, 2]], S[:, [2, 0]]])
+    edges = np.concatenate([edges, edges[:, ::-1], np.stack([np.arange(n0)] * 2, 1)])
+    vv_off, vv_val = _csr(edges[:, 0], edges[:, 1], n0)
+    home = _template_homes(tess)
     vs = np.flatnonzero(home >= 0)
     who, ring = _gather(vv_off, vv_val, home[vs])
     who2, tri = _gather(vt_off, vt_val, ring)
@@ -522,56 +613,51 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
     truth_bary = np.full((m, 3), np.nan)
     # covered: its own dense point's scan vertex survived (and, if asked, close enough)
     good = firsts[new_index[home[owner[firsts]]] >= 0]
-    if params.truth_tolerance is not None:
-        good = good[d2[good] <= params.truth_tolerance ** 2]
+    if tolerance is not None:
+        good = good[d2[good] <= tolerance ** 2]
     truth_t[owner[good]] = q[good]
     truth_tri[owner[good]] = face_new[tri[good]]
     truth_bary[owner[good]] = qb[good]
-    holed = np.zeros(m, bool)
-    for idx in removed.values():
-        holed[idx] = True
-    truth_t[holed], truth_tri[holed], truth_bary[holed] = np.nan, -1, np.nan
-    removed["uncovered"] = np.flatnonzero(~holed & (truth_tri < 0))
+    return truth_t, truth_tri, truth_bary
 
-    # 4. pose
-    pr = rngs["pose"]
-    Rm = _random_rotation(pr, params.max_rotation_deg)
-    t = pr.uniform(-params.max_translation, params.max_translation, 3)
-    s = float(pr.uniform(*params.scale_range))
-    pose = _native.core.Similarity(Rm, t, s)
-    X = X[kept]
-    src_tri, src_bary = src_tri[kept], src_bary[kept]
-    clean = pose.apply(X)
-    truth_scan = pose.apply(truth_t)  # NaN stays NaN
+
+def _random_pose(params: ScanParams, rng) -> Tuple[np.ndarray, np.ndarray, float]:
+    """(rotation about a random axis, translation per axis, scale), drawn from ``rng`` in that order."""
+    R = _random_rotation(rng, params.max_rotation_deg)
+    t = rng.uniform(-params.max_translation, params.max_translation, 3)
+    s = float(rng.uniform(*params.scale_range))
+    return R, t, s
+
+
+def _scan_normals(V: np.ndarray, T: np.ndarray, src_tri: np.ndarray, src_bary: np.ndarray,
+                  R: np.ndarray) -> np.ndarray:
+    """Unit normals of the scan vertices in the scan's frame: the template's vertex normals
+    interpolated at their source points, rotated by R."""
     Nt = _vertex_normals(V, T)
-    normals = _native.core.Similarity(Rm).apply(np.einsum("kc,kcd->kd", src_bary, Nt[T[src_tri]]))
+    normals = _native.core.Similarity(R).apply(np.einsum("kc,kcd->kd", src_bary, Nt[T[src_tri]]))
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    return normals
 
-    # 5. spikes and noise
+
+def _spikes(n_vertices: int, params: ScanParams, rng):
+    """``n_spikes`` distinct scan vertices (sorted) and a sign each, drawn from ``rng``."""
+    if params.n_spikes > n_vertices:
+        raise ValueError(f"n_spikes={params.n_spikes} exceeds the scan's {n_vertices} vertices")
+    spikes = np.sort(rng.choice(n_vertices, size=params.n_spikes, replace=False)).astype(np.int64)
+    sign = rng.choice([-1.0, 1.0], size=spikes.size)
+    return spikes, sign
+
+
+def _with_noise(clean: np.ndarray, normals: np.ndarray, rest: np.ndarray, params: ScanParams,
+                rng) -> np.ndarray:
+    """A copy of ``clean`` with Gaussian noise on the ``rest`` vertices: along the normal, then
+    isotropic, each drawn from ``rng`` only when its sd is not 0."""
     noisy = clean.copy()
-    nv = noisy.shape[0]
-    if params.n_spikes > nv:
-        raise ValueError(f"n_spikes={params.n_spikes} exceeds the scan's {nv} vertices")
-    spikes = np.sort(rngs["spikes"].choice(nv, size=params.n_spikes, replace=False)).astype(np.int64)
-    sign = rngs["spikes"].choice([-1.0, 1.0], size=spikes.size)
-    rest = np.ones(nv, bool)
-    rest[spikes] = False
-    rn = rngs["noise"]
     if params.noise_normal_sd > 0:
-        noisy[rest] += rn.normal(0.0, params.noise_normal_sd, (int(rest.sum()), 1)) * normals[rest]
+        noisy[rest] += rng.normal(0.0, params.noise_normal_sd, (int(rest.sum()), 1)) * normals[rest]
     if params.noise_iso_sd > 0:
-        noisy[rest] += rn.normal(0.0, params.noise_iso_sd, (int(rest.sum()), 3))
-    noisy[spikes] += (sign * params.spike_length)[:, None] * normals[spikes]
-
-    k = S2.shape[0]
-    mesh = Mesh(vertices=noisy, face_indices=S2.astype(np.int32).ravel(),
-                face_offsets=np.arange(0, 3 * k + 1, 3, dtype=np.int32), uvs=None,
-                source=f"simulated scan (seed {seed})")
-    return SimulatedScan(
-        mesh=mesh, clean_vertices=clean, source_triangle=src_tri.astype(np.int32),
-        source_barycentric=src_bary, template=template, template_truth=truth_scan,
-        truth_triangle=truth_tri, truth_barycentric=truth_bary, rotation=Rm, translation=t,
-        scale=s, params=params, seed=seed, removed_template=removed, spike_vertices=spikes)
+        noisy[rest] += rng.normal(0.0, params.noise_iso_sd, (int(rest.sum()), 3))
+    return noisy
 
 
 # --- measurement ------------------------------------------------------------------------
