@@ -160,8 +160,8 @@ def _what_to_do(n_mesh: int, n_model: int) -> str:
         crop = next((k for k, v in REGIONS.items() if v == n_mesh), None)
         how = f"--crop {crop}" if crop else "no --crop"
         return (f"This mesh is {regions[n_mesh]} and the model is for {regions[n_model]}: train the "
-                f"model on this region (python -m facetensor_lab simulate ... {how}, then train-*), "
-                "or use a mesh of the model's region")
+                f"model on this region (faces made with {how}, then train-*; docs/simulated-dataset.md), "
+                "bind this head to the template (Own Head > Bind Head), or use a mesh of the model's region")
     return ("A model is made for one topology: bind this head to the template, or train on faces "
             "of this topology")
 
