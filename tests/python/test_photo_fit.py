@@ -178,11 +178,23 @@ def test_reconstruct_command_writes_the_face_and_the_report(ict_path, tmp_path, 
     photos = shared_data() / "photos"
     out = tmp_path / "out"
     assert main(["reconstruct", "--image", str(photos / "takeo.ppm"), "--landmarks", str(photos / "takeo.pts"),
-                 "--out", str(out), "--ict", ict_path]) == 0
+                 "--out", str(out), "--ict", ict_path, "--texture-size", "256"]) == 0
     report = json.loads((out / "takeo.json").read_text())
     assert report["reprojection"]["all"]["rms_px"] < 3.0 and report["image_size"] == [150, 225]
     assert (out / "takeo.obj").stat().st_size > 1_000_000
     assert "reprojection" in capsys.readouterr().out
+    # the texture step ran on the fit: albedo and alpha PNGs at the size asked, an OBJ whose
+    # material maps the albedo, and the report's texture and lighting fields
+    albedo = R_.read_image(str(out / "takeo.png"))
+    alpha = R_.read_image(str(out / "takeo_alpha.png"))
+    assert albedo.shape[:2] == (256, 256) and alpha.shape[:2] == (256, 256)
+    assert albedo.std() > 5  # the photo, not one flat colour
+    obj_head = (out / "takeo.obj").read_text()[:200]
+    assert "mtllib takeo.mtl" in obj_head and "map_Kd takeo.png" in (out / "takeo.mtl").read_text()
+    tex = report["texture"]
+    assert tex["size"] == 256 and 0 < tex["observed"] < tex["texels"]
+    assert tex["files"]["texture"] == str(out / "takeo.png")
+    assert 0 < report["lighting"]["r2"] <= 1 and len(report["lighting"]["coefficients"]) == 9
     assert main(["reconstruct", "--image", str(photos / "takeo.ppm"), "--landmarks", str(photos / "lenna.ljson"),
                  "--out", str(tmp_path / "bad"), "--ict", ict_path]) == 1
     assert "lenna.ljson" in capsys.readouterr().err and not (tmp_path / "bad").exists()

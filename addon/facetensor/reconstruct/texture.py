@@ -126,6 +126,12 @@ def as_camera(camera: Any) -> "_rc.Camera":
     """A ``_native.reconstruct.Camera`` from the photo fit's camera (see the module docstring)."""
     if isinstance(camera, _rc.Camera):
         return camera
+    # the fit's own cameras (camera.h): the same axes and projections, so a field-by-field copy
+    if isinstance(camera, _rc.ScaledOrthographicCamera):
+        return _rc.Camera(np.asarray(camera.R, float), np.asarray(camera.t, float), scale=float(camera.s))
+    if isinstance(camera, _rc.PerspectiveCamera):
+        return _rc.Camera(np.asarray(camera.R, float), np.asarray(camera.t, float), perspective=True,
+                          focal=float(camera.focal), principal=np.asarray(camera.principal_point, float))
 
     def get(*names):
         for n in names:
@@ -159,6 +165,7 @@ class FaceTexture:
     baked: Any  # _native.reconstruct.BakedTexture
     fill_albedo: np.ndarray
     seconds: dict = field(default_factory=dict)
+    image_size: tuple = ()  # (width, height) of the photo baked
 
     def report(self) -> dict:
         b = self.baked
@@ -214,7 +221,7 @@ def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: Any, image
         albedo = baked.compose(unlit.reshape(n, n, 3), fill_albedo.astype(np.float64), opts.mirror_fill,
                                opts.dilate)
         seconds["lighting"] = time.perf_counter() - start
-    return FaceTexture(albedo, colour, alpha, fit, baked, fill_albedo, seconds)
+    return FaceTexture(albedo, colour, alpha, fit, baked, fill_albedo, seconds, (image.shape[1], image.shape[0]))
 
 
 def relit(texture: FaceTexture, coefficients: Optional[np.ndarray] = None) -> np.ndarray:

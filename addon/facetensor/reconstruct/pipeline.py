@@ -1,0 +1,61 @@
+"""The whole 2D -> 3D reconstruction of one photo, as the command line and Blender's *Face from
+Photo* both run it: read the photo (``_native.reconstruct.read_image``; the EXIF focal length from
+its header), check and fit the landmarks (fit.py), then bake the photo into ICT's UV layout and
+divide its lighting out (texture.py), with the fit's camera handed to the bake as it is
+(``texture.as_camera``, the one conversion)."""
+from __future__ import annotations
+
+import os
+from typing import Optional, Tuple
+
+import numpy as np
+
+from .. import _native
+from ..errors import InputError
+from . import texture as _texture
+from .fit import PhotoFit, PhotoFitOptions, PhotoModel, fit_photo
+from .photo_header import read_photo_header
+
+
+def read_landmarks_or_detect(image_path: str, landmarks_path: Optional[str]) -> Tuple[np.ndarray, str]:
+    """(68 x 2 landmarks, their source): from the file, or found by mediapipe when it is None."""
+    if landmarks_path:
+        from ..io.landmarks import read_image_landmarks
+        return read_image_landmarks(landmarks_path), os.fspath(landmarks_path)
+    from .detect import detect_landmarks
+    try:
+        return detect_landmarks(image_path), f"{image_path} (mediapipe)"
+    except ImportError as e:
+        raise InputError(str(e)) from None
+
+
+def texture_layout_of(model: PhotoModel) -> _texture.TextureLayout:
+    """ICT's texture layout for ``model``'s mesh, made once per model."""
+    layout = getattr(model, "_texture_layout", None)
+    if layout is None:
+        layout = _texture.ict_layout(model.ict.neutral, model.ict.landmarks68)
+        model._texture_layout = layout
+    return layout
+
+
+def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[str | os.PathLike] = None,
+                      options: Optional[PhotoFitOptions] = None, *, model: Optional[PhotoModel] = None,
+                      ict_path: Optional[str] = None, texture_size: int = _texture.DEFAULT_SIZE,
+                      lighting: bool = True) -> Tuple[PhotoFit, _texture.FaceTexture]:
+    """Fit the photo at ``image_path`` from its landmark file (None: detect them) and bake its
+    texture: (fit, texture). Errors name the file; nothing is written."""
+    image_path = os.fspath(image_path)
+    photo = _native.reconstruct.read_image(image_path)  # an unreadable photo fails here, named
+    height, width = photo.shape[:2]
+    options = options or PhotoFitOptions()
+    focal_35mm = None
+    if options.perspective and options.focal is None:
+        focal_35mm = read_photo_header(image_path).focal_35mm  # EXIF: the pixels' reader has no metadata
+    landmarks, source = read_landmarks_or_detect(image_path, os.fspath(landmarks_path) if landmarks_path else None)
+    if model is None:
+        from ..data.ict import load_ict
+        model = PhotoModel(load_ict(ict_path))
+    fit = fit_photo((width, height), landmarks, model, options, source=source, focal_35mm=focal_35mm)
+    texture = _texture.texture_face(fit.vertices, texture_layout_of(model), fit.camera, photo,
+                                    size=texture_size, lighting=lighting)
+    return fit, texture
