@@ -1,12 +1,15 @@
-"""Face from Photo in Blender: a synthetic fit (ICT's neutral face, a known camera) becomes a
+"""Face from Photo in Blender: a synthetic fit (ICT's neutral face, a known camera), and the real fit of a
+real photo (takeo), become a
 textured mesh, a matched camera with the photo behind it, and controls; a bad photo leaves the
 scene as it was."""
 import importlib
+import os
 
 import bpy
 import numpy as np
 import pytest
 
+from ..data_paths import shared_data
 from .helpers import snapshot
 
 W, H = 320, 360
@@ -18,6 +21,7 @@ def mods(ft):
         photo = importlib.import_module(f"{ft.name}.blender.photo")
         ict = importlib.import_module(f"{ft.name}.data.ict")
         native = importlib.import_module(f"{ft.name}._native")
+        io_landmarks = importlib.import_module(f"{ft.name}.io.landmarks")
     return M
 
 
@@ -83,3 +87,65 @@ def test_a_failing_later_step_removes_what_was_made(mods, fit, empty_scene):
                                          model_path=str(folder / "no_such_model.npz"))
     assert snapshot() == before
     assert (len(bpy.data.images), len(bpy.data.materials), len(bpy.data.cameras)) == counts
+
+
+PHOTOS = str(shared_data() / "photos")
+
+
+@pytest.fixture(scope="module")
+def smile_frown_model(ft, ict_path, tmp_path_factory):
+    """frowning -> smiling on the full ICT head (the paper's figure 10 control)."""
+    shapes = np.load(os.path.join(ict_path, "shapes.npz"), allow_pickle=False)
+    names = list(shapes["expression_names"])
+    ident = shapes["identity"][:8].astype(np.float64)
+    neutral = ft.mesh.read_mesh(os.path.join(ict_path, "FaceXModel", "generic_neutral_mesh.obj")).vertices
+    delta = lambda keys: sum(shapes["expression"][names.index(k)] - neutral for k in keys)  # noqa: E731
+    smile, frown = delta(("mouthSmile_L", "mouthSmile_R")), delta(("mouthFrown_L", "mouthFrown_R"))
+    faces = np.concatenate([ident + frown, ident + smile]).astype(np.float32)
+    model = ft.two_class.fit_two_class(faces, ["frowning"] * 8 + ["smiling"] * 8, ("frowning", "smiling"),
+                                       source="ICT test faces")
+    path = str(tmp_path_factory.mktemp("models") / "smile.npz")
+    model.save(path)
+    return path
+
+
+def test_operator_reconstructs_a_real_photo(mods, ict_path, smile_frown_model, empty_scene, monkeypatch):
+    """takeo.ppm + its landmarks: the real fit (reconstruct_photo), a textured mesh, a camera
+    that puts the fitted landmarks on the photo's, the photo behind it, and controls, in one step."""
+    from bpy_extras.object_utils import world_to_camera_view
+    photo, landmarks = os.path.join(PHOTOS, "takeo.ppm"), os.path.join(PHOTOS, "takeo.pts")
+    monkeypatch.setenv("FACETENSOR_ICT", ict_path)
+    assert bpy.ops.facetensor.face_from_photo(filepath=photo, landmarks_path=landmarks,
+                                              model_path=smile_frown_model, texture_size=128) == {"FINISHED"}
+    face = bpy.context.view_layer.objects.active
+    assert len(face.data.vertices) == 26719
+    tex = [n for n in face.data.materials[0].node_tree.nodes if n.type == "TEX_IMAGE"]
+    assert tex and tex[0].image.size[:] == (128, 128)
+    scene = bpy.context.scene
+    cam = scene.camera
+    assert cam.data.type == "ORTHO" and cam.data.background_images[0].image.filepath == photo
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (150, 225)
+    # the fitted face seen through the Blender camera lands on the photo's landmarks
+    ict_landmarks = mods.ict.load_ict(ict_path).landmarks68
+    pts = mods.io_landmarks.read_image_landmarks(landmarks)
+    errors = []
+    for i in (30, 36, 45, 48, 54, 8):  # nose tip, eye corners, mouth corners, chin
+        v = world_to_camera_view(scene, cam, face.matrix_world @ face.data.vertices[int(ict_landmarks[i])].co)
+        errors.append(np.hypot(v.x * 150 - pts[i, 0], (1 - v.y) * 225 - pts[i, 1]))
+    assert max(errors) < 8.0 and np.mean(errors) < 4.0, errors
+    assert face["facetensor_photo_reprojection_px"] < 3.0
+    # controls from the model file, on the reconstructed face
+    assert [k.name for k in face.data.shape_keys.key_blocks] == ["Basis", "ft_frowning_to_smiling"]
+    assert "facetensor_frowning_to_smiling" in face.keys() and "_facetensor_controls" in face.keys()
+
+
+def test_operator_with_a_bad_photo_and_real_landmarks_changes_nothing(mods, fit, empty_scene):
+    _, _, _, folder, _ = fit
+    bad = folder / "broken.png"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\n truncated")
+    before = snapshot()
+    counts = (len(bpy.data.images), len(bpy.data.materials), len(bpy.data.cameras), len(bpy.data.meshes))
+    with pytest.raises(RuntimeError, match="broken.png"):
+        bpy.ops.facetensor.face_from_photo(filepath=str(bad), landmarks_path=os.path.join(PHOTOS, "takeo.pts"))
+    assert snapshot() == before
+    assert (len(bpy.data.images), len(bpy.data.materials), len(bpy.data.cameras), len(bpy.data.meshes)) == counts

@@ -1,10 +1,9 @@
 """Face from Photo in Blender: the textured face, a camera that sees it as the photo did (with
 the photo as its background), and controls from a model file, in one step.
 
-The camera and shape fit is ``facetensor.reconstruct.fit_photo(image_path, landmarks_path,
-...)`` (returning an object with ``vertices``, n x 3 on ICT's topology, and ``camera``); where
-this build has no such function, ``build_face_from_photo`` takes ``vertices`` and ``camera``
-directly and ``fit_photo_or_explain`` says what is missing.
+``face_from_photo`` runs ``facetensor.reconstruct.reconstruct_photo`` (the fit and the bake, the
+same function as ``python -m facetensor reconstruct``) and then ``build_face_from_photo``, which
+also takes any ``vertices`` (n x 3 on ICT's topology) and ``camera`` directly.
 """
 from __future__ import annotations
 
@@ -24,20 +23,24 @@ from .objects import mesh_to_object
 CAMERA_DISTANCE = 100.0  # model units (cm) in front of the nearest point, for the orthographic camera
 
 
-def fit_photo_or_explain(image_path: str, landmarks_path: Optional[str], **kwargs):
-    """``facetensor.reconstruct.fit_photo``'s result, or InputError saying it is not there."""
-    from .. import reconstruct
-    fit_photo = getattr(reconstruct, "fit_photo", None)
-    if fit_photo is None:
-        try:
-            from ..reconstruct import fit as _fit  # noqa: F401  (photofit's module, when present)
-            fit_photo = getattr(reconstruct, "fit_photo", None) or getattr(_fit, "fit_photo", None)
-        except ImportError:
-            fit_photo = None
-    if fit_photo is None:
-        raise InputError("this build has no photo fit (facetensor.reconstruct.fit_photo): give the face's "
-                         "vertices and camera instead")
-    return fit_photo(image_path, landmarks_path, **kwargs)
+def face_from_photo(context, image_path: str, landmarks_path: Optional[str] = None, options=None, *,
+                    model_path: Optional[str] = None, name: Optional[str] = None, size: int = 1024,
+                    scale: float = 0.01, ict_path: Optional[str] = None, set_render_size: bool = True):
+    """Face from Photo: ``reconstruct.reconstruct_photo`` (the fit and the bake, as the command
+    line runs them; landmarks None: detect them), then the scene's objects. Returns (face,
+    camera object, fit, texture report); the scene is untouched on failure."""
+    from ..reconstruct.pipeline import photo_model, reconstruct_photo, texture_layout_of
+    image_path = bpy.path.abspath(image_path)
+    fit, texture = reconstruct_photo(image_path, bpy.path.abspath(landmarks_path) if landmarks_path else None,
+                                     options, ict_path=ict_path, texture_size=size)
+    model = photo_model(ict_path)  # the one reconstruct_photo used
+    face, cam, report = build_face_from_photo(context, image_path, vertices=fit.vertices, camera=fit.camera,
+                                              texture=texture, mesh=model.ict.neutral,
+                                              layout=texture_layout_of(model), model_path=model_path, name=name,
+                                              size=size, scale=scale, ict_path=ict_path,
+                                              set_render_size=set_render_size)
+    face["facetensor_photo_reprojection_px"] = float(fit.reprojection["all"]["rms_px"])
+    return face, cam, fit, report
 
 
 def _image_datablock(name: str, pixels: np.ndarray) -> "bpy.types.Image":
@@ -101,18 +104,23 @@ def _camera_object(name: str, camera, vertices: np.ndarray, width: int, height: 
 
 def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, camera: Any,
                           model_path: Optional[str] = None, name: Optional[str] = None, size: int = 1024,
-                          scale: float = 0.01, ict_path: Optional[str] = None, set_render_size: bool = True):
+                          scale: float = 0.01, ict_path: Optional[str] = None, set_render_size: bool = True,
+                          texture: Optional[_texture.FaceTexture] = None, mesh=None, layout=None):
     """The textured face object, its camera (the photo as its background) and, with
-    ``model_path``, its controls; returns (face, camera object, texture report). Everything is
+    ``model_path``, its controls; returns (face, camera object, texture report). ``texture``
+    (with its ``mesh`` and ``layout``): the bake already made, else it is baked here. Everything is
     checked and computed before the scene is touched, and removed again if a later step fails."""
     image_path = bpy.path.abspath(image_path)
-    photo = _native.reconstruct.read_image(image_path)  # errors name the file
     camera = _texture.as_camera(camera)
     vertices = np.asarray(vertices, np.float64)
-    mesh, layout = _texture.ict_mesh_and_layout(len(vertices), ict_path)
-    result = _texture.texture_face(vertices, layout, camera, photo, size=size)
+    if mesh is None or layout is None:
+        mesh, layout = _texture.ict_mesh_and_layout(len(vertices), ict_path)
+    if texture is None:
+        photo = _native.reconstruct.read_image(image_path)  # errors name the file
+        texture = _texture.texture_face(vertices, layout, camera, photo, size=size)
+    result = texture
     name = name or os.path.splitext(os.path.basename(image_path))[0]
-    height, width = photo.shape[:2]
+    width, height = result.image_size
 
     made = []  # (collection of bpy.data, datablock) to remove on failure
     scene = context.scene

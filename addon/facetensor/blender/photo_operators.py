@@ -33,12 +33,9 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
         image = bpy.path.abspath(self.filepath)
         landmarks = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else None
         try:
-            from .. import _native
-            _native.reconstruct.read_image(image)  # a bad photo fails before the fit
-            fit = photo.fit_photo_or_explain(image, landmarks)
-            face, cam, report = photo.build_face_from_photo(
-                context, image, vertices=fit.vertices, camera=fit.camera, model_path=self.model_path or None,
-                size=self.texture_size, set_render_size=self.set_render_size)
+            face, cam, fit, report = photo.face_from_photo(
+                context, image, landmarks, model_path=self.model_path or None, size=self.texture_size,
+                set_render_size=self.set_render_size)
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -47,7 +44,7 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
         face.select_set(True)
         context.view_layer.objects.active = face
         light = report.get("lighting") or {}
-        self.report({"INFO"}, f"{face.name}: texture {report['size']} px, {report['observed']} of "
+        self.report({"INFO"}, f"{face.name}: reprojection {fit.reprojection['all']['rms_px']:.2f} px, texture {report['size']} px, {report['observed']} of "
                               f"{report['texels']} texels seen; lighting R^2 {light.get('r2', float('nan')):.3f}")
         return {"FINISHED"}
 

@@ -29,6 +29,18 @@ def read_landmarks_or_detect(image_path: str, landmarks_path: Optional[str]) -> 
         raise InputError(str(e)) from None
 
 
+_MODELS: dict = {}  # ICT folder -> PhotoModel, for callers that fit many photos (Blender, the evaluation)
+
+
+def photo_model(ict_path: Optional[str] = None) -> PhotoModel:
+    """The ICT model prepared for photo fits, loaded once per folder (None: $FACETENSOR_ICT)."""
+    key = os.fspath(ict_path) if ict_path else os.environ.get("FACETENSOR_ICT", "")
+    if key not in _MODELS:
+        from ..data.ict import load_ict
+        _MODELS[key] = PhotoModel(load_ict(ict_path))
+    return _MODELS[key]
+
+
 def texture_layout_of(model: PhotoModel) -> _texture.TextureLayout:
     """ICT's texture layout for ``model``'s mesh, made once per model."""
     layout = getattr(model, "_texture_layout", None)
@@ -43,7 +55,8 @@ def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[st
                       ict_path: Optional[str] = None, texture_size: int = _texture.DEFAULT_SIZE,
                       lighting: bool = True) -> Tuple[PhotoFit, _texture.FaceTexture]:
     """Fit the photo at ``image_path`` from its landmark file (None: detect them) and bake its
-    texture: (fit, texture). Errors name the file; nothing is written."""
+    texture: (fit, texture). ``model``: a PhotoModel, else ``photo_model(ict_path)``, loaded after
+    the photo and the landmarks are read. Errors name the file; nothing is written."""
     image_path = os.fspath(image_path)
     photo = _native.reconstruct.read_image(image_path)  # an unreadable photo fails here, named
     height, width = photo.shape[:2]
@@ -53,8 +66,7 @@ def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[st
         focal_35mm = read_photo_header(image_path).focal_35mm  # EXIF: the pixels' reader has no metadata
     landmarks, source = read_landmarks_or_detect(image_path, os.fspath(landmarks_path) if landmarks_path else None)
     if model is None:
-        from ..data.ict import load_ict
-        model = PhotoModel(load_ict(ict_path))
+        model = photo_model(ict_path)
     fit = fit_photo((width, height), landmarks, model, options, source=source, focal_35mm=focal_35mm)
     texture = _texture.texture_face(fit.vertices, texture_layout_of(model), fit.camera, photo,
                                     size=texture_size, lighting=lighting)
