@@ -105,11 +105,18 @@ eval-consistency: build
 	    --out $(OUT)/consistency
 
 # The photo fit (docs/photo.md): synthetic photos with known faces, the james scan seen frontally, the
-# real photos, and eos-py 1.5.0 side by side (when installed: requirements-bench.txt); under $(OUT)/photo.
+# real photos, and eos-py 1.5.0 side by side (when installed: requirements-bench.txt); then the texture
+# and lighting evaluation (eval-photo-texture) and, for the real photos, the overlays, textured views
+# and figure 10's frowning <-> smiling strip, rendered by Cycles (CPU) in Blender background; under $(OUT)/photo.
+PHOTO_STRIPS ?= einstein,breakingbad,takeo,lenna
 .PHONY: eval-photo
-eval-photo: build
+eval-photo: build eval-photo-texture
 	@test -d "$(FACETENSOR_ICT)" || { echo "ICT data not found at $(FACETENSOR_ICT): see README, Data"; exit 1; }
 	PYTHONPATH=addon:lab $(PYTHON) scripts/eval_photo.py --seed $(EVAL_SEED) --out $(OUT)/photo
+	FACETENSOR_ICT=$(FACETENSOR_ICT) $(BLENDER) -b --factory-startup --python-exit-code 1 \
+	    --python scripts/photo_figures.py -- --out $(OUT)/photo --strip $(PHOTO_STRIPS) > $(OUT)/photo/figures.log 2>&1 \
+	    || { tail -30 $(OUT)/photo/figures.log; exit 1; }
+	@grep -e '^einstein' -e '^breakingbad' -e '^takeo' -e '^lenna' $(OUT)/photo/figures.log
 
 # Texture and lighting from Cycles renders with known truth (docs/photo-texture.md): lighting
 # direction error in degrees and albedo error, as JSON and Markdown under $(OUT)/photo.
