@@ -338,8 +338,8 @@ def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndar
 def read_image_landmarks(path: str | os.PathLike) -> np.ndarray:
     """(68, 2) float64 iBUG-68 image landmarks in pixels (u right, v down), NaN rows where missing.
 
-    ``.pts`` (iBUG), ``.ljson`` (menpo, 2D points, put in iBUG order by its labels; ``null`` points are
-    missing), ``.json`` (a list of 68 ``[x, y]`` or ``null``, or an object with ``"points"`` holding
+    ``.pts`` (iBUG), ``.ljson`` (menpo, 2D points, stored (y, x) as menpo's images are, put in iBUG
+    order by its labels; ``null`` points are missing), ``.json`` (a list of 68 ``[x, y]`` or ``null``, or an object with ``"points"`` holding
     one), else CSV / text: 68 rows of ``x y`` (``nan nan`` for a missing point; a first line of column
     names is skipped). Raises MissingFileError, FileError or InputError naming the file."""
     _require_file(path, "landmark")
@@ -349,6 +349,8 @@ def read_image_landmarks(path: str | os.PathLike) -> np.ndarray:
     elif lower.endswith(".ljson"):
         lms = read_ljson(path)
         pts = lms.points[ibug68_order(lms.labels, len(lms.points))]
+        if pts.ndim == 2 and pts.shape[1] == 2:
+            pts = pts[:, ::-1].copy()  # menpo keeps image points as (row, column), i.e. (y, x)
     elif lower.endswith(".json"):
         data = _load_json(path)
         if isinstance(data, dict):
