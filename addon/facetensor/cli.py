@@ -6,7 +6,8 @@
     register         register the template to every scan of a data set (-> a registered set .npz,
                      which the train-* commands take as --data)
     info             describe a model file (any kind)
-    reconstruct      a face on the ICT topology from a photo and its 68 landmarks (-> OBJ + JSON report)
+    reconstruct      a textured face on the ICT topology from a photo and its 68 landmarks
+                     (-> OBJ + MTL + albedo PNG + alpha PNG + JSON report)
 
 From a checkout, the lab's command line (lab/, not shipped; see the README) offers these and the
 lab's commands (``simulate``, and a held-out report after ``train-two-class``).

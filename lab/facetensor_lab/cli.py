@@ -8,7 +8,8 @@
     register         register the template to every scan of a data set (-> a registered set .npz,
                      which the train-* commands take as --data)
     info             describe a model file (any kind)
-    reconstruct      a face on the ICT topology from a photo and its 68 landmarks (-> OBJ + JSON report)
+    reconstruct      a textured face on the ICT topology from a photo and its 68 landmarks
+                     (-> OBJ + MTL + albedo PNG + alpha PNG + JSON report)
 
 Every command but ``simulate`` is the add-on's (``python -m facetensor``).
 """
