@@ -1057,6 +1057,135 @@ class synthesise:
         @property
         def n_degenerate(self) -> int:
             ...
+    class SurfaceBindingOptions:
+        """
+        How bind_to_surface chooses each point's triangle.
+        """
+        def __init__(self) -> None:
+            ...
+        @property
+        def far_distance(self) -> float:
+            """
+            weight 0 from this distance
+            """
+        @far_distance.setter
+        def far_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def max_normal_angle_degrees(self) -> float:
+            """
+            a candidate triangle's normal within this of the point's own is preferred
+            """
+        @max_normal_angle_degrees.setter
+        def max_normal_angle_degrees(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def near_distance(self) -> float:
+            """
+            weight 1 up to this distance
+            """
+        @near_distance.setter
+        def near_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def neighbours(self) -> int:
+            """
+            surface vertices whose triangles are searched per point
+            """
+        @neighbours.setter
+        def neighbours(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def region_rings(self) -> int:
+            """
+            rings of the point's own mesh voting for its region
+            """
+        @region_rings.setter
+        def region_rings(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def still_piece_fraction(self) -> float:
+            """
+            a piece of the points' mesh with fewer of its points near the surface stays still (0: off)
+            """
+        @still_piece_fraction.setter
+        def still_piece_fraction(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def threads(self) -> int:
+            """
+            0: all this process may use
+            """
+        @threads.setter
+        def threads(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def trust_distance(self) -> float:
+            """
+            a point this close to its nearest triangle keeps that triangle's region
+            """
+        @trust_distance.setter
+        def trust_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+    class SurfaceBinding:
+        """
+        Each point's triangle, barycentric coordinates, offset and weight.
+        """
+        @property
+        def barycentric(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+            """
+            q x 3
+            """
+        @property
+        def distance(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+            """
+            q, to the bound surface point
+            """
+        @property
+        def n_region_constrained(self) -> int:
+            """
+            points whose nearest triangle was in the region opposite their own
+            """
+        @property
+        def n_still_pieces(self) -> int:
+            """
+            pieces of the points' mesh left still
+            """
+        @property
+        def normal_compatible(self) -> numpy.typing.NDArray[numpy.bool]:
+            """
+            q, the bound triangle passed the normal rule
+            """
+        @property
+        def offset(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+            """
+            q, signed distance along the bound triangle's normal
+            """
+        @property
+        def region(self) -> numpy.typing.NDArray[numpy.int32]:
+            """
+            q, each point's region label
+            """
+        @property
+        def triangles(self) -> numpy.typing.NDArray[numpy.int32]:
+            """
+            q, into the surface's triangles
+            """
+        @property
+        def weight(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+            """
+            q, in [0, 1]
+            """
+    @staticmethod
+    def bind_to_surface(surface: register.Surface, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], point_triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], vertex_region: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], opposite: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], options: SurfaceBindingOptions = ...) -> SurfaceBinding:
+        """
+        Bind every point (a mesh of any topology, with its triangles) to the surface: triangle, barycentric coordinates, offset and weight; points never bind to the region opposite their own.
+        """
+    @staticmethod
+    def transfer_through_binding(corners: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], barycentric: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], weight: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], displacements: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], linear: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        K x 3q float32: linear x weight x the barycentric mix of each point's corner displacements (K x 3n float32; corners at or beyond n count as still).
+        """
     @staticmethod
     def walk(base: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], direction: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], ts: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float32]:
         """
