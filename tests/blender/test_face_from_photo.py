@@ -1,7 +1,6 @@
-"""Face from Photo in Blender: a synthetic fit (ICT's neutral face, a known camera), and the real fit of a
-real photo (takeo), become a
-textured mesh, a matched camera with the photo behind it, and controls; a bad photo leaves the
-scene as it was."""
+"""Face from Photo in Blender: a synthetic fit (ICT's neutral face, a known camera) and the real fit
+of a real photo (takeo, through the operator) become a textured mesh, a matched camera with the photo
+behind it, and controls; a bad photo leaves the scene as it was."""
 import importlib
 import os
 
