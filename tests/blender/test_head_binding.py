@@ -113,7 +113,10 @@ def test_bind_then_every_family_then_reload(ft, mods, data, tmp_path):
     # every model family through the binding (the plain add-controls path routes bound heads)
     _, made = ft.controls.add_controls_from_file(obj, paths["two_class"])
     assert [c.property_name for c in made] == ["facetensor_happiness"]
-    _, made = ft.controls.add_controls_from_file(obj, paths["tensor"], transitions="anger:fear")
+    # the tensor model's happiness takes over the two-class one's only with replace (another model file)
+    with pytest.raises(ValueError, match="another model"):
+        ft.controls.add_controls_from_file(obj, paths["tensor"], transitions="anger:fear")
+    _, made = ft.controls.add_controls_from_file(obj, paths["tensor"], transitions="anger:fear", replace=True)
     assert "facetensor_surprise" in [c.property_name for c in made] and "facetensor_anger_to_fear" in [
         c.property_name for c in made]
     _, made = ft.controls.add_controls_from_file(obj, paths["asm"], asm_modes=2)
