@@ -11,8 +11,8 @@ from common import ict_folder, median_time, report
 
 from facetensor.data.ict import load_ict
 from facetensor.data.landmark_sets import landmark_indices
-from facetensor_lab.simulate import simulate
 from facetensor.synthesise.landmark_transfer import LandmarkTransfer
+from facetensor_lab.simulate import simulate
 
 faces = simulate(load_ict(ict_folder()), n_subjects=2, expressions=["HA"], levels=(4,)).vertices.astype(np.float64)
 src_ne, src_ha, target = faces[0], faces[1], faces[2]

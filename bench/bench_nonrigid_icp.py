@@ -39,10 +39,9 @@ from common import median_time, report  # noqa: E402
 
 from facetensor import _native  # noqa: E402
 from facetensor.data import ict as ictmod  # noqa: E402
-from facetensor_lab.scan_simulator import (  # noqa: E402
-    corruption_presets, correspondence_error_mm, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
 from facetensor.units import mm_summary  # noqa: E402
+from facetensor_lab.scan_simulator import correspondence_error_mm, corruption_presets, simulate_scan  # noqa: E402
 
 TARGET = 3.0  # s
 

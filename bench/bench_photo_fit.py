@@ -8,11 +8,11 @@ import sys
 import time
 
 import numpy as np
-
 from common import ROOT, ict_folder, median_time, report
 
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab"), os.path.join(ROOT, "scripts")]
 from eval_photo import PHOTOS, measure, photo_set, rms  # noqa: E402
+
 from facetensor.data.ict import FACE_AREA, load_ict  # noqa: E402
 from facetensor.io.landmarks import read_image_landmarks  # noqa: E402
 from facetensor.reconstruct import PhotoFitOptions, PhotoModel, fit_photo, read_photo_header  # noqa: E402

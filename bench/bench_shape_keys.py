@@ -16,7 +16,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
-from common import ict_folder, median_time, report  # noqa: E402
+from common import ict_folder, report  # noqa: E402
 
 from facetensor.blender.objects import mesh_to_object  # noqa: E402
 from facetensor.io.mesh import read_mesh  # noqa: E402

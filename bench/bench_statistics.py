@@ -227,8 +227,8 @@ def make_data(folder):
     from common import ict_folder
 
     from facetensor.data.ict import load_ict
-    from facetensor_lab.simulate import simulate
     from facetensor.model.asm import fit_pca
+    from facetensor_lab.simulate import simulate
 
     faces = simulate(load_ict(ict_folder()), n_subjects=100, crop="face")
     V = faces.vertices

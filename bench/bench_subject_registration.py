@@ -20,6 +20,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.join(os.path.dirname(HERE), "addon"), os.path.join(os.path.dirname(HERE), "lab")]
 
 from common import ict_folder, median_time  # noqa: E402
+
 from facetensor.data.ict import load_ict  # noqa: E402
 from facetensor.registration import RegistrationOptions, ict_template, register_scan, register_subject  # noqa: E402
 from facetensor_lab import consistency as cons  # noqa: E402

@@ -10,8 +10,8 @@ from common import ict_folder, median_time, report
 
 from facetensor.data import facs
 from facetensor.data.ict import load_ict
-from facetensor_lab.simulate import simulate
 from facetensor.model.two_class import fit_two_class
+from facetensor_lab.simulate import simulate
 
 faces = simulate(load_ict(ict_folder()), n_subjects=40, expressions=["HA"], levels=(4,))
 labels = np.where(faces.expression == facs.NEUTRAL, "neutral", "happiness")

@@ -39,8 +39,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
-from facetensor_lab import evaluation as ev  # noqa: E402
 from facetensor.data import facs  # noqa: E402
+from facetensor_lab import evaluation as ev  # noqa: E402
 
 FACE_AREA = "face"
 ASM_SDS = (-3.0, -1.5, 0.0, 1.5, 3.0)
@@ -279,8 +279,8 @@ def landmark_strips(full, train, test):
 
 
 def render_stage(ict, train, test, args, timings):
-    from facetensor_lab.simulate import simulate
     from facetensor.io.mesh import write_mesh
+    from facetensor_lab.simulate import simulate
 
     t0 = time.perf_counter()
     full = simulate(ict, args.subjects, args.seed, crop=None)

@@ -41,10 +41,9 @@ ROOT = os.path.dirname(HERE)
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
 from facetensor import _native  # noqa: E402
-from facetensor_lab.scan_simulator import (  # noqa: E402
-    corruption_presets, correspondence_error_mm, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
 from facetensor.units import mm_summary  # noqa: E402
+from facetensor_lab.scan_simulator import correspondence_error_mm, corruption_presets, simulate_scan  # noqa: E402
 
 METHODS = {
     "nicp": "NICP only",

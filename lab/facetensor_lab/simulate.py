@@ -38,9 +38,16 @@ from typing import Iterable, List, Optional, Sequence, Union
 import numpy as np
 
 from facetensor.data import facs
-from facetensor.data.face_set import (MANIFEST, PARAMS_JSON, WEIGHTS_NPZ, FaceSet, prepare_folder,
-                                      write_index, write_meshes)
-from facetensor.data.ict import ICTModel, REGIONS, load_ict
+from facetensor.data.face_set import (
+    MANIFEST,
+    PARAMS_JSON,
+    WEIGHTS_NPZ,
+    FaceSet,
+    prepare_folder,
+    write_index,
+    write_meshes,
+)
+from facetensor.data.ict import REGIONS, ICTModel, load_ict
 
 FORMAT_NAME = "facetensor-simulated-bu3dfe"
 FORMAT_VERSION = 3  # 2: manifest.csv in the data-set schema; 3: expressions calibrated on a real person

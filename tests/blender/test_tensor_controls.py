@@ -10,8 +10,18 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import (EXPRESSIONS, addon_module, asm_model, draw_panel, driver_report, evaluated,
-                      expression_faces, snapshot, tensor_model, two_class_model)
+from .helpers import (
+    EXPRESSIONS,
+    addon_module,
+    asm_model,
+    draw_panel,
+    driver_report,
+    evaluated,
+    expression_faces,
+    snapshot,
+    tensor_model,
+    two_class_model,
+)
 from .test_controls import FIXTURE, fixture_head, import_ict_head
 
 PYTHON_FREE = {"AVERAGE", "SUM", "MIN", "MAX"}

@@ -3,8 +3,7 @@ defaults, errors carrying .path, and misaligned arrays copied (not read misalign
 import numpy as np
 import pytest
 
-from facetensor import _native
-from facetensor import errors
+from facetensor import _native, errors
 
 core, reg = _native.core, _native.register
 

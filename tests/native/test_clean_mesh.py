@@ -11,7 +11,6 @@ from facetensor import _native
 def counts(cleaning):
     return {step.name: step.count for step in cleaning.steps}
 from facetensor.io.mesh import read_mesh
-
 from tests.data_paths import shared_data
 
 FACE_AREA = 9409

@@ -13,6 +13,7 @@ import textwrap
 import pytest
 
 from facetensor.io.mesh import read_mesh
+
 from .test_bad_files import FUZZ, OBJ, OFF, ply_binary, ply_header, stl_binary, write
 
 ADDON = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", "addon"))

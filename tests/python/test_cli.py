@@ -5,11 +5,11 @@ import pytest
 
 from facetensor import cli
 from facetensor.cli import main
-from facetensor_lab.cli import main as lab_main
 from facetensor.model import load_model
 from facetensor.model.asm import ShapeModel
 from facetensor.model.tensor import TensorModel
 from facetensor.model.two_class import TwoClassModel
+from facetensor_lab.cli import main as lab_main
 
 
 @pytest.fixture(scope="module")

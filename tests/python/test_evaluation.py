@@ -1,16 +1,15 @@
 """The held-out evaluation (facetensor_lab.evaluation, scripts/eval.py) on a tiny simulated set."""
 import csv
+import dataclasses
 import os
 import subprocess
 import sys
 
-import dataclasses
-
 import numpy as np
 import pytest
 
-from facetensor_lab import evaluation as ev
 from facetensor.data.ict import load_ict
+from facetensor_lab import evaluation as ev
 from facetensor_lab.simulate import simulate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

@@ -5,8 +5,6 @@ relative to the repository root (tests/data_paths.py); without them the
 tests fail rather than skip.
 """
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -5,8 +5,8 @@ import pytest
 from facetensor import _native
 from facetensor.data.ict import load_ict
 from facetensor.data.landmark_sets import LANDMARK_SETS, RIM_ANCHORS, SET_33, SET_43, landmark_indices
-from facetensor_lab.simulate import simulate
 from facetensor.synthesise.landmark_transfer import LandmarkTransfer, dense_transfer_field
+from facetensor_lab.simulate import simulate
 
 from ..data_paths import shared_data
 

@@ -8,9 +8,9 @@ from facetensor.data import ict as ictmod
 from facetensor.errors import InputError
 from facetensor.io.dataset import read_dataset
 from facetensor.io.mesh import Mesh, write_mesh
-from facetensor_lab.scan_simulator import correspondence_error_mm, corruption_presets, simulate_scan
 from facetensor.registration import RegistrationOptions, ict_template, register_scan, units_of
 from facetensor.registration.batch import RegisteredSet, register_dataset
+from facetensor_lab.scan_simulator import correspondence_error_mm, corruption_presets, simulate_scan
 
 SCAN_VERTICES = 12000  # sparser than the template: fast, still a re-tessellation
 

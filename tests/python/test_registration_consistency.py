@@ -10,8 +10,13 @@ from facetensor import _native
 from facetensor.data import ict as ictmod
 from facetensor.io.dataset import ScanRecord
 from facetensor.io.mesh import write_mesh
-from facetensor.registration import RegistrationOptions, ict_template, register_scan, register_subject
-from facetensor.registration import scan_registration
+from facetensor.registration import (
+    RegistrationOptions,
+    ict_template,
+    register_scan,
+    register_subject,
+    scan_registration,
+)
 from facetensor.registration.batch import register_dataset
 from facetensor_lab import consistency as cons
 

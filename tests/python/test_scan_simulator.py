@@ -5,9 +5,9 @@ import pytest
 
 from facetensor.data import ict as ictmod
 from facetensor.io.mesh import read_mesh
+from facetensor.units import mm_summary
 from facetensor_lab import scan_simulator as sim
 from facetensor_lab.scan_simulator import ScanParams, correspondence_error_mm, simulate_scan
-from facetensor.units import mm_summary
 
 SMALL = 8000  # target vertices for most tests (fast; a little sparser than the 9,409-vertex template)
 

@@ -2,8 +2,6 @@
 (facetensor_lab.simulate), on the real ICT data, with few subjects."""
 import csv
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest

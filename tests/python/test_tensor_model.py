@@ -5,8 +5,8 @@ import pytest
 
 from facetensor.data import facs
 from facetensor.data.ict import load_ict
-from facetensor_lab.simulate import simulate
 from facetensor.model.tensor import TensorModel, fit_tensor
+from facetensor_lab.simulate import simulate
 
 from ..native.reference import pca as ref_pca
 from ..native.reference import two_class as ref_two_class

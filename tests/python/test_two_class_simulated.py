@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from facetensor.data.ict import load_ict
-from facetensor_lab.simulate import simulate
-from facetensor_lab.evaluation import two_class_report
 from facetensor.model.two_class import fit_two_class
+from facetensor_lab.evaluation import two_class_report
+from facetensor_lab.simulate import simulate
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,5 @@
 """The Blender layer: converts between bpy data and arrays, nothing more."""
-from . import (binding_operators, binding_panels, export, operators, panels, photo_operators, photo_panels,
-               preferences)
+from . import binding_operators, binding_panels, export, operators, panels, photo_operators, photo_panels, preferences
 
 _classes = (preferences.classes + operators.classes + binding_operators.classes + export.classes
             + panels.classes + binding_panels.classes + photo_operators.classes + photo_panels.classes)

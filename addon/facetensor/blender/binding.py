@@ -27,13 +27,19 @@ import json
 from dataclasses import dataclass, replace
 from typing import Optional, Sequence
 
-import bpy
+import bpy  # noqa: F401  (kept: this module is Blender-only and fails early outside it)
 import numpy as np
 
 from ..controls.families import ARKIT
 from ..controls.records import ModelSource
-from ..controls.specs import ControlSpec, asm_control_specs, control_from_displacement, model_source, \
-    tensor_control_specs, two_class_spec
+from ..controls.specs import (
+    ControlSpec,
+    asm_control_specs,
+    control_from_displacement,
+    model_source,
+    tensor_control_specs,
+    two_class_spec,
+)
 from ..data import arkit as _arkit
 from ..errors import InputError
 from ..io.mesh import Mesh

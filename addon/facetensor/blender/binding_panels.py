@@ -6,9 +6,12 @@ import bpy
 from ..controls.families import ARKIT
 from ..controls.naming import name_of_property
 from . import binding
+from .binding_operators import (
+    FACETENSOR_OT_add_arkit_controls,
+    FACETENSOR_OT_add_bound_controls,
+    FACETENSOR_OT_bind_head,
+)
 from .controls import controls_by_group
-from .binding_operators import FACETENSOR_OT_add_arkit_controls, FACETENSOR_OT_add_bound_controls, \
-    FACETENSOR_OT_bind_head
 
 
 class FACETENSOR_PT_own_head(bpy.types.Panel):

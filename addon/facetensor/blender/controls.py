@@ -31,12 +31,28 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..controls import records as _records
-from ..controls.families import (ASM_MODE, EXPRESSION, FAMILIES, LANDMARK, TRANSITION, TRANSITION_STYLES,
-                                 family_from_legacy_text)
+from ..controls.families import (
+    ASM_MODE,
+    EXPRESSION,
+    FAMILIES,
+    LANDMARK,
+    TRANSITION,
+    TRANSITION_STYLES,
+    family_from_legacy_text,
+)
 from ..controls.naming import MARK, PROPERTY_PREFIX, SHAPE_KEY_PREFIX, control_name, property_name, shape_key_name
 from ..controls.records import RECORD_PROPERTY, ControlRecord, ModelSource
-from ..controls.specs import (SLIDER_LIMIT, ControlSpec, asm_control_specs, check_batch, in_frame, model_source,
-                              parse_pairs, tensor_control_specs, two_class_spec)
+from ..controls.specs import (
+    SLIDER_LIMIT,
+    ControlSpec,
+    asm_control_specs,
+    check_batch,
+    in_frame,
+    model_source,
+    parse_pairs,
+    tensor_control_specs,
+    two_class_spec,
+)
 from ..controls.specs import check_correspondence as _check_rest_shape
 from ..errors import InputError
 from ..model import load_model

@@ -12,17 +12,16 @@ from itertools import combinations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
+from ..controls.specs import model_source
 from ..io.mesh import read_mesh
 from ..model import asm, load_model, tensor, two_class
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
-from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
-from ..controls.specs import model_source
-from .controls import (add_controls_from_file, add_expression_control, key_controls, remove_controls,
-                       reset_controls)
+from . import registration
+from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
 from .objects import mesh_to_object
-from . import registration
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
 

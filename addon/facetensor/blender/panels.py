@@ -13,11 +13,17 @@ import bpy
 from ..controls.families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION
 from ..controls.naming import name_of_property
 from .controls import controls_by_group
-from .operators import (FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer,
-                        FACETENSOR_OT_add_model_controls, FACETENSOR_OT_import_face, FACETENSOR_OT_key_controls,
-                        FACETENSOR_OT_register_scan, FACETENSOR_OT_remove_controls, FACETENSOR_OT_reset_controls)
 from .export import FACETENSOR_OT_bake_for_export
-
+from .operators import (
+    FACETENSOR_OT_add_landmark_groups,
+    FACETENSOR_OT_add_landmark_transfer,
+    FACETENSOR_OT_add_model_controls,
+    FACETENSOR_OT_import_face,
+    FACETENSOR_OT_key_controls,
+    FACETENSOR_OT_register_scan,
+    FACETENSOR_OT_remove_controls,
+    FACETENSOR_OT_reset_controls,
+)
 
 SLIDER_LABEL_MAX = 13  # characters a slider shows beside its value at the default sidebar width
 

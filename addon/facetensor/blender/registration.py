@@ -25,10 +25,10 @@ from typing import Optional
 import bpy
 import numpy as np
 
+from .. import registration as _register
 from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
 from ..units import UNITS
-from .. import registration as _register
 from .objects import mesh_to_object
 
 RESIDUAL_ATTRIBUTE = "ft_residual_mm"

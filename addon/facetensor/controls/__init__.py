@@ -9,11 +9,28 @@
 """
 from .families import ARKIT, ASM_MODE, EXPRESSION, FAMILIES, LANDMARK, TRANSITION, TRANSITION_STYLES
 from .naming import PROPERTY_PREFIX, SHAPE_KEY_PREFIX, control_name, property_name, safe_name, shape_key_name
-from .records import (FORMAT_VERSION, RECORD_PROPERTY, ControlRecord, ModelSource, SourceShape, TransferSource,
-                      read_records)
-from .specs import (SLIDER_LIMIT, ControlSpec, asm_control_specs, check_batch, control_from_displacement,
-                    landmark_transfer_spec, level_positions, model_source, parse_pairs, tensor_control_specs,
-                    two_class_spec)
+from .records import (
+                      FORMAT_VERSION,
+                      RECORD_PROPERTY,
+                      ControlRecord,
+                      ModelSource,
+                      SourceShape,
+                      TransferSource,
+                      read_records,
+)
+from .specs import (
+                      SLIDER_LIMIT,
+                      ControlSpec,
+                      asm_control_specs,
+                      check_batch,
+                      control_from_displacement,
+                      landmark_transfer_spec,
+                      level_positions,
+                      model_source,
+                      parse_pairs,
+                      tensor_control_specs,
+                      two_class_spec,
+)
 
 __all__ = [
     "ARKIT", "ASM_MODE", "EXPRESSION", "FAMILIES", "LANDMARK", "TRANSITION", "TRANSITION_STYLES",

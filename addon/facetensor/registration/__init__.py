@@ -12,3 +12,14 @@ from .scan_registration import Registration, RegistrationOptions, register_scan
 from .subject import register_subject, subject_template
 from .template import RegistrationTemplate, ict_template
 from .units import units_of
+
+__all__ = [
+    "Registration",
+    "RegistrationOptions",
+    "RegistrationTemplate",
+    "ict_template",
+    "register_scan",
+    "register_subject",
+    "subject_template",
+    "units_of",
+]

@@ -28,8 +28,8 @@ import numpy as np
 from .. import _native
 from ..errors import FacetensorError, InputError
 from ..io.mesh import Mesh
-from .template import RegistrationTemplate
 from ..units import MM_PER, mm_summary, to_mm
+from .template import RegistrationTemplate
 from .units import units_of
 
 MM_PER_CM = MM_PER["cm"]
