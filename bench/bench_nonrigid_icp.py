@@ -133,7 +133,7 @@ except ImportError as exc:
 name = f"non-rigid ICP, {n:,} -> {n_scan:,} vertices, one core"
 if not peers:
     report(name, t_ours, target=TARGET)
-for label, seconds, e in peers:
+for label, seconds, _ in peers:
     report(name, t_ours, seconds, f"trimesh nricp_amberg ({label})", target=TARGET)
 report(f"pipeline register_scan with the ICT shape model (simulated scan in its span: optimistic), {n:,} -> "
        f"{n_scan:,} vertices", t_pipe)

@@ -50,7 +50,7 @@ def add_keys_per_vertex(obj, n):
     base = mesh.vertices.astype(np.float32)
     for k in range(n):
         block = obj.shape_key_add(name=f"k{k}", from_mix=False)
-        for point, co in zip(block.data, base + deltas[k]):
+        for point, co in zip(block.data, base + deltas[k], strict=True):
             point.co = co
 
 

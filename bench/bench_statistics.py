@@ -82,7 +82,7 @@ def tensor_of(X, subject, expression, level):
     subjects = list(dict.fromkeys(subject))
     codes = [facs.NEUTRAL] + [c for c in facs.EMOTIONS if c in set(expression)]
     levels = sorted(set(level[expression != facs.NEUTRAL]))
-    index = {(s, e, int(l)): i for i, (s, e, l) in enumerate(zip(subject, expression, level))}
+    index = {(s, e, int(l)): i for i, (s, e, l) in enumerate(zip(subject, expression, level, strict=False))}
     T = np.empty((len(subjects), len(codes), len(levels), X.shape[1]))
     for i, s in enumerate(subjects):
         for j, e in enumerate(codes):
@@ -200,7 +200,7 @@ def synth_child(folder, calls):
     base = neutrals[0].astype(np.float32)
     res["synthesise"] = per_call(happy.synthesise, [(base, t) for t in rng.uniform(-1, 2, calls)])
     res["pair_synthesise"] = per_call(lambda a, b, t: model.pair(a, b).synthesise(base, t),
-                                      [(a, b, t) for (a, b), t in zip(ordered, rng.uniform(-1, 2, calls))])
+                                      [(a, b, t) for (a, b), t in zip(ordered, rng.uniform(-1, 2, calls), strict=False)])
     people = []
     res["personalise"] = per_call(lambda x: people.append(model.personalise(x)), [(x,) for x in neutrals[:20]])
     res["expression_first"] = per_call(lambda p, e: p.expression(e, 2.5),

@@ -120,7 +120,7 @@ def write_tables(result, args):
         except ImportError:
             say("matplotlib is missing, no errors.png: run `bash scripts/install_deps.sh` "
                 "(or pass --no-plot)")
-            raise SystemExit(1)
+            raise SystemExit(1) from None
     return written
 
 
@@ -344,7 +344,7 @@ def render_stage(ict, train, test, args, timings):
     try:
         proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     except FileNotFoundError:
-        raise SystemExit(f"eval: no Blender at {args.blender!r} (pass --blender, or --no-render)")
+        raise SystemExit(f"eval: no Blender at {args.blender!r} (pass --blender, or --no-render)") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     for line in proc.stdout.splitlines():

@@ -69,7 +69,7 @@ def register_all(method, meshes, landmarks, template, units):
     """Registrations (Registration objects) of one person's scans, the neutral first."""
     options = RegistrationOptions(units=units)
     if method == "independent":
-        return [register_scan(m, template, lm, options) for m, lm in zip(meshes, landmarks)]
+        return [register_scan(m, template, lm, options) for m, lm in zip(meshes, landmarks, strict=True)]
     from facetensor.registration import register_subject
     if method == "subject-tangential":
         options = replace(options, tangential_weight=1.0)
@@ -89,7 +89,7 @@ def simulated_rows(args, model, template, method, use_landmarks, timings):
         t0 = time.perf_counter()
         regs = register_all(method, [scans[n].mesh for n in names], lm, template, "cm")
         timings[method] = timings.get(method, 0.0) + time.perf_counter() - t0
-        for n, reg in zip(names[1:], regs[1:]):
+        for n, reg in zip(names[1:], regs[1:], strict=True):
             drift, motion, _ = cons.simulated_drift_mm(regs[0].vertices, reg.vertices, scans["NE"], scans[n])
             rows.append(dict(data="simulated", method=method, landmarks=use_landmarks, subject=f"S{seed}",
                              expression=n, **_stats(drift, motion), scale_ratio=(reg.scale / scans[n].scale) / (regs[0].scale / scans['NE'].scale)))

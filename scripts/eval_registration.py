@@ -169,7 +169,9 @@ def aggregate(rows, args):
         for method in args.methods:
             cell = [r for r in rows if r["kind"] == kind and r["method"] == method]
             ok = [r for r in cell if r["error"] is None]
-            mean = lambda key: float(np.mean([r[key] for r in ok])) if ok else float("nan")
+            def mean(key):  # noqa: B023  (called at once, within this iteration)
+                return float(np.mean([r[key] for r in ok])) if ok else float("nan")  # noqa: B023
+
             table.append({"kind": kind, "method": method, "label": METHODS[method], "subjects": len(ok),
                           "failed": len(cell) - len(ok), "mean_mm": mean("mean"), "p95_mm": mean("p95"),
                           "worst_mean_mm": max((r["mean"] for r in ok), default=float("nan")),

@@ -81,7 +81,7 @@ def render_strip(scene, head, cam, name, faces, rows, cols, labels, args):
     tiles_dir = os.path.join(args.out, "render", "tiles")
     os.makedirs(tiles_dir, exist_ok=True)
     tiles = []
-    for i, (v, label) in enumerate(zip(faces, labels)):
+    for i, (v, label) in enumerate(zip(faces, labels, strict=True)):
         set_vertices(head, v)
         start = time.perf_counter()
         tiles.append(render_tile(scene, os.path.join(tiles_dir, f"{name}_{i:02d}.png")))

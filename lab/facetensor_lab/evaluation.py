@@ -99,7 +99,7 @@ class LabelledFaces:
     def index(self) -> dict:
         """(subject, expression, level) -> face index (neutral at level 0)."""
         out = {}
-        for i, key in enumerate(zip(self.subject.tolist(), self.expression.tolist(), self.level.tolist())):
+        for i, key in enumerate(zip(self.subject.tolist(), self.expression.tolist(), self.level.tolist(), strict=False)):
             if key in out:
                 s, e, l = key
                 raise ValueError(f"subject {s} has more than one {e} face at level {l}")
@@ -352,8 +352,10 @@ def landmark_findings(data, train_subjects, test_subjects, code: str = "HA", lev
     does it distort the nose (error within 1.5 cm of the nose tip)?"""
     faces = LabelledFaces.of(data)
     V0 = faces.vertices[0]
-    near = lambda centres, r: np.flatnonzero(np.min(np.linalg.norm(
-        V0[:, None, :] - V0[list(centres)][None], axis=2), axis=1) < r)
+    def near(centres, r):
+        return np.flatnonzero(np.min(np.linalg.norm(
+            V0[:, None, :] - V0[list(centres)][None], axis=2), axis=1) < r)
+
     smile_region, nose = near(MOUTH_CORNERS + CHEEKS, 1.5), near((NOSE_TIP,), 1.5)
     training = Training(faces, tuple(train_subjects), (code,), (level,))
     idx = faces.index()

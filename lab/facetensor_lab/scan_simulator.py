@@ -391,7 +391,7 @@ def _closest_on_triangles(p, tri, X, S):
 
 def _region(V: np.ndarray, centres: np.ndarray, radii) -> np.ndarray:
     mask = np.zeros(V.shape[0], bool)
-    for centre, r in zip(np.atleast_2d(centres), np.broadcast_to(radii, (len(np.atleast_2d(centres)),))):
+    for centre, r in zip(np.atleast_2d(centres), np.broadcast_to(radii, (len(np.atleast_2d(centres)),)), strict=True):
         mask |= ((V - centre) ** 2).sum(1) <= r * r
     return mask
 

@@ -255,7 +255,7 @@ def _concat(parts: List[FaceSet]) -> FaceSet:
         first, vertices=None,
         subject=cat([p.subject for p in parts]), expression=cat([p.expression for p in parts]),
         level=cat([p.level for p in parts]), subjects=[s for p in parts for s in p.subjects],
-        subject_index=cat([p.subject_index + o for p, o in zip(parts, offsets)]),
+        subject_index=cat([p.subject_index + o for p, o in zip(parts, offsets, strict=True)]),
         identity_weights=cat([p.identity_weights for p in parts]),
         au_weights=cat([p.au_weights for p in parts]),
         shape_weights=cat([p.shape_weights for p in parts]),
@@ -314,9 +314,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ict = load_ict(args.ict)
         t1 = time.perf_counter()
         print(f"loaded {ict} in {t1 - t0:.1f} s", flush=True)
-        manifest = write_simulated(ict, args.out, n_subjects=args.subjects, seed=args.seed,
-                                   expressions=args.expressions, crop=crop, format=args.format,
-                                   overwrite=args.overwrite)
+        write_simulated(ict, args.out, n_subjects=args.subjects, seed=args.seed,
+                        expressions=args.expressions, crop=crop, format=args.format, overwrite=args.overwrite)
     except (FileNotFoundError, FileExistsError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -47,7 +47,7 @@ def data(ft, mods, ict_path, tmp_path_factory):
     mods.binding.templates.clear()
 
 
-def head_object(ft, mesh, name="Head", scale=0.001, rotation=(math.radians(90), 0, math.radians(20)),
+def head_object(ft, mesh, name="Head", scale=0.001, rotation=(math.radians(90), 0, math.radians(20)),  # noqa: B008  (immutable tuple)
                 location=(0.3, -0.1, 0.2)):
     """The simulated head (mm) as an object in metres: scale 0.001, stood up and turned, moved."""
     obj = ft.objects.mesh_to_object(mesh, name, bpy.context.scene.collection, scale=scale)

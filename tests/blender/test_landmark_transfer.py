@@ -69,7 +69,9 @@ def test_transfer_control_end_to_end(ft, mods, scene, faces, tmp_path):
     assert (ui["min"], ui["max"]) == (0.0, 2.0)
     (fc,) = key.animation_data.drivers
     assert fc.driver.type == "AVERAGE"
-    shape = lambda name: {"object": name, "file": "", "sha256": ""}
+    def shape(name):
+        return {"object": name, "file": "", "sha256": ""}
+
     record = {"family": "landmark", "shape_key": "ft_smile", "range": [0.0, 2.0],
               "source": {"type": "landmark_transfer", "neutral": shape("SourceNeutral"),
                          "expression": shape("SourceSmile"), "landmarks": "43", "n_landmarks": 43,
@@ -96,7 +98,9 @@ def test_editing_the_landmark_group_changes_the_result(ft, mods, scene):
     target.vertex_groups["ft_landmarks_33"].remove([5708, 6213])  # drop the mouth corners
     b = mods.landmarks.add_landmark_transfer_control(target, sn, se, name="after", landmarks="33")
     key = target.data.shape_keys.key_blocks
-    co = lambda name: np.array([v.co[:] for v in key[name].data])
+    def co(name):
+        return np.array([v.co[:] for v in key[name].data])
+
     corners = [5708, 6213]
     moved_before = np.linalg.norm(co(a.shape_key_name)[corners] - co("Basis")[corners], axis=1)
     moved_after = np.linalg.norm(co(b.shape_key_name)[corners] - co("Basis")[corners], axis=1)
@@ -114,7 +118,7 @@ def test_transfer_from_data_set_files(ft, mods, scene, faces, tmp_path):
                                                     control_name="from_files", rim_anchors=True) == {"FINISHED"}
     assert "facetensor_from_files" in target.keys()
     source = target["_facetensor_controls"].to_dict()["controls"]["facetensor_from_files"]["source"]
-    for role, path in zip(("neutral", "expression"), paths):
+    for role, path in zip(("neutral", "expression"), paths, strict=True):
         with open(path, "rb") as f:
             expected = {"object": "", "file": os.path.basename(path), "sha256": hashlib.sha256(f.read()).hexdigest()}
         assert source[role] == expected

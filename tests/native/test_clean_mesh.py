@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from facetensor import _native
+from facetensor.io.mesh import read_mesh
+from tests.data_paths import shared_data
 
 
 def counts(cleaning):
     return {step.name: step.count for step in cleaning.steps}
-from facetensor.io.mesh import read_mesh
-from tests.data_paths import shared_data
 
 FACE_AREA = 9409
 

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from facetensor import _native
+from facetensor.data import ict as ictmod
 
 reg = _native.register
 RULES = ("reject_distance", "reject_factor", "reject_angle_degrees", "reject_boundary", "neighbours", "threads")
@@ -27,7 +28,6 @@ def nonrigid_icp(V, T, surf, landmark_vertices=None, landmark_points=None, **val
 def fit_morphable_model(mean, basis, sd, T, surf, landmark_vertices=None, landmark_points=None, **values):
     return reg.fit_morphable_model(mean, basis, sd, T, surf, landmark_vertices, landmark_points,
                                    options=options(reg.MorphableModelFitOptions, **values))
-from facetensor.data import ict as ictmod
 
 
 def grid(n=25, size=10.0):
@@ -69,7 +69,7 @@ def test_closest_points_match_brute_force():
     Q = rng.uniform([-1, -1, -1], [5, 5, 1], size=(30, 3))
     cp = surf.closest_points(Q, k=3)
     assert cp.points.shape == (30, 3) and cp.triangles.dtype == np.int32
-    for q, p, d, tri, bary in zip(Q, cp.points, cp.distances, cp.triangles, cp.barycentric):
+    for q, p, d, tri, bary in zip(Q, cp.points, cp.distances, cp.triangles, cp.barycentric, strict=True):
         ref_d, _ = brute_closest(V, T, q)
         assert d <= ref_d + 2e-3, (d, ref_d)
         np.testing.assert_allclose(bary @ V[T[tri]], p, atol=1e-12)

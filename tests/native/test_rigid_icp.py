@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from facetensor import _native
+from facetensor.io.mesh import read_mesh
 
 nn = _native.register
 
@@ -14,7 +15,6 @@ def rigid_icp(source, target, normals, source_normals=None, initial_R=None, init
     for name, value in options.items():
         setattr(o, name, value)
     return nn.rigid_icp(source, target, normals, source_normals, _native.core.Similarity(initial_R, initial_t), o)
-from facetensor.io.mesh import read_mesh
 
 
 def brute_force(points, queries, k, max_distance=np.inf):

@@ -145,8 +145,9 @@ def test_control_from_displacement_refuses_bad_input(kwargs, message):
 
 
 def test_check_batch():
-    spec = lambda name, n=N: controls.control_from_displacement(name, np.zeros((n, 3)), (0, 1), "expression",
-                                                                model_record())
+    def spec(name, n=N):
+        return controls.control_from_displacement(name, np.zeros((n, 3)), (0, 1), "expression", model_record())
+
     controls.check_batch([spec("a"), spec("b")], N)
     with pytest.raises(InputError, match="two controls would be called 'a'"):
         controls.check_batch([spec("a"), spec("a")], N)

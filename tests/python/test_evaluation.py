@@ -114,7 +114,7 @@ def test_csv_is_long_format_and_reads_back(result, tmp_path):
     assert tuple(rows[0]) == ("method", "expression", "level", "mean_mm", "p95_mm", "n_faces")
     assert len(rows) == 1 + len(result.rows)
     back = ev.read_csv(path)
-    for a, b in zip(back, result.rows):
+    for a, b in zip(back, result.rows, strict=True):
         assert (a.method, a.expression, a.level, a.n_faces) == (b.method, b.expression, b.level, b.n_faces)
         assert a.mean_mm == pytest.approx(b.mean_mm, abs=1e-4) and a.p95_mm == pytest.approx(b.p95_mm, abs=1e-4)
     assert sum(1 for r in rows[1:] if r[1] == "all" and r[2] == "all") == len(result.methods)

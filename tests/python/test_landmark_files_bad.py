@@ -101,7 +101,7 @@ def test_unforeseen_errors_become_input_error_naming_the_file(tmp_path):
                              (ValueError("Exceeds the limit (4300 digits)"), InputError),
                              (PermissionError(13, "Permission denied"), FileError)]:
         def reader(p):
-            raise raised
+            raise raised  # noqa: B023  (only called in this iteration)
         with pytest.raises(expected) as info:
             lm._file_errors(reader)(path)
         assert info.value.path == path and path in str(info.value), str(info.value)

@@ -109,7 +109,9 @@ def test_rim_anchors_keep_the_field_local(faces):
     ne, ha = faces[0], faces[1]
     plain = LandmarkTransfer(ne, "43")
     anchored = LandmarkTransfer(ne, "43", anchors="rim")
-    err = lambda lt: np.linalg.norm(lt.synthesise(lt.field(ne, ha)) - ha, axis=1).mean()
+    def err(lt):
+        return np.linalg.norm(lt.synthesise(lt.field(ne, ha)) - ha, axis=1).mean()
+
     assert err(anchored) < 0.5 * err(plain)  # onto itself: the anchors remove the rim's drift
     np.testing.assert_allclose(anchored.field(ne, ha)[list(RIM_ANCHORS)], 0, atol=1e-5)
 

@@ -35,7 +35,7 @@ def members(data: bytes):
     while (k := data.find(b"PK\x01\x02", start)) >= 0:
         central.append(k)
         start = k + 4
-    return list(zip(local, central))
+    return list(zip(local, central, strict=False))
 
 
 def patched(data: bytes, local_field: int, central_field: int, value: int, size=2) -> bytes:

@@ -168,7 +168,7 @@ def test_intensity_monotone(small):
     for e in facs.EMOTIONS:
         mags = [np.linalg.norm(displacement(ss, ss.select(expression=e, level=lv)), axis=2).mean()
                 for lv in facs.LEVELS]
-        assert all(b > a * 1.1 for a, b in zip(mags, mags[1:])), (e, mags)
+        assert all(b > a * 1.1 for a, b in zip(mags, mags[1:], strict=False)), (e, mags)
         assert mags[0] > 1e-3, (e, mags)  # level 1 is visible
         # and per subject: each subject's AU weights grow with the level
         for s in ss.subjects:
@@ -325,7 +325,7 @@ def test_read_dataset_reads_a_written_set(written):
     records = read_dataset(written)
     back = read_face_set(written)
     assert [(r.subject, r.expression, r.level) for r in records] == list(zip(back.subject, back.expression,
-                                                                           back.level.tolist()))
+                                                                           back.level.tolist(), strict=True))
     assert records[0].path == str(written / "S0001" / "S0001_NE00.ply")
     assert {r.units for r in records} == {"cm"} and all(r.landmarks_path is None for r in records)
 

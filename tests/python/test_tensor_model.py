@@ -168,7 +168,9 @@ def test_personalised_synthesis_beats_the_mean_displacement_on_unseen_subjects(s
     train, test = subjects[:50], subjects[50:]
     tr = f.select(subjects=train)
     m = fit_tensor(f.vertices[tr], f.subject[tr], f.expression[tr], f.level[tr], class_names=facs.EXPRESSIONS)
-    face = lambda e, l, s: f.vertices[f.select(expression=e, level=l, subjects=[s])][0].astype(np.float64)
+    def face(e, l, s):
+        return f.vertices[f.select(expression=e, level=l, subjects=[s])][0].astype(np.float64)
+
     for code, name in [("HA", "happiness"), ("SU", "surprise")]:
         mean_disp = np.mean([face(code, 4, s) - face("NE", 0, s) for s in train], axis=0)
         ours, baseline = [], []

@@ -19,7 +19,9 @@ def faces(ict_path):
 def test_direction_separates_held_out_subjects(faces):
     subjects = list(dict.fromkeys(faces.subject))
     train, test = set(subjects[:60]), subjects[60:]
-    pick = lambda expr, level, subj: faces.select(expression=expr, level=level, subjects=subj)
+    def pick(expr, level, subj):
+        return faces.select(expression=expr, level=level, subjects=subj)
+
     tr_ne, tr_ha = pick("NE", 0, train), pick("HA", 4, train)
     model = fit_two_class(faces.vertices[np.r_[tr_ne, tr_ha]],
                           ["neutral"] * len(tr_ne) + ["happiness"] * len(tr_ha), ("neutral", "happiness"))

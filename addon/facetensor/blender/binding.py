@@ -113,7 +113,7 @@ def world_mesh(obj) -> Mesh:
     offsets = np.zeros(nf + 1, np.int32)
     np.cumsum(total, out=offsets[1:])
     corners = idx if np.array_equal(start, offsets[:-1]) else \
-        np.concatenate([idx[s:s + t] for s, t in zip(start, total)])
+        np.concatenate([idx[s:s + t] for s, t in zip(start, total, strict=True)])
     return Mesh(world, np.ascontiguousarray(corners, np.int32), offsets, source=obj.name)
 
 

@@ -294,7 +294,7 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
             return {"CANCELLED"}
         counts = {g: sum(c.group == g for c in controls) for g in (EXPRESSION, TRANSITION, ASM_MODE)}
         what = ", ".join(f"{n} {label}" for n, label in
-                         zip(counts.values(), ("expressions", "transitions", "ASM modes")) if n)
+                         zip(counts.values(), ("expressions", "transitions", "ASM modes"), strict=True) if n)
         self.report({"INFO"}, f"{len(controls)} controls ({what}) from {os.path.basename(self.filepath)}")
         return {"FINISHED"}
 

@@ -94,7 +94,7 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
     start, total = start[order], total[order]
     offsets = np.zeros(nf + 1, np.int32)
     np.cumsum(total, out=offsets[1:])
-    corners = np.concatenate([np.arange(s, s + t) for s, t in zip(start, total)]) \
+    corners = np.concatenate([np.arange(s, s + t) for s, t in zip(start, total, strict=True)]) \
         if not np.array_equal(start, offsets[:-1]) else np.arange(nl)
     return Mesh(co.reshape(-1, 3).astype(np.float64), np.ascontiguousarray(idx[corners], np.int32), offsets,
                 source=obj.name)

@@ -80,7 +80,7 @@ class FaceSet:
 
     def names(self) -> List[str]:
         """BU-3DFE-style names: ``S0001_HA04``, neutral ``S0001_NE00``."""
-        return [f"{s}_{e}{int(l):02d}" for s, e, l in zip(self.subject, self.expression, self.level)]
+        return [f"{s}_{e}{int(l):02d}" for s, e, l in zip(self.subject, self.expression, self.level, strict=False)]
 
     def select(self, expression=None, level=None, subjects=None) -> np.ndarray:
         """Indices of the faces matching all the given criteria, in order.

@@ -141,7 +141,7 @@ def _from_manifest(folder: str, manifest: str, pattern: Optional[str]) -> Datase
     records, seen = [], {}
     for where, row in rows:
         def fail(problem, error=ValueError):
-            raise error(f"{manifest}: {where}: {problem}")
+            raise error(f"{manifest}: {where}: {problem}")  # noqa: B023  (only called in this iteration)
         file = row.get("file")
         if not file:
             fail("no 'file' given")

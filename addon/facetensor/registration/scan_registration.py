@@ -143,7 +143,9 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     onto the scan's. Best: the lowest inlier RMS over scale among starts keeping half the points
     at a scale within 2x of the size ratio."""
     tc = template_V.mean(0)
-    size = lambda X: np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
+    def size(X):
+        return np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
+
     s0 = size(scan_V) / size(template_V) if options.with_scale else 1.0
     # Near the template's own orientation (scans usually face the same way), then the 23 other
     # axis-aligned orientations (a scan lying on its side or upside down).
@@ -153,7 +155,9 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
     trial = _rigid_options(options, 15)  # without source normals: no angle rule
     tried, failures = [], {}
-    ok = lambda c: c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0
+    def ok(c):
+        return c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0
+
     if options.start_rotation is not None:  # a hint (the same person's neutral): tried first
         starts = [np.asarray(options.start_rotation, np.float64)] + starts
     for n_run, R0 in enumerate(starts, 1):
