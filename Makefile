@@ -9,7 +9,7 @@ OUT ?= out
 DEMO_SUBJECTS ?= 50
 DEMO_TRAIN ?= 40
 
-.PHONY: all deps build test test-cpp test-sanitize test-python test-bpy test-blender demo bench clean
+.PHONY: all deps build lint test test-cpp test-sanitize test-python test-bpy test-blender demo bench clean
 
 all: build
 
@@ -20,9 +20,12 @@ build: deps
 	$(PYTHON) build_addon.py
 
 test: build
-	$(MAKE) --no-print-directory test-cpp test-python test-bpy test-blender
+	$(MAKE) --no-print-directory lint test-cpp test-python test-bpy test-blender
 
 JOBS ?= $(shell nproc)
+
+lint:  # ruff check with ruff.toml (pyflakes, pycodestyle, bugbear, import order)
+	$(PYTHON) -m ruff check .
 
 test-cpp:  # the C++ tests (native/tests, doctest) in ./build, through ctest
 	@echo "== native/tests (C++)"

@@ -141,7 +141,8 @@ for label, seconds, e in peers:  # every pairing: the ratio, and whether our err
     for mine, t, em in (("default", t_ours, e_ours), ("short", t_short, e_short)):
         lower = em["mean"] <= e["mean"] and em["p95"] <= e["p95"]
         print(f"ours ({mine}) vs trimesh ({label}): {seconds / t:.1f}x faster, error {fmt(em)} vs {fmt(e)} mm: "
-              f"{'<= peer' if lower else 'HIGHER than peer'}{'; 30x at <= error: met' if lower and seconds / t >= 30 else ''}")
+              f"{'<= peer' if lower else 'HIGHER than peer'}"
+              f"{'; 30x at <= error: met' if lower and seconds / t >= 30 else ''}")
 if peers:
     best = min(peers, key=lambda p: p[2]["mean"])
     ok = e_ours["mean"] <= best[2]["mean"] and e_ours["p95"] <= best[2]["p95"]

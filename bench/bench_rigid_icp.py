@@ -85,7 +85,8 @@ try:
     p = peer()
     M = np.asarray(p.transformation)
     angle, shift = errors(M[:3, :3], M[:3, 3], R_move, t_move)
-    print(f"Open3D {o3d.__version__}: {len(p.correspondence_set):,} inliers, point-to-point rms {p.inlier_rmse:.4f} cm, "
+    print(f"Open3D {o3d.__version__}: {len(p.correspondence_set):,} inliers, "
+          f"point-to-point rms {p.inlier_rmse:.4f} cm, "
           f"error {angle:.4f} degrees, {shift:.4f} cm")
     t_peer = median_time(peer, repeat=7)
     t_peer_def = median_time(lambda: peer(50, 1e-6), repeat=7)

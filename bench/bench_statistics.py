@@ -200,7 +200,8 @@ def synth_child(folder, calls):
     base = neutrals[0].astype(np.float32)
     res["synthesise"] = per_call(happy.synthesise, [(base, t) for t in rng.uniform(-1, 2, calls)])
     res["pair_synthesise"] = per_call(lambda a, b, t: model.pair(a, b).synthesise(base, t),
-                                      [(a, b, t) for (a, b), t in zip(ordered, rng.uniform(-1, 2, calls), strict=False)])
+                                      [(a, b, t) for (a, b), t in
+                                       zip(ordered, rng.uniform(-1, 2, calls), strict=False)])
     people = []
     res["personalise"] = per_call(lambda x: people.append(model.personalise(x)), [(x,) for x in neutrals[:20]])
     res["expression_first"] = per_call(lambda p, e: p.expression(e, 2.5),

@@ -51,7 +51,8 @@ def parse(argv=None):
     ap = argparse.ArgumentParser(
         prog="scripts/eval.py", description=__doc__.split("\n\n")[0] + " Writes tables, a plot and renders.")
     ap.add_argument("--subjects", type=int, default=100, help="simulated subjects in all (default 100)")
-    ap.add_argument("--train", type=int, default=80, help="the first N subjects train, the rest are tested (default 80)")
+    ap.add_argument("--train", type=int, default=80,
+                    help="the first N subjects train, the rest are tested (default 80)")
     ap.add_argument("--seed", type=int, default=0, help="the simulation's seed (default 0)")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "eval"), help="output folder (default out/eval)")
     ap.add_argument("--expressions", nargs="+", default=None, metavar="CODE",
@@ -61,7 +62,8 @@ def parse(argv=None):
     ap.add_argument("--ict", default=None, help="ICT Face Model folder (default: $FACETENSOR_ICT)")
     ap.add_argument("--no-plot", action="store_true", help="skip errors.png (needs matplotlib)")
     ap.add_argument("--no-render", action="store_true", help="skip the Blender renders")
-    ap.add_argument("--blender", default=os.environ.get("BLENDER", "blender"), help="Blender binary (default $BLENDER or blender)")
+    ap.add_argument("--blender", default=os.environ.get("BLENDER", "blender"),
+                    help="Blender binary (default $BLENDER or blender)")
     ap.add_argument("--data", default=None,
                     help="shared data folder with expressions/face-poses (default: $FACETENSOR_DATA, "
                          "else ../shared/data beside the checkout)")

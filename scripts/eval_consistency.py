@@ -92,7 +92,8 @@ def simulated_rows(args, model, template, method, use_landmarks, timings):
         for n, reg in zip(names[1:], regs[1:], strict=True):
             drift, motion, _ = cons.simulated_drift_mm(regs[0].vertices, reg.vertices, scans["NE"], scans[n])
             rows.append(dict(data="simulated", method=method, landmarks=use_landmarks, subject=f"S{seed}",
-                             expression=n, **_stats(drift, motion), scale_ratio=(reg.scale / scans[n].scale) / (regs[0].scale / scans['NE'].scale)))
+                             expression=n, **_stats(drift, motion),
+                             scale_ratio=(reg.scale / scans[n].scale) / (regs[0].scale / scans['NE'].scale)))
     return rows
 
 

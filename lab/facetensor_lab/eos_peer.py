@@ -32,7 +32,8 @@ def eos_fit(model, points: np.ndarray, vertices: np.ndarray, image_size, lambda_
     import eos
 
     keep = np.isfinite(points).all(1)
-    lms = [eos.core.Landmark(str(int(v)), [float(p[0]), float(p[1])]) for p, v in zip(points[keep], vertices[keep], strict=True)]
+    lms = [eos.core.Landmark(str(int(v)), [float(p[0]), float(p[1])])
+           for p, v in zip(points[keep], vertices[keep], strict=True)]
     mesh, params, c, e = eos.fitting.fit_shape_and_pose(
         model, lms, eos.core.LandmarkMapper(), int(image_size[0]), int(image_size[1]), iterations, None,
         lambda_identity)

@@ -99,7 +99,8 @@ class LabelledFaces:
     def index(self) -> dict:
         """(subject, expression, level) -> face index (neutral at level 0)."""
         out = {}
-        for i, key in enumerate(zip(self.subject.tolist(), self.expression.tolist(), self.level.tolist(), strict=False)):
+        labels = zip(self.subject.tolist(), self.expression.tolist(), self.level.tolist(), strict=False)
+        for i, key in enumerate(labels):
             if key in out:
                 s, e, l = key
                 raise ValueError(f"subject {s} has more than one {e} face at level {l}")

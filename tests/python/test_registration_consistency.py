@@ -48,8 +48,8 @@ def test_simulated_subject_is_outside_the_span_and_moves(model, template, person
     assert motion.max() > 3.0  # mm: a real smile's size
     # true correspondence: drift of the truth itself is zero
     ne, sm = scans["NE"], scans["smile"]
-    drift, true_motion, idx = cons.simulated_drift_mm(ne.to_scan(subject.neutral), sm.to_scan(subject.expressions["smile"]),
-                                                      ne, sm)
+    drift, true_motion, idx = cons.simulated_drift_mm(ne.to_scan(subject.neutral),
+                                                      sm.to_scan(subject.expressions["smile"]), ne, sm)
     assert idx.size > 1000 and drift.max() < 1e-6 and true_motion.max() > 3.0
 
 

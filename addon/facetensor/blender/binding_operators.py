@@ -22,7 +22,7 @@ class _OnMesh:
 
 
 class FACETENSOR_OT_bind_head(_OnMesh, bpy.types.Operator):
-    """Fit the face template to the active head (any topology, units and transform) and store a binding on it, so that every control can be added to this very mesh"""
+    """Fit the face template to the active head (any topology, units and transform) and store a binding on it, so that every control can be added to this very mesh"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.bind_head"
     bl_label = "Bind Head"
     bl_options = {"REGISTER", "UNDO"}
@@ -96,7 +96,7 @@ class FACETENSOR_OT_add_bound_controls(_OnMesh, bpy.types.Operator):
 
 
 class FACETENSOR_OT_add_arkit_controls(_OnMesh, bpy.types.Operator):
-    """Add the ARKit blendshapes of the ICT model (eyeBlinkLeft, jawOpen, ...) as controls from 0 to 1, with shape keys named as Apple spells them, for retargeting mocap by name"""
+    """Add the ARKit blendshapes of the ICT model (eyeBlinkLeft, jawOpen, ...) as controls from 0 to 1, with shape keys named as Apple spells them, for retargeting mocap by name"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_arkit_controls"
     bl_label = "Add ARKit Shapes"
     bl_options = {"REGISTER", "UNDO"}

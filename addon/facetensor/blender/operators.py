@@ -203,7 +203,7 @@ def _transition_items(self, context):
 
 
 class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
-    """Add a model's sliders to the active head: an expression (two-class model), the expressions and chosen transitions (tensor model), or face-shape sliders (ASM)"""
+    """Add a model's sliders to the active head: an expression (two-class model), the expressions and chosen transitions (tensor model), or face-shape sliders (ASM)"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_model_controls"
     bl_label = "Add Controls from Model"
     bl_options = {"REGISTER", "UNDO"}
@@ -369,7 +369,7 @@ class FACETENSOR_OT_remove_controls(_OnFace, bpy.types.Operator):
 
 
 class FACETENSOR_OT_add_landmark_groups(_OnFace, bpy.types.Operator):
-    """Show the 33- and 43-landmark sets on the active face as vertex groups (ft_landmarks_33, ft_landmarks_43) to see and edit; existing groups are kept"""
+    """Show the 33- and 43-landmark sets on the active face as vertex groups (ft_landmarks_33, ft_landmarks_43) to see and edit; existing groups are kept"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_landmark_groups"
     bl_label = "Show Landmark Sets"
     bl_options = {"REGISTER", "UNDO"}
@@ -386,7 +386,7 @@ class FACETENSOR_OT_add_landmark_groups(_OnFace, bpy.types.Operator):
 
 
 class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
-    """Move a source's neutral-to-expression change onto the active face through landmarks (thin-plate spline), as a shape key driven by an intensity property"""
+    """Move a source's neutral-to-expression change onto the active face through landmarks (thin-plate spline), as a shape key driven by an intensity property"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_landmark_transfer"
     bl_label = "Add Landmark Transfer"
     bl_options = {"REGISTER", "UNDO"}
@@ -447,7 +447,7 @@ class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
 
 
 class FACETENSOR_OT_register_scan(bpy.types.Operator):
-    """Fit the face template to the active scan (rigid, model and non-rigid ICP) as a new object on the template's topology, with its residuals as attributes"""
+    """Fit the face template to the active scan (rigid, model and non-rigid ICP) as a new object on the template's topology, with its residuals as attributes"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.register_scan"
     bl_label = "Register Template to Scan"
     bl_options = {"REGISTER", "UNDO"}

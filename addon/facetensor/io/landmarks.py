@@ -301,8 +301,8 @@ def ibug68_order(labels: dict, n_points: int) -> np.ndarray:
 def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndarray] = None) -> np.ndarray:
     """(68, 3) float64 landmark points from a file, in the scan's units.
 
-    ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug68_order``), ``.bnd`` (rejected: 83 BU-3DFE points, not the 68
-    iBUG ones), else CSV / text / JSON (``read_landmarks``): 68 rows of x y z,
+    ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug68_order``), ``.bnd``
+    (rejected: 83 BU-3DFE points, not the 68 iBUG ones), else CSV / text / JSON (``read_landmarks``): 68 rows of x y z,
     or 68 vertex indices into ``scan_vertices``. Raises MissingFileError,
     FileError or InputError naming the file."""
     path = os.fspath(path)

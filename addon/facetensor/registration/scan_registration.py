@@ -46,7 +46,8 @@ class RegistrationOptions:
     the non-rigid ICP's prior against sliding along the surface away from the model fit (0: off).
     ``start_rotation`` (3x3, nested tuples) with ``start_rms_mm``: the landmark-free start tries this
     orientation first and keeps it, skipping the other starts, when it is accepted with an RMS within
-    ``HINT_RMS_FACTOR`` (5) x ``start_rms_mm`` (``register_subject`` passes the neutral's for the person's other scans)."""
+    ``HINT_RMS_FACTOR`` (5) x ``start_rms_mm`` (``register_subject`` passes the neutral's for the
+    person's other scans)."""
     units: Optional[str] = None
     clean: bool = True
     crop_radius: Optional[float] = None

@@ -107,7 +107,8 @@ def register_expression(scan: Mesh, person: RegistrationTemplate, neutral: Regis
         start = person.mesh.vertices + 0.5 * person.basis[k].reshape(-1, 3)
         again = register_scan(scan, replace(person, mesh=person.mesh.with_vertices(start)), landmarks, held,
                               landmark_set)
-        retry = {"shape": k, "fit_rms_mm": [fit, _fit_rms(again)], "kept": "retry" if _fit_rms(again) < fit else "first"}
+        retry = {"shape": k, "fit_rms_mm": [fit, _fit_rms(again)],
+                 "kept": "retry" if _fit_rms(again) < fit else "first"}
         if _fit_rms(again) < fit:
             r = again
         r.report["retried_from_open_shape"] = retry

@@ -83,4 +83,5 @@ def ict_template(model=None, n_vertices: Optional[int] = None, n_identity: Optio
         if idx.max() < n:
             landmarks[f"set{name}"] = idx
     return RegistrationTemplate(mesh, landmarks, NOSE_TIP if NOSE_TIP < n else 0, basis, sd, "cm",
-                                f"ICT face ({n} vertices, {ni} identity + {ne} expression shapes)", n_identity=ni if ni + ne else 0)
+                                f"ICT face ({n} vertices, {ni} identity + {ne} expression shapes)",
+                                n_identity=ni if ni + ne else 0)
