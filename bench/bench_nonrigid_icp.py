@@ -39,10 +39,9 @@ from common import median_time, report  # noqa: E402
 
 from facetensor import _native  # noqa: E402
 from facetensor.data import ict as ictmod  # noqa: E402
-from facetensor_lab.scan_simulator import (  # noqa: E402
-    corruption_presets, correspondence_error_mm, simulate_scan)
 from facetensor.registration import RegistrationOptions, ict_template, register_scan  # noqa: E402
 from facetensor.units import mm_summary  # noqa: E402
+from facetensor_lab.scan_simulator import correspondence_error_mm, corruption_presets, simulate_scan  # noqa: E402
 
 TARGET = 3.0  # s
 
@@ -134,7 +133,7 @@ except ImportError as exc:
 name = f"non-rigid ICP, {n:,} -> {n_scan:,} vertices, one core"
 if not peers:
     report(name, t_ours, target=TARGET)
-for label, seconds, e in peers:
+for label, seconds, _ in peers:
     report(name, t_ours, seconds, f"trimesh nricp_amberg ({label})", target=TARGET)
 report(f"pipeline register_scan with the ICT shape model (simulated scan in its span: optimistic), {n:,} -> "
        f"{n_scan:,} vertices", t_pipe)
@@ -142,7 +141,8 @@ for label, seconds, e in peers:  # every pairing: the ratio, and whether our err
     for mine, t, em in (("default", t_ours, e_ours), ("short", t_short, e_short)):
         lower = em["mean"] <= e["mean"] and em["p95"] <= e["p95"]
         print(f"ours ({mine}) vs trimesh ({label}): {seconds / t:.1f}x faster, error {fmt(em)} vs {fmt(e)} mm: "
-              f"{'<= peer' if lower else 'HIGHER than peer'}{'; 30x at <= error: met' if lower and seconds / t >= 30 else ''}")
+              f"{'<= peer' if lower else 'HIGHER than peer'}"
+              f"{'; 30x at <= error: met' if lower and seconds / t >= 30 else ''}")
 if peers:
     best = min(peers, key=lambda p: p[2]["mean"])
     ok = e_ours["mean"] <= best[2]["mean"] and e_ours["p95"] <= best[2]["p95"]

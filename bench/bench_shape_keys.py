@@ -16,7 +16,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
-from common import ict_folder, median_time, report  # noqa: E402
+from common import ict_folder, report  # noqa: E402
 
 from facetensor.blender.objects import mesh_to_object  # noqa: E402
 from facetensor.io.mesh import read_mesh  # noqa: E402
@@ -50,7 +50,7 @@ def add_keys_per_vertex(obj, n):
     base = mesh.vertices.astype(np.float32)
     for k in range(n):
         block = obj.shape_key_add(name=f"k{k}", from_mix=False)
-        for point, co in zip(block.data, base + deltas[k]):
+        for point, co in zip(block.data, base + deltas[k], strict=True):
             point.co = co
 
 

@@ -39,8 +39,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "lab")]
 
-from facetensor_lab import evaluation as ev  # noqa: E402
 from facetensor.data import facs  # noqa: E402
+from facetensor_lab import evaluation as ev  # noqa: E402
 
 FACE_AREA = "face"
 ASM_SDS = (-3.0, -1.5, 0.0, 1.5, 3.0)
@@ -51,7 +51,8 @@ def parse(argv=None):
     ap = argparse.ArgumentParser(
         prog="scripts/eval.py", description=__doc__.split("\n\n")[0] + " Writes tables, a plot and renders.")
     ap.add_argument("--subjects", type=int, default=100, help="simulated subjects in all (default 100)")
-    ap.add_argument("--train", type=int, default=80, help="the first N subjects train, the rest are tested (default 80)")
+    ap.add_argument("--train", type=int, default=80,
+                    help="the first N subjects train, the rest are tested (default 80)")
     ap.add_argument("--seed", type=int, default=0, help="the simulation's seed (default 0)")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "eval"), help="output folder (default out/eval)")
     ap.add_argument("--expressions", nargs="+", default=None, metavar="CODE",
@@ -61,7 +62,8 @@ def parse(argv=None):
     ap.add_argument("--ict", default=None, help="ICT Face Model folder (default: $FACETENSOR_ICT)")
     ap.add_argument("--no-plot", action="store_true", help="skip errors.png (needs matplotlib)")
     ap.add_argument("--no-render", action="store_true", help="skip the Blender renders")
-    ap.add_argument("--blender", default=os.environ.get("BLENDER", "blender"), help="Blender binary (default $BLENDER or blender)")
+    ap.add_argument("--blender", default=os.environ.get("BLENDER", "blender"),
+                    help="Blender binary (default $BLENDER or blender)")
     ap.add_argument("--data", default=None,
                     help="shared data folder with expressions/face-poses (default: $FACETENSOR_DATA, "
                          "else ../shared/data beside the checkout)")
@@ -120,7 +122,7 @@ def write_tables(result, args):
         except ImportError:
             say("matplotlib is missing, no errors.png: run `bash scripts/install_deps.sh` "
                 "(or pass --no-plot)")
-            raise SystemExit(1)
+            raise SystemExit(1) from None
     return written
 
 
@@ -279,8 +281,8 @@ def landmark_strips(full, train, test):
 
 
 def render_stage(ict, train, test, args, timings):
-    from facetensor_lab.simulate import simulate
     from facetensor.io.mesh import write_mesh
+    from facetensor_lab.simulate import simulate
 
     t0 = time.perf_counter()
     full = simulate(ict, args.subjects, args.seed, crop=None)
@@ -344,7 +346,7 @@ def render_stage(ict, train, test, args, timings):
     try:
         proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     except FileNotFoundError:
-        raise SystemExit(f"eval: no Blender at {args.blender!r} (pass --blender, or --no-render)")
+        raise SystemExit(f"eval: no Blender at {args.blender!r} (pass --blender, or --no-render)") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     for line in proc.stdout.splitlines():

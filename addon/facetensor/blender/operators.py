@@ -12,17 +12,16 @@ from itertools import combinations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
+from ..controls.specs import model_source
 from ..io.mesh import read_mesh
 from ..model import asm, load_model, tensor, two_class
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
-from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
-from ..controls.specs import model_source
-from .controls import (add_controls_from_file, add_expression_control, key_controls, remove_controls,
-                       reset_controls)
+from . import registration
+from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
 from .objects import mesh_to_object
-from . import registration
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
 
@@ -204,7 +203,7 @@ def _transition_items(self, context):
 
 
 class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
-    """Add a model's sliders to the active head: an expression (two-class model), the expressions and chosen transitions (tensor model), or face-shape sliders (ASM)"""
+    """Add a model's sliders to the active head: an expression (two-class model), the expressions and chosen transitions (tensor model), or face-shape sliders (ASM)"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_model_controls"
     bl_label = "Add Controls from Model"
     bl_options = {"REGISTER", "UNDO"}
@@ -295,7 +294,7 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
             return {"CANCELLED"}
         counts = {g: sum(c.group == g for c in controls) for g in (EXPRESSION, TRANSITION, ASM_MODE)}
         what = ", ".join(f"{n} {label}" for n, label in
-                         zip(counts.values(), ("expressions", "transitions", "ASM modes")) if n)
+                         zip(counts.values(), ("expressions", "transitions", "ASM modes"), strict=True) if n)
         self.report({"INFO"}, f"{len(controls)} controls ({what}) from {os.path.basename(self.filepath)}")
         return {"FINISHED"}
 
@@ -370,7 +369,7 @@ class FACETENSOR_OT_remove_controls(_OnFace, bpy.types.Operator):
 
 
 class FACETENSOR_OT_add_landmark_groups(_OnFace, bpy.types.Operator):
-    """Show the 33- and 43-landmark sets on the active face as vertex groups (ft_landmarks_33, ft_landmarks_43) to see and edit; existing groups are kept"""
+    """Show the 33- and 43-landmark sets on the active face as vertex groups (ft_landmarks_33, ft_landmarks_43) to see and edit; existing groups are kept"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_landmark_groups"
     bl_label = "Show Landmark Sets"
     bl_options = {"REGISTER", "UNDO"}
@@ -387,7 +386,7 @@ class FACETENSOR_OT_add_landmark_groups(_OnFace, bpy.types.Operator):
 
 
 class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
-    """Move a source's neutral-to-expression change onto the active face through landmarks (thin-plate spline), as a shape key driven by an intensity property"""
+    """Move a source's neutral-to-expression change onto the active face through landmarks (thin-plate spline), as a shape key driven by an intensity property"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_landmark_transfer"
     bl_label = "Add Landmark Transfer"
     bl_options = {"REGISTER", "UNDO"}
@@ -448,7 +447,7 @@ class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
 
 
 class FACETENSOR_OT_register_scan(bpy.types.Operator):
-    """Fit the face template to the active scan (rigid, model and non-rigid ICP) as a new object on the template's topology, with its residuals as attributes"""
+    """Fit the face template to the active scan (rigid, model and non-rigid ICP) as a new object on the template's topology, with its residuals as attributes"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.register_scan"
     bl_label = "Register Template to Scan"
     bl_options = {"REGISTER", "UNDO"}

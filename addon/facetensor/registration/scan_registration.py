@@ -28,8 +28,8 @@ import numpy as np
 from .. import _native
 from ..errors import FacetensorError, InputError
 from ..io.mesh import Mesh
-from .template import RegistrationTemplate
 from ..units import MM_PER, mm_summary, to_mm
+from .template import RegistrationTemplate
 from .units import units_of
 
 MM_PER_CM = MM_PER["cm"]
@@ -46,7 +46,8 @@ class RegistrationOptions:
     the non-rigid ICP's prior against sliding along the surface away from the model fit (0: off).
     ``start_rotation`` (3x3, nested tuples) with ``start_rms_mm``: the landmark-free start tries this
     orientation first and keeps it, skipping the other starts, when it is accepted with an RMS within
-    ``HINT_RMS_FACTOR`` (5) x ``start_rms_mm`` (``register_subject`` passes the neutral's for the person's other scans)."""
+    ``HINT_RMS_FACTOR`` (5) x ``start_rms_mm`` (``register_subject`` passes the neutral's for the
+    person's other scans)."""
     units: Optional[str] = None
     clean: bool = True
     crop_radius: Optional[float] = None
@@ -143,7 +144,9 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     onto the scan's. Best: the lowest inlier RMS over scale among starts keeping half the points
     at a scale within 2x of the size ratio."""
     tc = template_V.mean(0)
-    size = lambda X: np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
+    def size(X):
+        return np.sqrt(((X - X.mean(0)) ** 2).sum(1).mean())
+
     s0 = size(scan_V) / size(template_V) if options.with_scale else 1.0
     # Near the template's own orientation (scans usually face the same way), then the 23 other
     # axis-aligned orientations (a scan lying on its side or upside down).
@@ -153,7 +156,9 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
     trial = _rigid_options(options, 15)  # without source normals: no angle rule
     tried, failures = [], {}
-    ok = lambda c: c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0
+    def ok(c):
+        return c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0
+
     if options.start_rotation is not None:  # a hint (the same person's neutral): tried first
         starts = [np.asarray(options.start_rotation, np.float64)] + starts
     for n_run, R0 in enumerate(starts, 1):
