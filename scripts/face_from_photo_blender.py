@@ -30,8 +30,9 @@ def main():
     args = ap.parse_args(argv)
     install_built()
     bpy.ops.wm.read_homefile(use_empty=True)
+    landmarks = os.path.abspath(args.landmarks) if args.landmarks else ""
     result = bpy.ops.facetensor.face_from_photo(filepath=os.path.abspath(args.image),
-                                                landmarks_path=os.path.abspath(args.landmarks) if args.landmarks else "",
+                                                landmarks_path=landmarks,
                                                 model_path=os.path.abspath(args.model) if args.model else "",
                                                 texture_size=args.texture_size)
     if result != {"FINISHED"}:

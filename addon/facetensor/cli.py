@@ -48,7 +48,8 @@ def train_two_class(argv: Sequence[str], held_out_report: Optional[Callable] = N
     data, train, test, source = _written_set(args.data, args.train_subjects, default_fraction=0.8)
 
     def faces(code, subj):
-        return list(data.select(expression=code, level=[0] if code == facs.NEUTRAL else args.levels, subjects=list(subj)))
+        levels = [0] if code == facs.NEUTRAL else args.levels
+        return list(data.select(expression=code, level=levels, subjects=list(subj)))
 
     tr = [faces(c, set(train)) for c in codes]
     X = data.vertices[tr[0] + tr[1]]
@@ -178,7 +179,7 @@ def register(argv: Sequence[str]) -> int:
     errors = [r["surface_distance_mm"]["inliers"]["median"] for r in result.reports]
     print(f"registered {len(result.files)} of {len(records)} scans in {result.seconds:.1f} s "
           f"(median surface distance {np.median(errors):.2f} mm); {len(result.failed)} failed; wrote {args.out}")
-    for path, message in result.failed:
+    for _path, message in result.failed:
         print(f"  failed: {message}", file=sys.stderr)
     return 0
 

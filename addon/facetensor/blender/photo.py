@@ -15,7 +15,6 @@ import numpy as np
 from mathutils import Matrix
 
 from .. import _native
-from ..errors import InputError
 from ..reconstruct import lighting as _lighting
 from ..reconstruct import texture as _texture
 from .objects import mesh_to_object

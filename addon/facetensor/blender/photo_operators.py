@@ -9,7 +9,7 @@ from . import photo
 
 
 class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
-    """Reconstruct a textured face from one photo and its landmarks, with a camera matched to the photo and, optionally, expression controls"""
+    """Reconstruct a textured face from one photo and its landmarks, with a camera matched to the photo and, optionally, expression controls"""  # noqa: E501 (the tooltip)
     bl_idname = "facetensor.face_from_photo"
     bl_label = "Face from Photo"
     bl_options = {"REGISTER", "UNDO"}
@@ -44,8 +44,10 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
         face.select_set(True)
         context.view_layer.objects.active = face
         light = report.get("lighting") or {}
-        self.report({"INFO"}, f"{face.name}: reprojection {fit.reprojection['all']['rms_px']:.2f} px, texture {report['size']} px, {report['observed']} of "
-                              f"{report['texels']} texels seen; lighting R^2 {light.get('r2', float('nan')):.3f}")
+        rms = fit.reprojection["all"]["rms_px"]
+        self.report({"INFO"}, f"{face.name}: reprojection {rms:.2f} px, texture {report['size']} px, "
+                              f"{report['observed']} of {report['texels']} texels seen; "
+                              f"lighting R^2 {light.get('r2', float('nan')):.3f}")
         return {"FINISHED"}
 
 

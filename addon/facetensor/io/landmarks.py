@@ -339,9 +339,10 @@ def read_image_landmarks(path: str | os.PathLike) -> np.ndarray:
     """(68, 2) float64 iBUG-68 image landmarks in pixels (u right, v down), NaN rows where missing.
 
     ``.pts`` (iBUG), ``.ljson`` (menpo, 2D points, stored (y, x) as menpo's images are, put in iBUG
-    order by its labels; ``null`` points are missing), ``.json`` (a list of 68 ``[x, y]`` or ``null``, or an object with ``"points"`` holding
-    one), else CSV / text: 68 rows of ``x y`` (``nan nan`` for a missing point; a first line of column
-    names is skipped). Raises MissingFileError, FileError or InputError naming the file."""
+    order by its labels; ``null`` points are missing), ``.json`` (a list of 68 ``[x, y]`` or ``null``, or
+    an object with ``"points"`` holding one), else CSV / text: 68 rows of ``x y`` (``nan nan`` for a
+    missing point; a first line of column names is skipped). Raises MissingFileError, FileError or
+    InputError naming the file."""
     _require_file(path, "landmark")
     lower = path.lower()
     if lower.endswith(".pts"):

@@ -51,7 +51,8 @@ class Outputs:
         r = self.fit.reprojection["all"]
         light = f", lighting R^2 {self.lighting_r2:.3f}" if self.lighting_r2 is not None else ""
         lines = [f"fitted {self.fit.source}: reprojection {r['rms_px']:.2f} px rms ({r['rms_iod'] * 100:.1f}% of the "
-                 f"inter-ocular distance), yaw {self.fit.angles['yaw']:.0f} deg, fit {self.fit.timings['fit'] * 1e3:.1f} ms"
+                 f"inter-ocular distance), yaw {self.fit.angles['yaw']:.0f} deg, "
+                 f"fit {self.fit.timings['fit'] * 1e3:.1f} ms"
                  f"{light}; {self.seconds:.1f} s in all; wrote {', '.join(self.files.values())}"]
         lines += [f"  warning: {w}" for w in self.fit.warnings]
         return "\n".join(lines)

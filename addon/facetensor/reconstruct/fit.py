@@ -12,7 +12,7 @@ import math
 import time
 import warnings as _warnings
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -80,13 +80,14 @@ class PhotoFit:
         cam = {"kind": "perspective" if self.focal else "scaled_orthographic",
                "R": np.asarray(self.camera.R).tolist(), "t": np.asarray(self.camera.t).tolist()}
         if self.focal:
-            cam.update(focal_px=float(self.camera.focal), principal_point=np.asarray(self.camera.principal_point).tolist())
+            cam.update(focal_px=float(self.camera.focal),
+                       principal_point=np.asarray(self.camera.principal_point).tolist())
         else:
             cam["s"] = float(self.camera.s)
         return {"source": self.source, "camera": cam, "angles_degrees": self.angles,
                 "reprojection": self.reprojection, "inter_ocular_px": self.inter_ocular_px,
                 "identity": self.identity.tolist(),
-                "expression": {n: float(w) for n, w in zip(self.expression_names, self.expression)},
+                "expression": {n: float(w) for n, w in zip(self.expression_names, self.expression, strict=True)},
                 "timings_s": self.timings, "warnings": self.warnings}
 
 

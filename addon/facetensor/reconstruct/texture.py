@@ -146,7 +146,8 @@ def as_camera(camera: Any) -> "_rc.Camera":
     if R is None or t is None:
         raise InputError("camera: needs a rotation R and a translation t (and s, or f and principal)")
     f = get("f", "focal", "focal_length")
-    perspective = bool(get("perspective")) if get("perspective") is not None else f is not None and get("s", "scale") is None
+    given = get("perspective")
+    perspective = bool(given) if given is not None else f is not None and get("s", "scale") is None
     if perspective:
         principal = get("principal", "c", "principal_point")
         return _rc.Camera(np.asarray(R, float), np.asarray(t, float).reshape(-1), perspective=True, focal=float(f),
@@ -227,7 +228,8 @@ def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: Any, image
 def relit(texture: FaceTexture, coefficients: Optional[np.ndarray] = None) -> np.ndarray:
     """The albedo re-lit by any SH lighting (9 x 3), or neutral light when None: size x size x 3."""
     n = texture.albedo.shape[0]
-    out = _lighting.relight(texture.albedo.reshape(-1, 3), np.asarray(texture.baked.normal).reshape(-1, 3), coefficients)
+    normals = np.asarray(texture.baked.normal).reshape(-1, 3)
+    out = _lighting.relight(texture.albedo.reshape(-1, 3), normals, coefficients)
     return out.reshape(n, n, 3)
 
 

@@ -229,7 +229,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
 
     def finished(indices: List[int], res: List[dict]) -> None:
         nonlocal done
-        for i, r in zip(indices, res):
+        for i, r in zip(indices, res, strict=True):
             results[i] = r
             done += 1
             report(done, total, records[i].path, r.get("error"))
@@ -274,7 +274,8 @@ def _register_task(records: Sequence, template: Optional[RegistrationTemplate],
 
 def _run_dask(records, tasks, template, options, scheduler, client, finished) -> None:
     try:
-        from dask.distributed import Client, as_completed as dask_completed
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
     except ImportError:
         raise ImportError("register_dataset: a Dask scheduler was given but dask.distributed is not "
                           "installed (pip install 'dask[distributed]')") from None
@@ -285,7 +286,7 @@ def _run_dask(records, tasks, template, options, scheduler, client, finished) ->
         tmpl = client.scatter(template, broadcast=True)
         futures = [client.submit(_register_task, [records[i] for i in task], tmpl, options, pure=False)
                    for task in tasks]
-        index = {f.key: task for f, task in zip(futures, tasks)}
+        index = {f.key: task for f, task in zip(futures, tasks, strict=True)}
         for fut in dask_completed(futures):
             finished(index[fut.key], fut.result())
     finally:
