@@ -11,7 +11,7 @@ the error of every template vertex that has a true position on the scan:
 
     nicp           NICP only: the template posed by landmark Procrustes, then the
                    native optimal-step non-rigid ICP (Amberg 2007) with its default
-                   schedule and the landmark term; no shape model
+                   schedule and the landmark term; no morphable model
     landmarks      pipeline, landmarks: register_scan with the landmarks (defaults)
     no-landmarks   pipeline, no landmarks: register_scan without landmarks
     reduced        pipeline, reduced model (out of span): register_scan with a template

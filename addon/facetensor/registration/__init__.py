@@ -1,7 +1,7 @@
 """Registration: every raw scan onto the template's topology (plain Python over the native core).
 
 - ``units``: a scan's length unit, given or detected (``units_of``);
-- ``template``: the template with its landmarks and shape model (``RegistrationTemplate``,
+- ``template``: the template with its landmarks and morphable model (``RegistrationTemplate``,
   ``ict_template``);
 - ``scan_registration``: one scan, cleaned, posed, cropped, rigidly then non-rigidly
   registered (``register_scan``, ``RegistrationOptions``, ``Registration``);

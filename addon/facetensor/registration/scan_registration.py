@@ -8,7 +8,7 @@
 4. crop: the scan beyond ``crop_radius`` of the posed template's nose tip goes
    (hair, shoulders, clothing);
 5. rigid point-to-plane ICP with scale and outlier rejection;
-6. with a shape model in the template: the model-based ICP (pose + shape
+6. with a morphable model in the template: the model-based ICP (pose + shape
    coefficients), so the vertices slide to where the model puts them;
 7. optimal-step non-rigid ICP (Amberg 2007) with the landmark term.
 
@@ -355,7 +355,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     # Which cues placed the correspondence (texture and vertex colour are not used yet).
     report["cues"] = (["geometry: closest points and normals"]
                       + ([f"landmarks: {int(len(lm_idx))} of {landmark_set}"] if len(lm_idx) else [])
-                      + (["shape model fit"] if fitted else [])
+                      + (["morphable-model fit"] if fitted else [])
                       + ([f"tangential prior {o.tangential_weight:g}"] if o.tangential_weight > 0 else []))
     report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
                                      "all": _mm_summary(nr.residuals),

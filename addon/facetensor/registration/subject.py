@@ -34,7 +34,7 @@ RETRY_FIT_RMS = 2.0
 def subject_template(template: RegistrationTemplate, neutral: Registration) -> RegistrationTemplate:
     """The subject's template from its neutral registration: that face in the template's frame at the
     subject's scale (pose rotation and translation removed), with the template's expression shapes
-    (``template.n_identity`` onwards) scaled by the subject's scale as its shape model."""
+    (``template.n_identity`` onwards) scaled by the subject's scale as its morphable model."""
     f = float(neutral.report["units"]["cm_per_unit"])
     s = float(neutral.scale)
     rigid = _native.core.Similarity(neutral.rotation, neutral.translation, 1.0).inverse()

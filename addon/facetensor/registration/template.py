@@ -1,5 +1,5 @@
 """The template registered onto every scan: a mesh, its landmark vertices and,
-optionally, a linear shape model (mean = the template, plus shapes with prior
+optionally, a linear morphable model (mean = the template, plus shapes with prior
 standard deviations) that guides the fit before the non-rigid ICP."""
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ class RegistrationTemplate:
 def ict_template(model=None, n_vertices: Optional[int] = None, n_identity: Optional[int] = None,
                  n_expression: Optional[int] = None, expression_sd: float = 0.5) -> RegistrationTemplate:
     """The ICT face area (9,409 vertices by default) with its 68 landmarks and, as the
-    shape model, its identity shapes (sd 1: they are one-sd PCA modes) and expression
+    morphable model, its identity shapes (sd 1: they are one-sd PCA modes) and expression
     blendshapes (sd ``expression_sd``: weights live in [0, 1]). ``model``: an
     ICTModel (default: ``load_ict()``); ``n_identity``/``n_expression``: how many
     of each (default all; 0 for none)."""

@@ -1,5 +1,5 @@
 #pragma once
-// Fitting a linear shape model (mean + basis^T c, e.g. the ICT identity and
+// Fitting a linear morphable model (mean + basis^T c, e.g. the ICT identity and
 // expression shapes) and a similarity pose to a scan: a model-based ICP.
 //
 // Each iteration finds the closest scan points to the posed model (with the
