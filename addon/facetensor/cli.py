@@ -7,23 +7,52 @@
                      which the train-* commands take as --data)
     info             describe a model file (any kind)
 
+Exit codes: 0 done; 1 an error (one line naming the file or argument); 2 a usage error; 3
+``register`` finished but some scans failed (0 with ``--allow-failures``); 130 interrupted (Ctrl-C;
+``register`` keeps the scans finished so far in a partial set, see ``--resume``).
+
 From a checkout, the lab's command line (lab/, not shipped; see the README) offers these and the
 lab's commands (``simulate``, and a held-out report after ``train-two-class``).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
 import time
 from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
 from .data import facs
+from .errors import FileError, InputError
 from .model import load_model
 from .model.asm import ShapeModel, fit_asm
 from .model.tensor import TensorModel, fit_tensor
 from .model.two_class import TwoClassModel, fit_two_class
+
+EXIT_FAILED_SCANS = 3  # register: done, but some scans did not register
+EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
+
+
+def check_out(path: str, what: str = "model") -> str:
+    """``--out``, refused before any work: it must end in .npz (it is written at exactly that
+    name), not be a folder, and its folder must exist and take a new file (tried, not guessed)."""
+    if not path.lower().endswith(".npz"):
+        raise InputError(f"--out {path}: {what} files end in .npz (e.g. {path}.npz)", path)
+    if os.path.isdir(path):
+        raise FileError(f"--out {path}: is a folder", path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise FileError(f"--out {path}: no such folder {folder}", path)
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise FileError(f"--out {path}: cannot write in {folder} ({e.strerror or e})", path) from None
+    return path
 
 
 def train_two_class(argv: Sequence[str], held_out_report: Optional[Callable] = None) -> int:
@@ -40,6 +69,7 @@ def train_two_class(argv: Sequence[str], held_out_report: Optional[Callable] = N
                     help="train on the first N subjects, hold out the rest (default: all but 20%%)")
     ap.add_argument("--out", required=True, help="model file to write (.npz)")
     args = ap.parse_args(argv)
+    check_out(args.out)
 
     t0 = time.perf_counter()
     codes = [facs.expression_code(c) for c in args.classes]
@@ -69,15 +99,19 @@ def _written_set(path: str, train_subjects: Optional[int], default_fraction: flo
     its training subjects (the first N) and the held-out rest."""
     from .data.face_set import read_face_set
 
-    if str(path).lower().endswith(".npz"):
+    if os.path.isfile(path):  # a registered set (a data set is a folder)
         from .registration.batch import RegisteredSet
         data = RegisteredSet.load(path).face_set(source=str(path))
     else:
         data = read_face_set(path)
     subjects = list(dict.fromkeys(data.subject))
+    if len(subjects) < 2:
+        raise InputError(f"{path}: the data has {len(subjects)} subject{'s' if len(subjects) != 1 else ''} "
+                         f"({len(data.subject)} faces); training needs at least 2", path)
     n = max(2, int(len(subjects) * default_fraction)) if train_subjects is None else train_subjects
     if not 2 <= n <= len(subjects):
-        raise ValueError(f"--train-subjects must be between 2 and {len(subjects)}, got {n}")
+        raise InputError(f"--train-subjects {n}: the data has {len(subjects)} subjects, so it must be between "
+                         f"2 and {len(subjects)}")
     kind = "SIMULATED" if data.params.get("simulated") else "data"
     return data, subjects[:n], subjects[n:], f"{path} ({n} subjects; {kind})"
 
@@ -96,6 +130,7 @@ def train_tensor(argv: Sequence[str]) -> int:
     ap.add_argument("--train-subjects", type=int, default=None, help="the first N subjects (default: all)")
     ap.add_argument("--out", required=True, help="model file to write (.npz)")
     args = ap.parse_args(argv)
+    check_out(args.out)
     t0 = time.perf_counter()
     data, train, _, source = _written_set(args.data, args.train_subjects)
     idx = data.select(subjects=train)
@@ -104,6 +139,11 @@ def train_tensor(argv: Sequence[str]) -> int:
                    classes=classes, use_levels=args.levels, ranks=args.ranks, points_energy=args.points_energy,
                    drop_incomplete=args.drop_incomplete, class_names=facs.EXPRESSIONS, source=source)
     m.save(args.out)
+    for mode, asked, present in zip(("SUBJ", "EXPR", "LEVEL"), args.ranks,
+                                    (len(m.subjects), len(m.classes), len(m.levels)), strict=True):
+        if asked > present:
+            print(f"warning: --ranks {mode} {asked} is more than the data's {present}; used {present}",
+                  file=sys.stderr)
     print(f"trained a tensor model of {len(m.subjects)} subjects x {len(m.classes)} expressions x "
           f"{len(m.levels)} levels x {m.vertex_count} vertices in {time.perf_counter() - t0:.1f} s: core "
           f"{'x'.join(map(str, m.core.shape))}, relative reconstruction error {m.relative_error:.2e}, "
@@ -118,6 +158,7 @@ def train_asm(argv: Sequence[str]) -> int:
     ap.add_argument("--train-subjects", type=int, default=None, help="the first N subjects (default: all)")
     ap.add_argument("--out", required=True, help="model file to write (.npz)")
     args = ap.parse_args(argv)
+    check_out(args.out)
     data, train, _, source = _written_set(args.data, args.train_subjects)
     idx = data.select(subjects=train)
     m = fit_asm(data.vertices[idx], energy=args.energy, source=source)
@@ -163,22 +204,43 @@ def register(argv: Sequence[str]) -> int:
     ap.add_argument("--scheduler", default=None, help="a Dask scheduler address: run the batch on that cluster")
     ap.add_argument("--ict", default=None, help="the ICT Face Model folder (default: $FACETENSOR_ICT)")
     ap.add_argument("--out", required=True, help="registered set to write (.npz)")
+    ap.add_argument("--allow-failures", action="store_true",
+                    help="exit 0 even when some scans failed (default: exit 3)")
+    ap.add_argument("--resume", default=None, metavar="PARTIAL",
+                    help="a partial set an interrupted run wrote: its scans are kept, not registered again")
     args = ap.parse_args(argv)
+    check_out(args.out, "registered set")
     from .data.ict import load_ict
     from .io.dataset import read_dataset
     from .registration import RegistrationOptions, ict_template
-    from .registration.batch import register_dataset
+    from .registration.batch import BatchInterrupted, RegisteredSet, merge_sets, register_dataset
 
     records = read_dataset(args.data, manifest=args.manifest)
-    result = register_dataset(records, ict_template(load_ict(args.ict)), RegistrationOptions(units=args.units),
-                              workers=args.workers, scheduler=args.scheduler)
+    earlier = RegisteredSet.load(args.resume) if args.resume else None
+    done = set(earlier.files) if earlier else set()
+    todo = [r for r in records if r.path not in done]
+    template = ict_template(load_ict(args.ict))
+    try:
+        result = register_dataset(todo, template, RegistrationOptions(units=args.units), workers=args.workers,
+                                  scheduler=args.scheduler) if todo else None
+    except BatchInterrupted as stop:
+        kept = merge_sets(earlier, stop.partial, records)
+        if kept is None:
+            print("interrupted: no scan had finished; nothing written", file=sys.stderr)
+        else:
+            partial = args.out[:-4] + ".partial.npz"
+            kept.save(partial)
+            print(f"interrupted: kept the {len(kept.files)} of {len(records)} scans registered so far in {partial} "
+                  f"(go on with --resume {partial})", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    result = merge_sets(earlier, result, records)
     result.save(args.out)
     errors = [r["surface_distance_mm"]["inliers"]["median"] for r in result.reports]
     print(f"registered {len(result.files)} of {len(records)} scans in {result.seconds:.1f} s "
           f"(median surface distance {np.median(errors):.2f} mm); {len(result.failed)} failed; wrote {args.out}")
     for path, message in result.failed:
         print(f"  failed: {message}", file=sys.stderr)
-    return 0
+    return EXIT_FAILED_SCANS if result.failed and not args.allow_failures else 0
 
 
 COMMANDS: Dict[str, Callable[[Sequence[str]], int]] = {
@@ -203,3 +265,6 @@ def main(argv: Optional[Sequence[str]] = None, commands: Optional[Dict[str, Call
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"interrupted: {cmd} stopped, nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED

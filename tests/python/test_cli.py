@@ -43,7 +43,7 @@ def test_errors_are_one_line_and_exit_1(written, tmp_path, capsys):
     assert "unknown expression 'XX'" in capsys.readouterr().err
     assert main(["train-tensor", "--data", str(written), "--train-subjects", "99", "--out",
                  str(tmp_path / "x.npz")]) == 1
-    assert "--train-subjects must be between 2 and 6" in capsys.readouterr().err
+    assert "--train-subjects 99: the data has 6 subjects, so it must be between 2 and 6" in capsys.readouterr().err
     assert main(["info", str(tmp_path / "none.npz")]) == 1
     assert "no such model file" in capsys.readouterr().err
     np.savez(tmp_path / "other.npz", format=np.array("facetensor-model"), format_version=np.array(1),

@@ -195,7 +195,7 @@ def test_command_line_register_then_train(dataset_folder, ict_path, tmp_path, ca
     from facetensor.cli import main
     out = tmp_path / "registered.npz"
     assert main(["register", "--data", str(dataset_folder), "--ict", ict_path, "--workers", "1",
-                 "--out", str(out)]) == 0
+                 "--out", str(out)]) == 3  # S0003_NE00.ply failed (exit 0 with --allow-failures)
     text = capsys.readouterr()
     assert "registered 3 of 4 scans" in text.out and "S0003_NE00.ply" in text.err
     back = RegisteredSet.load(out)

@@ -83,27 +83,98 @@ class RegisteredSet:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "RegisteredSet":
+        """A saved set, checked: every field present and of its type, one label of each kind per
+        face, the faces matching the template's vertices. Any problem is an InputError (or a
+        FileError: unreadable) naming ``path``."""
+        from ..io.npz import read_npz
         path = os.fspath(path)
+        z = read_npz(path, what="registered set")
+        fmt = z.get("format")
+        if fmt is None or fmt.shape != () or fmt.dtype.kind != "U" or str(fmt) != SET_FORMAT:
+            raise InputError(f"{path}: not a facetensor registered set (format {SET_FORMAT!r})", path)
+        return _SetFields(path, z).registered_set(cls)
+
+
+class _SetFields:
+    """The checked fields of a registered-set file (``RegisteredSet.load``)."""
+
+    def __init__(self, path: str, data: dict):
+        self.path, self.data = path, data
+
+    def bad(self, message: str) -> InputError:
+        return InputError(f"{self.path}: {message}", self.path)
+
+    def field(self, name: str, kinds: str, ndim: int) -> np.ndarray:
+        if name not in self.data:
+            raise self.bad(f"field {name!r} is missing")
+        a = self.data[name]
+        if a.dtype.kind not in kinds or a.ndim != ndim:
+            raise self.bad(f"field {name!r} should be {'text' if kinds == 'U' else 'numbers'} of {ndim} "
+                           f"dimension{'s' if ndim != 1 else ''}, is {a.dtype} of shape {a.shape}")
+        return a
+
+    def json(self, name: str):
         try:
-            with np.load(path, allow_pickle=False) as z:
-                if str(z.get("format", "")) != SET_FORMAT:
-                    raise InputError(f"{path}: not a facetensor registered set (format {SET_FORMAT!r})", path)
-                if int(z["version"]) > SET_VERSION:
-                    raise InputError(f"{path}: registered-set version {int(z['version'])} is newer than this "
-                                     f"facetensor reads ({SET_VERSION})", path)
-                mesh = None
-                if "template_vertices" in z:
-                    mesh = Mesh(z["template_vertices"], z["template_face_indices"], z["template_face_offsets"],
-                                source=f"{path} (template)")
-                return cls(faces=z["faces"], files=[str(s) for s in z["files"]], template_mesh=mesh,
-                           subjects=[str(s) for s in z["subjects"]],
-                           expressions=[str(s) for s in z["expressions"]], levels=[int(v) for v in z["levels"]],
-                           residual_mm=z["residual_mm"], reports=json.loads(str(z["reports"])),
-                           failed=[tuple(f) for f in json.loads(str(z["failed"]))], template=str(z["template"]))
-        except (OSError, KeyError, ValueError) as e:
-            if isinstance(e, InputError) and e.path == path:
-                raise
-            raise InputError(f"{path}: cannot read the registered set ({e})", path) from None
+            return json.loads(str(self.field(name, "U", 0)))
+        except ValueError as e:
+            raise self.bad(f"field {name!r} is not valid JSON ({e})") from None
+
+    def labels(self, name: str, n: int, kinds: str = "U") -> np.ndarray:
+        a = self.field(name, kinds, 1)
+        if a.shape[0] != n:
+            raise self.bad(f"{a.shape[0]} {name} for {n} faces (one per face)")
+        return a
+
+    def registered_set(self, cls) -> "RegisteredSet":
+        version = self.field("version", "iu", 0)
+        if int(version) > SET_VERSION:
+            raise self.bad(f"registered-set version {int(version)} is newer than this facetensor reads "
+                           f"({SET_VERSION})")
+        faces = self.field("faces", "fiu", 3)
+        n, nv = faces.shape[:2]
+        if n < 1 or nv < 1 or faces.shape[2] != 3:
+            raise self.bad(f"faces should be (faces, vertices, 3) with at least one face, is {faces.shape}")
+        if not np.isfinite(faces).all():
+            raise self.bad("faces have NaN or infinite coordinates")
+        residual = self.field("residual_mm", "fiu", 2)
+        if residual.shape != (n, nv):
+            raise self.bad(f"residual_mm is {residual.shape}, the faces need ({n}, {nv})")
+        levels = self.labels("levels", n, "iu")
+        if (levels < 0).any():
+            raise self.bad("levels should be 0 or more")
+        subjects = self.labels("subjects", n)
+        if any(not s for s in subjects):
+            raise self.bad("a face has an empty subject")
+        reports = self.json("reports")
+        if not isinstance(reports, list) or not all(isinstance(r, dict) for r in reports):
+            raise self.bad("reports should be a JSON list of objects")
+        failed = self.json("failed")
+        if not isinstance(failed, list) or not all(
+                isinstance(f, list) and len(f) == 2 and all(isinstance(x, str) for x in f) for f in failed):
+            raise self.bad("failed should be a JSON list of [file, message] pairs")
+        return cls(faces=faces, files=[str(s) for s in self.labels("files", n)],
+                   subjects=[str(s) for s in subjects],
+                   expressions=[str(s) for s in self.labels("expressions", n)], levels=[int(v) for v in levels],
+                   residual_mm=residual, reports=reports, failed=[tuple(f) for f in failed],
+                   template=str(self.field("template", "U", 0)), template_mesh=self.template_mesh(nv))
+
+    def template_mesh(self, n_vertices: int) -> Optional[Mesh]:
+        if "template_vertices" not in self.data:
+            return None
+        vertices = self.field("template_vertices", "fiu", 2)
+        indices = self.field("template_face_indices", "iu", 1)
+        offsets = self.field("template_face_offsets", "iu", 1)
+        if vertices.shape != (n_vertices, 3):
+            raise self.bad(f"the faces have {n_vertices} vertices, the template {vertices.shape[0]} "
+                           f"(template_vertices {vertices.shape})")
+        if not np.isfinite(vertices).all():
+            raise self.bad("the template has NaN or infinite vertices")
+        if (offsets.size < 1 or offsets[0] != 0 or offsets[-1] != indices.size or (np.diff(offsets) < 3).any()
+                or (indices.size and (indices.min() < 0 or indices.max() >= n_vertices))):
+            raise self.bad("the template's faces are not valid (face offsets from 0 to the corner count, "
+                           "3 or more corners a face, vertex indices in range)")
+        return Mesh(vertices.astype(np.float64), indices.astype(np.int32), offsets.astype(np.int32),
+                    source=f"{self.path} (template)")
 
 
 # --- the worker side ------------------------------------------------------------------
@@ -115,6 +186,14 @@ UNUSABLE_LANDMARKS = (".bnd", ".pts")  # found beside scans, but not 68 3D iBUG 
 def _init_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
     _native.core.set_blas_threads(blas_threads)
     _WORKER["template"] = template
+
+
+def _init_pool_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
+    # Ctrl-C reaches the whole process group: the parent alone handles it (keeps what finished, one
+    # line), instead of every worker printing its own KeyboardInterrupt traceback.
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _init_worker(template, blas_threads)
 
 
 def _worker_template(template: Optional[RegistrationTemplate]) -> RegistrationTemplate:
@@ -151,6 +230,30 @@ def register_record(record, template: Optional[RegistrationTemplate] = None,
                 "report": r.report}
     except (ValueError, OSError) as e:  # the scan's own errors already name it (.path)
         return {"error": str(e) if getattr(e, "path", None) == record.path else f"{record.path}: {e}"}
+    except Exception as e:  # outside the error contract (a bug): still this scan's failure, not the batch's
+        return {"error": _unexpected(record.path, e)}
+
+
+def _unexpected(path: str, e: BaseException) -> str:
+    return f"{path}: unexpected {type(e).__name__}: {e}"
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C during ``register_dataset``. ``partial``: a ``RegisteredSet`` of the scans finished
+    so far (those in progress were let finish), or None when none registered; ``total``: the scans
+    the batch had."""
+
+    def __init__(self, partial: Optional["RegisteredSet"], total: int):
+        super().__init__(f"interrupted after {0 if partial is None else len(partial.files)} of {total} scans")
+        self.partial, self.total = partial, total
+
+
+def _outcome(future, path: str) -> dict:
+    """A finished future's result; a worker that died or raised is that scan's failure."""
+    try:
+        return future.result()
+    except Exception as e:  # BrokenProcessPool, a Dask worker lost, ...
+        return {"error": _unexpected(path, e)}
 
 
 def _print_progress(done: int, total: int, path: str, error: Optional[str]) -> None:
@@ -169,7 +272,9 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     ``scheduler``: a Dask scheduler address ("tcp://host:8786"), or ``client``:
     a dask.distributed Client; then the scans run on that cluster instead (its
     workers must import facetensor and read the scan paths).
-    ``progress(done, total, file, error)`` is called as each scan finishes."""
+    ``progress(done, total, file, error)`` is called as each scan finishes. A scan that fails for
+    any reason is recorded in ``failed`` and the others go on; Ctrl-C raises ``BatchInterrupted``
+    with the scans finished so far."""
     records = list(records)
     if not records:
         raise ValueError("register_dataset: the data set is empty")
@@ -183,12 +288,22 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
         results[i] = res
         report(done, total, records[i].path, res.get("error"))
 
+    n = _native.core.available_threads() if workers is None else int(workers)
+    if n < 1:
+        raise ValueError(f"register_dataset: workers={workers} must be >= 1")
+    try:
+        _run(records, template, options, n, scheduler, client, finished, results)
+    except KeyboardInterrupt:
+        raise BatchInterrupted(_collect(records, results, template, time.perf_counter() - start, partial=True),
+                               total) from None
+    return _collect(records, results, template, time.perf_counter() - start)
+
+
+def _run(records, template, options, n, scheduler, client, finished, results) -> None:
+    total = len(records)
     if scheduler is not None or client is not None:
         _run_dask(records, template, options, scheduler, client, finished)
     else:
-        n = _native.core.available_threads() if workers is None else int(workers)
-        if n < 1:
-            raise ValueError(f"register_dataset: workers={workers} must be >= 1")
         if n == 1:  # in this process, with its own BLAS threads
             for i, rec in enumerate(records):
                 finished(i, register_record(rec, template, options), i + 1)
@@ -200,11 +315,17 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
             # Spawned, not forked: a fork copies the parent's OpenMP/BLAS thread pools in whatever
             # state they are, and can deadlock. The template goes to each worker once.
             with ProcessPoolExecutor(max_workers=min(n, total), mp_context=multiprocessing.get_context("spawn"),
-                                     initializer=_init_worker, initargs=(template, 1)) as pool:
+                                     initializer=_init_pool_worker, initargs=(template, 1)) as pool:
                 futures = {pool.submit(register_record, rec, None, options): i for i, rec in enumerate(records)}
-                for done, fut in enumerate(as_completed(futures), 1):
-                    finished(futures[fut], fut.result(), done)
-    return _collect(records, results, template, time.perf_counter() - start)
+                try:
+                    for done, fut in enumerate(as_completed(futures), 1):
+                        finished(futures[fut], _outcome(fut, records[futures[fut]].path), done)
+                except KeyboardInterrupt:  # the scans in progress finish and are kept; the rest are dropped
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    for fut, i in futures.items():
+                        if results[i] is None and fut.done() and not fut.cancelled():
+                            results[i] = _outcome(fut, records[i].path)
+                    raise
 
 
 def _run_dask(records, template, options, scheduler, client, finished) -> None:
@@ -221,16 +342,20 @@ def _run_dask(records, template, options, scheduler, client, finished) -> None:
         futures = [client.submit(register_record, rec, tmpl, options, pure=False) for rec in records]
         index = {f.key: i for i, f in enumerate(futures)}
         for done, fut in enumerate(dask_completed(futures), 1):
-            finished(index[fut.key], fut.result(), done)
+            finished(index[fut.key], _outcome(fut, records[index[fut.key]].path), done)
     finally:
         if own:
             client.close()
 
 
-def _collect(records, results, template, seconds) -> RegisteredSet:
-    ok = [i for i, r in enumerate(results) if "error" not in r]
-    failed = [(records[i].path, results[i]["error"]) for i, r in enumerate(results) if "error" in r]
+def _collect(records, results, template, seconds, partial: bool = False) -> Optional[RegisteredSet]:
+    """The registered set of the finished scans (``partial``: an interrupted batch's, None when none
+    registered; results of unfinished scans are None)."""
+    ok = [i for i, r in enumerate(results) if r is not None and "error" not in r]
+    failed = [(records[i].path, r["error"]) for i, r in enumerate(results) if r is not None and "error" in r]
     if not ok:
+        if partial:
+            return None
         raise ValueError("register_dataset: no scan registered; first failure: " + failed[0][1])
     faces = np.stack([results[i]["normalised"] for i in ok])
     residual = np.stack([results[i]["residual_mm"] for i in ok])
@@ -242,3 +367,29 @@ def _collect(records, results, template, seconds) -> RegisteredSet:
                         failed=failed, template=name, template_mesh=template.mesh)
     out.seconds = round(seconds, 3)
     return out
+
+
+def merge_sets(earlier: Optional[RegisteredSet], later: Optional[RegisteredSet],
+               records: Sequence = ()) -> Optional[RegisteredSet]:
+    """One set of two runs over the same data set (``register --resume``): ``later``'s scans after
+    ``earlier``'s, in ``records``' order; an earlier failure that ``later`` registered or failed
+    again is dropped. Either may be None."""
+    if earlier is None or later is None:
+        return later if earlier is None else earlier
+    if earlier.template_vertices != later.template_vertices:
+        raise InputError(f"the partial set has faces of {earlier.template_vertices} vertices, this run "
+                         f"{later.template_vertices}: registered on another template")
+    files = earlier.files + later.files
+    position = {r.path: i for i, r in enumerate(records)}
+    order = sorted(range(len(files)), key=lambda i: position.get(files[i], len(position)))
+    both = [(s, i) for s in (earlier, later) for i in range(len(s.files))]
+    tried = set(later.files) | {f for f, _ in later.failed}
+    pick = [both[i] for i in order]
+    return RegisteredSet(
+        faces=np.stack([s.faces[i] for s, i in pick]), files=[s.files[i] for s, i in pick],
+        subjects=[s.subjects[i] for s, i in pick], expressions=[s.expressions[i] for s, i in pick],
+        levels=[s.levels[i] for s, i in pick], residual_mm=np.stack([s.residual_mm[i] for s, i in pick]),
+        reports=[s.reports[i] for s, i in pick if i < len(s.reports)],
+        failed=[f for f in earlier.failed if f[0] not in tried] + list(later.failed),
+        template=later.template, seconds=round(earlier.seconds + later.seconds, 3),
+        template_mesh=later.template_mesh if later.template_mesh is not None else earlier.template_mesh)
