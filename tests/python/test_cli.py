@@ -63,3 +63,10 @@ def test_the_addon_trains_without_the_lab_and_the_lab_offers_every_command(writt
     assert lab_main(["--help"]) == 0
     usage = capsys.readouterr().out
     assert all(command in usage for command in [*cli.COMMANDS, "simulate"])
+
+
+def test_ranks_larger_than_the_data_warn(written, tmp_path, capsys):
+    assert main(["train-tensor", "--data", str(written), "--ranks", "50", "-1", "-1",
+                 "--out", str(tmp_path / "t.npz")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: --ranks SUBJ 50 is more than the data's 6; used 6" in err and "EXPR" not in err
