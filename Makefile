@@ -30,19 +30,49 @@ test-cpp:  # the C++ tests (native/tests, doctest) in ./build, through ctest
 	cmake --build build --target facetensor_tests -j $(JOBS)
 	ctest --test-dir build --output-on-failure
 
-# The core library and the C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (gcc), in
-# their own build folder; any report fails the run. Eigen's bounds assertions are on (no NDEBUG).
+# The core library, the C++ tests and the Python suite under AddressSanitizer + UndefinedBehaviorSanitizer
+# (gcc), in their own build folder; any report fails the run. Eigen's bounds assertions are on (no
+# NDEBUG). Python itself is not instrumented: libasan is preloaded, and leak detection is off in the
+# Python run (the interpreter's own allocations at exit would be reported). The sanitized module sits in
+# build-sanitize/addon/facetensor (a copy of the package), so ./addon keeps the release one.
 SANITIZE_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 SANITIZE_ENV := ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
     LSAN_OPTIONS=suppressions=$(CURDIR)/native/tests/lsan.supp
+SANITIZE_PYTHON_ENV := LD_PRELOAD=$$(gcc -print-file-name=libasan.so) \
+    ASAN_OPTIONS=halt_on_error=1:detect_leaks=0 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+SANITIZE_PYTEST ?= tests/native tests/python
 test-sanitize: deps
 	@echo "== native/tests (C++) under ASan + UBSan"
 	cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
 	    -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" -DCMAKE_EXE_LINKER_FLAGS="$(SANITIZE_FLAGS)" \
+	    -DCMAKE_SHARED_LINKER_FLAGS="$(SANITIZE_FLAGS)" -DCMAKE_MODULE_LINKER_FLAGS="$(SANITIZE_FLAGS)" \
 	    -DPython_EXECUTABLE=$$($(PYTHON) -c 'import sys; print(sys.executable)') \
 	    -Dpybind11_DIR=$$($(PYTHON) -m pybind11 --cmakedir) -DCMAKE_POLICY_VERSION_MINIMUM=3.5
-	$(SANITIZE_ENV) cmake --build build-sanitize --target facetensor_tests -j $(JOBS)
+	$(SANITIZE_ENV) cmake --build build-sanitize --target facetensor_tests _native -j $(JOBS)
 	$(SANITIZE_ENV) ctest --test-dir build-sanitize --output-on-failure
+	@echo "== $(SANITIZE_PYTEST) under ASan + UBSan"
+	rm -rf build-sanitize/addon && mkdir -p build-sanitize/addon
+	cp -r addon/facetensor build-sanitize/addon/ && rm -f build-sanitize/addon/facetensor/*.so*
+	cp build-sanitize/native/_native*.so build-sanitize/addon/facetensor/
+	$(SANITIZE_PYTHON_ENV) $(PYTHON) -m pytest -o pythonpath="build-sanitize/addon lab" -p no:cacheprovider \
+	    $(SANITIZE_PYTEST)
+
+# Coverage-guided fuzzing of every reader of a user's file (fuzz/harnesses.py, atheris): FUZZ_SECONDS
+# per harness on corpora fuzz/make_corpus.py generates in build-fuzz/; a finding (crash, exception
+# outside the error contract, hang, memory beyond FUZZ_RSS_MB) stops the run and is left in
+# build-fuzz/findings/. See docs/reliability.md.
+FUZZ_SECONDS ?= 60
+FUZZ_RSS_MB ?= 2048
+FUZZ_TARGETS ?= mesh landmarks model registered_set
+.PHONY: fuzz
+fuzz: build
+	@bash scripts/install_deps.sh --fuzz
+	PYTHONPATH=addon $(PYTHON) fuzz/make_corpus.py build-fuzz/corpus
+	mkdir -p build-fuzz/findings
+	for t in $(FUZZ_TARGETS); do echo "== fuzz $$t ($(FUZZ_SECONDS) s)"; \
+	    PYTHONPATH=addon $(PYTHON) fuzz/harnesses.py $$t build-fuzz/corpus/$$t -max_total_time=$(FUZZ_SECONDS) \
+	        -timeout=10 -rss_limit_mb=$(FUZZ_RSS_MB) -print_final_stats=1 \
+	        -artifact_prefix=build-fuzz/findings/$$t- || exit 1; done
 
 test-python:  # native core and bpy-free layers, plain Python
 	@echo "== tests/native tests/python"

@@ -2,6 +2,7 @@
 # Install what building, testing or benchmarking needs, skipping what is there.
 #   scripts/install_deps.sh           apt + pip packages for build, tests and demo
 #   scripts/install_deps.sh --bench   also the benchmark peers (requirements-bench.txt)
+#   scripts/install_deps.sh --fuzz    also atheris, for make fuzz (requirements-fuzz.txt)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
@@ -45,6 +46,7 @@ PY
 
 files=(requirements-dev.txt)
 [[ "${1:-}" == "--bench" ]] && files+=(requirements-bench.txt)
+[[ "${1:-}" == "--fuzz" ]] && files+=(requirements-fuzz.txt)
 for f in "${files[@]}"; do
   mapfile -t need < <(pip_missing "$f")
   if ((${#need[@]})); then
