@@ -60,17 +60,37 @@ test-sanitize: deps
 # Coverage-guided fuzzing of every reader of a user's file (fuzz/harnesses.py, atheris): FUZZ_SECONDS
 # per harness on corpora fuzz/make_corpus.py generates in build-fuzz/; a finding (crash, exception
 # outside the error contract, hang, memory beyond FUZZ_RSS_MB) stops the run and is left in
-# build-fuzz/findings/. See docs/reliability.md.
+# build-fuzz/findings/. FUZZ_NATIVE=1 (the default) runs them on the native module built with clang
+# -fsanitize=address,undefined,fuzzer-no-link in build-fuzz/native (C++ coverage guides the fuzzer,
+# ASan+UBSan check it), atheris's ASan runtime preloaded; FUZZ_NATIVE=0 on the release module
+# (Python coverage only). See docs/reliability.md.
 FUZZ_SECONDS ?= 60
 FUZZ_RSS_MB ?= 2048
 FUZZ_TARGETS ?= mesh landmarks model registered_set
+FUZZ_NATIVE ?= 1
+FUZZ_FLAGS := -fsanitize=address,undefined,fuzzer-no-link -fno-omit-frame-pointer -g
 .PHONY: fuzz
 fuzz: build
 	@bash scripts/install_deps.sh --fuzz
 	PYTHONPATH=addon $(PYTHON) fuzz/make_corpus.py build-fuzz/corpus
 	mkdir -p build-fuzz/findings
+	@if [ "$(FUZZ_NATIVE)" = 1 ]; then \
+	    CC=clang CXX=clang++ cmake -S . -B build-fuzz/native -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 \
+	        -DCMAKE_CXX_FLAGS="$(FUZZ_FLAGS)" -DCMAKE_MODULE_LINKER_FLAGS="$(FUZZ_FLAGS)" \
+	        -DCMAKE_SHARED_LINKER_FLAGS="$(FUZZ_FLAGS)" -DFACETENSOR_BUILD_TESTS=OFF \
+	        -DPython_EXECUTABLE=$$($(PYTHON) -c 'import sys; print(sys.executable)') \
+	        -Dpybind11_DIR=$$($(PYTHON) -m pybind11 --cmakedir) -DCMAKE_POLICY_VERSION_MINIMUM=3.5 >/dev/null && \
+	    cmake --build build-fuzz/native --target _native -j $(JOBS) && \
+	    rm -rf build-fuzz/addon && mkdir -p build-fuzz/addon && cp -r addon/facetensor build-fuzz/addon/ && \
+	    rm -f build-fuzz/addon/facetensor/*.so* && cp build-fuzz/native/native/_native*.so build-fuzz/addon/facetensor/ \
+	    || exit 1; fi
 	for t in $(FUZZ_TARGETS); do echo "== fuzz $$t ($(FUZZ_SECONDS) s)"; \
-	    PYTHONPATH=addon $(PYTHON) fuzz/harnesses.py $$t build-fuzz/corpus/$$t -max_total_time=$(FUZZ_SECONDS) \
+	    if [ "$(FUZZ_NATIVE)" = 1 ]; then \
+	        env=(PYTHONPATH=build-fuzz/addon ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 \
+	             UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+	             LD_PRELOAD=$$($(PYTHON) -c 'import atheris; print(atheris.path())')/asan_with_fuzzer.so); \
+	    else env=(PYTHONPATH=addon); fi; \
+	    env "$${env[@]}" $(PYTHON) fuzz/harnesses.py $$t build-fuzz/corpus/$$t -max_total_time=$(FUZZ_SECONDS) \
 	        -timeout=10 -rss_limit_mb=$(FUZZ_RSS_MB) -print_final_stats=1 \
 	        -artifact_prefix=build-fuzz/findings/$$t- || exit 1; done
 

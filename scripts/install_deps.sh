@@ -8,6 +8,8 @@ cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
 
 APT_PACKAGES=(blender cmake doctest-dev g++ make libeigen3-dev libopenmesh-dev libopenblas-dev libsuitesparse-dev python3-numpy python3-pytest)
+# make fuzz: clang and its sanitizer/libFuzzer runtimes, for the instrumented native module
+[[ "${1:-}" == "--fuzz" ]] && APT_PACKAGES+=(clang libclang-rt-dev)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
