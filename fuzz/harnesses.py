@@ -20,6 +20,12 @@ import atheris
 
 with atheris.instrument_imports(include=["facetensor"]):
     import numpy as np
+    # what the readers import when first called: imported here, so that it is instrumented too
+    import facetensor.io.npz  # noqa: F401
+    import facetensor.model.asm  # noqa: F401
+    import facetensor.model.model_file  # noqa: F401
+    import facetensor.model.tensor  # noqa: F401
+    import facetensor.model.two_class  # noqa: F401
     from facetensor.errors import FacetensorError
     from facetensor.io.landmarks import read_scan_landmarks
     from facetensor.io.mesh import read_mesh

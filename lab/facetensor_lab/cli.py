@@ -9,7 +9,8 @@
                      which the train-* commands take as --data)
     info             describe a model file (any kind)
 
-Every command but ``simulate`` is the add-on's (``python -m facetensor``).
+Every command but ``simulate`` is the add-on's (``python -m facetensor``), with its exit codes
+(docs/reliability.md).
 """
 from __future__ import annotations
 

@@ -20,7 +20,12 @@ sys.path[:0] = [os.path.join(ROOT, "scripts"), os.path.join(ROOT, "tests", "blen
 import bpy
 from blender_addon_install import install_built
 from helpers import snapshot
-install_built()
+try:  # installed by the parent, in the same (inherited) user folders
+    enabled = bpy.ops.preferences.addon_enable(module=ADDON) == {"FINISHED"}
+except RuntimeError:
+    enabled = False
+if not enabled:
+    install_built()
 bpy.ops.wm.read_homefile(use_empty=True)
 bpy.ops.mesh.primitive_cube_add()  # the active object: a face to add controls to, a scan to register
 outcome = {}
@@ -80,10 +85,10 @@ def child_command(script):
     return [sys.executable, script]  # Blender as a Python module
 
 
-def test_reproducers_do_not_kill_blender(ft, tmp_path):
+def test_reproducers_do_not_kill_blender(ft, addon_name, tmp_path):
     cases = hostile_files(tmp_path)
     script = tmp_path / "child.py"
-    script.write_text(f"ROOT = {ROOT!r}\nCASES = {cases!r}\n" + CHILD)
+    script.write_text(f"ROOT = {ROOT!r}\nADDON = {addon_name!r}\nCASES = {cases!r}\n" + CHILD)
     run = subprocess.run(child_command(str(script)), capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     line = [x for x in run.stdout.splitlines() if x.startswith("OUTCOME ")]

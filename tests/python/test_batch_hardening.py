@@ -189,3 +189,18 @@ def test_reports_survive_json(tmp_path):
     s.save(tmp_path / "s.npz")
     assert RegisteredSet.load(tmp_path / "s.npz").reports == s.reports
     assert json.loads(str(fields(tmp_path / "s.npz")["failed"])) == []
+
+
+def test_ctrl_c_over_processes_keeps_the_scans_in_progress(one_scan, template, tmp_path):
+    """Ctrl-C arriving in the parent (here: from the progress callback) while two workers register:
+    the scan that finished and the one still in progress are both kept."""
+    for name in ("S0001_NE00", "S0002_NE00", "S0003_NE00", "S0004_NE00"):
+        shutil.copy(one_scan, tmp_path / f"{name}.ply")
+
+    def interrupt(done, total, path, error):
+        raise KeyboardInterrupt
+    with pytest.raises(BatchInterrupted) as stop:
+        register_dataset(read_dataset(tmp_path), template, workers=2, progress=interrupt)
+    partial = stop.value.partial
+    assert 2 <= len(partial.files) <= 4 and not partial.failed
+    assert np.isfinite(partial.faces).all()
