@@ -99,7 +99,7 @@ def _written_set(path: str, train_subjects: Optional[int], default_fraction: flo
     its training subjects (the first N) and the held-out rest."""
     from .data.face_set import read_face_set
 
-    if os.path.isfile(path):  # a registered set (a data set is a folder)
+    if os.path.isfile(path) or str(path).lower().endswith(".npz"):  # a registered set (a data set is a folder)
         from .registration.batch import RegisteredSet
         data = RegisteredSet.load(path).face_set(source=str(path))
     else:
