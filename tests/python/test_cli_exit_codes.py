@@ -103,7 +103,9 @@ def test_ctrl_c_keeps_the_finished_scans_and_resume_goes_on(scans, tmp_path, ict
     out = tmp_path / "set.npz"
     child = subprocess.Popen([sys.executable, "-m", "facetensor", "register", "--data", str(scans), "--ict",
                               ict_path, "--workers", "1", "--out", str(out)], env=env, stderr=subprocess.PIPE,
-                             stdout=subprocess.PIPE, text=True)
+                             stdout=subprocess.PIPE, text=True,
+                             # a shell's background job inherits SIGINT ignored; Ctrl-C is what is tested
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     first = child.stderr.readline()
     assert first.startswith("registered 1/3 S0001_NE00.ply ok"), first
     child.send_signal(signal.SIGINT)  # while the second scan registers
