@@ -69,6 +69,7 @@ FUZZ_RSS_MB ?= 2048
 FUZZ_TARGETS ?= mesh landmarks model registered_set
 FUZZ_NATIVE ?= 1
 FUZZ_FLAGS := -fsanitize=address,undefined,fuzzer-no-link -fno-omit-frame-pointer -g
+# (IPO off: pybind11's LTO on the module, with clang's coverage counters, does not link with GNU ld)
 .PHONY: fuzz
 fuzz: build
 	@bash scripts/install_deps.sh --fuzz
@@ -77,7 +78,7 @@ fuzz: build
 	@if [ "$(FUZZ_NATIVE)" = 1 ]; then \
 	    CC=clang CXX=clang++ cmake -S . -B build-fuzz/native -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 \
 	        -DCMAKE_CXX_FLAGS="$(FUZZ_FLAGS)" -DCMAKE_MODULE_LINKER_FLAGS="$(FUZZ_FLAGS)" \
-	        -DCMAKE_SHARED_LINKER_FLAGS="$(FUZZ_FLAGS)" -DFACETENSOR_BUILD_TESTS=OFF \
+	        -DCMAKE_SHARED_LINKER_FLAGS="$(FUZZ_FLAGS)" -DFACETENSOR_BUILD_TESTS=OFF -DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF \
 	        -DPython_EXECUTABLE=$$($(PYTHON) -c 'import sys; print(sys.executable)') \
 	        -Dpybind11_DIR=$$($(PYTHON) -m pybind11 --cmakedir) -DCMAKE_POLICY_VERSION_MINIMUM=3.5 >/dev/null && \
 	    cmake --build build-fuzz/native --target _native -j $(JOBS) && \
