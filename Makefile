@@ -68,8 +68,9 @@ FUZZ_SECONDS ?= 60
 FUZZ_RSS_MB ?= 2048
 FUZZ_TARGETS ?= mesh landmarks model registered_set
 FUZZ_NATIVE ?= 1
-FUZZ_FLAGS := -fsanitize=address,undefined,fuzzer-no-link -fno-omit-frame-pointer -g
-# (IPO off: pybind11's LTO on the module, with clang's coverage counters, does not link with GNU ld)
+# (vptr checks off: they need UBSan's C++ runtime, which atheris's asan_with_fuzzer.so lacks;
+# IPO off: pybind11's LTO on the module, with clang's coverage counters, does not link with GNU ld)
+FUZZ_FLAGS := -fsanitize=address,undefined,fuzzer-no-link -fno-sanitize=vptr -fno-omit-frame-pointer -g
 .PHONY: fuzz
 fuzz: build
 	@bash scripts/install_deps.sh --fuzz

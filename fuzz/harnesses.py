@@ -20,6 +20,7 @@ import atheris
 
 with atheris.instrument_imports(include=["facetensor"]):
     import numpy as np
+
     # what the readers import when first called: imported here, so that it is instrumented too
     import facetensor.io.npz  # noqa: F401
     import facetensor.model.asm  # noqa: F401

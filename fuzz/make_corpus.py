@@ -30,7 +30,8 @@ def mesh_seeds():
     v = "".join(f"v {x} {y} {z}\n" for x, y, z in TETRA_V)
     yield ".obj", (v + "vt 0 0\nvt 1 0\nvt 0 1\n" + "".join(f"f {a + 1}/1 {b + 1}/2 {c + 1}/3\n" for a, b, c in TETRA_F)
                    ).encode()
-    yield ".obj", (v + "".join(f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}\n" for a, b, c in TETRA_F)).encode()
+    corners = "".join(f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}\n" for a, b, c in TETRA_F)
+    yield ".obj", (v + corners).encode()
     off = "OFF\n4 4 6\n" + "".join(f"{x} {y} {z}\n" for x, y, z in TETRA_V) + "".join(f"3 {a} {b} {c}\n"
                                                                                        for a, b, c in TETRA_F)
     yield ".off", off.encode()

@@ -12,8 +12,7 @@ from facetensor.data import ict as ictmod
 from facetensor.errors import InputError
 from facetensor.io.dataset import read_dataset
 from facetensor.io.mesh import write_mesh
-from facetensor.registration import ict_template
-from facetensor.registration import batch
+from facetensor.registration import batch, ict_template
 from facetensor.registration.batch import BatchInterrupted, RegisteredSet, merge_sets, register_dataset
 from facetensor_lab.scan_simulator import corruption_presets, simulate_scan
 
