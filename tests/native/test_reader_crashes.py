@@ -156,6 +156,8 @@ def test_big_endian_binary_ply_is_checked_and_read(tmp_path):
 def test_out_of_memory_names_the_file(tmp_path):
     """Under a memory cap, a large valid file fails with an OSError naming it, not a bare
     MemoryError: std::bad_alloc."""
+    if "asan" in os.environ.get("LD_PRELOAD", ""):  # make test-sanitize
+        pytest.skip("an address-space cap and AddressSanitizer's shadow memory do not mix")
     path = tmp_path / "large.obj"
     with open(path, "w") as f:
         f.write("v 0.5 0.25 0.125\n" * 4_000_000)  # 68 MB, read as text and as 12 M doubles
