@@ -2,11 +2,14 @@
 # Install what building, testing or benchmarking needs, skipping what is there.
 #   scripts/install_deps.sh           apt + pip packages for build, tests and demo
 #   scripts/install_deps.sh --bench   also the benchmark peers (requirements-bench.txt)
+#   scripts/install_deps.sh --fuzz    also atheris, for make fuzz (requirements-fuzz.txt)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
 
 APT_PACKAGES=(blender cmake doctest-dev g++ make libeigen3-dev libopenmesh-dev libopenblas-dev libsuitesparse-dev libstb-dev python3-numpy python3-pytest)
+# make fuzz: clang and its sanitizer/libFuzzer runtimes, for the instrumented native module
+[[ "${1:-}" == "--fuzz" ]] && APT_PACKAGES+=(clang libclang-rt-dev)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -45,6 +48,7 @@ PY
 
 files=(requirements-dev.txt)
 [[ "${1:-}" == "--bench" ]] && files+=(requirements-bench.txt)
+[[ "${1:-}" == "--fuzz" ]] && files+=(requirements-fuzz.txt)
 for f in "${files[@]}"; do
   mapfile -t need < <(pip_missing "$f")
   if ((${#need[@]})); then

@@ -11,7 +11,8 @@
     reconstruct      a textured face on the ICT topology from a photo and its 68 landmarks
                      (-> OBJ + MTL + albedo PNG + alpha PNG + JSON report)
 
-Every command but ``simulate`` is the add-on's (``python -m facetensor``).
+Every command but ``simulate`` is the add-on's (``python -m facetensor``), with its exit codes
+(docs/reliability.md).
 """
 from __future__ import annotations
 

@@ -43,7 +43,7 @@ def test_errors_are_one_line_and_exit_1(written, tmp_path, capsys):
     assert "unknown expression 'XX'" in capsys.readouterr().err
     assert main(["train-tensor", "--data", str(written), "--train-subjects", "99", "--out",
                  str(tmp_path / "x.npz")]) == 1
-    assert "--train-subjects must be between 2 and 6" in capsys.readouterr().err
+    assert "--train-subjects 99: the data has 6 subjects, so it must be between 2 and 6" in capsys.readouterr().err
     assert main(["info", str(tmp_path / "none.npz")]) == 1
     assert "no such model file" in capsys.readouterr().err
     np.savez(tmp_path / "other.npz", format=np.array("facetensor-model"), format_version=np.array(1),
@@ -63,3 +63,10 @@ def test_the_addon_trains_without_the_lab_and_the_lab_offers_every_command(writt
     assert lab_main(["--help"]) == 0
     usage = capsys.readouterr().out
     assert all(command in usage for command in [*cli.COMMANDS, "simulate"])
+
+
+def test_ranks_larger_than_the_data_warn(written, tmp_path, capsys):
+    assert main(["train-tensor", "--data", str(written), "--ranks", "50", "-1", "-1",
+                 "--out", str(tmp_path / "t.npz")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: --ranks SUBJ 50 is more than the data's 6; used 6" in err and "EXPR" not in err
