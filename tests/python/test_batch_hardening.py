@@ -59,8 +59,10 @@ def test_a_dead_worker_is_a_failed_scan():
         def result(self):
             from concurrent.futures.process import BrokenProcessPool
             raise BrokenProcessPool("a child process terminated abruptly")
-    out = batch._outcome(Died(), "/data/a.ply")
-    assert out["error"].startswith("/data/a.ply: unexpected BrokenProcessPool")
+    records = [SimpleNamespace(path="/data/a.ply"), SimpleNamespace(path="/data/b.ply")]
+    out = batch._outcome(Died(), records, [0, 1])  # a task: one subject's scans, each failed
+    assert [o["error"].split(":")[0] for o in out] == ["/data/a.ply", "/data/b.ply"]
+    assert all("unexpected BrokenProcessPool" in o["error"] for o in out)
 
 
 def test_ctrl_c_keeps_the_finished_scans(one_scan, template, tmp_path, monkeypatch):
