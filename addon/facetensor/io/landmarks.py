@@ -214,7 +214,15 @@ def read_landmarks(path: str | os.PathLike) -> np.ndarray:
     _require_file(path, "landmark")
     if path.lower().endswith(".json"):
         return _from_json(path)
-    rows = []
+    return _checked(path, list(_number_rows(path, lambda lineno, fields: lineno == 1 or all(
+        re.match(r"^[A-Za-z_]", f) for f in fields))))
+
+
+def _number_rows(path: str, is_header):
+    """(line number, numbers) for each non-blank line of a text/CSV landmark file ('#' starts a
+    comment; fields split at commas, blanks and semicolons); a first unparsable line for which
+    ``is_header(lineno, fields)`` holds is skipped, any other is an InputError naming the line."""
+    first = True
     with open(path, encoding="utf-8", errors="replace") as fh:
         for lineno, line in enumerate(fh, 1):
             text = line.split("#", 1)[0].strip()
@@ -222,12 +230,13 @@ def read_landmarks(path: str | os.PathLike) -> np.ndarray:
                 continue
             fields = [f for f in re.split(r"[,\s;]+", text) if f]
             try:
-                rows.append((lineno, [float(f) for f in fields]))
+                numbers = [float(f) for f in fields]
             except ValueError:
-                if not rows and (lineno == 1 or all(re.match(r"^[A-Za-z_]", f) for f in fields)):
+                if first and is_header(lineno, fields):
                     continue  # a header
                 raise InputError(f"{path}: line {lineno} is not numbers: {text[:60]!r}", path) from None
-    return _checked(path, rows)
+            first = False
+            yield lineno, numbers
 
 
 def _from_json(path: str) -> np.ndarray:
@@ -367,19 +376,7 @@ def read_image_landmarks(path: str | os.PathLike) -> np.ndarray:
             rows.append(row)
         pts = np.array(rows, np.float64) if rows and len({len(r) for r in rows}) == 1 else np.zeros((0, 0))
     else:
-        rows = []
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            for lineno, line in enumerate(fh, 1):
-                text = line.split("#", 1)[0].strip()
-                if not text:
-                    continue
-                fields = [f for f in re.split(r"[,\s;]+", text) if f]
-                try:
-                    rows.append([float(f) for f in fields])
-                except ValueError:
-                    if not rows and lineno == 1:
-                        continue  # a header
-                    raise InputError(f"{path}: line {lineno} is not numbers: {text[:60]!r}", path) from None
+        rows = [numbers for _, numbers in _number_rows(path, lambda lineno, fields: lineno == 1)]
         pts = np.array(rows, np.float64) if rows and len({len(r) for r in rows}) == 1 else np.zeros((0, 0))
     pts = np.asarray(pts, np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2:
