@@ -71,6 +71,8 @@ FUZZ_SECONDS ?= 60
 FUZZ_RSS_MB ?= 2048
 FUZZ_TARGETS ?= mesh landmarks model registered_set
 FUZZ_NATIVE ?= 1
+# FUZZ_RUNS=N: N inputs from a fixed seed instead of FUZZ_SECONDS, the same inputs every run (CI's pass)
+FUZZ_RUNS ?=
 # (vptr checks off: they need UBSan's C++ runtime, which atheris's asan_with_fuzzer.so lacks;
 # IPO off: pybind11's LTO on the module, with clang's coverage counters, does not link with GNU ld)
 FUZZ_FLAGS := -fsanitize=address,undefined,fuzzer-no-link -fno-sanitize=vptr -fno-omit-frame-pointer -g
@@ -95,7 +97,8 @@ fuzz: build
 	             UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	             LD_PRELOAD=$$($(PYTHON) -c 'import atheris; print(atheris.path())')/asan_with_fuzzer.so); \
 	    else env=(PYTHONPATH=addon); fi; \
-	    env "$${env[@]}" $(PYTHON) fuzz/harnesses.py $$t build-fuzz/corpus/$$t -max_total_time=$(FUZZ_SECONDS) \
+	    env "$${env[@]}" $(PYTHON) fuzz/harnesses.py $$t build-fuzz/corpus/$$t \
+	        $(if $(FUZZ_RUNS),-runs=$(FUZZ_RUNS) -seed=1,-max_total_time=$(FUZZ_SECONDS)) \
 	        -timeout=10 -rss_limit_mb=$(FUZZ_RSS_MB) -print_final_stats=1 \
 	        -artifact_prefix=build-fuzz/findings/$$t- || exit 1; done
 
