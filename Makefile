@@ -91,7 +91,7 @@ fuzz: build
 	    rm -rf build-fuzz/addon && mkdir -p build-fuzz/addon && cp -r addon/facetensor build-fuzz/addon/ && \
 	    rm -f build-fuzz/addon/facetensor/*.so* && cp build-fuzz/native/native/_native*.so build-fuzz/addon/facetensor/ \
 	    || exit 1; fi
-	for t in $(FUZZ_TARGETS); do echo "== fuzz $$t ($(FUZZ_SECONDS) s)"; \
+	for t in $(FUZZ_TARGETS); do echo "== fuzz $$t ($(if $(FUZZ_RUNS),$(FUZZ_RUNS) inputs from seed 1,$(FUZZ_SECONDS) s))"; \
 	    if [ "$(FUZZ_NATIVE)" = 1 ]; then \
 	        env=(PYTHONPATH=build-fuzz/addon ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 \
 	             UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
