@@ -356,7 +356,8 @@ def add_arkit_controls(obj, ict_model=None, names: Optional[Sequence[str]] = Non
                        replace: bool = False) -> list[ExpressionControl]:
     """The ARKit shapes as controls on ``obj``: through its binding when it is bound, else on the
     ICT topology itself (its vertex count a prefix of the ICT head: 9,409 face area or 26,719
-    full head, in the ICT's centimetres in the object's local frame)."""
+    full head), its vertex order checked and the ICT's centimetres taken through the object's
+    rest shape into its own frame and units, as every other family is."""
     from ..data.ict import load_ict
     _check_mesh(obj)
     model = load_ict() if ict_model is None else ict_model
@@ -367,7 +368,13 @@ def add_arkit_controls(obj, ict_model=None, names: Optional[Sequence[str]] = Non
     if n not in ICT_COUNTS:
         raise InputError(f"object {obj.name!r} has {n} vertices, not the ICT topology: bind it first "
                          "(facetensor > Own Head > Bind Head)", path=obj.name)
-    return add_controls(obj, [replace_delta(s, s.delta[:n]) for s in specs], replace)
+    from types import SimpleNamespace
+
+    from .controls import check_correspondence, in_frame
+    ict_head = SimpleNamespace(vertex_count=n, mean=np.asarray(model.neutral.vertices[:n], np.float64),
+                               source="the ICT Face Model")
+    frame = check_correspondence(obj, ict_head)
+    return add_controls(obj, in_frame([replace_delta(s, s.delta[:n]) for s in specs], frame), replace)
 
 
 def replace_delta(spec, delta):

@@ -266,9 +266,10 @@ def register_subject_records(records: Sequence, template: Optional[RegistrationT
     for k in order:
         try:
             scan, lm, skipped, opts = _read_record(records[k], options)
-            if first is None:
-                first = register_neutral(scan, tmpl, lm, opts)
-                person = subject_template(tmpl, first)
+            if first is None:  # set only once the person's template exists, so a failure tries the next
+                neutral = register_neutral(scan, tmpl, lm, opts)
+                person = subject_template(tmpl, neutral)
+                first = neutral
                 results[k] = _result(first, skipped)
             else:
                 results[k] = _result(register_expression(scan, person, first, lm, opts), skipped)
