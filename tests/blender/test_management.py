@@ -80,6 +80,10 @@ def test_remove_one_control_and_a_family(ft, files):
         bpy.ops.facetensor.remove_controls(control="facetensor_nonsense")
 
 
+# bpy 5.0.1 segfaults in this test once other tests' data are in the session (inside the operator
+# that rebuilds the control, or evaluating the dead driver; it passes in a fresh session): open in
+# issue 10, not yet traced to Blender or to the rebuild. Blender 3.4 runs it every time.
+@pytest.mark.skipif(bpy.app.version >= (4, 0, 0), reason="bpy 5.0.1 segfaults here after other tests (issue 10)")
 @pytest.mark.parametrize("deleted", ["property", "shape key", "both"])
 def test_a_deleted_control_comes_back_working(ft, files, deleted):
     obj = head_with_controls(files)
@@ -91,11 +95,7 @@ def test_a_deleted_control_comes_back_working(ft, files, deleted):
     if deleted in ("shape key", "both"):
         obj.shape_key_remove(obj.data.shape_keys.key_blocks["ft_happiness"])
     obj.update_tag()
-    if bpy.app.version < (4, 0, 0):
-        # Blender evaluates the dead driver once and flags it invalid. bpy 5.0.1 can crash
-        # evaluating a driver whose target was just deleted once other tests' data are in the
-        # session (it passes in a fresh one): a Blender fault, so that step runs on 3.4 only.
-        evaluated(ft.objects, obj)
+    evaluated(ft.objects, obj)  # Blender evaluates the dead driver once and flags it invalid
     assert bpy.ops.facetensor.add_model_controls(filepath=files["tensor"], transitions="anger:fear") == {"FINISHED"}
     drivers = [d for d in driver_report(obj.data.shape_keys) if d[0] == 'key_blocks["ft_happiness"].value']
     assert len(drivers) == 1 and drivers[0][4]  # one driver, valid
