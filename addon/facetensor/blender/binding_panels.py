@@ -12,15 +12,12 @@ from .binding_operators import (
     FACETENSOR_OT_bind_head,
 )
 from .controls import controls_by_group
+from .panels import SubPanel
 
 
-class FACETENSOR_PT_own_head(bpy.types.Panel):
+class FACETENSOR_PT_own_head(SubPanel, bpy.types.Panel):
     bl_label = "Own Head"
     bl_idname = "FACETENSOR_PT_own_head"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "facetensor"
-    bl_parent_id = "FACETENSOR_PT_controls"
     bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod
@@ -42,14 +39,10 @@ class FACETENSOR_PT_own_head(bpy.types.Panel):
         layout.operator(FACETENSOR_OT_add_arkit_controls.bl_idname, icon="SHAPEKEY_DATA")
 
 
-class FACETENSOR_PT_arkit(bpy.types.Panel):
+class FACETENSOR_PT_arkit(SubPanel, bpy.types.Panel):
     """The ARKit shapes as sliders, by the names Apple gives them."""
     bl_label = "ARKit Shapes"
     bl_idname = "FACETENSOR_PT_arkit"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "facetensor"
-    bl_parent_id = "FACETENSOR_PT_controls"
     bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod

@@ -83,13 +83,17 @@ class FACETENSOR_PT_controls(bpy.types.Panel):
         layout.operator(FACETENSOR_OT_bake_for_export.bl_idname, text="Bake for Export", icon="EXPORT")
 
 
-class _GroupPanel:
-    """A sub-panel listing one family of controls as sliders, each with a remove button, and
-    Key / Reset / Remove for the family; hidden when the face has none."""
+class SubPanel:
+    """Where every facetensor sub-panel sits: under Face Controls in the 3D View's sidebar."""
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "facetensor"
     bl_parent_id = "FACETENSOR_PT_controls"
+
+
+class _GroupPanel(SubPanel):
+    """A sub-panel listing one family of controls as sliders, each with a remove button, and
+    Key / Reset / Remove for the family; hidden when the face has none."""
     group = EXPRESSION
 
     @classmethod

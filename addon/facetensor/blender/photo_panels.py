@@ -3,16 +3,13 @@ from __future__ import annotations
 
 import bpy
 
+from .panels import SubPanel
 from .photo_operators import FACETENSOR_OT_face_from_photo
 
 
-class FACETENSOR_PT_face_from_photo(bpy.types.Panel):
+class FACETENSOR_PT_face_from_photo(SubPanel, bpy.types.Panel):
     bl_label = "Face from Photo"
     bl_idname = "FACETENSOR_PT_face_from_photo"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "facetensor"
-    bl_parent_id = "FACETENSOR_PT_controls"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
