@@ -6,6 +6,7 @@ divide its lighting out (texture.py), with the fit's camera handed to the bake a
 from __future__ import annotations
 
 import os
+import weakref
 from typing import Optional, Tuple
 
 import numpy as np
@@ -41,22 +42,29 @@ def photo_model(ict_path: Optional[str] = None) -> PhotoModel:
     return _MODELS[key]
 
 
+_LAYOUTS: "weakref.WeakKeyDictionary[PhotoModel, _texture.TextureLayout]" = weakref.WeakKeyDictionary()
+
+
 def texture_layout_of(model: PhotoModel) -> _texture.TextureLayout:
-    """ICT's texture layout for ``model``'s mesh, made once per model."""
-    layout = getattr(model, "_texture_layout", None)
-    if layout is None:
-        layout = _texture.ict_layout(model.ict.neutral, model.ict.landmarks68)
-        model._texture_layout = layout
-    return layout
+    """ICT's texture layout for ``model``'s mesh, made on first use and kept while the model lives
+    (fits alone never need it: the evaluation fits hundreds of photos without a bake)."""
+    if model not in _LAYOUTS:
+        _LAYOUTS[model] = _texture.ict_layout(model.ict.neutral, model.ict.landmarks68)
+    return _LAYOUTS[model]
 
 
 def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[str | os.PathLike] = None,
-                      options: Optional[PhotoFitOptions] = None, *, model: Optional[PhotoModel] = None,
+                      options: Optional[PhotoFitOptions] = None, *, landmarks: Optional[np.ndarray] = None,
+                      landmarks_source: str = "", model: Optional[PhotoModel] = None,
                       ict_path: Optional[str] = None, texture_size: int = _texture.DEFAULT_SIZE,
                       lighting: bool = True) -> Tuple[PhotoFit, _texture.FaceTexture]:
-    """Fit the photo at ``image_path`` from its landmark file (None: detect them) and bake its
-    texture: (fit, texture). ``model``: a PhotoModel, else ``photo_model(ict_path)``, loaded after
-    the photo and the landmarks are read. Errors name the file; nothing is written."""
+    """Fit the photo at ``image_path`` from its landmark file, or from ``landmarks`` ((68, 2)
+    pixels, NaN rows missing: markers placed by hand, named ``landmarks_source`` in errors), or
+    else detected, and bake its texture: (fit, texture). ``model``: a PhotoModel, else
+    ``photo_model(ict_path)``, loaded after the photo and the landmarks are read. Errors name the
+    file; nothing is written."""
+    if landmarks is not None and landmarks_path:
+        raise InputError(f"give a landmark file ({os.fspath(landmarks_path)}) or landmark points, not both")
     image_path = os.fspath(image_path)
     photo = _native.reconstruct.read_image(image_path)  # an unreadable photo fails here, named
     height, width = photo.shape[:2]
@@ -64,7 +72,10 @@ def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[st
     focal_35mm = None
     if options.perspective and options.focal is None:
         focal_35mm = read_photo_header(image_path).focal_35mm  # EXIF: the pixels' reader has no metadata
-    landmarks, source = read_landmarks_or_detect(image_path, os.fspath(landmarks_path) if landmarks_path else None)
+    if landmarks is not None:
+        source = landmarks_source
+    else:
+        landmarks, source = read_landmarks_or_detect(image_path, os.fspath(landmarks_path) if landmarks_path else None)
     if model is None:
         model = photo_model(ict_path)
     fit = fit_photo((width, height), landmarks, model, options, source=source, focal_35mm=focal_35mm)

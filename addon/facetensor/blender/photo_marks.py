@@ -1,0 +1,253 @@
+"""Landmarks placed by hand on the photo (issue 12's primary path): the photo as an image empty,
+the 68 iBUG points as empties on it, and *Face from Photo* from where they are.
+
+``add_photo_marks`` makes the photo's image empty (upright, facing the front view, at the 3D
+cursor) with one child empty per landmark, named ``<photo>_<index>_<group>`` and tagged with its
+iBUG index (``facetensor_ibug``), started from mediapipe's detection when it is installed and
+finds the face, else from the mean face, so that they only need nudging. The artist moves them in
+the photo's plane (their local z is locked) and deletes those that cannot be seen: a deleted
+marker is a missing point. ``read_marks`` gives their pixels through ``reconstruct.marks.ImagePlane``
+(the image drawn as Blender's overlay draws it: display size, offset, pixel aspect, y up from the
+bottom edge). Blender keeps locations in single precision, so each marker also keeps the pixel it
+was placed at (a double), which is its pixel for as long as it stays at that place.
+"""
+from __future__ import annotations
+
+import math
+import os
+from typing import Dict, Optional, Tuple
+
+import bpy
+import numpy as np
+
+from .. import _native
+from ..errors import InputError
+from ..io.landmarks import IBUG68_POINTS
+from ..reconstruct.marks import ImagePlane, marker_name, mean_face_landmarks
+from .photo import _image_datablock
+
+PHOTO_KEY = "facetensor_marks_photo"   # on the image empty: the photo's file, as the fit reads it
+SIZE_KEY = "facetensor_marks_size"     # on the image empty: (width, height) in pixels
+INDEX_KEY = "facetensor_ibug"          # on a marker: its iBUG index
+PIXEL_KEY = "facetensor_pixel"         # on a marker: the pixel it was placed at (double precision)
+DISPLAY_SIZE = 1.0                     # the photo's longer side, in scene units
+MARKER_SIZE = 0.08                     # a marker's arms, as a fraction of the start's inter-ocular distance
+START_MEAN_FACE = "MEAN_FACE"
+START_DETECT = "AUTO"                  # mediapipe when it is installed and finds the face, else the mean face
+
+
+def photo_of(obj) -> Optional["bpy.types.Object"]:
+    """The photo's image empty that ``obj`` is, or whose marker it is; else None."""
+    for candidate in (obj, getattr(obj, "parent", None)):
+        if candidate is not None and candidate.type == "EMPTY" and PHOTO_KEY in candidate.keys():
+            return candidate
+    return None
+
+
+def _require_photo(photo) -> "bpy.types.Object":
+    found = photo_of(photo)
+    if found is None or found != photo:
+        raise InputError(f"{getattr(photo, 'name', photo)!r} is not a photo with landmark markers: "
+                         "use Place Landmarks first")
+    return photo
+
+
+def image_plane(photo) -> ImagePlane:
+    """Where ``photo``'s pixels lie in its image empty's frame, as Blender draws them now."""
+    width, height = (int(v) for v in photo[SIZE_KEY])
+    aspect = tuple(photo.data.display_aspect) if photo.data is not None else (1.0, 1.0)
+    return ImagePlane(width, height, float(photo.empty_display_size), tuple(photo.empty_image_offset), aspect)
+
+
+def markers(photo) -> Dict[int, "bpy.types.Object"]:
+    """iBUG index -> marker, for the markers on ``photo`` (its children with an index)."""
+    found: Dict[int, "bpy.types.Object"] = {}
+    for child in _require_photo(photo).children:
+        index = child.get(INDEX_KEY)
+        if not isinstance(index, int) or not 0 <= index < IBUG68_POINTS:
+            continue
+        if index in found:
+            raise InputError(f"{photo.name}: landmark {index} has two markers, {found[index].name!r} and "
+                             f"{child.name!r}: delete one", photo.name)
+        found[index] = child
+    return found
+
+
+def _local_xy(marker) -> Tuple[float, float]:
+    """The marker's position in its parent's (the photo's) frame; exact for a marker placed here."""
+    local = (marker.matrix_parent_inverse @ marker.matrix_basis).translation
+    return local.x, local.y
+
+
+def read_marks(photo) -> np.ndarray:
+    """(68, 2) pixels of ``photo``'s markers (x right, y down, as the fit reads them), NaN rows
+    where a marker is missing. A marker still where it was placed gives the pixel it was placed at
+    exactly; a moved one, the pixel under it."""
+    plane = image_plane(photo)
+    points = np.full((IBUG68_POINTS, 2), np.nan)
+    for index, marker in markers(photo).items():
+        xy = np.array(_local_xy(marker), np.float64)
+        placed = marker.get(PIXEL_KEY)
+        if placed is not None and len(placed) == 2:
+            placed = np.array(placed[:], np.float64)
+            if np.array_equal(plane.to_plane(placed)[0].astype(np.float32), xy.astype(np.float32)):
+                points[index] = placed
+                continue
+        points[index] = plane.to_pixels(xy)[0]
+    return points
+
+
+def _new_marker(photo, index: int, size: float, collection) -> "bpy.types.Object":
+    marker = bpy.data.objects.new(f"{photo.name}_{marker_name(index)}", None)
+    marker.empty_display_type = "PLAIN_AXES"
+    marker.empty_display_size = size
+    marker.show_in_front = True
+    marker.lock_location[2] = True  # stays on the photo
+    marker[INDEX_KEY] = index
+    collection.objects.link(marker)
+    marker.parent = photo  # a new object's parent inverse is the identity: location is on the photo
+    return marker
+
+
+def _marker_size(photo, pixels: np.ndarray) -> float:
+    plane = image_plane(photo)
+    eyes = plane.to_plane(pixels[[36, 45]])
+    iod = float(np.linalg.norm(eyes[0] - eyes[1])) if np.isfinite(eyes).all() else 0.0
+    return MARKER_SIZE * iod if iod > 0 else 0.01 * float(photo.empty_display_size)
+
+
+def place_marks(photo, pixels: np.ndarray, collection=None) -> None:
+    """Put ``photo``'s markers at (68, 2) ``pixels``: moved there, made where missing, and removed
+    where a row is NaN (a missing point)."""
+    pixels = np.asarray(pixels, np.float64)
+    if pixels.shape != (IBUG68_POINTS, 2):
+        raise InputError(f"{photo.name}: need the {IBUG68_POINTS} iBUG landmarks as x y pixels, got shape "
+                         f"{pixels.shape}", photo.name)
+    present = ~np.isnan(pixels).any(1)
+    existing = markers(photo)
+    collection = collection or (photo.users_collection[0] if photo.users_collection else bpy.context.collection)
+    plane = image_plane(photo)
+    size = _marker_size(photo, pixels)
+    local = plane.to_plane(pixels)
+    for index in range(IBUG68_POINTS):
+        marker = existing.get(index)
+        if not present[index]:
+            if marker is not None:
+                bpy.data.objects.remove(marker)
+            continue
+        if marker is None:
+            marker = _new_marker(photo, index, size, collection)
+        marker.location = (float(local[index, 0]), float(local[index, 1]), 0.0)
+        marker[PIXEL_KEY] = [float(v) for v in pixels[index]]
+
+
+def load_marks(photo, path: str) -> int:
+    """Put ``photo``'s markers at a landmark file's points (``io.landmarks.read_image_landmarks``:
+    .pts, .ljson, CSV or JSON; its missing points remove their markers); the file is checked
+    against the photo (``reconstruct.check_landmarks``, errors naming it) before any marker moves.
+    Returns the number of markers placed."""
+    from ..io.landmarks import read_image_landmarks
+    from ..reconstruct.fit import check_landmarks
+    path = bpy.path.abspath(path)
+    plane = image_plane(_require_photo(photo))
+    points = check_landmarks(read_image_landmarks(path), (plane.width, plane.height), path)
+    place_marks(photo, points)
+    return int((~np.isnan(points).any(1)).sum())
+
+
+def save_marks(photo, path: str) -> None:
+    """``photo``'s markers as a landmark file: .pts (all 68 placed) or .json (missing as null)."""
+    from ..reconstruct.marks import write_image_landmarks
+    write_image_landmarks(bpy.path.abspath(path), read_marks(photo))
+
+
+def _start_points(image_path: str, size: Tuple[int, int], start, ict_path: Optional[str]) -> Tuple[np.ndarray, str]:
+    """(68, 2) pixels to start from and what they are: given points, mediapipe's, or the mean face."""
+    if not isinstance(start, str):
+        return np.asarray(start, np.float64), "the given points"
+    if start not in (START_DETECT, START_MEAN_FACE):
+        raise InputError(f"start must be {START_DETECT!r} or {START_MEAN_FACE!r}, or points; got {start!r}")
+    why = ""
+    if start == START_DETECT:
+        from ..reconstruct.detect import detect_landmarks
+        try:
+            return detect_landmarks(image_path), "mediapipe's detection"
+        except ImportError:
+            why = " (mediapipe is not installed)"
+        except InputError:
+            why = " (mediapipe found no face)"
+    from ..reconstruct.pipeline import photo_model
+    return mean_face_landmarks(photo_model(ict_path), size), "the mean face" + why
+
+
+def _photo_image(image_path: str, pixels: np.ndarray, name: str):
+    """(Blender image of the photo, whether it was made here): the file itself, or, for a format
+    Blender cannot read (PPM/PGM), a packed copy of the decoded pixels."""
+    existing = set(bpy.data.images)
+    image = None
+    try:
+        image = bpy.data.images.load(image_path, check_existing=True)
+        if image.size[0] > 0:
+            return image, image not in existing
+    except RuntimeError:
+        pass
+    if image is not None and image not in existing:
+        bpy.data.images.remove(image)
+    rgb = pixels if pixels.ndim == 3 else pixels[:, :, None]
+    if rgb.shape[2] == 1:
+        rgb = np.repeat(rgb, 3, axis=2)
+    return _image_datablock(name, rgb[:, :, :3].astype(np.float32) / 255.0), True
+
+
+def add_photo_marks(context, image_path: str, start=START_DETECT, *, name: Optional[str] = None,
+                    ict_path: Optional[str] = None) -> Tuple["bpy.types.Object", str]:
+    """The photo at ``image_path`` as an image empty at the 3D cursor, upright and facing the front
+    view, with the 68 markers on it started from ``start`` (START_DETECT, START_MEAN_FACE, or
+    (68, 2) pixels, NaN rows left out). Returns (the image empty, what the markers started from).
+    Errors name the file; the scene is untouched on failure."""
+    image_path = bpy.path.abspath(image_path)
+    pixels = _native.reconstruct.read_image(image_path)  # an unreadable photo fails here, named
+    height, width = pixels.shape[:2]
+    points, source = _start_points(image_path, (width, height), start, ict_path)
+    name = name or os.path.splitext(os.path.basename(image_path))[0]
+    made = []
+    try:
+        image, new = _photo_image(image_path, pixels, f"{name}_photo")
+        if new:
+            made.append((bpy.data.images, image))
+        if tuple(image.size) != (width, height):
+            raise InputError(f"{image_path}: Blender reads it as {image.size[0]} x {image.size[1]} pixels, the "
+                             f"fit as {width} x {height}", image_path)
+        photo = bpy.data.objects.new(f"{name}_photo", None)
+        made.insert(0, (bpy.data.objects, photo))
+        photo.empty_display_type = "IMAGE"
+        photo.data = image
+        photo.empty_display_size = DISPLAY_SIZE
+        photo.location = context.scene.cursor.location
+        photo.rotation_euler = (math.pi / 2, 0.0, 0.0)  # the image's x right, y up = the front view's
+        photo[PHOTO_KEY] = image_path
+        photo[SIZE_KEY] = [width, height]
+        context.collection.objects.link(photo)
+        before = set(bpy.data.objects)
+        try:
+            place_marks(photo, points, context.collection)
+        finally:
+            made[:0] = [(bpy.data.objects, o) for o in set(bpy.data.objects) - before]
+    except BaseException:
+        for collection, block in made:
+            try:
+                collection.remove(block)
+            except (ReferenceError, RuntimeError):
+                pass
+        raise
+    return photo, source
+
+
+def face_from_marks(context, photo, **options):
+    """*Face from Photo* from ``photo``'s markers (``photo.face_from_photo``'s options): (face,
+    camera, fit, texture report). Too few markers, or one outside the photo, fail before anything
+    is made."""
+    from .photo import face_from_photo
+    _require_photo(photo)
+    return face_from_photo(context, photo[PHOTO_KEY], landmarks=read_marks(photo),
+                           landmarks_source=f"{photo.name} (markers)", **options)
