@@ -3,6 +3,7 @@ empty with the 68 iBUG markers on it, their pixels exact, and Face from Photo fr
 marker moves its point, a deleted one is a missing point, too few fail with the scene unchanged."""
 import importlib
 import os
+from types import SimpleNamespace
 
 import bpy
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from mathutils import Matrix, Vector
 
 from ..data_paths import shared_data
-from .helpers import snapshot
+from .helpers import draw_panel, snapshot
 
 PHOTOS = str(shared_data() / "photos")
 EINSTEIN, EINSTEIN_PTS = os.path.join(PHOTOS, "einstein.jpg"), os.path.join(PHOTOS, "einstein.pts")
@@ -24,6 +25,7 @@ def mods(ft):
         plane = importlib.import_module(f"{ft.name}.reconstruct.marks")
         pipeline = importlib.import_module(f"{ft.name}.reconstruct.pipeline")
         io_landmarks = importlib.import_module(f"{ft.name}.io.landmarks")
+        panels = importlib.import_module(f"{ft.name}.blender.photo_panels")
     return M
 
 
@@ -148,7 +150,8 @@ def test_a_deleted_marker_is_a_missing_point(mods, ict_env, empty_scene, tmp_pat
     pts = mods.marks.read_marks(board)
     assert np.isnan(pts[8]).all() and np.isfinite(np.delete(pts, 8, 0)).all()
     bpy.context.view_layer.objects.active = board
-    assert bpy.ops.facetensor.face_from_marks(texture_size=64) == {"FINISHED"}
+    with pytest.warns(UserWarning, match="1 of 68 landmarks missing"):
+        assert bpy.ops.facetensor.face_from_marks(texture_size=64) == {"FINISHED"}
     assert bpy.context.view_layer.objects.active.type == "MESH"
     with pytest.warns(UserWarning, match="1 of 68 landmarks missing"):
         _, _, fit, _ = mods.marks.face_from_marks(bpy.context, board, size=64)
@@ -215,3 +218,16 @@ def test_a_bad_photo_places_nothing(mods, ict_env, empty_scene, tmp_path):
     with pytest.raises(RuntimeError, match="broken.jpg"):
         bpy.ops.facetensor.add_photo_marks(filepath=str(bad))
     assert snapshot() == before and len(bpy.data.images) == images
+
+
+def test_the_panels_by_hand_section(mods, ict_env, empty_scene):
+    panel = mods.panels.FACETENSOR_PT_face_from_photo
+    log = draw_panel(panel, SimpleNamespace(active_object=None))
+    assert ("operator", "facetensor.add_photo_marks") in log and ("operator", "facetensor.face_from_marks") not in log
+    board = place(EINSTEIN)
+    bpy.data.objects.remove(mods.marks.markers(board)[5])
+    for active in (board, mods.marks.markers(board)[30]):  # the photo, or one of its markers
+        log = draw_panel(panel, SimpleNamespace(active_object=active))
+        assert ("label", "einstein_photo: 67 of 68 placed") in log
+        ops = ("load_photo_marks", "save_photo_marks", "face_from_marks")
+        assert {("operator", f"facetensor.{op}") for op in ops} <= set(log)
