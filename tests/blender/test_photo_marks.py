@@ -65,7 +65,7 @@ def test_the_photo_and_its_68_markers(mods, ict_env, empty_scene):
     bpy.context.scene.cursor.location = (1.0, 2.0, 3.0)
     board = place(EINSTEIN)
     assert tuple(board.data.size) == (817, 1024) and board.data.filepath == EINSTEIN
-    assert tuple(board.location) == (1.0, 2.0, 3.0)
+    assert tuple(board.location) == (1.0, 2.0, 3.0) and board.empty_image_depth == "BACK"
     marks = mods.marks.markers(board)
     assert sorted(marks) == list(range(68))
     assert marks[30].name == "einstein_photo_30_nose" and marks[0].name == "einstein_photo_00_jaw"
@@ -104,6 +104,11 @@ def test_markers_at_a_files_points_give_the_files_fit(mods, ict_env, empty_scene
     assert np.abs(from_marks.projected - from_file.projected).max() < 1e-6
     assert np.abs(from_marks.vertices - from_file.vertices).max() < 1e-9
     assert from_marks.source == f"{board.name} (markers)"
+    # without the pixels they were placed at, the markers' locations alone give the file's points
+    # to single precision, through the plane Blender draws the photo on
+    for marker in mods.marks.markers(board).values():
+        del marker[mods.marks.PIXEL_KEY]
+    assert np.abs(mods.marks.read_marks(board) - want).max() < 1e-3
 
 
 def test_a_marker_anywhere_gives_the_pixel_under_it(mods, ict_env, empty_scene):

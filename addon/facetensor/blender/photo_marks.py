@@ -223,6 +223,7 @@ def add_photo_marks(context, image_path: str, start=START_DETECT, *, name: Optio
         photo.empty_display_type = "IMAGE"
         photo.data = image
         photo.empty_display_size = DISPLAY_SIZE
+        photo.empty_image_depth = "BACK"  # drawn behind everything: it never hides the face made from it
         photo.location = context.scene.cursor.location
         photo.rotation_euler = (math.pi / 2, 0.0, 0.0)  # the image's x right, y up = the front view's
         photo[PHOTO_KEY] = image_path

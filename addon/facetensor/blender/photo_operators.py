@@ -3,6 +3,8 @@ on the photo) -> textured face, matched camera with the photo behind it, and con
 model file; and the markers' own: place, load, save."""
 from __future__ import annotations
 
+import os
+
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
@@ -125,8 +127,8 @@ class FACETENSOR_OT_save_photo_marks(_OnPhotoMarks, bpy.types.Operator):
     def invoke(self, context, event):
         if not self.filepath:
             board = photo_marks.photo_of(context.active_object)
-            self.filepath = bpy.path.ensure_ext(bpy.path.abspath(board[photo_marks.PHOTO_KEY]).rpartition(".")[0],
-                                                ".pts")
+            stem = os.path.splitext(bpy.path.abspath(board[photo_marks.PHOTO_KEY]))[0]
+            self.filepath = f"{stem}_by_hand.pts"  # beside the photo, never its own landmark file by default
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
