@@ -200,7 +200,7 @@ def test_too_few_markers_fail_with_the_scene_unchanged(mods, ict_env, empty_scen
     assert sorted(mods.marks.markers(board)) == list(range(7))
 
 
-def test_a_marker_off_the_photo_or_a_duplicate_is_refused(mods, ict_env, empty_scene):
+def test_a_marker_off_the_photo_a_duplicate_or_no_image_is_refused(mods, ict_env, empty_scene):
     board = place(EINSTEIN)
     marks = mods.marks.markers(board)
     marks[30].location.x += 10.0  # far off the photo's right edge
@@ -212,6 +212,10 @@ def test_a_marker_off_the_photo_or_a_duplicate_is_refused(mods, ict_env, empty_s
     copy = marks[12].copy()
     bpy.context.collection.objects.link(copy)
     with pytest.raises(RuntimeError, match="landmark 12 has two markers"):
+        bpy.ops.facetensor.face_from_marks(texture_size=64)
+    bpy.data.objects.remove(copy)
+    board.data = None  # the image empty's image cleared: its pixels are not where the markers are
+    with pytest.raises(RuntimeError, match="einstein_photo: the image empty has lost its image"):
         bpy.ops.facetensor.face_from_marks(texture_size=64)
 
 

@@ -54,9 +54,11 @@ def _require_photo(photo) -> "bpy.types.Object":
 
 def image_plane(photo) -> ImagePlane:
     """Where ``photo``'s pixels lie in its image empty's frame, as Blender draws them now."""
+    if photo.data is None:  # Blender would draw an empty square, not the photo the markers are on
+        raise InputError(f"{photo.name}: the image empty has lost its image; give it the photo again", photo.name)
     width, height = (int(v) for v in photo[SIZE_KEY])
-    aspect = tuple(photo.data.display_aspect) if photo.data is not None else (1.0, 1.0)
-    return ImagePlane(width, height, float(photo.empty_display_size), tuple(photo.empty_image_offset), aspect)
+    return ImagePlane(width, height, float(photo.empty_display_size), tuple(photo.empty_image_offset),
+                      tuple(photo.data.display_aspect))
 
 
 def markers(photo) -> Dict[int, "bpy.types.Object"]:
