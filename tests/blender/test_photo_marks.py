@@ -170,7 +170,15 @@ def test_a_deleted_marker_is_a_missing_point(mods, ict_env, empty_scene, tmp_pat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
     back = mods.io_landmarks.read_image_landmarks(str(tmp_path / "a.json"))
     assert np.array_equal(np.isnan(back), np.isnan(pts)) and np.array_equal(back[~np.isnan(back)], pts[~np.isnan(pts)])
+    # Restore puts it back where it started (the mean face), the others staying where they are
+    assert bpy.ops.facetensor.restore_photo_marks() == {"FINISHED"}
+    model = mods.pipeline.photo_model(ict_env)
+    restored = mods.marks.read_marks(board)
+    assert np.array_equal(restored[8], mods.plane.mean_face_landmarks(model, (817, 1024))[8])
+    assert np.array_equal(np.delete(restored, 8, 0), np.delete(pts, 8, 0))
+    assert mods.marks.markers(board)[8].name == "einstein_photo_08_jaw"
     # loading the file back restores the deleted marker
+    bpy.data.objects.remove(mods.marks.markers(board)[8])
     assert bpy.ops.facetensor.load_photo_marks(filepath=EINSTEIN_PTS) == {"FINISHED"}
     assert np.array_equal(mods.marks.read_marks(board), mods.io_landmarks.read_image_landmarks(EINSTEIN_PTS))
 
@@ -238,5 +246,5 @@ def test_the_panels_by_hand_section(mods, ict_env, empty_scene):
     for active in (board, mods.marks.markers(board)[30]):  # the photo, or one of its markers
         log = draw_panel(panel, SimpleNamespace(active_object=active))
         assert ("label", "einstein_photo: 67 of 68 placed") in log
-        ops = ("load_photo_marks", "save_photo_marks", "face_from_marks")
+        ops = ("load_photo_marks", "save_photo_marks", "restore_photo_marks", "face_from_marks")
         assert {("operator", f"facetensor.{op}") for op in ops} <= set(log)

@@ -6,7 +6,8 @@ cursor) with one child empty per landmark, named ``<photo>_<index>_<group>`` and
 iBUG index (``facetensor_ibug``), started from mediapipe's detection when it is installed and
 finds the face, else from the mean face, so that they only need nudging. The artist moves them in
 the photo's plane (their local z is locked) and deletes those that cannot be seen: a deleted
-marker is a missing point. ``read_marks`` gives their pixels through ``reconstruct.marks.ImagePlane``
+marker is a missing point (``restore_marks`` puts deleted ones back where they started).
+``read_marks`` gives their pixels through ``reconstruct.marks.ImagePlane``
 (the image drawn as Blender's overlay draws it: display size, offset, pixel aspect, y up from the
 bottom edge). Blender keeps locations in single precision, so each marker also keeps the pixel it
 was placed at (a double), which is its pixel for as long as it stays at that place.
@@ -30,6 +31,7 @@ PHOTO_KEY = "facetensor_marks_photo"   # on the image empty: the photo's file, a
 SIZE_KEY = "facetensor_marks_size"     # on the image empty: (width, height) in pixels
 INDEX_KEY = "facetensor_ibug"          # on a marker: its iBUG index
 PIXEL_KEY = "facetensor_pixel"         # on a marker: the pixel it was placed at (double precision)
+START_KEY = "facetensor_marks_start"   # on the image empty: the 68 x 2 pixels the markers started at
 DISPLAY_SIZE = 1.0                     # the photo's longer side, in scene units
 MARKER_SIZE = 0.08                     # a marker's arms, as a fraction of the start's inter-ocular distance
 START_MEAN_FACE = "MEAN_FACE"
@@ -127,10 +129,9 @@ def place_marks(photo, pixels: np.ndarray, collection=None) -> None:
                          f"{pixels.shape}", photo.name)
     present = ~np.isnan(pixels).any(1)
     existing = markers(photo)
-    collection = collection or (photo.users_collection[0] if photo.users_collection else bpy.context.collection)
+    collection = collection or _collection_of(photo)
     plane = image_plane(photo)
     size = _marker_size(photo, pixels)
-    local = plane.to_plane(pixels)
     for index in range(IBUG68_POINTS):
         marker = existing.get(index)
         if not present[index]:
@@ -139,8 +140,32 @@ def place_marks(photo, pixels: np.ndarray, collection=None) -> None:
             continue
         if marker is None:
             marker = _new_marker(photo, index, size, collection)
-        marker.location = (float(local[index, 0]), float(local[index, 1]), 0.0)
-        marker[PIXEL_KEY] = [float(v) for v in pixels[index]]
+        _put(marker, plane, pixels[index])
+
+
+def _collection_of(photo):
+    return photo.users_collection[0] if photo.users_collection else bpy.context.collection
+
+
+def _put(marker, plane: ImagePlane, pixel: np.ndarray) -> None:
+    """The marker at ``pixel``, which it keeps in double precision (see ``read_marks``)."""
+    x, y = plane.to_plane(pixel)[0]
+    marker.location = (float(x), float(y), 0.0)
+    marker[PIXEL_KEY] = [float(v) for v in pixel]
+
+
+def restore_marks(photo) -> int:
+    """Put the markers missing from ``photo`` back where they started (``add_photo_marks``' start);
+    the others stay as they are. Returns how many were put back."""
+    start = np.array(_require_photo(photo)[START_KEY][:], np.float64).reshape(IBUG68_POINTS, 2)
+    existing = markers(photo)
+    missing = [i for i in range(IBUG68_POINTS) if i not in existing and not np.isnan(start[i]).any()]
+    if missing:
+        plane = image_plane(photo)
+        size = next(iter(existing.values())).empty_display_size if existing else _marker_size(photo, start)
+        for index in missing:
+            _put(_new_marker(photo, index, size, _collection_of(photo)), plane, start[index])
+    return len(missing)
 
 
 def load_marks(photo, path: str) -> int:
@@ -166,7 +191,11 @@ def save_marks(photo, path: str) -> None:
 def _start_points(image_path: str, size: Tuple[int, int], start, ict_path: Optional[str]) -> Tuple[np.ndarray, str]:
     """(68, 2) pixels to start from and what they are: given points, mediapipe's, or the mean face."""
     if not isinstance(start, str):
-        return np.asarray(start, np.float64), "the given points"
+        points = np.asarray(start, np.float64)
+        if points.shape != (IBUG68_POINTS, 2):
+            raise InputError(f"need the {IBUG68_POINTS} iBUG landmarks as x y pixels to start from, got shape "
+                             f"{points.shape}")
+        return points, "the given points"
     if start not in (START_DETECT, START_MEAN_FACE):
         raise InputError(f"start must be {START_DETECT!r} or {START_MEAN_FACE!r}, or points; got {start!r}")
     why = ""
@@ -230,6 +259,7 @@ def add_photo_marks(context, image_path: str, start=START_DETECT, *, name: Optio
         photo.rotation_euler = (math.pi / 2, 0.0, 0.0)  # the image's x right, y up = the front view's
         photo[PHOTO_KEY] = image_path
         photo[SIZE_KEY] = [width, height]
+        photo[START_KEY] = [float(v) for v in np.asarray(points, np.float64).ravel()]
         context.collection.objects.link(photo)
         before = set(bpy.data.objects)
         try:

@@ -115,6 +115,23 @@ class FACETENSOR_OT_load_photo_marks(_OnPhotoMarks, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class FACETENSOR_OT_restore_photo_marks(_OnPhotoMarks, bpy.types.Operator):
+    """Put the active photo's deleted markers back where they started; the others stay where they are"""
+    bl_idname = "facetensor.restore_photo_marks"
+    bl_label = "Restore Deleted Markers"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        board = photo_marks.photo_of(context.active_object)
+        try:
+            n = photo_marks.restore_marks(board)
+        except (OSError, ValueError) as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{board.name}: {n} markers put back")
+        return {"FINISHED"}
+
+
 class FACETENSOR_OT_save_photo_marks(_OnPhotoMarks, bpy.types.Operator):
     """Save the active photo's markers as landmarks: .pts (all 68 placed) or .json (missing points as null)"""
     bl_idname = "facetensor.save_photo_marks"
@@ -181,4 +198,4 @@ def _summary(face, fit, report) -> str:
 
 
 classes = (FACETENSOR_OT_face_from_photo, FACETENSOR_OT_add_photo_marks, FACETENSOR_OT_load_photo_marks,
-           FACETENSOR_OT_save_photo_marks, FACETENSOR_OT_face_from_marks)
+           FACETENSOR_OT_restore_photo_marks, FACETENSOR_OT_save_photo_marks, FACETENSOR_OT_face_from_marks)

@@ -13,6 +13,7 @@ from .photo_operators import (
     FACETENSOR_OT_face_from_marks,
     FACETENSOR_OT_face_from_photo,
     FACETENSOR_OT_load_photo_marks,
+    FACETENSOR_OT_restore_photo_marks,
     FACETENSOR_OT_save_photo_marks,
 )
 
@@ -39,6 +40,7 @@ class FACETENSOR_PT_face_from_photo(SubPanel, bpy.types.Panel):
         row = box.row(align=True)
         row.operator(FACETENSOR_OT_load_photo_marks.bl_idname, text="Load", icon="IMPORT")
         row.operator(FACETENSOR_OT_save_photo_marks.bl_idname, text="Save", icon="EXPORT")
+        box.operator(FACETENSOR_OT_restore_photo_marks.bl_idname, text="Restore Deleted", icon="LOOP_BACK")
         box.operator(FACETENSOR_OT_face_from_marks.bl_idname, icon="USER")
         box.operator(FACETENSOR_OT_add_photo_marks.bl_idname, text="Another Photo", icon="IMAGE_REFERENCE")
 
