@@ -87,7 +87,10 @@ def test_without_mediapipe_markers_start_from_the_mean_face(mods, ict_env, empty
         pytest.skip("mediapipe is installed here")
     except ImportError:
         pass
+    with pytest.raises(RuntimeError, match="mediapipe, which is not installed.*place them by hand"):
+        bpy.ops.facetensor.face_from_photo(filepath=EINSTEIN)  # no landmark file: detection, which says so
     board = place(EINSTEIN, start="AUTO")
+    assert mods.marks.add_photo_marks(bpy.context, EINSTEIN, "AUTO")[1] == "the mean face (mediapipe is not installed)"
     model = mods.pipeline.photo_model(ict_env)
     assert np.array_equal(mods.marks.read_marks(board), mods.plane.mean_face_landmarks(model, (817, 1024)))
 

@@ -42,7 +42,8 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
                 context, image, landmarks, model_path=self.model_path or None, size=self.texture_size,
                 set_render_size=self.set_render_size)
         except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
+            detecting = landmarks is None and "mediapipe" in str(e)  # not installed, or no face found
+            self.report({"ERROR"}, f"{e}; or place them by hand: By Hand > Place Landmarks" if detecting else str(e))
             return {"CANCELLED"}
         _select_only(context, face)
         self.report({"INFO"}, _summary(face, fit, report))
