@@ -58,7 +58,7 @@ def _select_only(context, obj) -> None:
 
 
 class FACETENSOR_OT_add_photo_marks(bpy.types.Operator):
-    """Show a photo in front of the front view with the 68 iBUG landmarks on it as markers to move (started from mediapipe's detection when it is installed, else from the mean face); delete the markers of points that cannot be seen"""  # noqa: E501 (the tooltip)
+    """Show a photo facing the front view, with the 68 iBUG landmarks on it as markers to move (started from mediapipe's detection when it is installed, else from the mean face); delete the markers of points that cannot be seen"""  # noqa: E501 (the tooltip)
     bl_idname = "facetensor.add_photo_marks"
     bl_label = "Place Landmarks"
     bl_options = {"REGISTER", "UNDO"}
