@@ -80,22 +80,31 @@ def test_remove_one_control_and_a_family(ft, files):
         bpy.ops.facetensor.remove_controls(control="facetensor_nonsense")
 
 
-# bpy 5.0.1 segfaults in this test once other tests' data are in the session (inside the operator
-# that rebuilds the control, or evaluating the dead driver; it passes in a fresh session): open in
-# issue 10, not yet traced to Blender or to the rebuild. Blender 3.4 runs it every time.
-@pytest.mark.skipif(bpy.app.version >= (4, 0, 0), reason="bpy 5.0.1 segfaults here after other tests (issue 10)")
-@pytest.mark.parametrize("deleted", ["property", "shape key", "both"])
+def delete_shape_key_in_the_panel(obj, name):
+    """What the Shape Keys panel's minus button runs: ``object.shape_key_remove`` on the active key.
+
+    Not ``Object.shape_key_remove`` from a script on its own: in Blender 4.x/5.0 that frees the
+    key's drivers without a depsgraph rebuild, and bpy 5.0.1 segfaults at the next evaluation,
+    facetensor or not (``controls.remove_shape_key`` is the script's safe way)."""
+    obj.active_shape_key_index = obj.data.shape_keys.key_blocks.find(name)
+    assert bpy.ops.object.shape_key_remove() == {"FINISHED"}
+
+
+@pytest.mark.parametrize("deleted", ["property", "shape key", "shape key from a script", "both"])
 def test_a_deleted_control_comes_back_working(ft, files, deleted):
     obj = head_with_controls(files)
     rest = ft.objects.base_coordinates(obj).astype(np.float64)
     (happiness,) = ft.controls.tensor_control_specs(addon_module(ft, "model.tensor").TensorModel.load(files["tensor"]),
                                                     ["happiness"])
+    evaluated(ft.objects, obj)  # the depsgraph holds the driver before it is broken
     if deleted in ("property", "both"):
         del obj["facetensor_happiness"]
     if deleted in ("shape key", "both"):
-        obj.shape_key_remove(obj.data.shape_keys.key_blocks["ft_happiness"])
+        delete_shape_key_in_the_panel(obj, "ft_happiness")
+    if deleted == "shape key from a script":
+        ft.controls.remove_shape_key(obj, obj.data.shape_keys.key_blocks["ft_happiness"])
     obj.update_tag()
-    evaluated(ft.objects, obj)  # Blender evaluates the dead driver once and flags it invalid
+    evaluated(ft.objects, obj)  # a driver left without its target is evaluated once and flagged invalid
     assert bpy.ops.facetensor.add_model_controls(filepath=files["tensor"], transitions="anger:fear") == {"FINISHED"}
     drivers = [d for d in driver_report(obj.data.shape_keys) if d[0] == 'key_blocks["ft_happiness"].value']
     assert len(drivers) == 1 and drivers[0][4]  # one driver, valid
@@ -130,3 +139,59 @@ def test_the_panel_says_what_is_selected_when_it_is_not_a_mesh(ft, empty_scene):
     log = draw_panel(panels.FACETENSOR_PT_controls, bpy.context)
     assert ("label", "Camera is a camera, not a mesh") in log
     assert ("operator", "facetensor.add_model_controls") not in log
+
+
+
+def _drive_from(block, path: str, obj, prop: str):
+    """An artist's own Python-free driver on a shape key's ``path``, from one of their properties."""
+    fc = block.driver_add(path)
+    fc.driver.type = "AVERAGE"
+    var = fc.driver.variables.new()
+    var.targets[0].id = obj
+    var.targets[0].data_path = f'["{prop}"]'
+
+
+def test_a_driven_key_removed_by_facetensor_leaves_blender_evaluating(ft, files):
+    """``remove_shape_key`` takes every driver of the key out through ``driver_remove`` first. With
+    ``Object.shape_key_remove`` alone, bpy 5.0.1 segfaulted here every time: it frees the drivers
+    and the depsgraph, not rebuilt, evaluates them."""
+    obj = artist_head_without_lookalike()
+    key = obj.data.shape_keys
+    for i in range(12):
+        obj[f"artist_{i}"] = 0.5
+        block = obj.shape_key_add(name=f"driven_{i}", from_mix=False)
+        _drive_from(block, "value", obj, f"artist_{i}")
+        _drive_from(block, "mute", obj, "artist_brow")
+    for i in range(0, 12, 2):
+        evaluated(ft.objects, obj)  # the depsgraph holds every driver
+        ft.controls.remove_shape_key(obj, key.key_blocks[f"driven_{i}"])
+        obj[f"artist_{i + 1}"] = 1.0
+        obj.update_tag()
+        evaluated(ft.objects, obj)
+    paths = {d[0] for d in driver_report(key)}
+    assert not [p for p in paths if any(f'"driven_{i}"' in p for i in range(0, 12, 2))]  # none left dead
+    assert {f'key_blocks["driven_{i}"].{p}' for i in range(1, 12, 2) for p in ("value", "mute")} <= paths
+    assert all(d[4] for d in driver_report(key))
+    assert [b.name for b in key.key_blocks][-6:] == [f"driven_{i}" for i in range(1, 12, 2)]
+
+
+def test_removing_controls_whose_keys_carry_more_drivers(ft, files):
+    """The artist drove the mute of each expression key: *Remove* takes those drivers with the
+    key (Blender 3.4 would keep them, pointing at nothing), and Blender keeps evaluating."""
+    obj = head_with_controls(files)
+    key = obj.data.shape_keys
+    expressions = ft.controls.controls_by_group(obj)["expression"]
+    records = ft.controls.control_records(obj)
+    assert len(expressions) == 6
+    obj["artist_mute"] = 0.0
+    for prop in expressions:
+        _drive_from(key.key_blocks[records[prop].shape_key], "mute", obj, "artist_mute")
+    evaluated(ft.objects, obj)
+    assert bpy.ops.facetensor.remove_controls(family="expression") == {"FINISHED"}
+    for _ in range(3):
+        obj["artist_mute"] = 1.0 - obj["artist_mute"]
+        obj.update_tag()
+        evaluated(ft.objects, obj)
+    paths = [d[0] for d in driver_report(key)]
+    assert not [p for p in paths if any(f'"{records[prop].shape_key}"' in p for prop in expressions)]
+    assert 'key_blocks["ft_anger_to_fear"].value' in paths and all(d[4] for d in driver_report(key))

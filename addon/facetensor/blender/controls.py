@@ -69,7 +69,8 @@ __all__ = [
     "add_controls", "add_controls_from_file", "add_expression_control", "add_tensor_controls",
     "asm_control_specs", "check_correspondence", "control_group", "control_name", "control_records",
     "controls_by_group", "controls_of", "is_facetensor_property", "key_controls", "parse_pairs",
-    "remove_control", "remove_controls", "remove_expression_control", "reset_controls", "tensor_control_specs",
+    "remove_control", "remove_controls", "remove_expression_control", "remove_shape_key", "reset_controls",
+    "tensor_control_specs",
 ]
 
 
@@ -355,7 +356,7 @@ def _apply(obj, key, base: np.ndarray, s: ControlSpec, undo: list) -> Expression
     rebuilt = not ours or block is None  # a deleted property or key leaves a dead driver behind
     if block is None:
         block = obj.shape_key_add(name=key_name, from_mix=False)
-        undo.append(lambda: obj.shape_key_remove(key.key_blocks[key_name]))
+        undo.append(lambda: remove_shape_key(obj, key.key_blocks[key_name]))
     else:
         undo.append(_restorer_of_block(block))
     block.relative_key = key.reference_key
@@ -451,6 +452,25 @@ def _remove_all_shape_keys(obj) -> None:
     obj.shape_key_clear()
 
 
+def remove_shape_key(obj, block) -> None:
+    """Remove the shape key ``block`` of ``obj`` with every driver on it (its value, mute, range...).
+
+    Blender 4.x/5.0's ``Object.shape_key_remove`` frees the key's drivers itself
+    (``BKE_object_shapekey_remove`` -> ``BKE_animdata_drivers_remove_for_rna_struct``) but,
+    unlike the Shape Keys panel's operator, does not ask for the depsgraph's relations to be
+    rebuilt: the depsgraph keeps evaluating the freed F-curves and bpy 5.0.1 segfaults in
+    ``BKE_animsys_eval_driver`` at the next evaluation. ``driver_remove`` does ask for the
+    rebuild, so the drivers go through it first; Blender 3.x, which leaves them behind
+    pointing at nothing, gets no dead drivers either."""
+    key = obj.data.shape_keys
+    prefix = block.path_from_id() + "."
+    anim = key.animation_data
+    paths = {fc.data_path for fc in (anim.drivers if anim else []) if fc.data_path.startswith(prefix)}
+    for path in sorted(paths):
+        block.driver_remove(path[len(prefix):])
+    obj.shape_key_remove(block)
+
+
 def remove_expression_control(obj, name: str) -> None:
     """Remove a control facetensor made (property, driver, shape key, record entry); others are left alone."""
     prop = property_name(name)
@@ -460,9 +480,7 @@ def remove_expression_control(obj, name: str) -> None:
     key_name = records[prop].shape_key if prop in records else shape_key_name(name)
     key = obj.data.shape_keys
     if key and _driven_by(key, key_name, obj, prop):
-        block = key.key_blocks[key_name]
-        block.driver_remove("value")
-        obj.shape_key_remove(block)
+        remove_shape_key(obj, key.key_blocks[key_name])
     del obj[prop]
     stored = _stored_record(obj)
     if _records.is_ours(stored) and prop in stored["controls"]:
