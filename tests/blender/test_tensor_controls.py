@@ -4,6 +4,7 @@ saved, reloaded with scripts disabled, evaluated; wrong topology, clashes and
 failures leave the scene as it was; the panel groups them."""
 import hashlib
 import os
+from itertools import combinations
 from types import SimpleNamespace
 
 import bpy
@@ -404,13 +405,36 @@ def test_panel_groups_the_controls(ft, models):
     assert hasattr(bpy.types, "FACETENSOR_PT_asm_modes")  # registered with the add-on
 
 
+class Choices(list):
+    """Stands in for the operator's lists of (name, chosen) entries."""
+
+    def add(self):
+        self.append(SimpleNamespace(name="", chosen=False))
+        return self[-1]
+
+
+def operator_stub(**settings):
+    """Add Controls' properties as the file browser starts them (no file picked yet)."""
+    from .helpers import RecordingLayout
+    return SimpleNamespace(**{"expressions": True, "layout": RecordingLayout(), "choices_from": "",
+                              "chosen_expressions": Choices(), "chosen_transitions": Choices(), **settings})
+
+
 def draw_operator(ft, ctx, **settings):
     """What Add Controls shows in its file browser for ``settings`` (filepath, ...)."""
-    from .helpers import RecordingLayout
-    operators = addon_module(ft, "blender.operators")
-    stub = SimpleNamespace(expressions=True, layout=RecordingLayout(), **settings)
-    operators.FACETENSOR_OT_add_model_controls.draw(stub, ctx)
+    stub = operator_stub(**settings)
+    addon_module(ft, "blender.operators").FACETENSOR_OT_add_model_controls.draw(stub, ctx)
     return stub.layout.log
+
+
+def tick(name, chosen=True):
+    """An entry of Add Controls' expression or transition list, as a script passes it."""
+    return {"name": name, "chosen": chosen}
+
+
+def ticks(log):
+    """The labels of the tick boxes a draw showed, in order."""
+    return [item[2] for item in log if item[:2] == ("prop", "chosen")]
 
 
 def test_add_controls_shows_what_a_model_file_holds(ft, models):
@@ -420,11 +444,17 @@ def test_add_controls_shows_what_a_model_file_holds(ft, models):
     assert ("label", "Tensor model, 162 vertices") in log
     assert ("label", ", ".join(models.tensor.classes)) in log
     assert [i[1] for i in log if i[0] == "prop"] == [
-        "expressions", "chosen_expressions", "chosen_transitions", "transitions", "transition_style", "replace"]
+        "expressions", *["chosen"] * (6 + 15), "transitions", "transition_style", "replace"]
+    assert ticks(log)[:7] == [e.title() for e in EXPRESSIONS] + ["Anger \u2192 Disgust"]
+    assert ticks(draw_operator(ft, ctx, filepath=models.path.tensor, expressions=False))[0] == "Anger \u2192 Disgust"
     operators = addon_module(ft, "blender.operators")
-    stub = SimpleNamespace(filepath=models.path.tensor)
-    assert [i[0] for i in operators._expression_items(stub, ctx)] == list(EXPRESSIONS)
-    assert len(operators._transition_items(stub, ctx)) == 15
+    stub = operator_stub(filepath=models.path.tensor)
+    assert operators.fill_choices(stub) and not operators.fill_choices(stub)  # once per file
+    assert [c.name for c in stub.chosen_expressions] == list(EXPRESSIONS)
+    assert [c.name for c in stub.chosen_transitions] == [f"{a}:{b}" for a, b in combinations(EXPRESSIONS, 2)]
+    assert not any(c.chosen for c in stub.chosen_expressions + stub.chosen_transitions)  # as today: none ticked
+    stub.filepath = models.path.asm
+    assert operators.fill_choices(stub) and not stub.chosen_expressions and not stub.chosen_transitions
     log = draw_operator(ft, ctx, filepath=models.path.asm)
     assert ("label", f"{models.asm.modes.shape[0]} shape modes") in log
     assert [i[1] for i in log if i[0] == "prop"] == ["asm_modes", "control_name", "replace"]
@@ -443,10 +473,57 @@ def test_add_controls_takes_the_ticked_expressions_and_transitions(ft, models):
     obj = artist_head_without_lookalike()
     bpy.context.view_layer.objects.active = obj
     assert bpy.ops.facetensor.add_model_controls(
-        filepath=models.path.tensor, chosen_expressions={"fear", "anger"},
-        chosen_transitions={"anger:fear"}, transitions="surprise:sadness") == {"FINISHED"}
+        filepath=models.path.tensor, chosen_expressions=[tick("fear"), tick("anger"), tick("disgust", False)],
+        chosen_transitions=[tick("anger:fear")], transitions="surprise:sadness") == {"FINISHED"}
     assert ft.controls.controls_of(obj) == ["facetensor_anger", "facetensor_fear", "facetensor_anger_to_fear",
                                             "facetensor_surprise_to_sadness"]
+
+
+NINE = EXPRESSIONS + ("contempt", "pain", "boredom")  # 9 expressions: 36 transitions, past an enum flag's 32
+
+
+def test_a_transition_past_the_32nd_can_be_chosen(ft, models):
+    obj = artist_head_without_lookalike()
+    faces, subj, expr, lev = expression_faces(models.base, np.random.default_rng(13), subjects=4, expressions=NINE)
+    model = addon_module(ft, "model.tensor").fit_tensor(faces, subj, expr, lev, neutral="neutral", source="test")
+    path = str(models.folder / "nine.npz")
+    model.save(path)
+    pairs = [f"{a}:{b}" for a, b in combinations(NINE, 2)]
+    assert len(pairs) == 36
+    operators = addon_module(ft, "blender.operators")
+    stub = operator_stub(filepath=path)
+    operators.fill_choices(stub)
+    assert [c.name for c in stub.chosen_transitions] == pairs
+    assert ticks(draw_operator(ft, bpy.context, filepath=path))[-1] == "Pain \u2192 Boredom"
+
+    # the real lists (Blender's own collection of the operator's entry type) take all 36
+    class Lists(bpy.types.PropertyGroup):
+        filepath: bpy.props.StringProperty()
+        choices_from: bpy.props.StringProperty()
+        chosen_expressions: bpy.props.CollectionProperty(type=operators.FACETENSOR_PG_choice)
+        chosen_transitions: bpy.props.CollectionProperty(type=operators.FACETENSOR_PG_choice)
+    bpy.utils.register_class(Lists)
+    bpy.types.Scene.facetensor_test_lists = bpy.props.PointerProperty(type=Lists)
+    try:
+        lists = bpy.context.scene.facetensor_test_lists
+        lists.filepath = path
+        assert operators.fill_choices(lists)
+        assert [c.name for c in lists.chosen_transitions] == pairs
+        assert not any(c.chosen for c in lists.chosen_transitions)
+        assert [c.name for c in lists.chosen_expressions] == list(NINE)
+    finally:
+        del bpy.types.Scene.facetensor_test_lists
+        bpy.utils.unregister_class(Lists)
+
+    # the 33rd and the 36th, ticked (in another order), are made, as the same pairs given as text make them
+    assert bpy.ops.facetensor.add_model_controls(
+        filepath=path, chosen_transitions=[tick(pairs[35]), tick(pairs[0], False), tick(pairs[32])]) == {"FINISHED"}
+    assert ft.controls.controls_of(obj) == [f"facetensor_{e}" for e in NINE] + [
+        f"facetensor_{p.replace(':', '_to_')}" for p in (pairs[32], pairs[35])]
+    ticked = snapshot()
+    obj = artist_head_without_lookalike()
+    assert bpy.ops.facetensor.add_model_controls(filepath=path, transitions=f"{pairs[32]}, {pairs[35]}") == {"FINISHED"}
+    assert snapshot() == ticked  # nothing else differs from asking for them as text
 
 
 def test_21_controls_on_the_ict_head(ft, empty_scene, ict_path):

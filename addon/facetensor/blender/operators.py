@@ -10,7 +10,7 @@ from contextlib import contextmanager
 from itertools import combinations
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
 from ..controls.specs import model_source
@@ -154,7 +154,6 @@ class FACETENSOR_OT_add_expression_control(_OnFace, _PicksFile, bpy.types.Operat
 
 
 _summaries: dict = {}  # model file -> what it holds, read once per file version
-_enum_items: dict = {}  # Blender needs Python to keep dynamic enum items alive
 
 
 def model_summary(path: str) -> dict:
@@ -187,19 +186,43 @@ def _expressions_of(summary: dict) -> list[str]:
     return [c for c in summary.get("classes", []) if c != summary.get("neutral")] if "neutral" in summary else []
 
 
-def _expression_items(self, context):
-    items = [(e, e.title(), f"A control for {e}", 1 << i)
-             for i, e in enumerate(_expressions_of(model_summary(self.filepath))[:32])]
-    _enum_items["expressions"] = items
-    return items
+def _pairs_of(summary: dict) -> list[str]:
+    """Every transition of a tensor model, "from:to", each pair from the earlier class to the later."""
+    return [f"{a}:{b}" for a, b in combinations(_expressions_of(summary), 2)]
 
 
-def _transition_items(self, context):
-    pairs = list(combinations(_expressions_of(model_summary(self.filepath)), 2))[:32]
-    items = [(f"{a}:{b}", f"{a.title()} \u2192 {b.title()}", f"A transition from {a} to {b}", 1 << i)
-             for i, (a, b) in enumerate(pairs)]
-    _enum_items["transitions"] = items
-    return items
+def _choice_label(name: str) -> str:
+    return " \u2192 ".join(part.title() for part in name.split(":"))
+
+
+def _in_order(names: list[str], order: list[str]) -> list[str]:
+    """``names`` in the model's ``order``; names it does not have last (the API says what is wrong)."""
+    return sorted(dict.fromkeys(names), key=lambda n: order.index(n) if n in order else len(order))
+
+
+class FACETENSOR_PG_choice(bpy.types.PropertyGroup):
+    """One of a model's expressions ("fear") or transitions ("anger:fear") in Add Controls, by
+    ``name``, ticked or not; a list of these has no cap on its length (an enum flag holds 32 at
+    most). From a script: ``chosen_transitions=[{"name": "anger:fear", "chosen": True}]``."""
+    chosen: BoolProperty(name="Chosen", default=False, description="Add this slider")
+
+
+def fill_choices(op) -> bool:
+    """Fill ``op``'s expression and transition lists from its model file, every entry unticked,
+    once per file (the lists stay as the user ticked them until another file is picked). Returns
+    whether anything changed. A file that is not a tensor model leaves both lists empty."""
+    path = bpy.path.abspath(op.filepath) if op.filepath else ""
+    if op.choices_from == path:
+        return False
+    summary = model_summary(op.filepath)
+    for collection, names in ((op.chosen_expressions, _expressions_of(summary)),
+                              (op.chosen_transitions, _pairs_of(summary))):
+        collection.clear()
+        for name in names:
+            item = collection.add()
+            item.name, item.chosen = name, False
+    op.choices_from = path
+    return True
 
 
 class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
@@ -213,13 +236,15 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
     filter_glob: StringProperty(default="*.npz", options={"HIDDEN"})
     expressions: BoolProperty(name="Expressions", default=True,
                               description="A slider per expression: 0 neutral, 1 the full expression")
-    chosen_expressions: EnumProperty(name="Only", items=_expression_items, options={"ENUM_FLAG"},
-                                     description="Only these expressions (none ticked: all of them)")
+    chosen_expressions: CollectionProperty(type=FACETENSOR_PG_choice, name="Only", options={"SKIP_SAVE"},
+                                           description="Only these expressions (none ticked: all of them)")
     transitions: StringProperty(name="Transitions", default="",
                                 description="More transitions as text: 'all', or from:to pairs such as "
                                             "'surprise:sadness, anger:fear'")
-    chosen_transitions: EnumProperty(name="Transitions", items=_transition_items, options={"ENUM_FLAG"},
-                                     description="Sliders that turn one expression into another")
+    chosen_transitions: CollectionProperty(type=FACETENSOR_PG_choice, name="Transitions", options={"SKIP_SAVE"},
+                                           description="Sliders that turn one expression into another")
+    choices_from: StringProperty(options={"HIDDEN", "SKIP_SAVE"},
+                                 description="The model file the two lists were filled from")
     transition_style: EnumProperty(
         name="Transition Style", default="direction",
         items=[("direction", "Walk", "Along the direction that best tells the two apart, added on top of "
@@ -236,8 +261,17 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
                           description="Take over sliders or shape keys of the same names that facetensor did "
                                       "not make, or made from another model")
 
+    def invoke(self, context, event):
+        fill_choices(self)
+        return super().invoke(context, event)
+
+    def check(self, context):
+        """The file browser calls this when the picked file changes: its lists follow the file."""
+        return fill_choices(self)
+
     def draw(self, context):
         layout = self.layout
+        fill_choices(self)
         summary = model_summary(self.filepath)
         box = layout.box()
         if "error" in summary:
@@ -255,9 +289,13 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
             box = layout.box()
             box.prop(self, "expressions")
             if self.expressions:
-                box.prop(self, "chosen_expressions", expand=True)
+                column = box.column(align=True)
+                for item in self.chosen_expressions:
+                    column.prop(item, "chosen", text=_choice_label(item.name))
             box.label(text="Transitions")
-            box.prop(self, "chosen_transitions", expand=True)
+            column = box.column_flow(columns=2, align=True)  # 36 pairs for 9 expressions
+            for item in self.chosen_transitions:
+                column.prop(item, "chosen", text=_choice_label(item.name))
             box.prop(self, "transitions", text="More")
             box.prop(self, "transition_style", text="Style")
         if summary.get("kind") == "ASM":
@@ -267,18 +305,16 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
         layout.prop(self, "replace")
 
     def _choices(self):
-        """(expressions, transitions) for the API, from the ticks and the text."""
-        expressions = sorted(self.chosen_expressions) if self.expressions and self.chosen_expressions \
-            else self.expressions
-        if isinstance(expressions, list):  # keep the model's order
-            order = _expressions_of(model_summary(self.filepath))
-            expressions.sort(key=lambda e: order.index(e) if e in order else len(order))
+        """(expressions, transitions) for the API, from the ticks (in the model's order) and the text."""
+        summary = model_summary(self.filepath)
+        ticked_expressions = _in_order([c.name for c in self.chosen_expressions if c.chosen],
+                                       _expressions_of(summary))
+        expressions = ticked_expressions if self.expressions and ticked_expressions else self.expressions
+        ticked_transitions = _in_order([c.name for c in self.chosen_transitions if c.chosen], _pairs_of(summary))
         text = self.transitions.strip()
-        if text.lower() == "all" or not self.chosen_transitions:
+        if text.lower() == "all" or not ticked_transitions:
             return expressions, text
-        order = [item[0] for item in _enum_items.get("transitions", [])] or sorted(self.chosen_transitions)
-        chosen = sorted(self.chosen_transitions, key=lambda p: order.index(p) if p in order else len(order))
-        return expressions, ", ".join(chosen + ([text] if text else []))
+        return expressions, ", ".join(ticked_transitions + ([text] if text else []))
 
     def execute(self, context):
         obj = context.active_object
@@ -505,6 +541,7 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (FACETENSOR_OT_import_face, FACETENSOR_OT_add_expression_control, FACETENSOR_OT_add_model_controls,
+classes = (FACETENSOR_OT_import_face, FACETENSOR_OT_add_expression_control, FACETENSOR_PG_choice,
+           FACETENSOR_OT_add_model_controls,
            FACETENSOR_OT_reset_controls, FACETENSOR_OT_key_controls, FACETENSOR_OT_remove_controls,
            FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer, FACETENSOR_OT_register_scan)
