@@ -153,7 +153,7 @@ def _drive_from(block, path: str, obj, prop: str):
 
 def test_a_driven_key_removed_by_facetensor_leaves_blender_evaluating(ft, files):
     """``remove_shape_key`` takes every driver of the key out through ``driver_remove`` first. With
-    ``Object.shape_key_remove`` alone, bpy 5.0.1 segfaulted here every time: it frees the drivers
+    ``Object.shape_key_remove`` alone, bpy 5.0.1 segfaulted here (3 runs of 3): it frees the drivers
     and the depsgraph, not rebuilt, evaluates them."""
     obj = artist_head_without_lookalike()
     key = obj.data.shape_keys
