@@ -2,6 +2,7 @@
 of every family through the binding, in the object's own units and frame; saved and reloaded
 with scripts off; transforms applied, unapplied or rotated give the same world motion; heads
 that are not bound are refused. The head is SIMULATED (the ICT face re-tessellated, in mm)."""
+import dataclasses
 import importlib
 import math
 
@@ -242,3 +243,149 @@ def test_a_full_head_model_on_the_face_area_says_what_to_do(ft, mods, data, tmp_
     with pytest.raises(Exception, match="full heads and this is the face area: train the model on the face area"):
         ft.controls.add_controls_from_file(face, path)
     assert face.data.shape_keys is None
+
+
+def binding_state(obj):
+    """Everything a re-bind may touch: every ft_ attribute (type, domain, values), the binding
+    and controls records, the facetensor properties, every shape key's positions and the drivers."""
+    me = obj.data
+    attributes = {}
+    for a in me.attributes:
+        if a.name.startswith("ft_"):
+            field, width = ("vector", 3) if a.data_type == "FLOAT_VECTOR" else ("value", 1)
+            values = np.empty(len(a.data) * width, np.float32 if a.data_type.startswith("FLOAT") else np.int32)
+            a.data.foreach_get(field, values)
+            attributes[a.name] = (a.data_type, a.domain, values)
+    keys = {}
+    for b in me.shape_keys.key_blocks:
+        co = np.empty(len(b.data) * 3, np.float32)
+        b.data.foreach_get("co", co)
+        keys[b.name] = (co, b.relative_key.name, b.slider_min, b.slider_max)
+    drivers = [(fc.data_path, fc.driver.type, [(v.name, v.targets[0].data_path) for v in fc.driver.variables])
+               for fc in me.shape_keys.animation_data.drivers]
+    return {"attributes": attributes, "binding": obj["_facetensor_binding"].to_dict(),
+            "controls": obj["_facetensor_controls"].to_dict(), "keys": keys, "drivers": drivers,
+            "properties": {k: obj[k] for k in obj.keys() if k.startswith("facetensor_")}}
+
+
+def assert_same_state(before, after):
+    assert after["attributes"].keys() == before["attributes"].keys()  # nothing staged is left behind
+    for name, (kind, domain, values) in before["attributes"].items():
+        assert after["attributes"][name][:2] == (kind, domain), name
+        np.testing.assert_array_equal(after["attributes"][name][2], values, err_msg=name)
+    assert after["keys"].keys() == before["keys"].keys()
+    for name, (co, *rest) in before["keys"].items():
+        np.testing.assert_array_equal(after["keys"][name][0], co, err_msg=name)
+        assert after["keys"][name][1:] == tuple(rest), name
+    for part in ("binding", "controls", "drivers", "properties"):
+        assert after[part] == before[part], part
+
+
+def test_a_failed_rebind_keeps_the_earlier_binding(ft, mods, data, tmp_path, monkeypatch):
+    """Bad landmarks, a registration that raises or gives NaN, a failure or an interruption half
+    way through writing: the earlier attributes, records and controls are exactly as they were."""
+    model = data[0]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    obj = head_object(ft, data[2])
+    mods.binding.bind_object(obj)
+    mods.binding.add_arkit_controls(obj, model, names=["jawOpen"])
+    obj["facetensor_jawOpen"] = 0.4
+    before = binding_state(obj)
+    assert len(before["attributes"]) == 7
+
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 2 3\n4 5 6\n")  # two points, not 68
+    assert bpy.ops.facetensor.bind_head(region="face", landmarks_path=str(bad)) == {"CANCELLED"}
+    assert_same_state(before, binding_state(obj))
+
+    def refuse(*args, **kwargs):
+        raise mods.binding.InputError("the registration did not converge (forced by the test)")
+    monkeypatch.setattr(mods.stage, "bind_head", refuse)
+    assert bpy.ops.facetensor.bind_head(region="head") == {"CANCELLED"}
+    assert_same_state(before, binding_state(obj))
+
+    # no second registration: the stored binding, its weights halved so that a partial write shows
+    stored = mods.binding.read_binding(obj)
+    changed = dataclasses.replace(stored, weight=stored.weight * 0.5)
+    nan = dataclasses.replace(stored, offset=np.where(np.arange(stored.n_vertices) == 7, np.nan, stored.offset))
+    monkeypatch.setattr(mods.stage, "bind_head", lambda *a, **k: nan)
+    assert bpy.ops.facetensor.bind_head(region="face") == {"CANCELLED"}
+    assert_same_state(before, binding_state(obj))
+
+    monkeypatch.setattr(mods.stage, "bind_head", lambda *a, **k: changed)
+    write = mods.binding._write_point_attribute
+    for fail_at, error in ((1, RuntimeError), (4, RuntimeError), (7, KeyboardInterrupt)):
+        calls = []
+
+        def failing(*args, calls=calls, fail_at=fail_at, error=error):
+            calls.append(args[1])
+            if len(calls) == fail_at:
+                raise error("forced by the test")
+            return write(*args)
+        monkeypatch.setattr(mods.binding, "_write_point_attribute", failing)
+        with pytest.raises(error):
+            mods.binding.bind_object(obj)
+        assert len(calls) == fail_at
+        assert_same_state(before, binding_state(obj))
+
+    monkeypatch.setattr(mods.binding, "_write_point_attribute", write)
+    assert bpy.ops.facetensor.bind_head(region="face") == {"FINISHED"}  # the same forced binding, whole
+    after = binding_state(obj)
+    assert after["attributes"].keys() == before["attributes"].keys()
+    weight = before["attributes"]["ft_bind_weight"][2]
+    np.testing.assert_allclose(after["attributes"]["ft_bind_weight"][2], weight * 0.5)
+    assert after["keys"].keys() == before["keys"].keys()  # the controls are left to the user
+
+
+def vertex_normals(mesh):
+    V, T = mesh.vertices.astype(np.float64), mesh.triangles()
+    face = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+    n = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(n, T[:, k], face)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def test_the_offset_is_in_object_units(ft, mods, data):
+    """ft_bind_offset beside the positions it belongs to: every 7th vertex of the head (mm) lifted
+    2 mm off the surface reads about 2 on the head in mm at scale 0.001 and about 0.002 on the same
+    head with its scale applied (m); after applying the first one's transform the binding read
+    back gives the offsets in the new units, while the attribute keeps those of binding time."""
+    mesh = data[2]
+    lifted = np.arange(mesh.n_vertices) % 7 == 0
+    spiky = mesh.with_vertices(mesh.vertices + 2.0 * lifted[:, None] * vertex_normals(mesh))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    mm = head_object(ft, spiky, "Millimetres")
+    mods.binding.bind_object(mm)
+    M = np.array(mm.matrix_world)
+    m = head_object(ft, spiky.with_vertices(spiky.vertices @ M[:3, :3].T + M[:3, 3]), "Metres", scale=1.0,
+                    rotation=(0, 0, 0), location=(0, 0, 0))
+    mods.binding.bind_object(m)
+
+    def attribute(obj):
+        values = np.empty(len(obj.data.vertices), np.float32)
+        obj.data.attributes["ft_bind_offset"].data.foreach_get("value", values)
+        return values.astype(np.float64)
+
+    in_mm, in_m = attribute(mm), attribute(m)
+    moving = lifted & (mods.binding.read_binding(mm).weight > 0) & (mods.binding.read_binding(m).weight > 0)
+    assert moving.sum() > 0.8 * lifted.sum()
+    assert 1.0 < np.median(np.abs(in_mm[moving])) < 3.0  # millimetres, the object's units
+    assert 0.001 < np.median(np.abs(in_m[moving])) < 0.003  # metres
+    # the same world geometry, two registrations: the same distances, in each object's units
+    np.testing.assert_allclose(in_mm[moving] * 0.001, in_m[moving], atol=5e-5)
+    assert mm["_facetensor_binding"]["version"] == 2
+
+    bpy.ops.object.select_all(action="DESELECT")
+    mm.select_set(True)
+    bpy.context.view_layer.objects.active = mm
+    bpy.ops.object.transform_apply(location=True, rotation=True, scale=True)
+    np.testing.assert_array_equal(attribute(mm), in_mm)  # Blender leaves attributes as they are
+    np.testing.assert_allclose(mods.binding.read_binding(mm).offset, in_mm * 0.001, rtol=1e-5, atol=1e-9)
+
+    # a binding of record version 1 (offsets in world units) reads the same
+    record = mm["_facetensor_binding"].to_dict()
+    scale = abs(np.linalg.det(np.array(record["matrix_world"]).reshape(4, 4)[:3, :3])) ** (1 / 3)
+    mm.data.attributes["ft_bind_offset"].data.foreach_set("value", (in_mm * scale).astype(np.float32))
+    mm["_facetensor_binding"] = dict(record, version=1)
+    np.testing.assert_allclose(mods.binding.read_binding(mm).offset, in_mm * 0.001, rtol=1e-5, atol=1e-9)

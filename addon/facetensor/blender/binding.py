@@ -6,11 +6,16 @@ left as they are) and stores on the object, so that it is saved with the .blend:
 
 - point attributes ``ft_bind_corner_0..2`` (INT: the template vertices of each vertex's
   triangle), ``ft_bind_barycentric`` (FLOAT_VECTOR), ``ft_bind_weight`` (FLOAT, 0 for parts that
-  stay still), ``ft_bind_offset`` (FLOAT, signed distance to the fitted surface, object units)
-  and ``ft_bind_region`` (INT, the seam label: lips and eyelids, ``synthesise.binding``);
-- the record ``_facetensor_binding`` (format, template, the template -> world map of
+  stay still), ``ft_bind_offset`` (FLOAT, signed distance to the fitted surface along the bound
+  triangle's normal, in object units: the units of the vertex positions it sits beside, so
+  that it scales with the object as they do; record version 1 stored world units) and
+  ``ft_bind_region`` (INT, the seam label: lips and eyelids, ``synthesise.binding``);
+- the record ``_facetensor_binding`` (format, version, template, the template -> world map of
   displacements, the object's ``matrix_world`` and a sample of its local vertices at binding
   time, and a short report).
+
+Binding again writes the new attributes under staged names and swaps them in only when all are
+written, so a failed re-bind leaves the earlier binding as it was.
 
 A model's per-template-vertex displacement (cm) then becomes the object's own: carried through
 the binding, turned from the template frame into world space by the registration's pose and the
@@ -53,7 +58,7 @@ from .objects import base_coordinates
 
 RECORD = "_facetensor_binding"
 FORMAT = "facetensor-head-binding"
-VERSION = 1
+VERSION = 2  # 2: ft_bind_offset in object units (1: world units)
 CORNERS = ("ft_bind_corner_0", "ft_bind_corner_1", "ft_bind_corner_2")
 BARYCENTRIC, WEIGHT, OFFSET, REGION = "ft_bind_barycentric", "ft_bind_weight", "ft_bind_offset", "ft_bind_region"
 ATTRIBUTES = CORNERS + (BARYCENTRIC, WEIGHT, OFFSET, REGION)
@@ -140,11 +145,102 @@ def binding_report(obj) -> dict:
         return {}
 
 
-def _remove_attributes(me) -> None:
+def _remove_attribute(me, name: str) -> None:
+    attr = me.attributes.get(name)
+    if attr is not None:
+        me.attributes.remove(attr)
+
+
+def _uniform_scale(M: np.ndarray) -> float:
+    """The mean linear scale of a transform (cube root of its 3x3 determinant)."""
+    return float(abs(np.linalg.det(M[:3, :3]))) ** (1.0 / 3.0)
+
+
+def object_offset(world_offset: np.ndarray, world_normals: Optional[np.ndarray], M: np.ndarray) -> np.ndarray:
+    """Signed distances to the fitted surface in object units, from world units: a world distance
+    d along the bound triangle's unit normal n is d / |A^T n| in the object's frame (A: the 3x3 of
+    ``matrix_world``), exact for any scale, uniform or not. Without normals (or for a degenerate
+    triangle) the transform's mean scale is used, exact for a uniform scale."""
+    A = M[:3, :3]
+    scale = np.full(len(world_offset), _uniform_scale(A))
+    if world_normals is not None:
+        n = np.asarray(world_normals, np.float64)
+        length = np.linalg.norm(n, axis=1)
+        ok = length > 0
+        scale[ok] = np.linalg.norm((n[ok] / length[ok, None]) @ A, axis=1)
+    return np.asarray(world_offset, np.float64) / scale
+
+
+def _bound_triangle_normals(head: _binding.HeadBinding) -> Optional[np.ndarray]:
+    """(q, 3) world normals (not unit) of each vertex's bound triangle on the fitted template, or None
+    when the fitted vertices are not at hand."""
+    if head.fitted is None:
+        return None
+    F = np.asarray(head.fitted, np.float64)[head.corners]
+    return np.cross(F[:, 1] - F[:, 0], F[:, 2] - F[:, 0])
+
+
+def _binding_columns(head: _binding.HeadBinding, offset: np.ndarray) -> list[tuple[str, str, str, np.ndarray]]:
+    """(attribute, type, foreach field, values) of every point attribute of a binding."""
+    columns = [(name, "INT", "value", np.ascontiguousarray(head.corners[:, k], np.int32))
+               for k, name in enumerate(CORNERS)]
+    return columns + [(BARYCENTRIC, "FLOAT_VECTOR", "vector", head.barycentric.astype(np.float32).ravel()),
+                      (WEIGHT, "FLOAT", "value", head.weight.astype(np.float32)),
+                      (OFFSET, "FLOAT", "value", offset.astype(np.float32)),
+                      (REGION, "INT", "value", np.ascontiguousarray(head.region, np.int32))]
+
+
+def _check_new_binding(obj, head: _binding.HeadBinding, offset: np.ndarray) -> None:
+    """Refuse, before anything is written, a binding that is not whole and finite for this mesh."""
+    n = len(obj.data.vertices)
+    if head.n_vertices != n:
+        raise InputError(f"object {obj.name!r}: the binding has {head.n_vertices} vertices, the mesh {n}; "
+                         "nothing was changed", path=obj.name)
+    if not (np.isfinite(offset).all() and np.isfinite(head.barycentric).all() and np.isfinite(head.weight).all()
+            and np.isfinite(head.to_mesh).all()):
+        raise InputError(f"object {obj.name!r}: the registration gave NaN or infinite values; nothing was "
+                         "changed (try landmarks, or the other template)", path=obj.name)
+
+
+STAGED = "ft_staged_"  # new binding attributes are written under this prefix, then renamed
+KEPT = "ft_kept_"      # the earlier binding's attributes while the new ones take their names
+
+
+def _write_point_attribute(me, name: str, kind: str, field: str, values: np.ndarray) -> None:
+    _remove_attribute(me, name)
+    me.attributes.new(name, kind, "POINT").data.foreach_set(field, values)
+
+
+def _write_binding(obj, columns, record: dict) -> None:
+    """Write a binding so that a failure at any point leaves the earlier one (attributes and
+    record) exactly as it was: the new attributes are written under staged names first, then the
+    record, then the names are swapped."""
+    me = obj.data
+    earlier = _stored(obj) if RECORD in obj.keys() else None
+    for name in ATTRIBUTES:  # left over by an interrupted session, never the earlier binding's
+        _remove_attribute(me, STAGED + name)
+        _remove_attribute(me, KEPT + name)
+    try:
+        for name, kind, field, values in columns:
+            _write_point_attribute(me, STAGED + name, kind, field, values)
+        obj[RECORD] = record
+        for name in ATTRIBUTES:  # the swap: the earlier attributes aside, the staged ones named
+            if me.attributes.get(name) is not None:
+                me.attributes[name].name = KEPT + name
+            me.attributes[STAGED + name].name = name
+    except BaseException:
+        for name in ATTRIBUTES:
+            if me.attributes.get(KEPT + name) is not None:
+                _remove_attribute(me, name)
+                me.attributes[KEPT + name].name = name
+            _remove_attribute(me, STAGED + name)
+        if earlier is None:
+            obj.pop(RECORD, None)
+        else:
+            obj[RECORD] = earlier
+        raise
     for name in ATTRIBUTES:
-        attr = me.attributes.get(name)
-        if attr is not None:
-            me.attributes.remove(attr)
+        _remove_attribute(me, KEPT + name)
 
 
 def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None, template=None,
@@ -153,8 +249,10 @@ def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None,
     """Bind ``obj`` (a mesh object of any topology, units and transform) to the ICT template;
     ``region``: "face" (the face area, 9,409 vertices) or "head" (face, head and neck, 11,248);
     ``landmarks_path``: optional 68 iBUG points on the mesh in its LOCAL coordinates. Binding
-    again replaces the binding. Returns the short report. Raises InputError before anything is
-    changed for bad input or a registration that cannot start."""
+    again replaces the binding, and only once the new one is whole: on any failure (bad input,
+    a registration that fails or gives NaN, an interruption) the object keeps its earlier
+    binding, record and controls exactly as they were. Returns the short report. Raises
+    InputError for bad input or a registration that cannot start or gives no usable binding."""
     _check_mesh(obj)
     mesh = world_mesh(obj)
     points = None
@@ -170,38 +268,27 @@ def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None,
     head = _binding.bind_head(mesh, template, points, registration_options, options)
     if progress:
         progress(0.9)
-    me = obj.data
+    M = _matrix(obj)
+    offset = object_offset(head.offset, _bound_triangle_normals(head), M)
+    _check_new_binding(obj, head, offset)
     local = base_coordinates(obj)
     sample = _sample_indices(len(local))
     report = dict(head.report, region=region)
     record = {"format": FORMAT, "version": VERSION, "region": region, "n_template": int(head.n_template),
               "n_vertices": int(head.n_vertices), "template_to_world": head.to_mesh.ravel().tolist(),
-              "matrix_world": _matrix(obj).ravel().tolist(), "sample_vertices": sample.tolist(),
+              "matrix_world": M.ravel().tolist(), "sample_vertices": sample.tolist(),
               "sample_local": local[sample].astype(np.float64).ravel().tolist(),
               "report": json.dumps(report, separators=(",", ":"), default=float)}
-    had = RECORD in obj.keys()
-    try:
-        _remove_attributes(me)
-        for k, name in enumerate(CORNERS):
-            me.attributes.new(name, "INT", "POINT").data.foreach_set("value", head.corners[:, k].copy())
-        me.attributes.new(BARYCENTRIC, "FLOAT_VECTOR", "POINT").data.foreach_set(
-            "vector", head.barycentric.astype(np.float32).ravel())
-        me.attributes.new(WEIGHT, "FLOAT", "POINT").data.foreach_set("value", head.weight.astype(np.float32))
-        me.attributes.new(OFFSET, "FLOAT", "POINT").data.foreach_set("value", head.offset.astype(np.float32))
-        me.attributes.new(REGION, "INT", "POINT").data.foreach_set("value", head.region)
-        obj[RECORD] = record
-    except BaseException:
-        _remove_attributes(me)
-        if not had:
-            obj.pop(RECORD, None)
-        raise
+    _write_binding(obj, _binding_columns(head, offset), record)
     return report
 
 
 def read_binding(obj) -> _binding.HeadBinding:
     """The object's binding, with ``to_mesh`` mapping template-frame cm to the object's LOCAL
-    frame and units now. Raises InputError if it is not bound, the attributes are gone, or the
-    mesh changed since binding."""
+    frame and units now, and ``offset`` in those units (the attribute is in the object units of
+    binding time; after a transform was applied it is rescaled, exact for a uniform scale).
+    Raises InputError if it is not bound, the attributes are gone, or the mesh changed since
+    binding."""
     if not is_bound(obj):
         raise InputError(f"object {obj.name!r} is not bound to the template: bind it first "
                          "(facetensor > Own Head > Bind Head)", path=obj.name)
@@ -222,11 +309,14 @@ def read_binding(obj) -> _binding.HeadBinding:
     me.attributes[WEIGHT].data.foreach_get("value", weight)
     offset = np.empty(n, np.float32)
     me.attributes[OFFSET].data.foreach_get("value", offset)
+    offset = offset.astype(np.float64)
     region = np.empty(n, np.int32)
     me.attributes[REGION].data.foreach_get("value", region)
 
     to_world = np.array(d["template_to_world"], np.float64).reshape(3, 3)
     M_bind = np.array(d["matrix_world"], np.float64).reshape(4, 4)
+    if int(d.get("version", 1)) < 2:  # version 1 stored the offset in world units
+        offset = offset / _uniform_scale(M_bind)
     M_now = _matrix(obj)
     sample = np.array(d["sample_vertices"], np.int64)
     was = np.array(d["sample_local"], np.float64).reshape(-1, 3)
@@ -242,6 +332,7 @@ def read_binding(obj) -> _binding.HeadBinding:
             raise InputError(f"object {obj.name!r}: its rest shape changed since it was bound; bind it again",
                              path=obj.name)
         M = M_now  # a transform applied since binding: the same world shape in a new local frame
+        offset = offset * (_uniform_scale(M_bind) / _uniform_scale(M_now))  # exact for uniform scales
     to_local = np.linalg.inv(M[:3, :3]) @ to_world
     return _binding.HeadBinding(corners.T, bary.reshape(-1, 3), weight, offset, region, int(d["n_template"]),
                                 to_local, binding_report(obj))

@@ -64,13 +64,28 @@ def _new_fcurve(action, key, data_path: str):
     return action.fcurves.new(data_path, index=0, action_group="facetensor")
 
 
+def _assignment(anim):
+    """(action, slot) assigned to an AnimData (slot None before Blender 4.4's layered actions)."""
+    return anim.action, getattr(anim, "action_slot", None)
+
+
+def _assign(anim, action, slot=None) -> None:
+    anim.action = action
+    if hasattr(anim, "action_slot") and action is not None:
+        if slot is not None:
+            anim.action_slot = slot
+        elif anim.action_slot is None and len(action.slots):
+            anim.action_slot = action.slots[0]
+
+
 def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[int] = None,
                     step: int = 1, name: Optional[str] = None):
     """Bake ``obj``'s animated shape-key values over ``frame_start..frame_end`` (default: the
     scene's range) into a new action assigned to its Key: one F-curve per shape key,
     linear keys on every ``step``-th frame and the last. The drivers and the controls'
     keyframes are kept; the Key's previous action is kept aside (``unbake_shape_keys``).
-    Baking again replaces the earlier bake. Returns the action."""
+    Baking again replaces the earlier bake once the new one is whole: on any failure the
+    earlier baked action, its assignment and the drivers are as they were. Returns the action."""
     scene = bpy.context.scene
     start = scene.frame_start if frame_start is None else int(frame_start)
     end = scene.frame_end if frame_end is None else int(frame_end)
@@ -79,20 +94,26 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
     if obj is None or obj.type != "MESH" or obj.data.shape_keys is None:
         raise InputError(f"object {getattr(obj, 'name', None)!r} has no shape keys to bake")
     key = obj.data.shape_keys
-    if BAKED_ACTION in key.keys():
-        unbake_shape_keys(obj)  # the baked action must not feed a new bake
     frames = list(range(start, end + 1, step))
     if frames[-1] != end:
         frames.append(end)
-    names, values = sample_shape_keys(obj, frames)
 
+    had_animation = key.animation_data is not None
     anim = key.animation_data or key.animation_data_create()
-    previous = anim.action
-    action = bpy.data.actions.new(name or f"{obj.name}_shape_keys_baked")
+    assigned = _assignment(anim)
+    earlier = bpy.data.actions.get(key[BAKED_ACTION]) if BAKED_ACTION in key.keys() else None
+    if BAKED_ACTION in key.keys():  # the baked action must not feed a new bake: sample with the one before it
+        previous = bpy.data.actions.get(key[PREVIOUS_ACTION]) if key[PREVIOUS_ACTION] else None
+    else:
+        previous = anim.action
+    wanted = name or f"{obj.name}_shape_keys_baked"
+    action = None
     try:
-        anim.action = action
-        if hasattr(anim, "action_slot") and anim.action_slot is None and len(action.slots):
-            anim.action_slot = action.slots[0]
+        if earlier is not None:
+            _assign(anim, previous)
+        names, values = sample_shape_keys(obj, frames)
+        action = bpy.data.actions.new(wanted)
+        _assign(anim, action)
         for j, n in enumerate(names):
             fc = _new_fcurve(action, key, f'key_blocks["{n}"].value')
             fc.keyframe_points.add(len(frames))
@@ -100,10 +121,16 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
             fc.keyframe_points.foreach_set("co", co)
             fc.keyframe_points.foreach_set("interpolation", [1] * len(frames))  # LINEAR
             fc.update()
-    except Exception:
-        anim.action = previous
-        bpy.data.actions.remove(action)
+    except BaseException:
+        _assign(anim, *assigned)
+        if action is not None:
+            bpy.data.actions.remove(action)
+        if not had_animation:
+            key.animation_data_clear()
         raise
+    if earlier is not None:
+        bpy.data.actions.remove(earlier)
+        action.name = wanted  # it took a .001 while the earlier bake had the name
     action.use_fake_user = False
     key[BAKED_ACTION] = action.name
     key[PREVIOUS_ACTION] = previous.name if previous is not None else ""
