@@ -183,3 +183,85 @@ def test_the_gltf_file_holds_named_morph_targets_and_their_weights(ft, tensor_fi
     assert list(frames) == list(range(1, 22))
     for j, name in enumerate(names):
         np.testing.assert_allclose(weights[:, j], expected[name], atol=1e-4, err_msg=name)
+
+
+def bake_state(ft, obj):
+    """The Key's assigned action (and slot), every action's F-curves and keyframes, the bake's
+    record, the drivers and the scene's frame."""
+    fcurves_of = addon_module(ft, "blender.objects").fcurves_of
+    key = obj.data.shape_keys
+    anim = key.animation_data
+    slot = getattr(anim, "action_slot", None) if anim is not None else None
+    actions = {}
+    for a in bpy.data.actions:
+        curves = {}
+        for fc in fcurves_of(a):
+            co = np.empty(len(fc.keyframe_points) * 2, np.float32)
+            fc.keyframe_points.foreach_get("co", co)
+            curves[fc.data_path] = co.tolist()
+        actions[a.name] = curves
+    return {"assigned": (anim.action.name if anim and anim.action else None,
+                         slot.identifier if slot is not None else None),
+            "actions": actions, "drivers": driver_report(key),
+            "record": {k: key[k] for k in key.keys() if k.startswith("_facetensor")},
+            "frame": bpy.context.scene.frame_current}
+
+
+def test_a_failed_bake_keeps_the_earlier_bake(ft, tensor_file, monkeypatch):
+    export = addon_module(ft, "blender.export")
+    obj = animated_head(ft, tensor_file)
+    bpy.context.scene.frame_set(4)
+    nothing_yet = bake_state(ft, obj)
+    new_fcurve = export._new_fcurve
+
+    def fail_at(n, error):
+        calls = []
+
+        def failing(*args):
+            calls.append(args)
+            if len(calls) == n:
+                raise error("forced by the test")
+            return new_fcurve(*args)
+        monkeypatch.setattr(export, "_new_fcurve", failing)
+
+    fail_at(3, ValueError)  # a first bake failing half way: no action left behind, none assigned
+    with pytest.raises(RuntimeError, match="forced by the test"):  # the operator reports it and cancels
+        bpy.ops.facetensor.bake_for_export()
+    assert bake_state(ft, obj) == nothing_yet
+
+    monkeypatch.setattr(export, "_new_fcurve", new_fcurve)
+    assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}
+    obj.keyframe_delete('["facetensor_happiness"]', frame=11)  # the animation changes, then re-baking fails
+    baked = bake_state(ft, obj)
+    assert baked["assigned"][0].endswith("_shape_keys_baked")
+
+    fail_at(3, ValueError)
+    with pytest.raises(RuntimeError, match="forced by the test"):
+        bpy.ops.facetensor.bake_for_export()
+    assert bake_state(ft, obj) == baked
+    fail_at(1, RuntimeError)
+    with pytest.raises(RuntimeError):
+        export.bake_shape_keys(obj)
+    assert bake_state(ft, obj) == baked
+    fail_at(5, KeyboardInterrupt)  # an interruption
+    with pytest.raises(KeyboardInterrupt):
+        export.bake_shape_keys(obj)
+    assert bake_state(ft, obj) == baked
+
+    monkeypatch.setattr(export, "_new_fcurve", new_fcurve)
+
+    def no_sampling(*args):
+        raise ValueError("forced by the test")
+    monkeypatch.setattr(export, "sample_shape_keys", no_sampling)
+    with pytest.raises(RuntimeError, match="forced by the test"):
+        bpy.ops.facetensor.bake_for_export()
+    assert bake_state(ft, obj) == baked
+
+    monkeypatch.undo()
+    assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}  # whole this time: it replaces the bake
+    again = bake_state(ft, obj)
+    assert again["assigned"] == baked["assigned"]  # the same name, not a .001
+    assert list(again["actions"]) == list(baked["actions"])
+    happiness = 'key_blocks["ft_happiness"].value'
+    assert again["actions"][baked["assigned"][0]][happiness] != baked["actions"][baked["assigned"][0]][happiness]
+    assert again["drivers"] == baked["drivers"]

@@ -295,13 +295,15 @@ def test_a_failed_rebind_keeps_the_earlier_binding(ft, mods, data, tmp_path, mon
 
     bad = tmp_path / "bad.txt"
     bad.write_text("1 2 3\n4 5 6\n")  # two points, not 68
-    assert bpy.ops.facetensor.bind_head(region="face", landmarks_path=str(bad)) == {"CANCELLED"}
+    with pytest.raises(RuntimeError, match="binding Head failed.*bad.txt"):  # reported, cancelled
+        bpy.ops.facetensor.bind_head(region="face", landmarks_path=str(bad))
     assert_same_state(before, binding_state(obj))
 
     def refuse(*args, **kwargs):
         raise mods.binding.InputError("the registration did not converge (forced by the test)")
     monkeypatch.setattr(mods.stage, "bind_head", refuse)
-    assert bpy.ops.facetensor.bind_head(region="head") == {"CANCELLED"}
+    with pytest.raises(RuntimeError, match="did not converge"):
+        bpy.ops.facetensor.bind_head(region="face")
     assert_same_state(before, binding_state(obj))
 
     # no second registration: the stored binding, its weights halved so that a partial write shows
@@ -309,7 +311,8 @@ def test_a_failed_rebind_keeps_the_earlier_binding(ft, mods, data, tmp_path, mon
     changed = dataclasses.replace(stored, weight=stored.weight * 0.5)
     nan = dataclasses.replace(stored, offset=np.where(np.arange(stored.n_vertices) == 7, np.nan, stored.offset))
     monkeypatch.setattr(mods.stage, "bind_head", lambda *a, **k: nan)
-    assert bpy.ops.facetensor.bind_head(region="face") == {"CANCELLED"}
+    with pytest.raises(RuntimeError, match="NaN or infinite"):
+        bpy.ops.facetensor.bind_head(region="face")
     assert_same_state(before, binding_state(obj))
 
     monkeypatch.setattr(mods.stage, "bind_head", lambda *a, **k: changed)
@@ -372,8 +375,10 @@ def test_the_offset_is_in_object_units(ft, mods, data):
     assert moving.sum() > 0.8 * lifted.sum()
     assert 1.0 < np.median(np.abs(in_mm[moving])) < 3.0  # millimetres, the object's units
     assert 0.001 < np.median(np.abs(in_m[moving])) < 0.003  # metres
-    # the same world geometry, two registrations: the same distances, in each object's units
-    np.testing.assert_allclose(in_mm[moving] * 0.001, in_m[moving], atol=5e-5)
+    # the same world geometry, two registrations: the same distances, in each object's units (but
+    # for the odd vertex whose triangle the two fits chose differently)
+    apart = np.abs(in_mm[moving] * 0.001 - in_m[moving])
+    assert np.median(apart) < 1e-6 and np.mean(apart < 5e-5) > 0.95
     assert mm["_facetensor_binding"]["version"] == 2
 
     bpy.ops.object.select_all(action="DESELECT")
@@ -389,3 +394,15 @@ def test_the_offset_is_in_object_units(ft, mods, data):
     mm.data.attributes["ft_bind_offset"].data.foreach_set("value", (in_mm * scale).astype(np.float32))
     mm["_facetensor_binding"] = dict(record, version=1)
     np.testing.assert_allclose(mods.binding.read_binding(mm).offset, in_mm * 0.001, rtol=1e-5, atol=1e-9)
+
+
+def test_offsets_to_object_units_under_a_non_uniform_scale(mods):
+    """World distance d along a triangle's normal n is d / |A^T n| in the object's frame (A: its
+    3x3, here a turn about z and then scales 1, 2, 4 along world x, y, z): 2 world units along z
+    are half an object unit, along x two, along y one."""
+    M = np.diag([1.0, 2.0, 4.0, 1.0])
+    M[:3, :3] = M[:3, :3] @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # turned about z
+    normals = np.array([[0.0, 0.0, 3.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])  # not unit
+    got = mods.binding.object_offset(np.array([2.0, 2.0, -2.0, 2.0]), normals, M)
+    # a degenerate triangle falls back to the mean scale (the cube root of 8)
+    np.testing.assert_allclose(got, [0.5, 2.0, -1.0, 1.0])
