@@ -5,6 +5,15 @@ expression evaluator does not take, so Python runs every frame). The issue's tar
 60 fps or more for ours. The mesh is generated (a UV sphere the size of a head, in cm), the
 displacements smooth random fields; what is measured is Blender's evaluation of the keys.
 
+Then a breakdown of where a frame goes, each line the milliseconds of one ``frame_set`` (wall
+clock, and the process's CPU time, which a busy machine inflates less): with 60, 30, 10, 1 and
+0 of the 60 keys non-zero (the others' properties held at 0); with the evaluated normals read
+each frame (what drawing adds); with a bound head's 7 point attributes and 3 landmark vertex
+groups added; with the keys keyed on the Key instead of driven; with no shape keys at all (the
+object still animated); and with no shape keys but the mesh re-evaluated each frame (Blender's
+own mesh evaluation). From these: the cost of one non-zero key a frame and per vertex, and
+how many keys may be non-zero at once for 60 fps.
+
 Runs in a Blender binary (blender -b --factory-startup --python bench/bench_playback.py)
 or in Blender as a module (python3 bench/bench_playback.py).
 """
@@ -20,11 +29,12 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from facetensor.blender.controls import add_controls  # noqa: E402
-from facetensor.blender.objects import base_coordinates, evaluated_coordinates  # noqa: E402
+from facetensor.blender.objects import base_coordinates, evaluated_coordinates, fcurves_of  # noqa: E402
 from facetensor.controls import control_from_displacement  # noqa: E402
 from facetensor.controls.records import ModelSource  # noqa: E402
 
 N_CONTROLS, FRAMES, REPEAT = 60, 100, 5
+BREAKDOWN_FRAMES = range(10, 60)
 
 
 def head(u=252, v=200):
@@ -36,6 +46,11 @@ def head(u=252, v=200):
     obj = bpy.data.objects.new("head", me)
     bpy.context.scene.collection.objects.link(obj)
     return obj
+
+
+def keyframes(i):
+    """Control i: 0 -> 1 -> 0 over the range, out of phase with the others."""
+    return ((1, 0.0), (1 + (i % 50) + 10, 1.0), (FRAMES, 0.0))
 
 
 def controlled_head():
@@ -52,7 +67,7 @@ def controlled_head():
     add_controls(obj, specs)
     for i in range(N_CONTROLS):  # each control 0 -> 1 -> 0 over the range, out of phase
         prop = f"facetensor_c{i:02d}"
-        for frame, value in ((1, 0.0), (1 + (i % 50) + 10, 1.0), (FRAMES, 0.0)):
+        for frame, value in keyframes(i):
             obj[prop] = value
             obj.keyframe_insert(f'["{prop}"]', frame=frame)
     scene = bpy.context.scene
@@ -85,6 +100,78 @@ def fps():
     return FRAMES / (time.perf_counter() - start)
 
 
+def frame_ms(each=None):
+    """(wall, CPU) milliseconds of one frame_set, the better of two passes over BREAKDOWN_FRAMES;
+    ``each`` is called after every frame."""
+    scene = bpy.context.scene
+    for f in range(1, 4):  # warm-up
+        scene.frame_set(f)
+    best = (float("inf"), float("inf"))
+    for _ in range(2):
+        wall, cpu = time.perf_counter(), time.process_time()
+        for f in BREAKDOWN_FRAMES:
+            scene.frame_set(f)
+            if each:
+                each()
+        best = min(best, (time.perf_counter() - wall, time.process_time() - cpu))
+    return tuple(1e3 * t / len(BREAKDOWN_FRAMES) for t in best)
+
+
+def non_zero(obj, k):
+    """Only the first k controls animated; the others' properties held at 0 (their keys at 0,
+    which Blender skips)."""
+    curves = {fc.data_path: fc for fc in fcurves_of(obj.animation_data.action)}
+    for i in range(N_CONTROLS):
+        prop = f"facetensor_c{i:02d}"
+        curves[f'["{prop}"]'].mute = i >= k
+        if i >= k:
+            obj[prop] = 0.0
+    obj.update_tag()
+
+
+def breakdown(obj, n):
+    """[(label, (wall ms, CPU ms))] of one frame in each case, and the non-zero key count of each
+    of the first rows."""
+    rows, counts = [], (60, 30, 10, 1, 0)
+    for k in counts:
+        non_zero(obj, k)
+        rows.append((f"{k:2d} of {N_CONTROLS} keys non-zero (drivers)", frame_ms()))
+    non_zero(obj, N_CONTROLS)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    normals = np.empty(len(obj.data.vertices) * 3, np.float32)
+
+    def read_normals():
+        obj.evaluated_get(depsgraph).data.vertices.foreach_get("normal", normals)
+    rows.append((f"{N_CONTROLS} non-zero, evaluated normals read each frame", frame_ms(read_normals)))
+    me = obj.data  # what a bound head also carries: the binding's 7 point attributes, landmark groups
+    for name, kind, width in (("ft_bind_corner_0", "INT", 1), ("ft_bind_corner_1", "INT", 1),
+                              ("ft_bind_corner_2", "INT", 1), ("ft_bind_barycentric", "FLOAT_VECTOR", 3),
+                              ("ft_bind_weight", "FLOAT", 1), ("ft_bind_offset", "FLOAT", 1),
+                              ("ft_bind_region", "INT", 1)):
+        values = np.ones(n * width, np.int32 if kind == "INT" else np.float32)
+        me.attributes.new(name, kind, "POINT").data.foreach_set("vector" if width == 3 else "value", values)
+    for name in ("ft_landmarks_33", "ft_landmarks_43", "ft_landmarks_68"):
+        obj.vertex_groups.new(name=name).add(list(range(0, n, 1000)), 1.0, "REPLACE")
+    me.update()
+    rows.append((f"{N_CONTROLS} non-zero, with the binding's attributes and 3 landmark vertex groups", frame_ms()))
+    key = obj.data.shape_keys
+    for fc in list(key.animation_data.drivers):  # the same values keyed on the Key itself
+        key.driver_remove(fc.data_path)
+    for i, block in enumerate(key.key_blocks[1:]):
+        for frame, value in keyframes(i):
+            block.value = value
+            block.keyframe_insert("value", frame=frame)
+    rows.append((f"{N_CONTROLS} non-zero, keyed on the Key, no drivers", frame_ms()))
+    obj.shape_key_clear()
+    rows.append(("no shape keys (the object still animated)", frame_ms()))
+
+    def retag():
+        obj.data.update_tag()
+        bpy.context.view_layer.update()
+    rows.append(("no shape keys, the mesh re-evaluated each frame", frame_ms(retag)))
+    return rows, counts
+
+
 obj = controlled_head()
 n = len(obj.data.vertices)
 at_37 = {}
@@ -103,3 +190,16 @@ print(f"playback, {n:,} vertices, {N_CONTROLS} driven shape keys: {ours:.1f} fps
       f"AVERAGE drivers (target >= 60 fps: {'met' if ours >= 60 else 'NOT met'}), "
       f"{python:.1f} fps with Python scripted drivers; ratio {ours / python:.2f}x "
       f"({1e3 / ours:.1f} ms vs {1e3 / python:.1f} ms a frame; medians of {REPEAT} interleaved runs)")
+
+set_drivers(obj, python=False)
+rows, counts = breakdown(obj, n)  # changes the object: last
+for label, (wall, cpu) in rows:
+    print(f"breakdown: {label}: {wall:.2f} ms a frame ({cpu:.2f} ms CPU)")
+by_count = {k: r[1] for k, r in zip(counts, rows[:len(counts)], strict=True)}
+for i, unit in ((0, "ms"), (1, "ms CPU")):
+    per_key = (by_count[N_CONTROLS][i] - by_count[1][i]) / (N_CONTROLS - 1)
+    base = by_count[0][i]
+    room = int((1e3 / 60 - base) / per_key) if per_key > 0 else N_CONTROLS
+    print(f"breakdown ({unit}): each non-zero key {per_key:.3f} {unit} a frame ({1e6 * per_key / n:.2f} ns per "
+          f"vertex), the frame without any {base:.2f} {unit}; 60 fps leaves room for {room} keys non-zero at once "
+          f"on {n:,} vertices")
