@@ -24,8 +24,8 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "addon"))
 
+import bpy  # noqa: E402, I001  (first: Blender as a module provides bmesh only once bpy is imported)
 import bmesh  # noqa: E402
-import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from facetensor.blender.controls import add_controls  # noqa: E402
