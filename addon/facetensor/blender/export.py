@@ -101,15 +101,16 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
     had_animation = key.animation_data is not None
     anim = key.animation_data or key.animation_data_create()
     assigned = _assignment(anim)
-    earlier = bpy.data.actions.get(key[BAKED_ACTION]) if BAKED_ACTION in key.keys() else None
-    if BAKED_ACTION in key.keys():  # the baked action must not feed a new bake: sample with the one before it
+    baked_before = BAKED_ACTION in key.keys()
+    earlier = bpy.data.actions.get(key[BAKED_ACTION]) if baked_before else None
+    if baked_before:  # the baked action must not feed a new bake: sample with the one before it
         previous = bpy.data.actions.get(key[PREVIOUS_ACTION]) if key[PREVIOUS_ACTION] else None
     else:
         previous = anim.action
     wanted = name or f"{obj.name}_shape_keys_baked"
     action = None
     try:
-        if earlier is not None:
+        if baked_before:
             _assign(anim, previous)
         names, values = sample_shape_keys(obj, frames)
         action = bpy.data.actions.new(wanted)
