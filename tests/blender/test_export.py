@@ -265,3 +265,8 @@ def test_a_failed_bake_keeps_the_earlier_bake(ft, tensor_file, monkeypatch):
     happiness = 'key_blocks["ft_happiness"].value'
     assert again["actions"][baked["assigned"][0]][happiness] != baked["actions"][baked["assigned"][0]][happiness]
     assert again["drivers"] == baked["drivers"]
+
+    # the baked action deleted by hand: baking again still works, from the animation before the bake
+    bpy.data.actions.remove(bpy.data.actions[baked["assigned"][0]])
+    assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}
+    assert bake_state(ft, obj)["actions"] == again["actions"]
