@@ -1,4 +1,4 @@
-// preprocess: cleaning of raw triangle meshes (clean_mesh.h).
+// preprocess: cleaning of raw triangle meshes, and of polygon meshes before Blender builds them (clean_mesh.h).
 #include "arrays.h"
 #include "facetensor/preprocess/clean_mesh.h"
 
@@ -98,6 +98,50 @@ void bind_preprocess(py::module_& m) {
       py::arg("vertices"), py::arg("triangles"), py::arg("max_edges") = defaults.max_hole_edges,
       "Fill boundary loops of at most max_edges edges, except the longest (count = holes filled; kept_vertex "
       "and kept_face -1 for the added ones).");
+  py::class_<FaceCleaning>(m, "FaceCleaning", "clean_faces' result: the polygon mesh, its maps back to the input "
+                                             "and what was removed.")
+      .def_property_readonly("vertices", [](py::object self) {
+        const auto& V = self.cast<const FaceCleaning&>().mesh.V;
+        return view<double>(V.data(), {V.rows(), 3}, self);
+      })
+      .def_property_readonly("face_indices", [](py::object self) {
+        return view<int32_t>(self.cast<const FaceCleaning&>().mesh.face_indices, self);
+      })
+      .def_property_readonly("face_offsets", [](py::object self) {
+        return view<int32_t>(self.cast<const FaceCleaning&>().mesh.face_offsets, self);
+      })
+      .def_property_readonly("uvs", [](py::object self) {
+        const auto& uvs = self.cast<const FaceCleaning&>().mesh.uvs;
+        return view<float>(uvs.data(), {py::ssize_t(uvs.size() / 2), 2}, self);
+      }, "k x 2 per corner, or 0 x 2")
+      .def_property_readonly("colors", [](py::object self) {
+        const auto& colors = self.cast<const FaceCleaning&>().mesh.colors;
+        return view<float>(colors.data(), {py::ssize_t(colors.size() / 3), 3}, self);
+      }, "n x 3 per vertex, or 0 x 3")
+      .def_property_readonly("kept_vertex", vector_property(&FaceCleaning::kept_vertex), "new -> input vertex")
+      .def_property_readonly("kept_face", vector_property(&FaceCleaning::kept_face), "new -> input face")
+      .def_readonly("degenerate_faces", &FaceCleaning::degenerate_faces, "faces with a repeated vertex or no area")
+      .def_readonly("duplicate_faces", &FaceCleaning::duplicate_faces, "faces using an earlier face's vertices")
+      .def_readonly("unused_vertices", &FaceCleaning::unused_vertices, "vertices no kept face uses, removed");
+
+  m.def(
+      "clean_faces",
+      [](const Array<double>& vertices, const Array<int32_t>& face_indices, const Array<int32_t>& face_offsets,
+         const Array<float>& uvs, const Array<float>& colors, double relative_area, bool drop_unused_vertices) {
+        MeshArrays mesh;
+        mesh.V = vertex_view(vertices);
+        mesh.face_indices.assign(face_indices.data(), face_indices.data() + face_indices.size());
+        mesh.face_offsets.assign(face_offsets.data(), face_offsets.data() + face_offsets.size());
+        mesh.uvs.assign(uvs.data(), uvs.data() + uvs.size());
+        mesh.colors.assign(colors.data(), colors.data() + colors.size());
+        py::gil_scoped_release nogil;
+        return clean_faces(mesh, relative_area, drop_unused_vertices);
+      },
+      py::arg("vertices"), py::arg("face_indices"), py::arg("face_offsets"), py::arg("uvs"), py::arg("colors"),
+      py::arg("relative_area") = defaults.relative_area, py::arg("drop_unused_vertices") = true,
+      "Remove the polygons Blender refuses or that bound no surface (a repeated vertex, area below relative_area x "
+      "mean edge length^2, the same vertices as an earlier face), then unused vertices; UVs (per corner, k x 2 or "
+      "0 x 2) and colours (per vertex, n x 3 or 0 x 3) carried along.");
   m.def(
       "boundary_loops",
       [](const Array<int>& triangles, int64_t n_vertices) {

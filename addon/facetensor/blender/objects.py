@@ -1,10 +1,15 @@
 """Between Mesh arrays and Blender mesh objects, in bulk (foreach_get/set)."""
 from __future__ import annotations
 
+import json
+from typing import Dict, Tuple
+
 import bpy
 import numpy as np
 
-from ..io.mesh import Mesh
+from ..io.mesh import Mesh, clean_faces
+
+CLEANING_PROPERTY = "facetensor_import_cleaning"  # JSON: what clean_faces removed before the mesh was built
 
 
 def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -> bpy.types.Object:
@@ -32,6 +37,18 @@ def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -
     obj.scale = (scale, scale, scale)
     (collection or bpy.context.scene.collection).objects.link(obj)
     return obj
+
+
+def cleaned_mesh_object(mesh: Mesh, name: str, collection=None,
+                        scale: float = 1.0) -> Tuple[bpy.types.Object, Dict[str, int]]:
+    """``mesh_to_object`` of ``mesh`` without the duplicate and degenerate faces and unused vertices
+    Blender would refuse or that bound no surface (``io.mesh.clean_faces``), and what was removed,
+    also kept as JSON in the object's ``facetensor_import_cleaning`` property. A clean mesh is built
+    as it is (vertex order kept, which the models need)."""
+    cleaned, removed = clean_faces(mesh)
+    obj = mesh_to_object(cleaned, name, collection, scale)
+    obj[CLEANING_PROPERTY] = json.dumps(removed, separators=(",", ":"))
+    return obj, removed
 
 
 def base_coordinates(obj: bpy.types.Object) -> np.ndarray:

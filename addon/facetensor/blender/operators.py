@@ -14,14 +14,14 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
 from ..controls.specs import model_source
-from ..io.mesh import read_mesh
+from ..io.mesh import describe_cleaning, read_mesh
 from ..model import asm, load_model, tensor, two_class
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
 from . import registration
 from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
-from .objects import mesh_to_object
+from .objects import cleaned_mesh_object
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
 
@@ -78,7 +78,7 @@ def axis_matrix(forward: str, up: str):
 
 
 class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
-    """Import a face mesh as it is (vertex order and UVs kept, which the models need), standing upright"""
+    """Import a face mesh (vertex order and UVs kept, which the models need), standing upright; duplicate and degenerate faces and unused vertices are removed and reported"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.import_face"
     bl_label = "Import Face Mesh"
     bl_options = {"REGISTER", "UNDO"}
@@ -105,8 +105,8 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
         try:
             rotation = axis_matrix(self.forward_axis, self.up_axis)
             mesh = read_mesh(self.filepath)
-            obj = mesh_to_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
-                                 context.collection, self.scale)
+            obj, removed = cleaned_mesh_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
+                                               context.collection, self.scale)
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -116,6 +116,8 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
             o.select_set(False)
         obj.select_set(True)
         context.view_layer.objects.active = obj
+        if describe_cleaning(removed):
+            self.report({"WARNING"}, f"{obj.name}: {describe_cleaning(removed)} ({self.filepath})")
         return {"FINISHED"}
 
 

@@ -2,10 +2,23 @@
 
 User sets (``read_landmarks``): vertex indices or 3D points, as text/CSV or
 JSON. Text and CSV: one landmark per line, either one integer (a vertex
-index) or three numbers (x y z), separated by commas or white space; blank
-lines and lines starting with # are skipped, and so is a first line of
-column names. JSON: a list of integers, a list of [x, y, z], or an object
-with "vertices" or "points" holding one of those.
+index) or three numbers (x y z), separated by commas, semicolons or white
+space; blank lines and lines starting with # are skipped, and so is a first
+line of column names. JSON: a list of integers, a list of [x, y, z], or an
+object with "vertices", "points" or "landmarks" holding one of those.
+
+Missing points: in CSV/text a field that is empty (``1,,3``: between two
+commas), ``nan``, ``null``, ``none`` or ``NA``; in JSON ``null``, for the
+whole point or each of its coordinates; in ``.pts`` ``nan nan``; in
+``.ljson`` ``null`` coordinates. A missing point is a row of NaN; a point
+with some coordinates missing and others given is an error naming the file
+and the row.
+
+Registration and photo files (``read_scan_landmarks``, ``read_image_landmarks``)
+hold the iBUG points in their order: all 68, or the 51 inner points (the 68
+without the 17 jaw points, as FLAME tools write them), recognised by their
+count or named with ``landmark_set="ibug68" | "ibug51"``; 51 points come back
+as the 68 with NaN jaw rows.
 
 Data-set formats (``read_pts``, ``read_ljson``, ``read_bnd``): named points
 with their label groups.
@@ -134,8 +147,7 @@ def read_pts(path: str | os.PathLike) -> Landmarks:
     if len(rows) != int(m.group(1)):
         raise InputError(f"{path}: the header says {m.group(1)} points, the file has {len(rows)}", path)
     points = np.array(rows, np.float64).reshape(-1, 2)
-    if not np.isfinite(points).all():
-        raise InputError(f"{path}: a point has a NaN or infinite coordinate", path)
+    _check_missing(path, points, "point", 1)
     return Landmarks(points, {}, path)
 
 
@@ -164,6 +176,7 @@ def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
     points = np.array(rows, np.float64) if len({len(r) for r in rows}) == 1 else np.zeros(0)
     if points.ndim != 2 or points.shape[1] not in (2, 3):
         raise InputError(f"{path}: points must all be 2D or all 3D", path)
+    _check_missing(path, points, "point", 0)
     labels = {}
     raw_labels = data.get("labels", [])
     if not isinstance(raw_labels, list):
@@ -208,29 +221,56 @@ def read_bnd(path: str | os.PathLike) -> Landmarks:
     return Landmarks(points, {}, path)
 
 
+MISSING = ("", "nan", "null", "none", "na")  # CSV/text fields that mark a missing coordinate or index
+
+
+def _check_missing(path: str, points: np.ndarray, what: str, first: int, numbers=None) -> None:
+    """Refuses infinite coordinates, and points with some coordinates missing (NaN) but not all; a
+    point missing whole is a NaN row. ``numbers``: the rows' names (line numbers), else ``first`` + row."""
+    def name(k):
+        return f"{what} {numbers[k] if numbers is not None else first + k}"
+    inf = np.flatnonzero(np.isinf(points).any(1))
+    if inf.size:
+        raise InputError(f"{path}: {name(inf[0])} has an infinite coordinate", path)
+    nan = np.isnan(points)
+    half = np.flatnonzero(nan.any(1) & ~nan.all(1))
+    if half.size:
+        raise InputError(f"{path}: {name(half[0])} has {int(nan[half[0]].sum())} of its {points.shape[1]} "
+                         "coordinates missing (NaN, null or empty): give all or none", path)
+
+
 @_file_errors
 def read_landmarks(path: str | os.PathLike) -> np.ndarray:
-    """(L,) int64 vertex indices or (L, 3) float64 points; errors name the file and line."""
+    """(L,) int64 vertex indices or (L, 3) float64 points, NaN rows where missing; errors name the
+    file and line. A vertex-index file cannot leave a landmark out here (``read_scan_landmarks`` can)."""
     _require_file(path, "landmark")
+    rows, what = _user_rows(path)
+    return _checked(path, rows, what)
+
+
+def _user_rows(path: str):
+    """The rows of a user landmark file, (row name, numbers or None for a whole missing entry), and
+    what a row is called in messages."""
     if path.lower().endswith(".json"):
-        return _from_json(path)
-    return _checked(path, list(_number_rows(path, lambda lineno, fields: lineno == 1 or all(
-        re.match(r"^[A-Za-z_]", f) for f in fields))))
+        return _json_rows(path), "entry"
+    return list(_number_rows(path, lambda lineno, fields: lineno == 1 or all(
+        re.match(r"^[A-Za-z_]", f) for f in fields))), "line"
 
 
 def _number_rows(path: str, is_header):
     """(line number, numbers) for each non-blank line of a text/CSV landmark file ('#' starts a
-    comment; fields split at commas, blanks and semicolons); a first unparsable line for which
-    ``is_header(lineno, fields)`` holds is skipped, any other is an InputError naming the line."""
+    comment; fields split at commas or semicolons, or else at white space; an empty field or nan, null,
+    none, NA is NaN); a first unparsable line for which ``is_header(lineno, fields)`` holds is skipped,
+    any other is an InputError naming the line."""
     first = True
     with open(path, encoding="utf-8", errors="replace") as fh:
         for lineno, line in enumerate(fh, 1):
             text = line.split("#", 1)[0].strip()
             if not text:
                 continue
-            fields = [f for f in re.split(r"[,\s;]+", text) if f]
+            fields = re.split(r"\s*[,;]\s*|\s+", text)
             try:
-                numbers = [float(f) for f in fields]
+                numbers = [math.nan if f.lower() in MISSING else float(f) for f in fields]
             except ValueError:
                 if first and is_header(lineno, fields):
                     continue  # a header
@@ -239,43 +279,63 @@ def _number_rows(path: str, is_header):
             yield lineno, numbers
 
 
-def _from_json(path: str) -> np.ndarray:
+def _json_rows(path: str):
+    """(entry number from 1, numbers or None) for each landmark of a JSON file: a list of vertex
+    indices or of points (lists of numbers), or an object with "vertices", "points" or "landmarks"
+    holding one; ``null`` for a missing entry or coordinate."""
     data = _load_json(path)
     if isinstance(data, dict):
-        data = data.get("vertices", data.get("points"))
+        data = next((data[k] for k in ("vertices", "points", "landmarks") if k in data), None)
     if not isinstance(data, list):
-        raise InputError(f"{path}: expected a list of vertex indices or of [x, y, z] points", path)
+        raise InputError(f"{path}: expected a list of vertex indices or of points (lists of numbers; null for "
+                         "a missing one)", path)
     rows = []
     for i, item in enumerate(data):
-        values = [_as_float(v) for v in (item if isinstance(item, list) else [item])]
-        if None in values:
-            raise InputError(f"{path}: landmark {i} is not numbers: {str(item)[:60]}", path)
+        values = None if item is None else [math.nan if v is None else _as_float(v)
+                                            for v in (item if isinstance(item, list) else [item])]
+        if values is not None and None in values:
+            raise InputError(f"{path}: landmark {i} is not numbers or null: {str(item)[:60]}", path)
         rows.append((i + 1, values))
-    return _checked(path, rows, what="entry")
+    return rows
 
 
-def _checked(path: str, rows, what: str = "line") -> np.ndarray:
+def _checked(path: str, rows, what: str = "line", dims: int = 3, missing_indices: bool = False) -> np.ndarray:
+    """Rows of numbers (None: an entry missing whole) as (L,) int64 vertex indices (only when ``dims``
+    is 3: a 3D file may hold indices into the scan) or (L, dims) float64 points with NaN rows where
+    missing. With ``missing_indices``, indices come back as float64 with NaN where missing."""
     if not rows:
         raise InputError(f"{path}: no landmarks in the file", path)
-    widths = {len(r) for _, r in rows}
-    if widths == {1}:
-        bad = [n for (n, r) in rows if _as_index(r[0]) is None]
+    widths = {len(r) for _, r in rows if r is not None} or {dims}
+    if widths == {1} and dims == 3:
+        missing = [n for n, r in rows if r is None or math.isnan(r[0])]
+        bad = [n for n, r in rows if r is not None and not math.isnan(r[0]) and _as_index(r[0]) is None]
         if bad:
             raise InputError(f"{path}: {what} {bad[0]} is not a vertex index (a whole number from 0 to "
                              f"{MAX_INDEX})", path)
-        return np.array([int(r[0]) for _, r in rows], np.int64)
-    if widths == {3}:
-        points = np.array([r for _, r in rows], np.float64)
-        bad = np.flatnonzero(~np.isfinite(points).all(1))
-        if bad.size:
-            raise InputError(f"{path}: {what} {rows[bad[0]][0]} has a NaN or infinite coordinate", path)
+        if missing and not missing_indices:
+            raise InputError(f"{path}: {what} {missing[0]} is not a vertex index (it is missing: NaN, null or "
+                             "empty); only a file of points may leave a landmark out here", path)
+        indices = np.array([math.nan if r is None else r[0] for _, r in rows], np.float64)
+        return indices if missing_indices else indices.astype(np.int64)
+    if widths == {dims}:
+        points = np.array([[math.nan] * dims if r is None else r for _, r in rows], np.float64)
+        _check_missing(path, points, what, 0, [n for n, _ in rows])
         return points
-    n, r = next(((n, r) for n, r in rows if len(r) not in (1, 3) or len(r) != len(rows[0][1])), rows[0])
-    raise InputError(f"{path}: {what} {n} has {len(r)} values; every landmark needs 1 (a vertex index) "
-                     f"or 3 (x y z), like the first", path)
+    present = [(n, r) for n, r in rows if r is not None]
+    allowed = (1, 3) if dims == 3 else (dims,)
+    n, r = next(((n, r) for n, r in present if len(r) not in allowed or len(r) != len(present[0][1])), present[0])
+    needs = "1 (a vertex index) or 3 (x y z)" if dims == 3 else "2 (x y)"
+    raise InputError(f"{path}: {what} {n} has {len(r)} values; every landmark needs {needs}, like the first",
+                     path)
 
 
 IBUG68_POINTS = 68  # the iBUG / Multi-PIE points a registration template knows
+IBUG68_JAW = 17     # its first 17 points: the jaw outline
+# The point sets a registration or photo landmark file may hold, by name: how many points, and what
+# they are. ibug51 is ibug68 without its jaw points, in the same order (FLAME's fitting tools write it).
+LANDMARK_FILE_SETS = {"ibug68": (IBUG68_POINTS, "the 68 iBUG points in their order"),
+                      "ibug51": (IBUG68_POINTS - IBUG68_JAW, "the 51 without the 17 jaw points")}
+REGISTRATION_MIN_LANDMARKS = 4  # register_scan's Procrustes start needs 4 present landmarks
 
 
 # The iBUG 68 groups in index order, with their sizes; menpo names them jaw, left_eyebrow, ...
@@ -284,21 +344,22 @@ IBUG68_GROUPS = (("jaw", 17, ("chin",)), ("left_eyebrow", 5, ("leyebrow",)), ("r
                  ("nose", 9, ()), ("left_eye", 6, ("leye",)), ("right_eye", 6, ("reye",)), ("mouth", 20, ()))
 
 
-def ibug68_order(labels: dict, n_points: int) -> np.ndarray:
-    """Indices putting a labelled 68-point file's points in iBUG order.
+def ibug_order(labels: dict, n_points: int) -> np.ndarray:
+    """Indices putting a labelled 68-point (or 51-point: no jaw) file's points in iBUG order.
 
     A menpo .ljson's labels name each point's group; most files store the
     groups in iBUG order (jaw, brows, nose, eyes, mouth), but some (menpo3d's
     james.ljson: chin, eyes, left brow, nose, right brow, mouth) do not. When
-    all seven groups are there with their iBUG sizes and cover the 68 points
+    all the set's groups are there with their iBUG sizes and cover its points
     once, the points are taken group by group in iBUG order; otherwise the
     file's order is kept."""
     keep = np.arange(n_points)
-    if n_points != IBUG68_POINTS:
+    groups = {IBUG68_POINTS: IBUG68_GROUPS, IBUG68_POINTS - IBUG68_JAW: IBUG68_GROUPS[1:]}.get(n_points)
+    if groups is None:
         return keep
     lower = {str(k).lower(): v for k, v in labels.items()}
     parts = []
-    for name, size, aliases in IBUG68_GROUPS:
+    for name, size, aliases in groups:
         mask = next((lower[a] for a in (name,) + aliases if a in lower), None)
         if mask is None or len(mask) != size:
             return keep
@@ -307,89 +368,125 @@ def ibug68_order(labels: dict, n_points: int) -> np.ndarray:
     return order if np.array_equal(np.sort(order), keep) else keep
 
 
-def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndarray] = None) -> np.ndarray:
-    """(68, 3) float64 landmark points from a file, in the scan's units.
+def ibug51_to_68(points: np.ndarray) -> np.ndarray:
+    """(51, d) inner iBUG points as the (68, d) iBUG points, the 17 jaw rows NaN (missing)."""
+    points = np.asarray(points, np.float64)
+    out = np.full((IBUG68_POINTS,) + points.shape[1:], np.nan)
+    out[IBUG68_JAW:] = points
+    return out
 
-    ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug68_order``), ``.bnd``
-    (rejected: 83 BU-3DFE points, not the 68 iBUG ones), else CSV / text / JSON (``read_landmarks``): 68 rows of x y z,
-    or 68 vertex indices into ``scan_vertices``. Raises MissingFileError,
-    FileError or InputError naming the file."""
+
+def check_landmark_set(landmark_set: str) -> str:
+    """``landmark_set`` if it is "auto" or a name in LANDMARK_FILE_SETS, else an InputError saying which are."""
+    if landmark_set != "auto" and landmark_set not in LANDMARK_FILE_SETS:
+        raise InputError(f"landmark_set={landmark_set!r}: use 'auto' (by the count), "
+                         + " or ".join(repr(k) for k in LANDMARK_FILE_SETS))
+    return landmark_set
+
+
+def as_ibug68(path: str, points: np.ndarray, landmark_set: str = "auto", purpose: str = "registration") -> np.ndarray:
+    """A file's (L, d) points as the (68, d) iBUG points: ``landmark_set`` "ibug68" (68 points),
+    "ibug51" (51: NaN jaw rows added) or "auto" (either, by the count). Any other count is an
+    InputError naming ``path``, the count and the sets accepted (``purpose`` needs them)."""
+    check_landmark_set(landmark_set)
+    n = len(points)
+    name = landmark_set if landmark_set != "auto" else next(
+        (k for k, (count, _) in LANDMARK_FILE_SETS.items() if count == n), None)
+    if name is None:
+        accepted = " or ".join(f"{what} (landmark set {k})" for k, (_, what) in LANDMARK_FILE_SETS.items())
+        raise InputError(f"{path}: has {n} landmarks; {purpose} needs {accepted}; NaN or null for a missing one",
+                         path)
+    count, what = LANDMARK_FILE_SETS[name]
+    if count != n:
+        accepted = ", ".join(f"{k} ({c})" for k, (c, _) in LANDMARK_FILE_SETS.items())
+        raise InputError(f"{path}: has {n} landmarks, but landmark set {name} is {what}; the sets accepted: "
+                         f"{accepted}, or auto to tell them by the count", path)
+    return points if name == "ibug68" else ibug51_to_68(points)
+
+
+def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndarray] = None,
+                        landmark_set: str = "auto",
+                        min_present: int = REGISTRATION_MIN_LANDMARKS) -> np.ndarray:
+    """(68, 3) float64 iBUG landmark points from a file, in the scan's units, NaN rows where missing.
+
+    ``.ljson`` (menpo; put in iBUG order by its labels, see ``ibug_order``), ``.bnd``
+    (rejected: 83 BU-3DFE points, not the iBUG ones), else CSV / text / JSON (``read_landmarks``): rows
+    of x y z, or vertex indices into ``scan_vertices``; a missing point (or index) as the module
+    docstring says. The file holds the 68 iBUG points or the 51 without the jaw (``landmark_set``,
+    see ``as_ibug68``); at least ``min_present`` must be present. Raises MissingFileError, FileError
+    or InputError naming the file."""
+    check_landmark_set(landmark_set)
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise MissingFileError(f"{path}: no such landmark file", path)
     lower = path.lower()
     if lower.endswith(".ljson"):
         lms = read_ljson(path)
-        pts = lms.points[ibug68_order(lms.labels, len(lms.points))]
+        pts = lms.points[ibug_order(lms.labels, len(lms.points))]
     elif lower.endswith(".bnd"):
         pts = read_bnd(path).points
     elif lower.endswith(".pts"):
         raise InputError(f"{path}: .pts files hold 2D image points; registration needs 3D points on the scan", path)
     else:
-        pts = read_landmarks(path)
-        if pts.ndim == 1:  # vertex indices into the scan
-            if scan_vertices is None:
-                raise InputError(f"{path}: holds vertex indices; give the scan to look them up", path)
-            if pts.size and pts.max() >= len(scan_vertices):
-                raise InputError(f"{path}: vertex index {int(pts.max())} is outside the scan's "
-                                 f"{len(scan_vertices)} vertices", path)
-            pts = np.asarray(scan_vertices, np.float64)[pts]
+        pts = _scan_points(path, scan_vertices)
     pts = np.asarray(pts, np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise InputError(f"{path}: landmarks must be 3D points (x y z); got shape {pts.shape}", path)
-    if len(pts) != IBUG68_POINTS:
-        raise InputError(f"{path}: has {len(pts)} landmarks; registration needs the {IBUG68_POINTS} "
-                         f"iBUG points, in their order", path)
+    pts = as_ibug68(path, pts, landmark_set, "registration")
+    present = int(np.isfinite(pts).all(1).sum())
+    if present < min_present:
+        raise InputError(f"{path}: {present} of the {IBUG68_POINTS} landmarks are present (the others missing); "
+                         f"registration needs at least {min_present}", path)
     return pts
 
 
 @_file_errors
-def read_image_landmarks(path: str | os.PathLike) -> np.ndarray:
-    """(68, 2) float64 iBUG-68 image landmarks in pixels (u right, v down), NaN rows where missing.
+def _scan_points(path: str, scan_vertices: Optional[np.ndarray]) -> np.ndarray:
+    """A CSV / text / JSON landmark file's (L, 3) points, vertex indices looked up in ``scan_vertices``
+    (a missing index: a NaN row)."""
+    _require_file(path, "landmark")
+    rows, what = _user_rows(path)
+    values = _checked(path, rows, what, missing_indices=True)
+    if values.ndim == 2:
+        return values
+    if scan_vertices is None:
+        raise InputError(f"{path}: holds vertex indices; give the scan to look them up", path)
+    present = ~np.isnan(values)
+    indices = values[present].astype(np.int64)
+    if indices.size and indices.max() >= len(scan_vertices):
+        raise InputError(f"{path}: vertex index {int(indices.max())} is outside the scan's "
+                         f"{len(scan_vertices)} vertices", path)
+    pts = np.full((len(values), 3), np.nan)
+    pts[present] = np.asarray(scan_vertices, np.float64)[indices]
+    return pts
 
-    ``.pts`` (iBUG), ``.ljson`` (menpo, 2D points, stored (y, x) as menpo's images are, put in iBUG
-    order by its labels; ``null`` points are missing), ``.json`` (a list of 68 ``[x, y]`` or ``null``, or
-    an object with ``"points"`` holding one), else CSV / text: 68 rows of ``x y`` (``nan nan`` for a
-    missing point; a first line of column names is skipped). Raises MissingFileError, FileError or
-    InputError naming the file."""
+
+@_file_errors
+def read_image_landmarks(path: str | os.PathLike, landmark_set: str = "auto") -> np.ndarray:
+    """(68, 2) float64 iBUG image landmarks in pixels (u right, v down), NaN rows where missing.
+
+    ``.pts`` (iBUG; ``nan nan`` for a missing point), ``.ljson`` (menpo, 2D points, stored (y, x) as
+    menpo's images are, put in iBUG order by its labels; ``null`` points are missing), ``.json`` (a
+    list of ``[x, y]`` or ``null``, or an object with ``"points"`` holding one), else CSV / text: rows
+    of ``x y`` (a missing point as the module docstring says; a first line of column names is
+    skipped). The file holds the 68 iBUG points or the 51 without the jaw (``landmark_set``, see
+    ``as_ibug68``). Raises MissingFileError, FileError or InputError naming the file."""
+    check_landmark_set(landmark_set)
     _require_file(path, "landmark")
     lower = path.lower()
     if lower.endswith(".pts"):
         pts = read_pts(path).points
     elif lower.endswith(".ljson"):
         lms = read_ljson(path)
-        pts = lms.points[ibug68_order(lms.labels, len(lms.points))]
+        pts = lms.points[ibug_order(lms.labels, len(lms.points))]
         if pts.ndim == 2 and pts.shape[1] == 2:
             pts = pts[:, ::-1].copy()  # menpo keeps image points as (row, column), i.e. (y, x)
     elif lower.endswith(".json"):
-        data = _load_json(path)
-        if isinstance(data, dict):
-            data = data.get("points", data.get("landmarks"))
-        if not isinstance(data, list):
-            raise InputError(f"{path}: expected a list of [x, y] points (null for a missing one)", path)
-        rows = []
-        for i, item in enumerate(data):
-            row = [np.nan, np.nan] if item is None else (
-                [np.nan if v is None else _as_float(v) for v in item] if isinstance(item, list) else [None])
-            if None in row:
-                raise InputError(f"{path}: landmark {i} is not [x, y] numbers or null: {str(item)[:60]}", path)
-            rows.append(row)
-        pts = np.array(rows, np.float64) if rows and len({len(r) for r in rows}) == 1 else np.zeros((0, 0))
+        pts = _checked(path, _json_rows(path), "entry", dims=2)
     else:
-        rows = [numbers for _, numbers in _number_rows(path, lambda lineno, fields: lineno == 1)]
-        pts = np.array(rows, np.float64) if rows and len({len(r) for r in rows}) == 1 else np.zeros((0, 0))
+        pts = _checked(path, list(_number_rows(path, lambda lineno, fields: lineno == 1)), "line", dims=2)
     pts = np.asarray(pts, np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2:
-        raise InputError(f"{path}: image landmarks must be 2D points (x y), one per row; got "
-                         f"{'rows of differing lengths' if pts.size == 0 else f'shape {pts.shape}'}", path)
-    if len(pts) != IBUG68_POINTS:
-        raise InputError(f"{path}: has {len(pts)} landmarks; a photo needs the {IBUG68_POINTS} iBUG points in "
-                         f"their order (NaN or null for a missing one)", path)
-    if np.isinf(pts).any():
-        raise InputError(f"{path}: landmark {int(np.flatnonzero(np.isinf(pts).any(1))[0])} has an infinite "
-                         "coordinate", path)
-    half = np.isnan(pts).any(1) & ~np.isnan(pts).all(1)
-    if half.any():
-        raise InputError(f"{path}: landmark {int(np.flatnonzero(half)[0])} has one coordinate missing (NaN): "
-                         "give both or neither", path)
-    return pts
+        raise InputError(f"{path}: image landmarks must be 2D points (x y), one per row; got shape {pts.shape}",
+                         path)
+    return as_ibug68(path, pts, landmark_set, "a photo")

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, replace
-from typing import Optional
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
 from .. import _native
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,40 @@ def read_mesh(path: str | os.PathLike, triangulate: bool = False) -> Mesh:
 
 
 read_obj = read_mesh
+
+
+def clean_faces(mesh: Mesh, relative_area: float = 1e-8) -> Tuple[Mesh, Dict[str, int]]:
+    """``mesh`` without the faces Blender refuses as invalid geometry or that bound no surface, and
+    the counts of what was removed: ``degenerate_faces`` (a repeated vertex, or an area below
+    ``relative_area`` x the mean edge length squared), ``duplicate_faces`` (the same vertices as an
+    earlier face, in any order; the first is kept) and ``unused_vertices`` (used by no face kept).
+    Quads and n-gons stay; what is kept keeps its order, UVs and colours; with nothing removed the
+    mesh is returned as it is. Raises ValueError, naming the mesh's file, when no face is left."""
+    empty_uvs, empty_colors = np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32)
+    try:
+        c = _native.preprocess.clean_faces(mesh.vertices, mesh.face_indices, mesh.face_offsets,
+                                           empty_uvs if mesh.uvs is None else mesh.uvs,
+                                           empty_colors if mesh.colors is None else mesh.colors, relative_area)
+    except ValueError as e:
+        raise InputError(f"{mesh.source or '(mesh in memory)'}: {e}", mesh.source or None) from None
+    removed = {"degenerate_faces": int(c.degenerate_faces), "duplicate_faces": int(c.duplicate_faces),
+               "unused_vertices": int(c.unused_vertices)}
+    if not any(removed.values()):
+        return mesh, removed
+    return Mesh(np.array(c.vertices), np.array(c.face_indices), np.array(c.face_offsets),
+                None if mesh.uvs is None else np.array(c.uvs), mesh.source,
+                None if mesh.colors is None else np.array(c.colors)), removed
+
+
+def describe_cleaning(removed: Dict[str, int]) -> str:
+    """'4 duplicate faces, 1 degenerate face and 2 unused vertices removed', or '' for nothing."""
+    parts = [f"{n} {one if n == 1 else many}" for key, one, many in (
+        ("duplicate_faces", "duplicate face", "duplicate faces"),
+        ("degenerate_faces", "degenerate face", "degenerate faces"),
+        ("unused_vertices", "unused vertex", "unused vertices")) if (n := removed.get(key, 0))]
+    if not parts:
+        return ""
+    return (", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]) + " removed"
 
 
 def write_mesh(path: str | os.PathLike, mesh: Mesh) -> None:

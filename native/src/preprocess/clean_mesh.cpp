@@ -329,4 +329,92 @@ MeshCleaning clean_mesh(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref
   return out;
 }
 
+FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop_unused_vertices) {
+  validate_mesh(mesh, "clean_faces");
+  if (!(relative_area >= 0)) throw InputError("clean_faces: relative_area must be >= 0");
+  if (!mesh.colors.empty() && mesh.colors.size() != 3 * size_t(mesh.V.rows()))
+    throw InputError("clean_faces: colours must be given for every vertex");
+  const int64_t n = mesh.V.rows(), m = mesh.n_faces();
+  const auto& idx = mesh.face_indices;
+  const auto& off = mesh.face_offsets;
+  FaceCleaning out;
+  if (m == 0) {
+    out.mesh = mesh;
+    out.kept_vertex.resize(size_t(n));
+    std::iota(out.kept_vertex.begin(), out.kept_vertex.end(), 0);
+    return out;
+  }
+  // Degenerate: a repeated vertex, or an area (half the norm of Newell's vector) below the threshold.
+  double edge_sum = 0;
+  for (int64_t f = 0; f < m; ++f)
+    for (int32_t c = off[f]; c < off[f + 1]; ++c) {
+      const int32_t next = c + 1 < off[f + 1] ? c + 1 : off[f];
+      edge_sum += (mesh.V.row(idx[c]) - mesh.V.row(idx[next])).norm();
+    }
+  const double mean_edge = edge_sum / double(idx.size());
+  const double min_area = relative_area * mean_edge * mean_edge;
+  std::vector<char> keep(size_t(m), 1);
+  std::vector<std::vector<int32_t>> sorted(size_t(m));
+  for (int64_t f = 0; f < m; ++f) {
+    auto& s = sorted[size_t(f)];
+    s.assign(idx.begin() + off[f], idx.begin() + off[f + 1]);
+    std::sort(s.begin(), s.end());
+    bool bad = std::adjacent_find(s.begin(), s.end()) != s.end();
+    if (!bad) {
+      Eigen::Vector3d area_vector = Eigen::Vector3d::Zero();
+      for (int32_t c = off[f]; c < off[f + 1]; ++c) {
+        const int32_t next = c + 1 < off[f + 1] ? c + 1 : off[f];
+        area_vector += mesh.V.row(idx[c]).transpose().cross(mesh.V.row(idx[next]).transpose());
+      }
+      bad = !(0.5 * area_vector.norm() > min_area);
+    }
+    if (bad) {
+      keep[size_t(f)] = 0;
+      ++out.degenerate_faces;
+    }
+  }
+  // Duplicates: equal sorted vertex lists; the earliest face of each is kept.
+  std::vector<int64_t> order;
+  for (int64_t f = 0; f < m; ++f)
+    if (keep[size_t(f)]) order.push_back(f);
+  std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return sorted[size_t(a)] < sorted[size_t(b)]; });
+  for (size_t k = 1; k < order.size(); ++k)
+    if (sorted[size_t(order[k])] == sorted[size_t(order[k - 1])]) {
+      keep[size_t(order[k])] = 0;
+      ++out.duplicate_faces;
+    }
+  if (out.degenerate_faces + out.duplicate_faces == m)
+    throw InputError("clean_faces: no face is left: " + std::to_string(out.degenerate_faces) + " degenerate and " +
+                     std::to_string(out.duplicate_faces) + " duplicate faces of " + std::to_string(m));
+  // The vertices kept, in order, and the faces renumbered onto them.
+  std::vector<int64_t> new_index(size_t(n), drop_unused_vertices ? -1 : 0);
+  for (int64_t f = 0; f < m; ++f)
+    if (keep[size_t(f)] && drop_unused_vertices)
+      for (int32_t c = off[f]; c < off[f + 1]; ++c) new_index[size_t(idx[c])] = 0;
+  for (int64_t i = 0; i < n; ++i)
+    if (new_index[size_t(i)] >= 0) {
+      new_index[size_t(i)] = int64_t(out.kept_vertex.size());
+      out.kept_vertex.push_back(i);
+    }
+  out.unused_vertices = n - int64_t(out.kept_vertex.size());
+  MeshArrays& r = out.mesh;
+  r.V.resize(Eigen::Index(out.kept_vertex.size()), 3);
+  for (size_t j = 0; j < out.kept_vertex.size(); ++j) {
+    r.V.row(Eigen::Index(j)) = mesh.V.row(out.kept_vertex[j]);
+    if (!mesh.colors.empty())
+      r.colors.insert(r.colors.end(), mesh.colors.begin() + 3 * out.kept_vertex[j], mesh.colors.begin() + 3 * out.kept_vertex[j] + 3);
+  }
+  r.face_offsets.push_back(0);
+  for (int64_t f = 0; f < m; ++f) {
+    if (!keep[size_t(f)]) continue;
+    out.kept_face.push_back(f);
+    for (int32_t c = off[f]; c < off[f + 1]; ++c) {
+      r.face_indices.push_back(int32_t(new_index[size_t(idx[c])]));
+      if (!mesh.uvs.empty()) r.uvs.insert(r.uvs.end(), {mesh.uvs[2 * size_t(c)], mesh.uvs[2 * size_t(c) + 1]});
+    }
+    r.face_offsets.push_back(int32_t(r.face_indices.size()));
+  }
+  return out;
+}
+
 }  // namespace facetensor
