@@ -23,12 +23,14 @@ import os
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
 from .data import facs
 from .errors import FileError, InputError
+from .io.landmarks import LANDMARK_SET_CHOICES
 from .model import load_model
 from .model.asm import ShapeModel, fit_asm
 from .model.tensor import TensorModel, fit_tensor
@@ -203,6 +205,9 @@ def register(argv: Sequence[str]) -> int:
     ap.add_argument("--data", required=True, help="folder of scans (BU-3DFE naming, or with manifest.csv/.json)")
     ap.add_argument("--manifest", default=None, help="a manifest elsewhere (default: the folder's, if any)")
     ap.add_argument("--units", choices=["mm", "cm", "m"], default=None, help="the scans' units (default: detect)")
+    ap.add_argument("--landmark-set", choices=LANDMARK_SET_CHOICES, default="auto",
+                    help="the points in the scans' landmark files: ibug68 (all 68), ibug51 (the 68 without the 17 "
+                         "jaw points, as FLAME tools write them) or auto (by their count; the default)")
     ap.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     ap.add_argument("--scheduler", default=None, help="a Dask scheduler address: run the batch on that cluster")
     ap.add_argument("--ict", default=None, help="the ICT Face Model folder (default: $FACETENSOR_ICT)")
@@ -218,7 +223,7 @@ def register(argv: Sequence[str]) -> int:
     from .registration import RegistrationOptions, ict_template
     from .registration.batch import BatchInterrupted, RegisteredSet, merge_sets, register_dataset
 
-    records = read_dataset(args.data, manifest=args.manifest)
+    records = [replace(r, landmark_set=args.landmark_set) for r in read_dataset(args.data, manifest=args.manifest)]
     earlier = RegisteredSet.load(args.resume) if args.resume else None
     done = set(earlier.files) if earlier else set()
     todo = [r for r in records if r.path not in done]

@@ -66,7 +66,7 @@ CASES = [
      ["not valid JSON"]),
     ("n_points_5000_digits.pts", "version: 1\nn_points: " + "9" * 5000 + "\n{\n1 2\n}\n", lm.read_pts,
      ["n_points has 5000 digits"]),                                                   # the 4300-digit limit
-    ("point_inf.pts", "version: 1\nn_points: 1\n{\ninf 2\n}\n", lm.read_pts, ["NaN or infinite"]),
+    ("point_inf.pts", "version: 1\nn_points: 1\n{\ninf 2\n}\n", lm.read_pts, ["point 1 has an infinite coordinate"]),
     ("point_400_digits.bnd", (BIG + " 0 0\n") * 83, lm.read_bnd, ["NaN or infinite"]),
 ]
 

@@ -149,10 +149,11 @@ def _remove_attributes(me) -> None:
 
 def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None, template=None,
                 options: Optional[_binding.BindingOptions] = None, registration_options=None,
-                progress=None) -> dict:
+                progress=None, landmark_set: str = "auto") -> dict:
     """Bind ``obj`` (a mesh object of any topology, units and transform) to the ICT template;
     ``region``: "face" (the face area, 9,409 vertices) or "head" (face, head and neck, 11,248);
-    ``landmarks_path``: optional 68 iBUG points on the mesh in its LOCAL coordinates. Binding
+    ``landmarks_path``: optional 68 iBUG points (or the 51 without the jaw: ``landmark_set``) on
+    the mesh in its LOCAL coordinates. Binding
     again replaces the binding. Returns the short report. Raises InputError before anything is
     changed for bad input or a registration that cannot start."""
     _check_mesh(obj)
@@ -161,7 +162,7 @@ def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None,
     if landmarks_path:
         from .registration import read_scan_landmarks
         local = base_coordinates(obj).astype(np.float64)
-        points = read_scan_landmarks(landmarks_path, local)
+        points = read_scan_landmarks(landmarks_path, local, landmark_set)
         M = _matrix(obj)
         points = points @ M[:3, :3].T + M[:3, 3]
     template = templates.get(region) if template is None else template

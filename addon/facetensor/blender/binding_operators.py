@@ -8,6 +8,7 @@ from bpy.props import BoolProperty, EnumProperty, StringProperty
 from ..errors import InputError
 from ..registration import RegistrationOptions
 from . import binding
+from .registration import LANDMARK_SET_ITEMS
 
 UNIT_ITEMS = [("AUTO", "Auto", "Detect the length unit of the head in world space from its size"),
               ("mm", "Millimetres", "World-space coordinates are millimetres"),
@@ -35,6 +36,8 @@ class FACETENSOR_OT_bind_head(_OnMesh, bpy.types.Operator):
     landmarks_path: StringProperty(name="Landmarks", subtype="FILE_PATH", default="",
                                    description="Optional: the 68 iBUG landmarks on the head, in the object's "
                                                "local coordinates; empty to bind without")
+    landmark_set: EnumProperty(name="Landmark Set", default="auto", items=LANDMARK_SET_ITEMS,
+                               description="The points in the landmark file")
     units: EnumProperty(name="Units", default="AUTO", items=UNIT_ITEMS,
                         description="The length unit of the head in world space")
 
@@ -49,7 +52,7 @@ class FACETENSOR_OT_bind_head(_OnMesh, bpy.types.Operator):
         wm.progress_begin(0, 1)
         try:
             report = binding.bind_object(obj, self.region, path, registration_options=options,
-                                         progress=wm.progress_update)
+                                         progress=wm.progress_update, landmark_set=self.landmark_set)
         except (InputError, OSError, ValueError) as e:
             self.report({"ERROR"}, f"binding {obj.name} failed: {e}")
             return {"CANCELLED"}

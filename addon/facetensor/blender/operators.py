@@ -22,6 +22,7 @@ from . import registration
 from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
 from .objects import cleaned_mesh_object
+from .registration import LANDMARK_SET_ITEMS
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
 
@@ -458,6 +459,8 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
                                    description="Optional: the 68 iBUG landmarks on the scan (.ljson, or CSV/"
                                                "text/JSON of x y z or scan vertex indices), in the scan "
                                                "object's local coordinates; empty to register without")
+    landmark_set: EnumProperty(name="Landmark Set", default="auto", items=LANDMARK_SET_ITEMS,
+                               description="The points in the landmark file")
     units: EnumProperty(name="Units", default="AUTO",
                         items=[("AUTO", "Auto", "Detect the scan's length unit from its size"),
                                ("mm", "Millimetres", "The scan's coordinates are millimetres"),
@@ -471,7 +474,7 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
     def draw(self, context):
-        for name in ("landmarks_path", "units", "result_name"):
+        for name in ("landmarks_path", "landmark_set", "units", "result_name"):
             self.layout.prop(self, name)
 
     def execute(self, context):
@@ -481,7 +484,7 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
             mesh = registration.scan_mesh(scan, context.evaluated_depsgraph_get())
             path = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else ""
             if path:
-                registration.read_scan_landmarks(path, mesh.vertices)
+                registration.read_scan_landmarks(path, mesh.vertices, self.landmark_set)
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -489,7 +492,8 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
             with busy(context, f"Registering the template to {scan.name} (a few seconds)..."):
                 obj = registration.register_scan_object(scan, path or None,
                                                         None if self.units == "AUTO" else self.units,
-                                                        name=self.result_name or None)
+                                                        name=self.result_name or None,
+                                                        landmark_set=self.landmark_set)
         except Exception as e:  # the API removed whatever it had made
             self.report({"ERROR"}, f"registration of {scan.name} failed: {e}")
             return {"CANCELLED"}

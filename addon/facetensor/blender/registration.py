@@ -26,6 +26,7 @@ import bpy
 import numpy as np
 
 from .. import registration as _register
+from ..io.landmarks import LANDMARK_FILE_SETS
 from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
 from ..units import UNITS
@@ -34,6 +35,9 @@ from .objects import mesh_to_object
 RESIDUAL_ATTRIBUTE = "ft_residual_mm"
 COLOR_ATTRIBUTE = "ft_residual"
 REPORT_PROPERTY = "facetensor_registration"
+# The operators' choice of the points a landmark file holds (io.landmarks.LANDMARK_FILE_SETS).
+LANDMARK_SET_ITEMS = [("auto", "Auto", "Tell the set by the number of points in the file")] + [
+    (name, name, f"{count} points: {what}") for name, (count, what) in LANDMARK_FILE_SETS.items()]
 RESIDUAL_RED_MM = 2.0  # residuals at or above this are fully red
 
 class TemplateCache:
@@ -100,10 +104,11 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
                 source=obj.name)
 
 
-def read_scan_landmarks(path: str, scan_vertices: Optional[np.ndarray] = None) -> np.ndarray:
+def read_scan_landmarks(path: str, scan_vertices: Optional[np.ndarray] = None,
+                        landmark_set: str = "auto") -> np.ndarray:
     """``facetensor.io.landmarks.read_scan_landmarks`` with Blender's //relative paths."""
     path = bpy.path.abspath(path) if path.startswith("//") else path
-    return _read_scan_landmarks(path, scan_vertices)
+    return _read_scan_landmarks(path, scan_vertices, landmark_set)
 
 
 def residual_colors(residuals_mm: np.ndarray, red_mm: float = RESIDUAL_RED_MM) -> np.ndarray:
@@ -172,7 +177,7 @@ def _add_attributes(me, residuals_mm: np.ndarray) -> None:
 
 def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[str] = None,
                          units: Optional[str] = None, template=None, name: Optional[str] = None,
-                         options=None) -> bpy.types.Object:
+                         options=None, landmark_set: str = "auto") -> bpy.types.Object:
     """Register the template onto ``scan_obj``'s evaluated mesh; return the new object.
 
     ``landmarks_path``: optional file of the 68 iBUG points on the scan, in the
@@ -180,13 +185,14 @@ def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[st
     the scan's length unit ("mm", "cm", "m"; None detects it); ``template``: a
     RegistrationTemplate (default: ``default_template()``, kept in ``templates``); ``name``: the new
     object's (default "<scan>_registered"); ``options``: RegistrationOptions
-    (``units`` overrides its field). Raises ValueError / OSError before
+    (``units`` overrides its field); ``landmark_set``: the landmark file's points ("ibug68",
+    "ibug51" or "auto" by their count). Raises ValueError / OSError before
     anything is created for bad input; on any failure later, what was created
     is removed before the exception propagates."""
     if units is not None and units not in UNITS:
         raise ValueError(f"units={units!r}: use one of {', '.join(UNITS)}, or None to detect them")
     mesh = scan_mesh(scan_obj)
-    points = read_scan_landmarks(landmarks_path, mesh.vertices) if landmarks_path else None
+    points = read_scan_landmarks(landmarks_path, mesh.vertices, landmark_set) if landmarks_path else None
     template = default_template() if template is None else template
     options = options or _register.RegistrationOptions()
     if units is not None:

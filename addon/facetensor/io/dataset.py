@@ -37,6 +37,7 @@ class ScanRecord:
     level: int                             # 0 for neutral, 1-4
     landmarks_path: Optional[str] = None
     units: Optional[str] = None            # "mm", "cm", "m", or None: detect later
+    landmark_set: str = "auto"             # the landmark file's points: "ibug68", "ibug51", or "auto" by their count
 
 
 class Dataset(list):

@@ -335,6 +335,7 @@ IBUG68_JAW = 17     # its first 17 points: the jaw outline
 # they are. ibug51 is ibug68 without its jaw points, in the same order (FLAME's fitting tools write it).
 LANDMARK_FILE_SETS = {"ibug68": (IBUG68_POINTS, "the 68 iBUG points in their order"),
                       "ibug51": (IBUG68_POINTS - IBUG68_JAW, "the 51 without the 17 jaw points")}
+LANDMARK_SET_CHOICES = ("auto",) + tuple(LANDMARK_FILE_SETS)  # the landmark_set values (auto: by the count)
 REGISTRATION_MIN_LANDMARKS = 4  # register_scan's Procrustes start needs 4 present landmarks
 
 

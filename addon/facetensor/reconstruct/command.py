@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Dict, Optional
 
 from ..errors import InputError
+from ..io.landmarks import LANDMARK_SET_CHOICES
 from . import texture as _texture
 from .fit import PhotoFit, PhotoFitOptions, PhotoModel
 from .pipeline import reconstruct_photo, texture_layout_of
@@ -23,8 +24,11 @@ def reconstruct_parser() -> argparse.ArgumentParser:
                                              "landmarks.")
     ap.add_argument("--image", required=True, help="the photo (JPEG, PNG or PPM)")
     ap.add_argument("--landmarks", default=None,
-                    help="its 68 iBUG landmarks: .pts, .ljson, .json or CSV (NaN/null for a missing one); "
+                    help="its iBUG landmarks: .pts, .ljson, .json or CSV (NaN/null for a missing one); "
                          "omit with --detect")
+    ap.add_argument("--landmark-set", choices=LANDMARK_SET_CHOICES, default="auto",
+                    help="the file's points: ibug68 (all 68), ibug51 (the 68 without the 17 jaw points) or auto "
+                         "(by their count; the default)")
     ap.add_argument("--detect", action="store_true", help="find the landmarks with mediapipe (optional package)")
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--name", default=None, help="file names in --out (default: the image's name)")
@@ -72,7 +76,8 @@ def write_reconstruction(args: argparse.Namespace, model: Optional[PhotoModel] =
                               focal=args.focal)
     model = model or PhotoModel(load_ict(args.ict))
     fit, texture = reconstruct_photo(args.image, None if args.detect else args.landmarks, options, model=model,
-                                     texture_size=args.texture_size, lighting=not args.no_lighting)
+                                     texture_size=args.texture_size, lighting=not args.no_lighting,
+                                     landmark_set=args.landmark_set)
     name = args.name or os.path.splitext(os.path.basename(args.image))[0]
     files = _texture.write_textured_face(args.out, name, fit.vertices, model.ict.neutral, texture_layout_of(model),
                                          texture)

@@ -17,11 +17,13 @@ from .fit import PhotoFit, PhotoFitOptions, PhotoModel, fit_photo
 from .photo_header import read_photo_header
 
 
-def read_landmarks_or_detect(image_path: str, landmarks_path: Optional[str]) -> Tuple[np.ndarray, str]:
-    """(68 x 2 landmarks, their source): from the file, or found by mediapipe when it is None."""
+def read_landmarks_or_detect(image_path: str, landmarks_path: Optional[str],
+                             landmark_set: str = "auto") -> Tuple[np.ndarray, str]:
+    """(68 x 2 landmarks, their source): from the file (its points: ``landmark_set``, see
+    ``io.landmarks.read_image_landmarks``), or found by mediapipe when it is None."""
     if landmarks_path:
         from ..io.landmarks import read_image_landmarks
-        return read_image_landmarks(landmarks_path), os.fspath(landmarks_path)
+        return read_image_landmarks(landmarks_path, landmark_set), os.fspath(landmarks_path)
     from .detect import detect_landmarks
     try:
         return detect_landmarks(image_path), f"{image_path} (mediapipe)"
@@ -53,10 +55,11 @@ def texture_layout_of(model: PhotoModel) -> _texture.TextureLayout:
 def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[str | os.PathLike] = None,
                       options: Optional[PhotoFitOptions] = None, *, model: Optional[PhotoModel] = None,
                       ict_path: Optional[str] = None, texture_size: int = _texture.DEFAULT_SIZE,
-                      lighting: bool = True) -> Tuple[PhotoFit, _texture.FaceTexture]:
-    """Fit the photo at ``image_path`` from its landmark file (None: detect them) and bake its
-    texture: (fit, texture). ``model``: a PhotoModel, else ``photo_model(ict_path)``, loaded after
-    the photo and the landmarks are read. Errors name the file; nothing is written."""
+                      lighting: bool = True, landmark_set: str = "auto") -> Tuple[PhotoFit, _texture.FaceTexture]:
+    """Fit the photo at ``image_path`` from its landmark file (None: detect them; ``landmark_set``:
+    the file's points, "ibug68", "ibug51" or "auto" by their count) and bake its texture: (fit,
+    texture). ``model``: a PhotoModel, else ``photo_model(ict_path)``, loaded after the photo and
+    the landmarks are read. Errors name the file; nothing is written."""
     image_path = os.fspath(image_path)
     photo = _native.reconstruct.read_image(image_path)  # an unreadable photo fails here, named
     height, width = photo.shape[:2]
@@ -64,7 +67,8 @@ def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[st
     focal_35mm = None
     if options.perspective and options.focal is None:
         focal_35mm = read_photo_header(image_path).focal_35mm  # EXIF: the pixels' reader has no metadata
-    landmarks, source = read_landmarks_or_detect(image_path, os.fspath(landmarks_path) if landmarks_path else None)
+    landmarks, source = read_landmarks_or_detect(image_path, os.fspath(landmarks_path) if landmarks_path else None,
+                                                 landmark_set)
     if model is None:
         model = photo_model(ict_path)
     fit = fit_photo((width, height), landmarks, model, options, source=source, focal_35mm=focal_35mm)

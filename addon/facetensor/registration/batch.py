@@ -216,7 +216,7 @@ def _read_record(record, options: Optional[RegistrationOptions]):
             skipped = (f"{record.landmarks_path}: not used (BU-3DFE's 83 .bnd points and 2D .pts points "
                        f"have no template vertices); registered without landmarks")
         else:
-            lm = read_scan_landmarks(record.landmarks_path, scan.vertices)
+            lm = read_scan_landmarks(record.landmarks_path, scan.vertices, getattr(record, "landmark_set", "auto"))
     opts = options or RegistrationOptions()
     if record.units and opts.units is None:
         opts = replace(opts, units=record.units)

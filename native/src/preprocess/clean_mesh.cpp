@@ -353,8 +353,8 @@ FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop
     }
   const double mean_edge = edge_sum / double(idx.size());
   const double min_area = relative_area * mean_edge * mean_edge;
-  std::vector<char> keep(size_t(m), 1);
-  std::vector<std::vector<int32_t>> sorted(size_t(m));
+  std::vector<char> keep(static_cast<size_t>(m), 1);
+  std::vector<std::vector<int32_t>> sorted(static_cast<size_t>(m));
   for (int64_t f = 0; f < m; ++f) {
     auto& s = sorted[size_t(f)];
     s.assign(idx.begin() + off[f], idx.begin() + off[f + 1]);
@@ -364,7 +364,8 @@ FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop
       Eigen::Vector3d area_vector = Eigen::Vector3d::Zero();
       for (int32_t c = off[f]; c < off[f + 1]; ++c) {
         const int32_t next = c + 1 < off[f + 1] ? c + 1 : off[f];
-        area_vector += mesh.V.row(idx[c]).transpose().cross(mesh.V.row(idx[next]).transpose());
+        const Eigen::Vector3d a = mesh.V.row(idx[c]).transpose(), b = mesh.V.row(idx[next]).transpose();
+        area_vector += a.cross(b);
       }
       bad = !(0.5 * area_vector.norm() > min_area);
     }
@@ -387,7 +388,7 @@ FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop
     throw InputError("clean_faces: no face is left: " + std::to_string(out.degenerate_faces) + " degenerate and " +
                      std::to_string(out.duplicate_faces) + " duplicate faces of " + std::to_string(m));
   // The vertices kept, in order, and the faces renumbered onto them.
-  std::vector<int64_t> new_index(size_t(n), drop_unused_vertices ? -1 : 0);
+  std::vector<int64_t> new_index(static_cast<size_t>(n), drop_unused_vertices ? -1 : 0);
   for (int64_t f = 0; f < m; ++f)
     if (keep[size_t(f)] && drop_unused_vertices)
       for (int32_t c = off[f]; c < off[f + 1]; ++c) new_index[size_t(idx[c])] = 0;
