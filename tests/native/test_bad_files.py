@@ -242,7 +242,7 @@ def test_landmark_readers_on_garbage_empty_and_zeros(tmp_path, ext, reader):
     ("short.bnd", "1 2 3\n", lm.read_bnd, "83 points, this one 1"),
     ("nan.bnd", "nan 0 0\n" * 83, lm.read_bnd, "NaN"),
     ("mixed.csv", "1\n2 3 4\n", lm.read_landmarks, "line 2 has 3 values"),
-    ("inf.csv", "1 2 3\ninf 0 0\n", lm.read_landmarks, "line 2 has a NaN or infinite"),
+    ("inf.csv", "1 2 3\ninf 0 0\n", lm.read_landmarks, "line 2 has an infinite coordinate"),
 ])
 def test_bad_landmark_files(tmp_path, name, data, reader, fragment):
     expect_error(write(tmp_path, name, data), fragment, reader=reader)

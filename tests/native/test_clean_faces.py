@@ -49,12 +49,12 @@ def test_duplicate_degenerate_faces_and_unused_vertices_are_removed():
 
 
 def test_a_clean_mesh_comes_back_as_it_is():
-    mesh = polygon_mesh(GOOD, GRID[:9])
+    mesh = polygon_mesh(GOOD + [[3, 6, 7]], GRID[:9])
     cleaned, removed = clean_faces(mesh)
     assert cleaned is mesh and not any(removed.values()) and describe_cleaning(removed) == ""
     raw = _native.preprocess.clean_faces(mesh.vertices, mesh.face_indices, mesh.face_offsets, mesh.uvs,
                                          np.zeros((0, 3), np.float32))
-    np.testing.assert_array_equal(raw.kept_face, np.arange(4))
+    np.testing.assert_array_equal(raw.kept_face, np.arange(5))
     np.testing.assert_array_equal(raw.face_indices, mesh.face_indices)
 
 

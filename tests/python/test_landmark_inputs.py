@@ -97,19 +97,19 @@ def test_missing_vertex_indices_in_a_scan_file(tmp_path):
 def test_a_half_missing_point_names_the_file_and_row(tmp_path):
     rows = [",".join(f"{v:.3f}" for v in p) for p in POINTS]
     rows[9] = "1.0,,3.0"
-    expect_error(write(tmp_path, "h.csv", "\n".join(rows)), lm.read_scan_landmarks, "line 10", "1 of its 3",
+    expect_error(write(tmp_path, "h.csv", "\n".join(rows)), lm.read_scan_landmarks, "line 10", "one coordinate missing",
                  "give all or none")
     data = POINTS.tolist()
     data[4] = [1.0, None, None]
     expect_error(write(tmp_path, "h.json", json.dumps(data)), lm.read_scan_landmarks, "entry 5", "2 of its 3")
     data = PIXELS.tolist()
     data[6] = [None, 2.0]
-    expect_error(write(tmp_path, "h2.json", json.dumps(data)), lm.read_image_landmarks, "entry 7", "1 of its 2")
+    expect_error(write(tmp_path, "h2.json", json.dumps(data)), lm.read_image_landmarks, "entry 7", "one coordinate")
     body = "\n".join("nan 5" if k == 2 else f"{x} {y}" for k, (x, y) in enumerate(PIXELS))
     expect_error(write(tmp_path, "h.pts", f"version: 1\nn_points: 68\n{{\n{body}\n}}\n"), lm.read_image_landmarks,
-                 "point 3", "1 of its 2")
+                 "point 3", "one coordinate")
     ljson = {"landmarks": {"points": [[1.0, None, 3.0]] + POINTS[1:].tolist()}}
-    expect_error(write(tmp_path, "h.ljson", json.dumps(ljson)), lm.read_scan_landmarks, "point 0", "1 of its 3")
+    expect_error(write(tmp_path, "h.ljson", json.dumps(ljson)), lm.read_scan_landmarks, "point 0", "one coordinate")
     expect_error(write(tmp_path, "inf.csv", "\n".join(["1,2,inf"] + rows[1:])), lm.read_scan_landmarks,
                  "line 1 has an infinite coordinate")
 

@@ -162,7 +162,7 @@ def test_landmark_files(tmp_path):
     for name, text, message in [("mixed.txt", "1\n2 3 4\n", "line 2 has 3 values"),
                                 ("words.txt", "1\n2\nthree\n", "line 3 is not numbers"),
                                 ("neg.txt", "1\n-4\n", "line 2 is not a vertex index"),
-                                ("nan.csv", "1,2,3\nnan,2,3\n", "line 2 has a NaN"),
+                                ("nan.csv", "1,2,3\nnan,2,3\n", "line 2 has one coordinate missing"),
                                 ("empty.txt", "# nothing\n", "no landmarks"),
                                 ("bad.json", "{not json", "not valid JSON"),
                                 ("obj.json", '{"names": ["a"]}', "expected a list")]:

@@ -235,8 +235,10 @@ def _check_missing(path: str, points: np.ndarray, what: str, first: int, numbers
     nan = np.isnan(points)
     half = np.flatnonzero(nan.any(1) & ~nan.all(1))
     if half.size:
-        raise InputError(f"{path}: {name(half[0])} has {int(nan[half[0]].sum())} of its {points.shape[1]} "
-                         "coordinates missing (NaN, null or empty): give all or none", path)
+        k = int(nan[half[0]].sum())
+        missing = "one coordinate" if k == 1 else f"{k} of its {points.shape[1]} coordinates"
+        raise InputError(f"{path}: {name(half[0])} has {missing} missing (NaN, null or empty) and the "
+                         "others given: give all or none", path)
 
 
 @_file_errors
