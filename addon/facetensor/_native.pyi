@@ -213,10 +213,63 @@ class preprocess:
         @property
         def vertices(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
             ...
+    class FaceCleaning:
+        """
+        clean_faces' result: the polygon mesh, its maps back to the input and what was removed.
+        """
+        @property
+        def colors(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            n x 3 per vertex, or 0 x 3
+            """
+        @property
+        def degenerate_faces(self) -> int:
+            """
+            faces with a repeated vertex or no area
+            """
+        @property
+        def duplicate_faces(self) -> int:
+            """
+            faces using an earlier face's vertices
+            """
+        @property
+        def face_indices(self) -> numpy.typing.NDArray[numpy.int32]:
+            ...
+        @property
+        def face_offsets(self) -> numpy.typing.NDArray[numpy.int32]:
+            ...
+        @property
+        def kept_face(self) -> numpy.typing.NDArray[numpy.int64]:
+            """
+            new -> input face
+            """
+        @property
+        def kept_vertex(self) -> numpy.typing.NDArray[numpy.int64]:
+            """
+            new -> input vertex
+            """
+        @property
+        def unused_vertices(self) -> int:
+            """
+            vertices no kept face uses, removed
+            """
+        @property
+        def uvs(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            k x 2 per corner, or 0 x 2
+            """
+        @property
+        def vertices(self) -> numpy.typing.NDArray[numpy.float64]:
+            ...
     @staticmethod
     def boundary_loops(triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], n_vertices: typing.SupportsInt | typing.SupportsIndex) -> list:
         """
         Boundary loops (edges used by one triangle, in their triangle's direction) as int32 vertex arrays, longest first.
+        """
+    @staticmethod
+    def clean_faces(vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], face_indices: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], face_offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], uvs: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], colors: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], relative_area: typing.SupportsFloat | typing.SupportsIndex = 1e-08, drop_unused_vertices: bool = True) -> FaceCleaning:
+        """
+        Remove the polygons Blender refuses or that bound no surface (a repeated vertex, area below relative_area x mean edge length^2, the same vertices as an earlier face), then unused vertices; UVs (per corner, k x 2 or 0 x 2) and colours (per vertex, n x 3 or 0 x 3) carried along.
         """
     @staticmethod
     def clean_mesh(vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], options: CleanMeshOptions = ...) -> MeshCleaning:

@@ -141,6 +141,17 @@ def test_bad_landmark_files(ft, data, scan_obj, tmp_path):
     expect_cancelled("bad.csv: line 2 is not numbers", landmarks_path=str(bad))
 
 
+def test_the_51_inner_points_register_and_the_landmark_set_is_checked(ft, data, scan_obj, tmp_path):
+    _, _, csv, _ = data
+    inner = tmp_path / "inner51.csv"
+    inner.write_text("\n".join(open(csv).read().splitlines()[1 + 17:]) + "\n")  # no header, no jaw
+    expect_cancelled("inner51.csv: has 51 landmarks, but landmark set ibug68", landmarks_path=str(inner),
+                     landmark_set="ibug68")
+    assert bpy.ops.facetensor.register_scan(landmarks_path=str(inner), landmark_set="ibug51") == {"FINISHED"}
+    report = json.loads(bpy.data.objects["Scan_registered"]["facetensor_registration"])
+    assert report["initial_pose"] == "landmark procrustes" and report["landmark_error_mm"]["n"] == 51
+
+
 def test_not_a_mesh_and_empty_mesh(ft, data, scan_obj):
     bpy.ops.object.empty_add()
     expect_cancelled("need a mesh object, got 'Empty'")
@@ -214,7 +225,7 @@ def test_panel_offers_the_operator(ft, scan_obj):
     panels = addon_module(ft, "blender.panels")
     assert ("operator", "facetensor.register_scan") in draw_panel(panels.FACETENSOR_PT_controls, bpy.context)
     options = draw_panel(addon_module(ft, "blender.operators").FACETENSOR_OT_register_scan, bpy.context)
-    assert [item[1] for item in options] == ["landmarks_path", "units", "result_name"]
+    assert [item[1] for item in options] == ["landmarks_path", "landmark_set", "units", "result_name"]
 
 
 def test_dataset_batch_from_blender(ft, mods, data, ict_path, tmp_path, monkeypatch):

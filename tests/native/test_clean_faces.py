@@ -78,3 +78,14 @@ def test_nothing_left_and_bad_input_are_input_errors_naming_the_mesh():
                          bad.face_offsets, None, "scan.obj"))
     no_faces = Mesh(np.asarray(GRID), np.zeros(0, np.int32), np.zeros(1, np.int32), None, "points.ply")
     assert clean_faces(no_faces)[0] is no_faces  # a point cloud: nothing to clean
+
+
+def test_obj_faces_with_a_repeated_vertex_are_read_as_the_file_says_then_cleaned(tmp_path):
+    path = tmp_path / "scan.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 1 2\nf 1 3 4\nf 3 1 2\n")
+    from facetensor.io.mesh import read_mesh
+    mesh = read_mesh(path)
+    assert mesh.face_indices.tolist() == [0, 1, 2, 0, 0, 1, 0, 2, 3, 2, 0, 1]
+    cleaned, removed = clean_faces(mesh)
+    assert removed == {"degenerate_faces": 1, "duplicate_faces": 1, "unused_vertices": 0}
+    assert cleaned.face_indices.tolist() == [0, 1, 2, 0, 2, 3] and cleaned.source == str(path)

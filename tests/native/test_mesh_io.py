@@ -82,7 +82,6 @@ BAD_OBJS = {
     "nan": ("v 0 0 0\nv nan 0 0\nv 1 1 1\nf 1 2 3\n", "line 2 is not a vertex"),
     "index_out_of_range": ("v 0 0 0\nv 1 0 0\nv 1 1 1\nf 1 2 5\n", "refers to vertex 5"),
     "two_corner_face": ("v 0 0 0\nv 1 0 0\nv 1 1 1\nf 1 2\n", "line 4 is not a face"),
-    "repeated_corner": ("v 0 0 0\nv 1 0 0\nv 1 1 1\nf 1 1 2\n", "line 4 is not a face"),
     "empty": ("", "no vertices"),
     "binary_garbage": ("\x00\x01\x02 garbage \xff" * 50, "no vertices"),
 }

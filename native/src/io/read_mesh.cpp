@@ -630,7 +630,7 @@ MeshArrays read_obj(const std::string& path, const std::string& text) {
   struct Reference { int64_t index = 0, line = 0, face = 0; } last_vertex, last_texcoord;
   const char* p = text.data();
   const char* const end = p + text.size();
-  std::vector<int64_t> face, face_texcoords, sorted;
+  std::vector<int64_t> face, face_texcoords;
   while (p < end) {
     const char* nl = static_cast<const char*>(std::memchr(p, '\n', size_t(end - p)));
     const char* line_end = nl ? nl : end;
@@ -686,10 +686,9 @@ MeshArrays read_obj(const std::string& path, const std::string& text) {
         if (s2 != e && s2 + 1 != e && !to_int(s2 + 1, e, normal))  // the normal is not read, but must be a number
           fail("has a corner that is not v, v/vt, v//vn or v/vt/vn");
       }
-      sorted = face;
-      std::sort(sorted.begin(), sorted.end());
-      if (face.size() < 3 || std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end())
-        fail("is not a face of 3 or more distinct vertices");
+      // A repeated vertex is read as the file says, as in PLY and OFF: the import and the
+      // registration clean such faces away (preprocess/clean_mesh.h) rather than refuse a scan.
+      if (face.size() < 3) fail("is not a face of 3 or more vertices");
       if (!face_texcoords.empty() && face_texcoords.size() != face.size())
         fail("gives texture coordinates for some of the face's corners only");
       if (int64_t(indices.size() + face.size()) >= kMaxIndex) fail("is one face corner more than can be indexed");
