@@ -9,6 +9,8 @@ import pytest
 from facetensor.errors import InputError
 from facetensor.io import landmarks as lm
 
+from ..data_paths import shared_data
+
 RNG = np.random.default_rng(11)
 POINTS = RNG.normal(size=(68, 3)) * 30       # 3D landmarks, mm
 PIXELS = RNG.uniform(50, 400, size=(68, 2))  # image landmarks
@@ -196,3 +198,21 @@ def test_reconstruct_takes_the_landmark_set(tmp_path):
                                             "--landmark-set", "ibug51"])
     assert args.landmark_set == "ibug51"
     assert reconstruct_parser().parse_args(["--image", "a.jpg", "--out", "o"]).landmark_set == "auto"
+
+
+def test_a_photo_fits_from_its_51_inner_points(tmp_path, ict_path):
+    """takeo's hand-placed landmarks without the jaw: the fit runs on the 51, says 17 are missing,
+    and lands near the fit from all 68 (0.3 cm mean apart when measured; ICT is in cm)."""
+    from facetensor.data.ict import load_ict
+    from facetensor.reconstruct import PhotoModel, fit_photo
+    from facetensor.reconstruct.photo_header import read_photo_header
+    folder = shared_data() / "photos"
+    header = read_photo_header(folder / "takeo.ppm")
+    model = PhotoModel(load_ict(ict_path))
+    full = fit_photo((header.width, header.height), lm.read_image_landmarks(folder / "takeo.pts"), model)
+    body = "\n".join(f"{x} {y}" for x, y in lm.read_pts(folder / "takeo.pts").points[17:])
+    inner = write(tmp_path, "takeo51.pts", f"version: 1\nn_points: 51\n{{\n{body}\n}}\n")
+    with pytest.warns(UserWarning, match="17 of 68 landmarks missing"):
+        fit = fit_photo((header.width, header.height), lm.read_image_landmarks(inner), model)
+    assert fit.reprojection["all"]["n"] == 51
+    assert np.linalg.norm(fit.vertices - full.vertices, axis=1).mean() < 1.0
