@@ -59,8 +59,7 @@ def test_import_cleans_duplicate_and_degenerate_triangles(ft, empty_scene, tmp_p
 def test_a_clean_mesh_is_imported_as_it_is(ft, empty_scene, tmp_path):
     obj = imported(write_obj(tmp_path / "clean.obj", GOOD, GRID))
     assert face_list(obj) == GOOD and len(obj.data.vertices) == len(GRID)
-    assert json.loads(obj[ft.objects.CLEANING_PROPERTY]) == {"degenerate_faces": 0, "duplicate_faces": 0,
-                                                              "unused_vertices": 0}
+    assert ft.objects.CLEANING_PROPERTY not in obj.keys()  # nothing removed, nothing recorded
 
 
 def test_a_mesh_of_only_degenerate_faces_is_refused_and_nothing_changes(ft, empty_scene, tmp_path):

@@ -9,7 +9,9 @@ import numpy as np
 
 from ..io.mesh import Mesh, clean_faces
 
-CLEANING_PROPERTY = "facetensor_import_cleaning"  # JSON: what clean_faces removed before the mesh was built
+# JSON: what clean_faces removed before the mesh was built (a record, as _facetensor_controls: not a
+# control's facetensor_* property); set only when something was removed.
+CLEANING_PROPERTY = "_facetensor_import_cleaning"
 
 
 def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -> bpy.types.Object:
@@ -43,11 +45,12 @@ def cleaned_mesh_object(mesh: Mesh, name: str, collection=None,
                         scale: float = 1.0) -> Tuple[bpy.types.Object, Dict[str, int]]:
     """``mesh_to_object`` of ``mesh`` without the duplicate and degenerate faces and unused vertices
     Blender would refuse or that bound no surface (``io.mesh.clean_faces``), and what was removed,
-    also kept as JSON in the object's ``facetensor_import_cleaning`` property. A clean mesh is built
-    as it is (vertex order kept, which the models need)."""
+    also kept as JSON in the object's ``_facetensor_import_cleaning`` property when anything was. A
+    clean mesh is built as it is (vertex order kept, which the models need)."""
     cleaned, removed = clean_faces(mesh)
     obj = mesh_to_object(cleaned, name, collection, scale)
-    obj[CLEANING_PROPERTY] = json.dumps(removed, separators=(",", ":"))
+    if any(removed.values()):
+        obj[CLEANING_PROPERTY] = json.dumps(removed, separators=(",", ":"))
     return obj, removed
 
 
