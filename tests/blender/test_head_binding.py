@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import addon_module, asm_model, draw_panel, evaluated, tensor_model, two_class_model
+from .helpers import addon_module, asm_model, draw_panel, evaluated, snapshot, tensor_model, two_class_model
 
 N_FACE = 9409
 
@@ -242,3 +242,17 @@ def test_a_full_head_model_on_the_face_area_says_what_to_do(ft, mods, data, tmp_
     with pytest.raises(Exception, match="full heads and this is the face area: train the model on the face area"):
         ft.controls.add_controls_from_file(face, path)
     assert face.data.shape_keys is None
+
+
+def test_bind_head_reads_the_landmark_file_as_its_landmark_set(ft, mods, data, tmp_path):
+    """Bind Head's Landmark Set: a 51-point file named ibug68 is refused naming the file, and
+    nothing is bound."""
+    _, _, mesh, _, _, _ = data
+    bpy.ops.wm.read_homefile(use_empty=True)
+    obj = head_object(ft, mesh)
+    inner = tmp_path / "inner51.csv"
+    inner.write_text("\n".join(f"{x} {y} {z}" for x, y, z in mesh.vertices[:51]) + "\n")
+    before = snapshot()
+    with pytest.raises(RuntimeError, match="inner51.csv: has 51 landmarks, but landmark set ibug68"):
+        bpy.ops.facetensor.bind_head(region="face", landmarks_path=str(inner), landmark_set="ibug68")
+    assert snapshot() == before and mods.binding.RECORD not in obj.keys()

@@ -7,6 +7,8 @@ import bpy
 import numpy as np
 import pytest
 
+from .helpers import snapshot
+
 # A 4 x 4 grid of vertices (18 good triangles), then what a real scan may carry.
 GRID = [(x, y, 0.1 * x * y) for y in range(4) for x in range(4)]
 GOOD = [t for y in range(3) for x in range(3)
@@ -63,7 +65,6 @@ def test_a_clean_mesh_is_imported_as_it_is(ft, empty_scene, tmp_path):
 
 
 def test_a_mesh_of_only_degenerate_faces_is_refused_and_nothing_changes(ft, empty_scene, tmp_path):
-    from .helpers import snapshot
     path = write_obj(tmp_path / "flat.obj", [(5, 5, 6), (1, 17, 2)], GRID + EXTRA)
     before = snapshot()
     with pytest.raises(RuntimeError, match="flat.obj: clean_faces: no face is left"):
