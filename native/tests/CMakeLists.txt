@@ -3,6 +3,7 @@ add_executable(facetensor_tests EXCLUDE_FROM_ALL
   main.cpp
   test_core.cpp
   test_io.cpp
+  test_preprocess.cpp
   test_register.cpp
 )
 target_link_libraries(facetensor_tests PRIVATE facetensor_core doctest::doctest)
