@@ -117,8 +117,9 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
             o.select_set(False)
         obj.select_set(True)
         context.view_layer.objects.active = obj
-        if describe_cleaning(removed):
-            self.report({"WARNING"}, f"{obj.name}: {describe_cleaning(removed)} ({self.filepath})")
+        cleaning = describe_cleaning(removed)
+        if cleaning:
+            self.report({"WARNING"}, f"{obj.name}: {cleaning} ({self.filepath})")
         return {"FINISHED"}
 
 
