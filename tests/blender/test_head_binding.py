@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import addon_module, asm_model, draw_panel, evaluated, tensor_model, two_class_model
+from .helpers import addon_module, asm_model, draw_panel, evaluated, snapshot, tensor_model, two_class_model
 
 N_FACE = 9409
 
@@ -406,3 +406,17 @@ def test_offsets_to_object_units_under_a_non_uniform_scale(mods):
     got = mods.binding.object_offset(np.array([2.0, 2.0, -2.0, 2.0]), normals, M)
     # a degenerate triangle falls back to the mean scale (the cube root of 8)
     np.testing.assert_allclose(got, [0.5, 2.0, -1.0, 1.0])
+
+
+def test_bind_head_reads_the_landmark_file_as_its_landmark_set(ft, mods, data, tmp_path):
+    """Bind Head's Landmark Set: a 51-point file named ibug68 is refused naming the file, and
+    nothing is bound."""
+    _, _, mesh, _, _, _ = data
+    bpy.ops.wm.read_homefile(use_empty=True)
+    obj = head_object(ft, mesh)
+    inner = tmp_path / "inner51.csv"
+    inner.write_text("\n".join(f"{x} {y} {z}" for x, y, z in mesh.vertices[:51]) + "\n")
+    before = snapshot()
+    with pytest.raises(RuntimeError, match="inner51.csv: has 51 landmarks, but landmark set ibug68"):
+        bpy.ops.facetensor.bind_head(region="face", landmarks_path=str(inner), landmark_set="ibug68")
+    assert snapshot() == before and mods.binding.RECORD not in obj.keys()

@@ -14,14 +14,15 @@ from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatPrope
 
 from ..controls.families import ASM_MODE, EXPRESSION, TRANSITION
 from ..controls.specs import model_source
-from ..io.mesh import read_mesh
+from ..io.mesh import describe_cleaning, read_mesh
 from ..model import asm, load_model, tensor, two_class
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
 from . import registration
 from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
-from .objects import mesh_to_object
+from .objects import cleaned_mesh_object
+from .registration import LANDMARK_SET_ITEMS
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
 
@@ -78,7 +79,7 @@ def axis_matrix(forward: str, up: str):
 
 
 class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
-    """Import a face mesh as it is (vertex order and UVs kept, which the models need), standing upright"""
+    """Import a face mesh (vertex order and UVs kept, which the models need), standing upright; duplicate and degenerate faces and unused vertices are removed and reported"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.import_face"
     bl_label = "Import Face Mesh"
     bl_options = {"REGISTER", "UNDO"}
@@ -105,8 +106,8 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
         try:
             rotation = axis_matrix(self.forward_axis, self.up_axis)
             mesh = read_mesh(self.filepath)
-            obj = mesh_to_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
-                                 context.collection, self.scale)
+            obj, removed = cleaned_mesh_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
+                                               context.collection, self.scale)
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -116,6 +117,9 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
             o.select_set(False)
         obj.select_set(True)
         context.view_layer.objects.active = obj
+        cleaning = describe_cleaning(removed)
+        if cleaning:
+            self.report({"WARNING"}, f"{obj.name}: {cleaning} ({self.filepath})")
         return {"FINISHED"}
 
 
@@ -492,6 +496,8 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
                                    description="Optional: the 68 iBUG landmarks on the scan (.ljson, or CSV/"
                                                "text/JSON of x y z or scan vertex indices), in the scan "
                                                "object's local coordinates; empty to register without")
+    landmark_set: EnumProperty(name="Landmark Set", default="auto", items=LANDMARK_SET_ITEMS,
+                               description="The points in the landmark file")
     units: EnumProperty(name="Units", default="AUTO",
                         items=[("AUTO", "Auto", "Detect the scan's length unit from its size"),
                                ("mm", "Millimetres", "The scan's coordinates are millimetres"),
@@ -505,7 +511,7 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
     def draw(self, context):
-        for name in ("landmarks_path", "units", "result_name"):
+        for name in ("landmarks_path", "landmark_set", "units", "result_name"):
             self.layout.prop(self, name)
 
     def execute(self, context):
@@ -515,7 +521,7 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
             mesh = registration.scan_mesh(scan, context.evaluated_depsgraph_get())
             path = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else ""
             if path:
-                registration.read_scan_landmarks(path, mesh.vertices)
+                registration.read_scan_landmarks(path, mesh.vertices, self.landmark_set)
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -523,7 +529,8 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
             with busy(context, f"Registering the template to {scan.name} (a few seconds)..."):
                 obj = registration.register_scan_object(scan, path or None,
                                                         None if self.units == "AUTO" else self.units,
-                                                        name=self.result_name or None)
+                                                        name=self.result_name or None,
+                                                        landmark_set=self.landmark_set)
         except Exception as e:  # the API removed whatever it had made
             self.report({"ERROR"}, f"registration of {scan.name} failed: {e}")
             return {"CANCELLED"}
