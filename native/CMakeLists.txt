@@ -34,6 +34,7 @@ add_library(facetensor_core STATIC
   src/reconstruct/photo_camera.cpp
   src/reconstruct/texture_bake.cpp
   src/reconstruct/lighting.cpp
+  src/reconstruct/depth_render.cpp
 )
 target_include_directories(facetensor_core PUBLIC include)
 target_include_directories(facetensor_core PRIVATE ${CHOLMOD_INCLUDE_DIR})
@@ -51,7 +52,8 @@ pybind11_add_module(_native MODULE
   python/bind_register.cpp
   python/bind_model.cpp
   python/bind_synthesise.cpp
-  python/bind_reconstruct_texture.cpp)
+  python/bind_reconstruct_texture.cpp
+  python/bind_reconstruct_render.cpp)
 target_link_libraries(_native PRIVATE facetensor_core)
 target_sources(_native PRIVATE python/bind_reconstruct.cpp)  # photo reconstruction: cameras, shape fit
 # The add-on ships the libraries it needs beside the module, so look there first;

@@ -16,6 +16,11 @@ on both scans, beside the true motion of those points. Methods:
     subject-tangential subject, plus the non-rigid ICP's tangential prior (the template may not
                        slide along the surface away from the model fit)
 
+--dense adds, for the face-poses person, every method again with the dense-mediapipe cue: mediapipe's
+468 face-mesh points found on a shaded render of each pose, lifted through the depth buffer and given
+to registration as landmarks on their mapped ICT vertices (facetensor.registration.dense_landmarks).
+Needs mediapipe (requirements-photo.txt) unless the points are cached under --out already.
+
 Writes consistency.md and consistency.csv under --out. SIMULATED subjects are made from
 a model, not real people; the face-poses person is real (Sumner & Popovic 2004; Vlasic et al. 2004).
 """
@@ -53,6 +58,10 @@ def parse(argv=None):
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     ap.add_argument("--landmarks", choices=("both", "with", "without"), default="both")
     ap.add_argument("--no-face-poses", action="store_true", help="skip the real face-poses person")
+    ap.add_argument("--dense", action="store_true",
+                    help="face-poses again with the dense-mediapipe cue (mediapipe, or the cached points)")
+    ap.add_argument("--dense-yaws", type=float, nargs="+", default=[0.0],
+                    help="render yaws (degrees) the dense points are found on")
     ap.add_argument("--data", default=os.path.join(ROOT, "..", "shared", "data"),
                     help="the shared data folder (holds expressions/face-poses)")
     args = ap.parse_args(argv)
@@ -65,15 +74,15 @@ def say(text):
     print(f"eval-consistency: {text}", flush=True)
 
 
-def register_all(method, meshes, landmarks, template, units):
+def register_all(method, meshes, landmarks, template, units, landmark_set="ibug68"):
     """Registrations (Registration objects) of one person's scans, the neutral first."""
     options = RegistrationOptions(units=units)
     if method == "independent":
-        return [register_scan(m, template, lm, options) for m, lm in zip(meshes, landmarks, strict=True)]
+        return [register_scan(m, template, lm, options, landmark_set) for m, lm in zip(meshes, landmarks, strict=True)]
     from facetensor.registration import register_subject
     if method == "subject-tangential":
         options = replace(options, tangential_weight=1.0)
-    return register_subject(meshes, template, landmarks, options)
+    return register_subject(meshes, template, landmarks, options, landmark_set=landmark_set)
 
 
 def simulated_rows(args, model, template, method, use_landmarks, timings):
@@ -97,11 +106,21 @@ def simulated_rows(args, model, template, method, use_landmarks, timings):
     return rows
 
 
-def face_poses_rows(args, template, method, timings):
+def face_poses_rows(args, template, method, timings, dense=False):
     names, V, F = cons.read_face_poses(args.data)
     meshes = [cons.face_poses_mesh(V[k], F, names[k]) for k in range(len(names))]
+    landmarks, landmark_set, found = [None] * len(meshes), "ibug68", [None] * len(meshes)
+    if dense:
+        from facetensor.registration import dense_landmarks as dl
+        points = cons.dense_points(meshes, os.path.join(args.out, "face-poses-dense.npz"), args.dense_yaws,
+                                   progress=say)
+        found = [int(np.isfinite(p).all(1).sum()) for p in points]
+        pairs = [dl.registration_landmarks(template, p) for p in points]
+        template, landmark_set = pairs[0][0], pairs[0][2]
+        landmarks = [p[1] for p in pairs]
+        method = method + "+dense"
     t0 = time.perf_counter()
-    regs = register_all(method, meshes, [None] * len(meshes), template, "cm")
+    regs = register_all(method.removesuffix("+dense"), meshes, landmarks, template, "cm", landmark_set)
     timings[method + " face-poses"] = time.perf_counter() - t0
     T = template.triangles()
     rows = []
@@ -109,7 +128,8 @@ def face_poses_rows(args, template, method, timings):
         drift, motion, _ = cons.carried_drift_mm(V[0], V[k], regs[0].vertices, regs[k].vertices, T,
                                                  max_distance=0.1, mm_per_unit=10.0)
         rows.append(dict(data="face-poses", method=method, landmarks=False, subject="face-poses",
-                         expression=names[k], **_stats(drift, motion), scale_ratio=regs[k].scale / regs[0].scale))
+                         expression=names[k], **_stats(drift, motion), scale_ratio=regs[k].scale / regs[0].scale,
+                         dense_found=found[k], dense_found_neutral=found[0]))
     return rows
 
 
@@ -147,14 +167,19 @@ def main(argv=None):
         if not args.no_face_poses:
             say(f"face-poses, {method}")
             rows += face_poses_rows(args, template, method, timings)
+            if args.dense:
+                say(f"face-poses, {method} + dense-mediapipe")
+                rows += face_poses_rows(args, template, method, timings, dense=True)
     with open(os.path.join(args.out, "consistency.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w = csv.DictWriter(fh, fieldnames=list(dict.fromkeys(k for r in rows for k in r)), restval="")
         w.writeheader()
         w.writerows(rows)
     text = table(rows)
     per_scan = "\n".join(f"- {r['data']} {r['method']} lm={'y' if r['landmarks'] else 'n'} {r['subject']} "
                          f"{r['expression']}: drift {r['drift_mean_mm']:.2f} / p95 {r['drift_p95_mm']:.2f} mm, "
-                         f"motion {r['motion_mean_mm']:.2f} mm" for r in rows)
+                         f"motion {r['motion_mean_mm']:.2f} mm"
+                         + (f", dense points {r['dense_found']} (neutral {r['dense_found_neutral']})"
+                            if r.get("dense_found") is not None else "") for r in rows)
     md = (f"# Correspondence drift between a person's neutral and expression registrations\n\n"
           f"Goal: mean <= {cons.GOAL_MEAN_MM} mm, p95 <= {cons.GOAL_P95_MM} mm. {args.subjects} simulated "
           f"subjects (SIMULATED, outside the model's span; seed {args.seed}) and the real face-poses person. "

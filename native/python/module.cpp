@@ -8,6 +8,10 @@
 namespace py = pybind11;
 using namespace facetensor;
 
+namespace facetensor::python {
+void bind_reconstruct_render(py::module_& m);  // the reconstruct submodule's depth render (dense landmarks)
+}
+
 namespace {
 
 // The package the extension lives in: "facetensor" or "bl_ext.user_default.facetensor".
@@ -63,4 +67,5 @@ PYBIND11_MODULE(_native, m) {
   python::bind_synthesise(synthesise);
   python::bind_reconstruct(reconstruct);
   python::bind_reconstruct_texture(reconstruct);
+  python::bind_reconstruct_render(reconstruct);
 }

@@ -185,6 +185,22 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried, counts
 
 
+def _landmark_cues(template, landmark_set: str, present: np.ndarray) -> List[str]:
+    """One cue per landmark set in ``landmark_set`` ("ibug68+mediapipe": the 68, then the dense points
+    that ``dense_landmarks.registration_landmarks`` put after them), with how many were present."""
+    parts = landmark_set.split("+")
+    sizes = [len(template.landmarks.get(p, ())) for p in parts]
+    if len(parts) == 1 or sum(sizes) != len(present):
+        parts, sizes = [landmark_set], [len(present)]
+    cues, start = [], 0
+    for part, size in zip(parts, sizes):
+        used = int(present[start:start + size].sum())
+        start += size
+        cues.append(f"dense-mediapipe: {used} of {size} face-mesh points, lifted from renders of the scan"
+                    if part == "mediapipe" else f"landmarks: {used} of {part}")
+    return cues
+
+
 def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
                   options: Optional[RegistrationOptions] = None, landmark_set: str = "ibug68") -> Registration:
     """Register ``template`` onto ``scan`` (any units; see ``options.units``).
@@ -354,7 +370,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     beyond = np.asarray(surf.boundary)[T[np.asarray(surf.closest_points(X, threads=o.threads).triangles)]].any(1)
     # Which cues placed the correspondence (texture and vertex colour are not used yet).
     report["cues"] = (["geometry: closest points and normals"]
-                      + ([f"landmarks: {int(len(lm_idx))} of {landmark_set}"] if len(lm_idx) else [])
+                      + (_landmark_cues(template, landmark_set, present) if len(lm_idx) else [])
                       + (["morphable-model fit"] if fitted else [])
                       + ([f"tangential prior {o.tangential_weight:g}"] if o.tangential_weight > 0 else []))
     report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
