@@ -1694,6 +1694,97 @@ class reconstruct:
         @property
         def r2_channel(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
             ...
+    class DepthRenderOptions:
+        def __init__(self) -> None:
+            ...
+        @property
+        def albedo(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            """
+            RGB in [0, 1] without vertex colours
+            """
+        @albedo.setter
+        def albedo(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+            ...
+        @property
+        def ambient(self) -> float:
+            """
+            shade of a surface at a right angle to the light
+            """
+        @ambient.setter
+        def ambient(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def background(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            """
+            RGB in [0, 1]
+            """
+        @background.setter
+        def background(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+            ...
+        @property
+        def height(self) -> int:
+            ...
+        @height.setter
+        def height(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def light(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+            """
+            towards the light, camera axes (right, down, forward)
+            """
+        @light.setter
+        def light(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+            ...
+        @property
+        def width(self) -> int:
+            ...
+        @width.setter
+        def width(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
+    class DepthRender:
+        """
+        render_depth's result: image rows top first.
+        """
+        @property
+        def depth(self) -> numpy.typing.NDArray[numpy.float32]:
+            """
+            height x width float32 camera depths (R[2] . X), inf where empty
+            """
+        @property
+        def height(self) -> int:
+            ...
+        @property
+        def image(self) -> numpy.typing.NDArray[numpy.uint8]:
+            """
+            height x width x 3 uint8 RGB
+            """
+        @property
+        def triangle(self) -> numpy.typing.NDArray[numpy.int32]:
+            """
+            height x width int32: the triangle drawn, or -1
+            """
+        @property
+        def width(self) -> int:
+            ...
+    class LiftOptions:
+        def __init__(self) -> None:
+            ...
+        @property
+        def max_slope(self) -> float:
+            """
+            largest depth change per unit of image distance
+            """
+        @max_slope.setter
+        def max_slope(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def radius(self) -> int:
+            """
+            pixels around a point that must be drawn and smooth
+            """
+        @radius.setter
+        def radius(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+            ...
     @staticmethod
     def apply_lighting(albedo: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], normals: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], coefficients: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float32]:
         """
@@ -1750,6 +1841,11 @@ class reconstruct:
         The candidate rows of the sliding landmarks (the jaw outline) on the mean shape.
         """
     @staticmethod
+    def lift_points(render: DepthRender, vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], camera: ScaledOrthographicCamera, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], options: LiftOptions = ...) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Image points (k x 2 pixels) onto the rendered mesh: k x 3, NaN rows off the mesh or at depth discontinuities.
+        """
+    @staticmethod
     def neutral_lighting() -> numpy.typing.NDArray[numpy.float64]:
         """
         9 x 3 coefficients that shade every normal by 1.
@@ -1768,6 +1864,11 @@ class reconstruct:
     def remove_shading(colours: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], normals: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], coefficients: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], floor: typing.SupportsFloat | typing.SupportsIndex = 0.2) -> numpy.typing.NDArray[numpy.float32]:
         """
         colour / shading: the albedo (k x 3).
+        """
+    @staticmethod
+    def render_depth(vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], camera: ScaledOrthographicCamera, vertex_colours: typing.Any = None, options: DepthRenderOptions = ...) -> DepthRender:
+        """
+        The mesh z-buffered and shaded through a scaled-orthographic camera (vertex colours n x 3 in [0, 1], or None).
         """
     @staticmethod
     def sh_basis(normal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
