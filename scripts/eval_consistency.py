@@ -109,7 +109,7 @@ def simulated_rows(args, model, template, method, use_landmarks, timings):
 def face_poses_rows(args, template, method, timings, dense=False):
     names, V, F = cons.read_face_poses(args.data)
     meshes = [cons.face_poses_mesh(V[k], F, names[k]) for k in range(len(names))]
-    landmarks, landmark_set, found = [None] * len(meshes), "ibug68", [None] * len(meshes)
+    landmarks, landmark_set, found, points = [None] * len(meshes), "ibug68", [None] * len(meshes), None
     if dense:
         from facetensor.registration import dense_landmarks as dl
         points = cons.dense_points(meshes, os.path.join(args.out, "face-poses-dense.npz"), args.dense_yaws,
@@ -127,9 +127,11 @@ def face_poses_rows(args, template, method, timings, dense=False):
     for k in range(1, len(names)):
         drift, motion, _ = cons.carried_drift_mm(V[0], V[k], regs[0].vertices, regs[k].vertices, T,
                                                  max_distance=0.1, mm_per_unit=10.0)
+        cue = cons.summary(cons.detector_drift_mm(points[0], points[k], V[0], V[k], F, 10.0)) if dense else None
         rows.append(dict(data="face-poses", method=method, landmarks=False, subject="face-poses",
                          expression=names[k], **_stats(drift, motion), scale_ratio=regs[k].scale / regs[0].scale,
-                         dense_found=found[k], dense_found_neutral=found[0]))
+                         dense_found=found[k], dense_found_neutral=found[0],
+                         dense_cue_drift_mean_mm=cue and cue["mean"], dense_cue_drift_p95_mm=cue and cue["p95"]))
     return rows
 
 
@@ -178,7 +180,8 @@ def main(argv=None):
     per_scan = "\n".join(f"- {r['data']} {r['method']} lm={'y' if r['landmarks'] else 'n'} {r['subject']} "
                          f"{r['expression']}: drift {r['drift_mean_mm']:.2f} / p95 {r['drift_p95_mm']:.2f} mm, "
                          f"motion {r['motion_mean_mm']:.2f} mm"
-                         + (f", dense points {r['dense_found']} (neutral {r['dense_found_neutral']})"
+                         + (f", dense points {r['dense_found']} (neutral {r['dense_found_neutral']}), the points' own "
+                            f"drift {r['dense_cue_drift_mean_mm']:.2f} / p95 {r['dense_cue_drift_p95_mm']:.2f} mm"
                             if r.get("dense_found") is not None else "") for r in rows)
     md = (f"# Correspondence drift between a person's neutral and expression registrations\n\n"
           f"Goal: mean <= {cons.GOAL_MEAN_MM} mm, p95 <= {cons.GOAL_P95_MM} mm. {args.subjects} simulated "

@@ -233,6 +233,7 @@ def dense_points(meshes: Sequence[Mesh], cache: Optional[str] = None, yaws: Sequ
     missing. ``cache``: an .npz read when it holds these meshes (a hash of their vertices, the views
     and the size), else written, so that the registrations can run where mediapipe is not installed."""
     import hashlib
+
     from facetensor.io.npz import read_npz, write_npz
     from facetensor.registration import dense_landmarks as dl
     h = hashlib.sha256(f"v{DENSE_CACHE_VERSION} {tuple(yaws)} {size}".encode())
@@ -253,3 +254,16 @@ def dense_points(meshes: Sequence[Mesh], cache: Optional[str] = None, yaws: Sequ
         os.makedirs(os.path.dirname(os.path.abspath(cache)), exist_ok=True)
         write_npz(cache, {"key": np.array(key), "points": np.stack(out)})
     return out
+
+
+def detector_drift_mm(points_neutral: np.ndarray, points_expression: np.ndarray, neutral: np.ndarray,
+                      expression: np.ndarray, triangles: np.ndarray, mm_per_unit: float) -> np.ndarray:
+    """The dense cue's own drift on a set with true correspondence (face-poses: one topology): each
+    point found on the neutral mesh is located there (triangle, barycentric), carried by the mesh's own
+    correspondence to the expression mesh, and compared with the point found on the expression.
+    (k,) mm over the points found on both; what the cue can at best give registration."""
+    ok = np.isfinite(points_neutral).all(1) & np.isfinite(points_expression).all(1)
+    surface = _native.register.Surface(np.ascontiguousarray(neutral, np.float64), triangles)
+    tri, bary, _ = locate(surface, triangles, points_neutral[ok])
+    truth = np.einsum("kc,kcd->kd", bary, np.asarray(expression, np.float64)[triangles[tri]])
+    return np.linalg.norm(points_expression[ok] - truth, axis=1) * mm_per_unit

@@ -8,7 +8,8 @@ import pytest
 
 from facetensor import _native
 from facetensor.data import ict as ictmod
-from facetensor.registration import RegistrationOptions, dense_landmarks as dl, ict_template, register_scan
+from facetensor.registration import RegistrationOptions, ict_template, register_scan
+from facetensor.registration import dense_landmarks as dl
 
 R = _native.reconstruct
 
@@ -146,3 +147,20 @@ def test_mediapipe_finds_the_ict_face_and_its_points_land_on_the_mapped_vertices
     ok = np.isfinite(found.points[ids]).all(1)
     gap = np.linalg.norm(found.points[ids][ok] - V[vertices][ok], axis=1) * 10  # mm
     assert np.median(gap) < 2.0
+
+
+def test_the_cue_drift_is_zero_for_points_that_follow_the_surface_and_sees_a_slide():
+    from facetensor_lab import consistency as cons
+    V, T = grid_mesh()
+    moved = V + np.c_[0.2 * V[:, 1], np.zeros(len(V)), 0.1 * V[:, 0] ** 2 / 10]  # a shear and a bend
+    rng = np.random.default_rng(2)
+    faces = rng.choice(len(T), 40, replace=False)
+    w = rng.dirichlet([2, 2, 2], 40)
+    before = np.einsum("kc,kcd->kd", w, V[T[faces]])
+    after = np.einsum("kc,kcd->kd", w, moved[T[faces]])
+    after[5] = np.nan  # not found in the expression: left out
+    drift = cons.detector_drift_mm(before, after, V, moved, T, 10.0)
+    assert drift.shape == (39,) and drift.max() < 1e-6
+    slid = after.copy()
+    slid[:, 0] += 0.1  # 1 mm along the surface
+    np.testing.assert_allclose(cons.detector_drift_mm(before, slid, V, moved, T, 10.0), 1.0, atol=1e-6)

@@ -193,7 +193,7 @@ def _landmark_cues(template, landmark_set: str, present: np.ndarray) -> List[str
     if len(parts) == 1 or sum(sizes) != len(present):
         parts, sizes = [landmark_set], [len(present)]
     cues, start = [], 0
-    for part, size in zip(parts, sizes):
+    for part, size in zip(parts, sizes, strict=True):
         used = int(present[start:start + size].sum())
         start += size
         cues.append(f"dense-mediapipe: {used} of {size} face-mesh points, lifted from renders of the scan"
