@@ -16,9 +16,10 @@ on both scans, beside the true motion of those points. Methods:
     subject-tangential subject, plus the non-rigid ICP's tangential prior (the template may not
                        slide along the surface away from the model fit)
 
---dense adds, for the face-poses person, every method again with the dense-mediapipe cue: mediapipe's
-468 face-mesh points found on a shaded render of each pose, lifted through the depth buffer and given
-to registration as landmarks on their mapped ICT vertices (facetensor.registration.dense_landmarks).
+--dense adds every method again with the dense-mediapipe cue: mediapipe's 468 face-mesh points found
+on a shaded render of each scan (face-poses: front on; simulated: front on by the scan's true pose, and
+without the 68), lifted through the depth buffer and given to registration as landmarks on their
+mapped ICT vertices (facetensor.registration.dense_landmarks).
 Needs mediapipe (requirements-photo.txt) unless the points are cached under --out already.
 
 Writes consistency.md and consistency.csv under --out. SIMULATED subjects are made from
@@ -59,7 +60,7 @@ def parse(argv=None):
     ap.add_argument("--landmarks", choices=("both", "with", "without"), default="both")
     ap.add_argument("--no-face-poses", action="store_true", help="skip the real face-poses person")
     ap.add_argument("--dense", action="store_true",
-                    help="face-poses again with the dense-mediapipe cue (mediapipe, or the cached points)")
+                    help="every method again with the dense-mediapipe cue (mediapipe, or the cached points)")
     ap.add_argument("--dense-yaws", type=float, nargs="+", default=[0.0],
                     help="render yaws (degrees) the dense points are found on")
     ap.add_argument("--data", default=os.path.join(ROOT, "..", "shared", "data"),
@@ -85,9 +86,13 @@ def register_all(method, meshes, landmarks, template, units, landmark_set="ibug6
     return register_subject(meshes, template, landmarks, options, landmark_set=landmark_set)
 
 
-def simulated_rows(args, model, template, method, use_landmarks, timings):
+def simulated_rows(args, model, template, method, use_landmarks, timings, dense=False):
+    """dense: the dense-mediapipe cue instead of the 68 (``use_landmarks`` False), each scan rendered
+    front on by its TRUE pose (the simulated scans are posed at random; a real scan would need its
+    front found first)."""
     rows = []
     T = template.triangles()
+    label = method + ("+dense" if dense else "")
     for s in range(args.subjects):
         seed = 100 * args.seed + s
         subject = cons.simulated_subject(model, T, template.n_vertices, seed)
@@ -95,14 +100,25 @@ def simulated_rows(args, model, template, method, use_landmarks, timings):
         names = list(scans)
         lm = [cons.true_landmarks(scans[n], template.landmarks["ibug68"]) if use_landmarks else None
               for n in names]
+        t, landmark_set, found = template, "ibug68", [None] * len(names)
+        if dense:
+            from facetensor.registration import dense_landmarks as dl
+            points = cons.dense_points([scans[n].mesh for n in names],
+                                       os.path.join(args.out, f"simulated-S{seed}-dense.npz"), args.dense_yaws,
+                                       progress=say, fronts=[dl.FRONT @ scans[n].rotation.T for n in names])
+            found = [int(np.isfinite(p).all(1).sum()) for p in points]
+            pairs = [dl.registration_landmarks(template, p) for p in points]
+            t, landmark_set, lm = pairs[0][0], pairs[0][2], [p[1] for p in pairs]
         t0 = time.perf_counter()
-        regs = register_all(method, [scans[n].mesh for n in names], lm, template, "cm")
-        timings[method] = timings.get(method, 0.0) + time.perf_counter() - t0
-        for n, reg in zip(names[1:], regs[1:], strict=True):
+        regs = register_all(method, [scans[n].mesh for n in names], lm, t, "cm", landmark_set)
+        timings[label] = timings.get(label, 0.0) + time.perf_counter() - t0
+        for k, (n, reg) in enumerate(zip(names[1:], regs[1:], strict=True), 1):
             drift, motion, _ = cons.simulated_drift_mm(regs[0].vertices, reg.vertices, scans["NE"], scans[n])
-            rows.append(dict(data="simulated", method=method, landmarks=use_landmarks, subject=f"S{seed}",
+            extra = {"dense_found": found[k], "dense_found_neutral": found[0]} if dense else {}
+            rows.append(dict(data="simulated", method=label, landmarks=use_landmarks, subject=f"S{seed}",
                              expression=n, **_stats(drift, motion),
-                             scale_ratio=(reg.scale / scans[n].scale) / (regs[0].scale / scans['NE'].scale)))
+                             scale_ratio=(reg.scale / scans[n].scale) / (regs[0].scale / scans['NE'].scale),
+                             **extra))
     return rows
 
 
@@ -166,6 +182,9 @@ def main(argv=None):
             if args.subjects:
                 say(f"simulated, {method}, landmarks {'yes' if use else 'no'}")
                 rows += simulated_rows(args, model, template, method, use, timings)
+        if args.subjects and args.dense:
+            say(f"simulated, {method} + dense-mediapipe (no 68)")
+            rows += simulated_rows(args, model, template, method, False, timings, dense=True)
         if not args.no_face_poses:
             say(f"face-poses, {method}")
             rows += face_poses_rows(args, template, method, timings)
@@ -180,9 +199,11 @@ def main(argv=None):
     per_scan = "\n".join(f"- {r['data']} {r['method']} lm={'y' if r['landmarks'] else 'n'} {r['subject']} "
                          f"{r['expression']}: drift {r['drift_mean_mm']:.2f} / p95 {r['drift_p95_mm']:.2f} mm, "
                          f"motion {r['motion_mean_mm']:.2f} mm"
-                         + (f", dense points {r['dense_found']} (neutral {r['dense_found_neutral']}), the points' own "
-                            f"drift {r['dense_cue_drift_mean_mm']:.2f} / p95 {r['dense_cue_drift_p95_mm']:.2f} mm"
-                            if r.get("dense_found") is not None else "") for r in rows)
+                         + (f", dense points {r['dense_found']} (neutral {r['dense_found_neutral']})"
+                            if r.get("dense_found") is not None else "")
+                         + (f", the points' own drift {r['dense_cue_drift_mean_mm']:.2f} / p95 "
+                            f"{r['dense_cue_drift_p95_mm']:.2f} mm" if r.get("dense_cue_drift_mean_mm") is not None
+                            else "") for r in rows)
     md = (f"# Correspondence drift between a person's neutral and expression registrations\n\n"
           f"Goal: mean <= {cons.GOAL_MEAN_MM} mm, p95 <= {cons.GOAL_P95_MM} mm. {args.subjects} simulated "
           f"subjects (SIMULATED, outside the model's span; seed {args.seed}) and the real face-poses person. "

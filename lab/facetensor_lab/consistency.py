@@ -227,26 +227,29 @@ DENSE_CACHE_VERSION = 1
 
 
 def dense_points(meshes: Sequence[Mesh], cache: Optional[str] = None, yaws: Sequence[float] = (0.0,),
-                 size: int = 512, progress=None) -> List[np.ndarray]:
-    """mediapipe's 468 points lifted onto each mesh (``facetensor.registration.dense_landmarks``, the
-    meshes facing +z with +y up, as the face-poses person and the ICT do): (468, 3) each, NaN where
-    missing. ``cache``: an .npz read when it holds these meshes (a hash of their vertices, the views
-    and the size), else written, so that the registrations can run where mediapipe is not installed."""
+                 size: int = 512, progress=None, fronts: Optional[Sequence[np.ndarray]] = None) -> List[np.ndarray]:
+    """mediapipe's 468 points lifted onto each mesh (``facetensor.registration.dense_landmarks``):
+    (468, 3) each, NaN where missing. ``fronts``: each mesh's camera rows (right, down, forward) for a
+    front view; default ``FRONT``, a face towards +z with +y up, as the face-poses person and the ICT.
+    ``cache``: an .npz read when it holds these meshes (a hash of their vertices, the views and the
+    size), else written, so that the registrations can run where mediapipe is not installed."""
     import hashlib
 
     from facetensor.io.npz import read_npz, write_npz
     from facetensor.registration import dense_landmarks as dl
     h = hashlib.sha256(f"v{DENSE_CACHE_VERSION} {tuple(yaws)} {size}".encode())
-    for m in meshes:
+    fronts = [dl.FRONT] * len(meshes) if fronts is None else list(fronts)
+    for m, front in zip(meshes, fronts, strict=True):
         h.update(np.ascontiguousarray(m.vertices, np.float64).tobytes())
+        h.update(np.ascontiguousarray(front, np.float64).tobytes())
     key = h.hexdigest()[:16]
     if cache is not None and os.path.isfile(cache):
         c = read_npz(cache, what="dense landmark cache")
         if str(c["key"]) == key:
             return list(c["points"])
     out = []
-    for m in meshes:
-        found = dl.dense_landmarks(m.vertices, m.triangles(), yaws=yaws, size=size)
+    for m, front in zip(meshes, fronts, strict=True):
+        found = dl.dense_landmarks(m.vertices, m.triangles(), front=front, yaws=yaws, size=size)
         if progress:
             progress(f"{m.source}: {found.n_found} of {dl.N_POINTS} mediapipe points lifted (per view {found.found})")
         out.append(found.points)
