@@ -114,7 +114,14 @@ def simulated_rows(args, model, template, method, use_landmarks, timings, dense=
         timings[label] = timings.get(label, 0.0) + time.perf_counter() - t0
         for k, (n, reg) in enumerate(zip(names[1:], regs[1:], strict=True), 1):
             drift, motion, _ = cons.simulated_drift_mm(regs[0].vertices, reg.vertices, scans["NE"], scans[n])
-            extra = {"dense_found": found[k], "dense_found_neutral": found[0]} if dense else {}
+            extra = {}
+            if dense:  # the cue's own drift, through the true faces in the template frame
+                a, b = (np.where(np.isfinite(p), scans[m].to_template(np.nan_to_num(p)), np.nan)
+                        for p, m in ((points[0], "NE"), (points[k], n)))
+                cue = cons.summary(cons.detector_drift_mm(a, b, scans["NE"].template.vertices,
+                                                          scans[n].template.vertices, T, 10.0))
+                extra = {"dense_found": found[k], "dense_found_neutral": found[0],
+                         "dense_cue_drift_mean_mm": cue["mean"], "dense_cue_drift_p95_mm": cue["p95"]}
             rows.append(dict(data="simulated", method=label, landmarks=use_landmarks, subject=f"S{seed}",
                              expression=n, **_stats(drift, motion),
                              scale_ratio=(reg.scale / scans[n].scale) / (regs[0].scale / scans['NE'].scale),
