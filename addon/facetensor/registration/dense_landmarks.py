@@ -3,7 +3,8 @@ found on a shaded render of the scan and lifted to 3D through the render's depth
 
 1. ``render_view``: the scan z-buffered and shaded through a scaled-orthographic camera that frames
    it (native ``reconstruct.render_depth``: no texture needed; vertex colours are used when given);
-   front on, and optionally turned by a few degrees of yaw;
+   front on (``front``: default a face towards +z with +y up; for a scan in another orientation, the
+   rows ``FRONT @ r.rotation.T`` of a first registration ``r``), optionally turned by a few degrees of yaw;
 2. a 2D detector finds the 468 points on the image (``detect_face_mesh``: mediapipe 0.10.21, optional,
    ``pip install -r requirements-photo.txt``; any callable image -> (468, 2) pixels or None will do);
 3. ``reconstruct.lift_points`` intersects each point's viewing ray with the triangle drawn under it,
