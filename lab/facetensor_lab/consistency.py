@@ -219,3 +219,54 @@ def face_poses_mesh(vertices: np.ndarray, faces: np.ndarray, name: str) -> Mesh:
 
 
 RegisterSubject = Callable[[List[Mesh], List[Optional[np.ndarray]]], List[np.ndarray]]
+
+
+# --- the dense-landmark cue ------------------------------------------------------------------
+
+DENSE_CACHE_VERSION = 1
+
+
+def dense_points(meshes: Sequence[Mesh], cache: Optional[str] = None, yaws: Sequence[float] = (0.0,),
+                 size: int = 512, progress=None, fronts: Optional[Sequence[np.ndarray]] = None) -> List[np.ndarray]:
+    """mediapipe's 468 points lifted onto each mesh (``facetensor.registration.dense_landmarks``):
+    (468, 3) each, NaN where missing. ``fronts``: each mesh's camera rows (right, down, forward) for a
+    front view; default ``FRONT``, a face towards +z with +y up, as the face-poses person and the ICT.
+    ``cache``: an .npz read when it holds these meshes (a hash of their vertices, the views and the
+    size), else written, so that the registrations can run where mediapipe is not installed."""
+    import hashlib
+
+    from facetensor.io.npz import read_npz, write_npz
+    from facetensor.registration import dense_landmarks as dl
+    h = hashlib.sha256(f"v{DENSE_CACHE_VERSION} {tuple(yaws)} {size}".encode())
+    fronts = [dl.FRONT] * len(meshes) if fronts is None else list(fronts)
+    for m, front in zip(meshes, fronts, strict=True):
+        h.update(np.ascontiguousarray(m.vertices, np.float64).tobytes())
+        h.update(np.ascontiguousarray(front, np.float64).tobytes())
+    key = h.hexdigest()[:16]
+    if cache is not None and os.path.isfile(cache):
+        c = read_npz(cache, what="dense landmark cache")
+        if str(c["key"]) == key:
+            return list(c["points"])
+    out = []
+    for m, front in zip(meshes, fronts, strict=True):
+        found = dl.dense_landmarks(m.vertices, m.triangles(), front=front, yaws=yaws, size=size)
+        if progress:
+            progress(f"{m.source}: {found.n_found} of {dl.N_POINTS} mediapipe points lifted (per view {found.found})")
+        out.append(found.points)
+    if cache is not None:
+        os.makedirs(os.path.dirname(os.path.abspath(cache)), exist_ok=True)
+        write_npz(cache, {"key": np.array(key), "points": np.stack(out)})
+    return out
+
+
+def detector_drift_mm(points_neutral: np.ndarray, points_expression: np.ndarray, neutral: np.ndarray,
+                      expression: np.ndarray, triangles: np.ndarray, mm_per_unit: float) -> np.ndarray:
+    """The dense cue's own drift on a set with true correspondence (face-poses: one topology): each
+    point found on the neutral mesh is located there (triangle, barycentric), carried by the mesh's own
+    correspondence to the expression mesh, and compared with the point found on the expression.
+    (k,) mm over the points found on both; what the cue can at best give registration."""
+    ok = np.isfinite(points_neutral).all(1) & np.isfinite(points_expression).all(1)
+    surface = _native.register.Surface(np.ascontiguousarray(neutral, np.float64), triangles)
+    tri, bary, _ = locate(surface, triangles, points_neutral[ok])
+    truth = np.einsum("kc,kcd->kd", bary, np.asarray(expression, np.float64)[triangles[tri]])
+    return np.linalg.norm(points_expression[ok] - truth, axis=1) * mm_per_unit
