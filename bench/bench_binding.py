@@ -57,7 +57,7 @@ def nearest_vertex_peer():
 
 
 peer = median_time(nearest_vertex_peer, repeat=3)
-labels = hb.template_regions(template.mesh.vertices, template.landmarks["ibug68"])
+labels = hb.template_regions(template.mesh.vertices, template.triangles(), template.landmarks["ibug68"])
 f = float(head.report["registration"]["units"]["cm_per_unit"])
 step = median_time(lambda: hb.bind_to_fitted(mesh.vertices, mesh.triangles(), head.fitted, template.triangles(),
                                              labels, f), repeat=5)

@@ -87,7 +87,7 @@ def measure(model, template, target_vertices: int = 20000, seed: int = 0,
     binding = hb.bind_head(mesh, template, options=options)
     seconds = time.perf_counter() - start
     T = template.triangles()
-    labels = hb.template_regions(template.mesh.vertices, template.landmarks["ibug68"])
+    labels = hb.template_regions(template.mesh.vertices, template.triangles(), template.landmarks["ibug68"])
     true_corners = T[scan.source_triangle]
     true_region = labels[true_corners[np.arange(len(true_corners)), scan.source_barycentric.argmax(1)]]
     bound_region = labels[binding.corners[np.arange(binding.n_vertices), binding.barycentric.argmax(1)]]

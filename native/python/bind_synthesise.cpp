@@ -108,6 +108,33 @@ void bind_synthesise(py::module_& m) {
       "coordinates, offset and weight; points never bind to the region opposite their own.");
 
   m.def(
+      "seam_regions",
+      [](const Array<double>& vertices, const Array<int>& triangles, const Array<int>& openings,
+         const Array<double>& radii, double corner_margin) {
+        const auto v = vertex_view(vertices, "vertices");
+        const auto t = triangle_view(triangles);
+        const auto o = matrix_view(openings, "openings");
+        const auto r = vector_view(radii, "radii");
+        if (o.cols() != 5) throw InputError("openings must be k x 5 (corner_a, corner_b, upper_hint, upper, lower)");
+        if (r.size() != o.rows()) throw InputError("radii must hold one radius per opening");
+        std::vector<SeamOpening> ops(static_cast<size_t>(o.rows()));
+        for (Eigen::Index k = 0; k < o.rows(); ++k)
+          ops[size_t(k)] = {o(k, 0), o(k, 1), o(k, 2), o(k, 3), o(k, 4), r(k)};
+        std::vector<int32_t> labels;
+        {
+          py::gil_scoped_release nogil;
+          labels = seam_regions(v, t, ops, corner_margin);
+        }
+        const py::ssize_t size = py::ssize_t(labels.size());
+        return give<int32_t>(std::move(labels), {size});
+      },
+      py::arg("vertices"), py::arg("triangles"), py::arg("openings"), py::arg("radii"),
+      py::arg("corner_margin") = 0.04,
+      "(n,) int32 labels of the vertices around each opening (a boundary loop), measured along the surface: "
+      "openings k x 5 (corner_a, corner_b, upper_hint vertices; upper and lower labels), radii k; the "
+      "corner_margin fraction of each rim at either corner stays 0.");
+
+  m.def(
       "transfer_through_binding",
       [](const Array<int>& corners, const Array<double>& barycentric, const Array<double>& weight,
          const Array<float>& displacements, const Array<double>& linear) {

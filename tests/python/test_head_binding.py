@@ -25,7 +25,7 @@ def template(model):
 def test_binding_is_exact_on_the_template_itself(model, template):
     """Each template vertex binds to itself (one barycentric weight 1): the transfer is the model's."""
     V, T = template.mesh.vertices, template.triangles()
-    regions = hb.template_regions(V, template.landmarks["ibug68"])
+    regions = hb.template_regions(V, T, template.landmarks["ibug68"])
     sb = hb.bind_to_fitted(V, T, V, T, regions, 1.0)
     corners = T[np.asarray(sb.triangles)]
     b = hb.HeadBinding(corners, sb.barycentric, sb.weight, sb.offset, sb.region, template.n_vertices, np.eye(3))
@@ -37,7 +37,7 @@ def test_binding_is_exact_on_the_template_itself(model, template):
 
 
 def test_regions_label_lips_and_eyelids(template):
-    labels = hb.template_regions(template.mesh.vertices, template.landmarks["ibug68"])
+    labels = hb.template_regions(template.mesh.vertices, template.triangles(), template.landmarks["ibug68"])
     lm = template.landmarks["ibug68"]
     assert labels[lm[62]] == hb.UPPER_LIP and labels[lm[66]] == hb.LOWER_LIP  # inner lip midpoints
     assert labels[lm[51]] == hb.UPPER_LIP and labels[lm[57]] == hb.LOWER_LIP  # outer lip midpoints
@@ -132,7 +132,7 @@ def test_the_binding_is_the_same_for_any_thread_count(model, template):
     mesh, _, _ = lab.simulated_head(model, template, target_vertices=6000, seed=6)
     V, T = template.mesh.vertices, template.triangles()
     surface = hb._native.register.Surface(V * 10.0, T)  # the template as "fitted", mm like the head
-    labels = hb.template_regions(V, template.landmarks["ibug68"])
+    labels = hb.template_regions(V, T, template.landmarks["ibug68"])
     out = []
     for threads in (1, 2, 3):
         o = hb.BindingOptions().native(0.1)

@@ -39,48 +39,27 @@ REGION_NAMES = ("none", "upper lip", "lower lip", "upper eyelid (right)", "lower
 OPPOSITE = np.array([-1, LOWER_LIP, UPPER_LIP, LOWER_LID_RIGHT, UPPER_LID_RIGHT, LOWER_LID_LEFT, UPPER_LID_LEFT],
                     np.int32)
 
-# Multi-PIE 68 (0-based): inner mouth corners and the inner lips' upper/lower pairs; each eye's
-# corners and its upper/lower lid pairs. "Right" is the subject's right (ICT's -x side).
-_MOUTH = (60, ((61, 67), (62, 66), (63, 65)), 64)
-_EYES = ((36, ((37, 41), (38, 40)), 39, UPPER_LID_RIGHT), (42, ((43, 47), (44, 46)), 45, UPPER_LID_LEFT))
+# Multi-PIE 68 (0-based) of each opening: its two corners, a landmark on its upper rim, its
+# labels and how far along the surface from the rim its sides reach (cm). "Right" is the
+# subject's right (ICT's -x side).
+_OPENINGS = ((60, 64, 62, UPPER_LIP, 2.5), (36, 39, 37, UPPER_LID_RIGHT, 1.2), (42, 45, 44, UPPER_LID_LEFT, 1.2))
+_CORNER_MARGIN = 0.04  # of each rim's length at either corner, where both sides meet: no side
 
 
-def _opening_labels(V: np.ndarray, pts: np.ndarray, corner_a: int, pairs, corner_b: int, upper: int,
-                    height: float, depth: float, margin: float) -> np.ndarray:
-    """Labels of the vertices around one opening (template frame: y up, facing +z): above the
-    opening's mid line ``upper``, below it ``upper + 1``, within the corners' x range (shrunk by
-    ``margin`` of its width, so that the corners stay unlabelled), ``height`` above and below and
-    ``depth`` behind the opening."""
-    line = np.array([pts[corner_a]] + [(pts[u] + pts[l]) / 2 for u, l in pairs] + [pts[corner_b]])
-    line = line[np.argsort(line[:, 0])]
-    x0, x1 = line[0, 0], line[-1, 0]
-    inset = margin * (x1 - x0)
-    mid_y = np.interp(V[:, 0], line[:, 0], line[:, 1])
-    z_front = line[:, 2].max()
-    inside = ((V[:, 0] > x0 + inset) & (V[:, 0] < x1 - inset) & (np.abs(V[:, 1] - mid_y) < height)
-              & (V[:, 2] > z_front - depth))
-    out = np.zeros(len(V), np.int32)
-    out[inside & (V[:, 1] >= mid_y)] = upper
-    out[inside & (V[:, 1] < mid_y)] = upper + 1
-    return out
-
-
-def template_regions(vertices: np.ndarray, landmarks68: np.ndarray) -> np.ndarray:
+def template_regions(vertices: np.ndarray, triangles: np.ndarray, landmarks68: np.ndarray) -> np.ndarray:
     """(n,) int32 region labels of the ICT template's vertices (its own frame, cm): the upper and
-    lower lip around the mouth opening, the upper and lower lid of each eye; 0 elsewhere."""
-    V = np.asarray(vertices, np.float64)
+    lower lip around the mouth opening, the upper and lower lid of each eye; 0 elsewhere. Each
+    opening is a hole of the template's mesh; its rim is split at the corner landmarks, and a vertex
+    takes the side of the rim nearest it along the surface (native ``seam_regions``), so the two
+    lips never share a triangle however close they come in space."""
+    V = np.ascontiguousarray(vertices, np.float64)
     lm = np.asarray(landmarks68, np.int64)
     if lm.shape != (68,) or lm.min() < 0 or lm.max() >= len(V):
         raise InputError(f"the template needs its 68 landmark vertices for the seam regions, got {lm.shape}")
-    pts = V[lm]
-    labels = np.zeros(len(V), np.int32)
-    a, pairs, b = _MOUTH
-    mouth = _opening_labels(V, pts, a, pairs, b, UPPER_LIP, height=2.0, depth=2.0, margin=0.04)
-    labels[mouth > 0] = mouth[mouth > 0]
-    for a, pairs, b, upper in _EYES:
-        eye = _opening_labels(V, pts, a, pairs, b, upper, height=1.2, depth=1.5, margin=0.06)
-        labels[eye > 0] = eye[eye > 0]
-    return labels
+    openings = np.array([(lm[a], lm[b], lm[u], upper, upper + 1) for a, b, u, upper, _ in _OPENINGS], np.int32)
+    radii = np.array([r for *_, r in _OPENINGS], np.float64)
+    return _native.synthesise.seam_regions(V, np.ascontiguousarray(triangles, np.int32), openings, radii,
+                                           _CORNER_MARGIN)
 
 
 @dataclass(frozen=True)
@@ -209,7 +188,8 @@ def bind_head(mesh: Mesh, template, landmarks: Optional[np.ndarray] = None, regi
     reg = register_scan(mesh, template, landmarks, registration_options or RegistrationOptions(threads=0))
     cm_per_unit = float(reg.report["units"]["cm_per_unit"])
     lm = template.landmarks.get("ibug68")
-    regions = template_regions(template.mesh.vertices, lm) if lm is not None and len(lm) == 68 else None
+    regions = (template_regions(template.mesh.vertices, template.triangles(), lm)
+               if lm is not None and len(lm) == 68 else None)
     try:
         sb = bind_to_fitted(mesh.vertices, mesh.triangles(), reg.vertices, template.triangles(), regions,
                             cm_per_unit, options)

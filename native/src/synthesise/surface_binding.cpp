@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <string>
 #include <thread>
@@ -23,16 +24,28 @@ struct Candidate {
   int32_t triangle = -1;
   Eigen::Vector3d barycentric{1, 0, 0};
   double squared_distance = std::numeric_limits<double>::infinity();
-  int32_t region = 0;  // the label of the triangle's corner nearest the point
+  int32_t region = 0;  // the label of the triangle's labelled corner nearest the point
 };
 
-// The label of a triangle seen from a point: that of its corner with the largest weight.
+// The label of a triangle seen from a point: that of its labelled corner with the largest weight
+// (0 if none is labelled), so a triangle at the edge of a region still tells the point its side.
 int32_t corner_region(const std::vector<int32_t>& vertex_region, const SurfaceIndex& s, int32_t f,
                       const Eigen::Vector3d& bary) {
   if (vertex_region.empty()) return 0;
-  int c = 0;
-  bary.maxCoeff(&c);
-  return vertex_region[size_t(s.triangles(f, c))];
+  int32_t label = 0;
+  double best = -1;
+  for (int c = 0; c < 3; ++c) {
+    const int32_t l = vertex_region[size_t(s.triangles(f, c))];
+    if (l != 0 && bary(c) > best) best = bary(c), label = l;
+  }
+  return label;
+}
+
+// Whether a triangle has a corner of the given label.
+bool touches_region(const std::vector<int32_t>& vertex_region, const SurfaceIndex& s, int32_t f, int32_t label) {
+  for (int c = 0; c < 3; ++c)
+    if (vertex_region[size_t(s.triangles(f, c))] == label) return true;
+  return false;
 }
 
 // The vertex rings of a triangle mesh (compressed rows), for the region vote.
@@ -108,10 +121,11 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
     TN.row(f) = len > 0 ? Eigen::RowVector3d(nf.transpose() / len) : Eigen::RowVector3d::Zero();
   }
 
-  // The best candidate of point r: normal-compatible first, then any; forbidden: a region to avoid (-1: none).
-  auto best_of = [&](Eigen::Index r, int32_t forbidden, bool& compatible) {
+  // The best candidate of point r: normal-compatible first, then any; forbidden: a region whose
+  // triangles (any corner) are passed over (-1: none); nearest: the closest candidate, normals aside.
+  auto best_of = [&](Eigen::Index r, int32_t forbidden, bool& compatible, Candidate* nearest) {
     const Eigen::Vector3d p = P.row(r).transpose(), pn = PN.row(r).transpose();
-    Candidate good, any;
+    Candidate good, any, closest;
     for (int j = 0; j < k; ++j) {
       const int64_t v = nn.indices(r, j);
       if (v < 0) break;
@@ -120,27 +134,29 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
         const Eigen::Vector3d a = s.vertices.row(s.triangles(f, 0)), b = s.vertices.row(s.triangles(f, 1)),
                               c = s.vertices.row(s.triangles(f, 2));
         const Eigen::Vector3d bary = closest_point_barycentric(p, a, b, c);
+        if (forbidden >= 0 && touches_region(vertex_region, s, f, forbidden)) continue;
         const int32_t region = corner_region(vertex_region, s, f, bary);
-        if (forbidden >= 0 && region == forbidden) continue;
         const double d2 = (bary(0) * a + bary(1) * b + bary(2) * c - p).squaredNorm();
         const bool ok = pn.squaredNorm() == 0 || pn.dot(TN.row(f).transpose()) >= cos_max;
         Candidate& slot = ok ? good : any;
         if (d2 < slot.squared_distance) slot = {f, bary, d2, region};
+        if (d2 < closest.squared_distance) closest = {f, bary, d2, region};
       }
     }
+    if (nearest) *nearest = closest;
     compatible = good.triangle >= 0;
     return compatible ? good : any;
   };
 
-  // Pass 1: each point's own best, and its region.
-  std::vector<Candidate> first(static_cast<size_t>(q));
+  // Pass 1: each point's own best, and its nearest triangle (which gives its region).
+  std::vector<Candidate> first(static_cast<size_t>(q)), nearest(static_cast<size_t>(q));
   std::vector<bool> compatible(static_cast<size_t>(q));
   {  // each point on its own: shared out in blocks, the same result for any thread count
     std::vector<char> ok(static_cast<size_t>(q), 0);
     auto run = [&](Eigen::Index begin, Eigen::Index end) {
       for (Eigen::Index r = begin; r < end; ++r) {
         bool good = false;
-        first[size_t(r)] = best_of(r, -1, good);
+        first[size_t(r)] = best_of(r, -1, good, &nearest[size_t(r)]);
         ok[size_t(r)] = good;
       }
     };
@@ -158,7 +174,9 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
   }
   SurfaceBinding out;
   out.region.assign(size_t(q), 0);
-  for (Eigen::Index r = 0; r < q; ++r) out.region[size_t(r)] = first[size_t(r)].region;
+  // The side of a seam is the Euclidean nearest triangle's: the normal rule must not choose it
+  // (at a lip the point's normal, averaged over its mesh's faces, may point across the opening).
+  for (Eigen::Index r = 0; r < q; ++r) out.region[size_t(r)] = nearest[size_t(r)].region;
 
   // The region vote over rings of the point's own mesh: a point not on the surface (farther than
   // trust_distance) takes the label of a clear majority of its labelled neighbourhood, repeated
@@ -182,7 +200,7 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
           if (votes[size_t(l)] > votes[size_t(best)]) best = l;
         // Only a clear majority relabels (twice the point's own side): where the mesh itself
         // bridges the opening (closed lips of a scan) the rings are split and nothing changes.
-        const bool trusted = first[size_t(r)].squared_distance <= o.trust_distance * o.trust_distance;
+        const bool trusted = nearest[size_t(r)].squared_distance <= o.trust_distance * o.trust_distance;
         if (!trusted && best != 0 && votes[size_t(best)] > 0 &&
             (own == 0 || votes[size_t(best)] >= 2 * votes[size_t(own)]))
           next[size_t(r)] = best;
@@ -191,7 +209,7 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
     }
   }
 
-  // Pass 2: a point whose best lies in the region opposite its own searches again without it.
+  // Pass 2: a point whose best touches the region opposite its own searches again without it.
   out.triangle.resize(size_t(q));
   out.barycentric.resize(q, 3);
   out.offset.resize(q);
@@ -203,10 +221,10 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
     const int32_t own = out.region[size_t(r)];
     const int32_t forbidden = (!vertex_region.empty() && own > 0) ? opposite[size_t(own)] : -1;
     double weight_factor = 1.0;
-    if (forbidden >= 0 && c.region == forbidden) {
+    if (forbidden >= 0 && c.triangle >= 0 && touches_region(vertex_region, s, c.triangle, forbidden)) {
       ++out.n_region_constrained;
       bool ok = false;
-      const Candidate again = best_of(r, forbidden, ok);
+      const Candidate again = best_of(r, forbidden, ok, nullptr);
       if (again.triangle >= 0) {
         c = again;
         out.normal_compatible[size_t(r)] = ok;
@@ -251,6 +269,146 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
       if (root(int32_t(r)) == r && near[size_t(r)] < o.still_piece_fraction * size[size_t(r)]) ++out.n_still_pieces;
   }
   return out;
+}
+
+namespace {
+
+// The boundary loops of a triangle mesh, each as its vertices in order: the boundary edges
+// (half-edges without a twin) chained head to tail. A vertex where several loops touch
+// (non-manifold) ends the chain early; the rest of the loop is found from its other edges.
+std::vector<std::vector<int32_t>> boundary_loops(const Eigen::Ref<const TriangleIndices>& T) {
+  std::vector<std::pair<int32_t, int32_t>> half;
+  half.reserve(size_t(3 * T.rows()));
+  for (Eigen::Index f = 0; f < T.rows(); ++f)
+    for (int c = 0; c < 3; ++c) half.emplace_back(T(f, c), T(f, (c + 1) % 3));
+  std::vector<std::pair<int32_t, int32_t>> sorted = half;
+  std::sort(sorted.begin(), sorted.end());
+  std::vector<std::pair<int32_t, int32_t>> boundary;  // (from, to), sorted by from
+  for (const auto& e : sorted)
+    if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(e.second, e.first))) boundary.push_back(e);
+  std::vector<char> used(boundary.size(), 0);
+  std::vector<std::vector<int32_t>> loops;
+  for (size_t start = 0; start < boundary.size(); ++start) {
+    if (used[start]) continue;
+    std::vector<int32_t> loop;
+    size_t e = start;
+    while (true) {
+      used[e] = 1;
+      loop.push_back(boundary[e].first);
+      const int32_t to = boundary[e].second;
+      auto it = std::lower_bound(boundary.begin(), boundary.end(), std::make_pair(to, std::numeric_limits<int32_t>::min()));
+      size_t next = boundary.size();
+      for (; it != boundary.end() && it->first == to; ++it)
+        if (!used[size_t(it - boundary.begin())]) {
+          next = size_t(it - boundary.begin());
+          break;
+        }
+      if (next == boundary.size()) break;  // back at the start (or a non-manifold end)
+      e = next;
+    }
+    loops.push_back(std::move(loop));
+  }
+  return loops;
+}
+
+}  // namespace
+
+std::vector<int32_t> seam_regions(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
+                                  const std::vector<SeamOpening>& openings, double corner_margin) {
+  const Eigen::Index n = V.rows();
+  if (n == 0 || V.cols() != 3 || !V.allFinite())
+    throw InputError("seam_regions: the vertices must be n x 3, n >= 1, finite");
+  if (T.rows() == 0 || T.minCoeff() < 0 || T.maxCoeff() >= n)
+    throw InputError("seam_regions: the triangles must index 0.." + std::to_string(n - 1));
+  if (!(corner_margin >= 0 && corner_margin < 0.5)) throw InputError("seam_regions: need 0 <= corner_margin < 0.5");
+  const std::vector<std::vector<int32_t>> loops = boundary_loops(T);
+  auto dist2 = [&](int32_t a, int32_t b) { return (V.row(a) - V.row(b)).squaredNorm(); };
+  // The rim vertex of a loop nearest surface vertex v (its position in the loop).
+  auto nearest_on = [&](const std::vector<int32_t>& loop, int32_t v) {
+    size_t best = 0;
+    for (size_t i = 1; i < loop.size(); ++i)
+      if (dist2(loop[i], v) < dist2(loop[best], v)) best = i;
+    return best;
+  };
+
+  // Sources of the flood: every rim vertex with its label and its opening's reach.
+  std::vector<int32_t> source_label(size_t(n), -1);
+  std::vector<double> reach(size_t(n), 0.0), distance(size_t(n), std::numeric_limits<double>::infinity());
+  std::vector<int32_t> label(size_t(n), 0);
+  using Item = std::pair<double, int32_t>;  // (distance, vertex)
+  std::vector<Item> heap;
+  for (size_t k = 0; k < openings.size(); ++k) {
+    const SeamOpening& op = openings[k];
+    const std::string which = "seam_regions: opening " + std::to_string(k) + ": ";
+    for (int32_t v : {op.corner_a, op.corner_b, op.upper_hint})
+      if (v < 0 || v >= n) throw InputError(which + "a corner or hint vertex is outside 0.." + std::to_string(n - 1));
+    if (op.upper_label <= 0 || op.lower_label <= 0 || op.upper_label == op.lower_label)
+      throw InputError(which + "the upper and lower labels must be two different labels > 0");
+    if (!(op.radius > 0)) throw InputError(which + "radius must be > 0");
+    if (loops.empty()) throw InputError(which + "the surface has no boundary loop (no opening)");
+    // The loop passing nearest both corners.
+    size_t li = 0;
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < loops.size(); ++i) {
+      const double d = dist2(loops[i][nearest_on(loops[i], op.corner_a)], op.corner_a) +
+                       dist2(loops[i][nearest_on(loops[i], op.corner_b)], op.corner_b);
+      if (d < best) best = d, li = i;
+    }
+    const std::vector<int32_t>& loop = loops[li];
+    const size_t m = loop.size(), ia = nearest_on(loop, op.corner_a), ib = nearest_on(loop, op.corner_b),
+                 iu = nearest_on(loop, op.upper_hint);
+    if (m < 4 || ia == ib) throw InputError(which + "the corners fall on one rim vertex (or the rim is too short)");
+    if (iu == ia || iu == ib) throw InputError(which + "the upper hint falls on a corner of the rim");
+    // The two arcs from corner a to corner b, forwards and backwards round the loop.
+    for (int dir : {+1, -1}) {
+      std::vector<int32_t> arc;
+      bool has_hint = false;
+      for (size_t i = ia;; i = (i + m + size_t(dir)) % m) {
+        arc.push_back(loop[i]);
+        has_hint = has_hint || (i == iu && i != ia && i != ib);
+        if (i == ib) break;
+      }
+      std::vector<double> along(arc.size(), 0.0);
+      for (size_t i = 1; i < arc.size(); ++i) along[i] = along[i - 1] + std::sqrt(dist2(arc[i - 1], arc[i]));
+      const double length = along.back();
+      const int32_t side = has_hint ? op.upper_label : op.lower_label;
+      for (size_t i = 0; i < arc.size(); ++i) {
+        const double t = length > 0 ? along[i] / length : 0.5;
+        const int32_t v = arc[i];
+        source_label[size_t(v)] = (t > corner_margin && t < 1 - corner_margin) ? side : 0;
+        distance[size_t(v)] = 0;
+        reach[size_t(v)] = op.radius;
+        heap.emplace_back(0.0, v);
+      }
+    }
+  }
+  // Dijkstra from every rim vertex at once along the surface's edges; each vertex keeps the
+  // label of the rim vertex it is nearest and is reached only within that opening's radius.
+  std::vector<int32_t> offsets, neighbours;
+  mesh_rings(T, n, offsets, neighbours);
+  for (Eigen::Index v = 0; v < n; ++v) label[size_t(v)] = source_label[size_t(v)] > 0 ? source_label[size_t(v)] : 0;
+  std::vector<int32_t> origin(size_t(n), -1);
+  for (const Item& it : heap) origin[size_t(it.second)] = it.second;
+  std::make_heap(heap.begin(), heap.end(), std::greater<Item>());
+  while (!heap.empty()) {
+    std::pop_heap(heap.begin(), heap.end(), std::greater<Item>());
+    const auto [d, v] = heap.back();
+    heap.pop_back();
+    if (d > distance[size_t(v)]) continue;
+    const int32_t o = origin[size_t(v)];
+    for (int32_t i = offsets[size_t(v)]; i < offsets[size_t(v) + 1]; ++i) {
+      const int32_t u = neighbours[size_t(i)];
+      const double du = d + std::sqrt(dist2(u, v));
+      if (du < distance[size_t(u)] && du <= reach[size_t(o)]) {
+        distance[size_t(u)] = du;
+        origin[size_t(u)] = o;
+        label[size_t(u)] = std::max(0, source_label[size_t(o)]);
+        heap.emplace_back(du, u);
+        std::push_heap(heap.begin(), heap.end(), std::greater<Item>());
+      }
+    }
+  }
+  return label;
 }
 
 RowMatrixXf transfer_through_binding(const Eigen::Ref<const TriangleIndices>& C, const Eigen::Ref<const RowMatrixXd>& B,

@@ -5,13 +5,15 @@
 //
 // The closest surface point alone flips across narrow openings: a point on the upper lip
 // whose nearest template point is on the lower lip. Two rules keep it on its own side:
-// - normal compatibility: a candidate triangle whose normal is more than
-//   max_normal_angle_degrees from the point's own normal is passed over while another is found;
-// - regions: template vertices carry labels (e.g. upper lip 1, lower lip 2) and each label may
-//   have an opposite (opposite[1] = 2). A point takes the label its closest triangle has, or that
-//   of a clear majority (twice its own) of its mesh neighbourhood (rings of its own mesh) when it is
-//   not on the surface itself (farther than trust_distance), and is never bound to a triangle of
-//   the opposite label.
+// - regions: template vertices carry labels (e.g. upper lip 1, lower lip 2; seam_regions makes
+//   them from the openings' rims) and each label may have an opposite (opposite[1] = 2). A point
+//   takes the label of its closest triangle (Euclidean, whatever its normal: near a seam the
+//   point's own normal is the least reliable thing there is), or that of a clear majority (twice
+//   its own) of its mesh neighbourhood (rings of its own mesh) when it is not on the surface
+//   itself (farther than trust_distance), and is never bound to a triangle with a corner of the
+//   opposite label;
+// - normal compatibility: among the triangles it may bind to, one whose normal is more than
+//   max_normal_angle_degrees from the point's own normal is passed over while another is found.
 // Points far from the surface (hair, eyeballs, accessories) get a smaller weight:
 // 1 within near_distance, 0 beyond far_distance, a smoothstep between; and a connected piece of
 // the points' mesh (an eyeball, teeth, a hair card) with less than still_piece_fraction of its
@@ -43,7 +45,7 @@ struct SurfaceBinding {
   Eigen::VectorXd weight;         // q, in [0, 1]
   std::vector<int32_t> region;    // q, the point's region label (0: none)
   std::vector<bool> normal_compatible;  // q, the bound triangle passed the normal rule
-  Eigen::Index n_region_constrained = 0;  // points whose nearest triangle was of the opposite region
+  Eigen::Index n_region_constrained = 0;  // points whose best triangle touched the opposite region (re-bound)
   Eigen::Index n_still_pieces = 0;        // pieces of the points' mesh left still as a whole
 };
 
@@ -55,6 +57,26 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& surface, const Eigen::Ref<con
                                const Eigen::Ref<const TriangleIndices>& point_triangles,
                                const std::vector<int32_t>& vertex_region, const std::vector<int32_t>& opposite,
                                const SurfaceBindingOptions& options = {});
+
+// One opening of a surface (a mouth, an eye): its rim is the boundary loop of the surface nearest
+// corner_a and corner_b, split at those two corners into the upper rim (the arc holding the rim
+// vertex nearest upper_hint) and the lower rim.
+struct SeamOpening {
+  int32_t corner_a = -1, corner_b = -1;  // surface vertices at (or near) the opening's corners
+  int32_t upper_hint = -1;               // a surface vertex on (or near) the upper rim
+  int32_t upper_label = 0, lower_label = 0;
+  double radius = 0;                     // reach from the rim, along the surface (the data's units)
+};
+
+// Region labels of a surface's vertices around its openings: a vertex within radius of an
+// opening's rim, measured along the surface's edges (so the lips are apart however close they
+// come in space), takes the label of the rim part nearest it: upper_label, lower_label, or 0 for
+// the corner_margin fraction of each rim's length at either corner (where both sides meet).
+// Vertices reached from no rim are 0; the nearest rim wins where openings' reaches overlap.
+// Throws InputError for bad indices, labels or radii, or an opening without a boundary loop.
+std::vector<int32_t> seam_regions(const Eigen::Ref<const RowMatrixXd>& vertices,
+                                  const Eigen::Ref<const TriangleIndices>& triangles,
+                                  const std::vector<SeamOpening>& openings, double corner_margin = 0.04);
 
 // The displacement of every bound point for K displacements of the surface vertices:
 // corners q x 3 (surface vertex indices, T[triangle]), barycentric q x 3, weight q;
