@@ -5,11 +5,16 @@ The head is the ICT template with another identity, re-tessellated by the scan s
 given in millimetres. It is bound with ``facetensor.synthesise.binding.bind_head`` (the full
 registration included); an ICT expression shape is carried through the binding and compared
 with the same shape on the same surface (the true triangle's barycentric mix, posed), in mm.
-Flips: a vertex whose true seam region (upper/lower lip, upper/lower eyelid) is the opposite
-of the region of the triangle it was bound to. A vertex that lies on both sides at once (within
-``CONTACT_MM`` of the opposite side's true surface too: where the lips touch) is a contact
-vertex: counted apart, not as a flip, since either side is true there. The peer is nearest-vertex copying: each vertex
-takes the displacement of the nearest fitted template vertex (scipy's cKDTree).
+Flips (``flip_mask``): the template's seam regions are ``binding.template_regions`` (each
+opening's rim split at its corners, reached along the surface). A vertex's true side is the
+region of its true source point (the labelled corner of largest barycentric weight of the
+template triangle it was made from); it is flipped when the triangle it was bound to has a
+corner of the opposite side (so that it follows that side, at least in part: upper lip to lower
+lip, upper lid to lower lid). A vertex whose true point is also within ``CONTACT_MM`` of the
+opposite side's true surface (where the lips touch: either side is true there) is a contact
+vertex: counted apart, not as a flip. The peer is nearest-vertex copying: each vertex takes the
+displacement of the nearest fitted template vertex (scipy's cKDTree), flipped when that vertex
+is of the opposite side.
 
 SIMULATED heads made from the ICT model, not real scans.
 """
@@ -29,6 +34,7 @@ from .scan_simulator import ScanParams, simulate_scan
 
 EXPRESSIONS = ("jawOpen", "mouthSmile_L", "eyeBlink_R", "mouthFunnel", "browInnerUp_L", "mouthRollUpper")
 LIPS = (hb.UPPER_LIP, hb.LOWER_LIP)
+EYELIDS = (hb.UPPER_LID_RIGHT, hb.LOWER_LID_RIGHT, hb.UPPER_LID_LEFT, hb.LOWER_LID_LEFT)
 CONTACT_MM = 0.2
 
 
@@ -36,9 +42,13 @@ CONTACT_MM = 0.2
 class BindingMeasurement:
     vertices: int
     seconds: float
-    flips: int
-    flips_nearest_vertex: int
-    seam_vertices: int
+    flips: int                 # lips and eyelids
+    flips_lips: int
+    flips_eyelids: int
+    flips_nearest_vertex: int  # the peer's, lips and eyelids
+    flips_lips_nearest_vertex: int
+    flips_eyelids_nearest_vertex: int
+    seam_vertices: int         # counted: true side known, not in contact
     contact_vertices: int
     face_mm: ErrorStats
     lips_mm: ErrorStats
@@ -62,15 +72,31 @@ def simulated_head(model, template, target_vertices: int = 20000, seed: int = 0,
     return mesh, scan, factor
 
 
-def _contact(scan, labels, true_region, template, factor) -> np.ndarray:
-    """Seam vertices whose true position lies within CONTACT_MM of the opposite side's true surface."""
+def true_regions(scan, labels: np.ndarray) -> np.ndarray:
+    """Each scan vertex's true side: the label of its source triangle's labelled corner of largest
+    barycentric weight (0: none labelled), as the binding reads a triangle's side."""
+    corners = scan.template.triangles()[scan.source_triangle]
+    L = labels[corners]
+    w = np.where(L > 0, scan.source_barycentric, -1.0)
+    return np.where((L > 0).any(1), L[np.arange(len(L)), w.argmax(1)], 0).astype(np.int32)
+
+
+def flip_mask(corners: np.ndarray, labels: np.ndarray, true_region: np.ndarray, counted: np.ndarray) -> np.ndarray:
+    """Counted vertices bound to a triangle (``corners``: (q, 3) template vertices, or (q, 1) for a
+    nearest vertex) with a corner of the side opposite their true one."""
+    return counted & (labels[corners] == hb.OPPOSITE[true_region][:, None]).any(1)
+
+
+def _contact(scan, labels, true_region) -> np.ndarray:
+    """Seam vertices whose true position lies within CONTACT_MM of the opposite side's true surface
+    (its triangles: those with a corner of that side)."""
     from facetensor import _native
     T = scan.template.triangles()
     X = scan.to_template(scan.clean_vertices)  # true positions, template frame (cm)
     out = np.zeros(len(X), bool)
     for side in range(1, len(hb.OPPOSITE)):
         mine = np.flatnonzero(true_region == side)
-        tri = T[(labels[T] == hb.OPPOSITE[side]).all(1)]
+        tri = T[(labels[T] == hb.OPPOSITE[side]).any(1)]
         if len(mine) == 0 or len(tri) == 0:
             continue
         d = _native.register.Surface(scan.template.vertices, tri.astype(np.int32)).closest_points(X[mine]).distances
@@ -87,16 +113,15 @@ def measure(model, template, target_vertices: int = 20000, seed: int = 0,
     binding = hb.bind_head(mesh, template, options=options)
     seconds = time.perf_counter() - start
     T = template.triangles()
-    labels = hb.template_regions(template.mesh.vertices, template.triangles(), template.landmarks["ibug68"])
+    labels = hb.template_regions(template.mesh.vertices, T, template.landmarks["ibug68"])
     true_corners = T[scan.source_triangle]
-    true_region = labels[true_corners[np.arange(len(true_corners)), scan.source_barycentric.argmax(1)]]
-    bound_region = labels[binding.corners[np.arange(binding.n_vertices), binding.barycentric.argmax(1)]]
+    true_region = true_regions(scan, labels)
     nearest = cKDTree(binding.fitted).query(mesh.vertices)[1]
-    seam = true_region > 0
-    contact = _contact(scan, labels, true_region, template, factor)
-    counted = seam & ~contact
-    flips = int((counted & (bound_region == hb.OPPOSITE[true_region])).sum())
-    flips_nv = int((counted & (labels[nearest] == hb.OPPOSITE[true_region])).sum())
+    contact = _contact(scan, labels, true_region)
+    counted = (true_region > 0) & ~contact
+    flips = flip_mask(binding.corners, labels, true_region, counted)
+    flips_nv = flip_mask(nearest[:, None], labels, true_region, counted)
+    lips, lids = np.isin(true_region, LIPS), np.isin(true_region, EYELIDS)
 
     n = template.n_vertices
     D = np.stack([model.expression_delta(e)[:n] for e in expressions]).astype(np.float32)
@@ -104,28 +129,32 @@ def measure(model, template, target_vertices: int = 20000, seed: int = 0,
     truth = np.einsum("vc,kvcd->kvd", scan.source_barycentric, D[:, true_corners]) @ pose.T
     ours = binding.transfer(D)
     peer = D[:, nearest] @ binding.to_mesh.T
-    lips = np.isin(true_region, LIPS)
 
     def stats(pred, where):
         return ErrorStats.of(np.linalg.norm(pred - truth, axis=2)[:, where])
 
-    return BindingMeasurement(mesh.n_vertices, seconds, flips, flips_nv, int(counted.sum()), int(contact.sum()),
+    return BindingMeasurement(mesh.n_vertices, seconds, int(flips.sum()), int((flips & lips).sum()),
+                              int((flips & lids).sum()), int(flips_nv.sum()), int((flips_nv & lips).sum()),
+                              int((flips_nv & lids).sum()), int(counted.sum()), int(contact.sum()),
                               stats(ours, slice(None)), stats(ours, lips), stats(peer, slice(None)),
                               stats(peer, lips), binding.report)
 
 
 def table(model, cases=((5000, 3), (8000, 2), (12000, 5), (20000, 0), (50000, 1)), region: str = "face") -> str:
-    """Markdown rows of ``measure`` over simulated heads (target vertices, seed)."""
+    """Markdown rows of ``measure`` over simulated heads (target vertices, seed): time, errors (mm,
+    mean / p95, face and lips), flips (lips + eyelids of the counted seam vertices), and the same
+    for nearest-vertex copying."""
     template = hb.head_template(region, model)
     rows = []
     for target, seed in cases:
         m = measure(model, template, target, seed)
         rows.append(f"| simulated, {region} template, re-tessellated to {m.vertices:,} vertices (seed {seed}) | "
                     f"{m.seconds:.1f} s | {m.face_mm.mean_mm:.3f} / {m.face_mm.p95_mm:.3f} | "
-                    f"{m.lips_mm.mean_mm:.3f} / {m.lips_mm.p95_mm:.3f} | {m.flips} of {m.seam_vertices} "
-                    f"({m.contact_vertices} in contact) | {m.face_mm_nearest_vertex.mean_mm:.3f} / "
+                    f"{m.lips_mm.mean_mm:.3f} / {m.lips_mm.p95_mm:.3f} | {m.flips_lips} + {m.flips_eyelids} of "
+                    f"{m.seam_vertices} ({m.contact_vertices} in contact) | {m.face_mm_nearest_vertex.mean_mm:.3f} / "
                     f"{m.face_mm_nearest_vertex.p95_mm:.3f} | {m.lips_mm_nearest_vertex.mean_mm:.3f} / "
-                    f"{m.lips_mm_nearest_vertex.p95_mm:.3f} | {m.flips_nearest_vertex} |")
+                    f"{m.lips_mm_nearest_vertex.p95_mm:.3f} | {m.flips_lips_nearest_vertex} + "
+                    f"{m.flips_eyelids_nearest_vertex} |")
     return "\n".join(rows)
 
 
@@ -160,3 +189,18 @@ def real_rows(model, data_root: str) -> str:
                     f"{fit['p95']:.2f} | {b.report['moving']:,} / {b.report['still']:,} | "
                     f"{b.report['region_constrained']} | {motion:.1f} mm |")
     return "\n".join(rows)
+
+
+if __name__ == "__main__":  # python -m facetensor_lab.head_binding [data root]: the docs' tables
+    import os
+    import sys
+
+    from facetensor.data.ict import load_ict
+
+    ict = load_ict(os.environ.get("FACETENSOR_ICT"))
+    print("| head | time | face mm | lips mm | flips lips + eyelids (seam vertices) | peer face mm | "
+          "peer lips mm | peer flips |\n|---|---|---|---|---|---|---|---|", flush=True)
+    print(table(ict), flush=True)
+    print(table(ict, cases=((20000, 4),), region="head"), flush=True)
+    if len(sys.argv) > 1:
+        print(real_rows(ict, sys.argv[1]))

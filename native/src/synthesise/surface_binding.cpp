@@ -323,11 +323,13 @@ std::vector<int32_t> seam_regions(const Eigen::Ref<const RowMatrixXd>& V, const 
   if (!(corner_margin >= 0 && corner_margin < 0.5)) throw InputError("seam_regions: need 0 <= corner_margin < 0.5");
   const std::vector<std::vector<int32_t>> loops = boundary_loops(T);
   auto dist2 = [&](int32_t a, int32_t b) { return (V.row(a) - V.row(b)).squaredNorm(); };
-  // The rim vertex of a loop nearest surface vertex v (its position in the loop).
+  // The position in a loop of surface vertex v, or of the rim vertex nearest it (v off the rim).
   auto nearest_on = [&](const std::vector<int32_t>& loop, int32_t v) {
     size_t best = 0;
-    for (size_t i = 1; i < loop.size(); ++i)
+    for (size_t i = 0; i < loop.size(); ++i) {
+      if (loop[i] == v) return i;  // on the rim: itself, not a coincident vertex of the other side
       if (dist2(loop[i], v) < dist2(loop[best], v)) best = i;
+    }
     return best;
   };
 
