@@ -1182,6 +1182,11 @@ class synthesise:
         Bind every point (a mesh of any topology, with its triangles) to the surface: triangle, barycentric coordinates, offset and weight; points never bind to the region opposite their own.
         """
     @staticmethod
+    def seam_regions(vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], openings: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], radii: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], corner_margin: typing.SupportsFloat | typing.SupportsIndex = 0.04) -> numpy.typing.NDArray[numpy.int32]:
+        """
+        (n,) int32 labels of the vertices around each opening (a boundary loop), measured along the surface: openings k x 5 (corner_a, corner_b, upper_hint vertices; upper and lower labels), radii k; the corner_margin fraction of each rim at either corner stays 0.
+        """
+    @staticmethod
     def transfer_through_binding(corners: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], barycentric: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], weight: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], displacements: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], linear: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float32]:
         """
         K x 3q float32: linear x weight x the barycentric mix of each point's corner displacements (K x 3n float32; corners at or beyond n count as still).

@@ -45,14 +45,21 @@ def test_regions_label_lips_and_eyelids(template):
     assert labels[lm[44]] == hb.UPPER_LID_LEFT and labels[lm[46]] == hb.LOWER_LID_LEFT
     assert labels[lm[30]] == hb.NO_REGION  # the nose tip
     assert (hb.OPPOSITE[hb.OPPOSITE[1:]] == np.arange(1, 7)).all()
+    # reached along the surface from each opening's rim: no triangle has corners on both sides,
+    # though the lips touch in space
+    L = labels[template.triangles()]
+    for upper in (hb.UPPER_LIP, hb.UPPER_LID_RIGHT, hb.UPPER_LID_LEFT):
+        assert not ((L == upper).any(1) & (L == hb.OPPOSITE[upper]).any(1)).any()
+        assert (labels == upper).sum() > 150 and (labels == hb.OPPOSITE[upper]).sum() > 150
 
 
 def test_no_flips_on_a_retessellated_head(model, template):
-    """A head of another topology (re-tessellated, posed, in mm): no vertex follows the opposite
-    lip or eyelid, while nearest-vertex copying flips some; errors against the truth in mm."""
-    m = lab.measure(model, template, target_vertices=5000, seed=3)
+    """A head of another topology (re-tessellated, posed, in mm), one on which the binding of
+    before (side from the normal-preferred triangle, lips labelled above/below a line) flipped 2
+    vertices: no vertex follows the opposite lip or eyelid; errors against the truth in mm."""
+    m = lab.measure(model, template, target_vertices=5000, seed=6)
     assert m.seam_vertices > 150
-    assert m.flips == 0
+    assert m.flips == 0 and m.flips_lips == 0 and m.flips_eyelids == 0
     assert m.contact_vertices > 0  # where the lips touch: either side is true, counted apart
     assert m.lips_mm.mean_mm < m.lips_mm_nearest_vertex.mean_mm
     assert m.face_mm.p95_mm < 1.0 and m.lips_mm.p95_mm < 2.0

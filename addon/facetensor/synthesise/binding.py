@@ -12,9 +12,11 @@ where ``linear`` maps the template frame (cm) to the mesh's frame and units: the
 scale and rotation divided by the mesh's cm per unit (``HeadBinding.to_mesh``); the Blender
 layer adds the object's transform.
 
-Seams: the template's lips and eyelids are labelled (``template_regions``) and a user vertex
-never binds to the side opposite its own (upper lip never to lower lip), its own side being
-what most of its mesh neighbourhood lands on; triangles whose normal disagrees with the
+Seams: the template's lips and eyelids are labelled (``template_regions``: each opening's rim,
+a hole of the template's mesh, split at its corner landmarks and reached along the surface, so
+no template triangle has corners on both sides). A user vertex takes the side of its nearest
+fitted triangle (normals aside) and never binds to a triangle with a corner of the opposite
+side (upper lip never to lower lip); among the rest, triangles whose normal disagrees with the
 vertex's are passed over while another is near.
 
 Falloff (parts the template does not cover: hair, eyeballs, teeth, accessories): weight 1 up to
