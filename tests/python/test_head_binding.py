@@ -55,8 +55,9 @@ def test_regions_label_lips_and_eyelids(template):
 
 def test_no_flips_on_a_retessellated_head(model, template):
     """A head of another topology (re-tessellated, posed, in mm), one on which the binding of
-    before (side from the normal-preferred triangle, lips labelled above/below a line) flipped 2
-    vertices: no vertex follows the opposite lip or eyelid; errors against the truth in mm."""
+    before (side from the normal-preferred triangle, lips labelled above/below a line) flipped a
+    lip vertex (2 as it counted flips then): no vertex follows the opposite lip or eyelid; errors
+    against the truth in mm."""
     m = lab.measure(model, template, target_vertices=5000, seed=6)
     assert m.seam_vertices > 150
     assert m.flips == 0 and m.flips_lips == 0 and m.flips_eyelids == 0
