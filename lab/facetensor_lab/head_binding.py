@@ -151,7 +151,7 @@ def table(model, cases=((5000, 3), (8000, 2), (12000, 5), (20000, 0), (50000, 1)
         rows.append(f"| simulated, {region} template, re-tessellated to {m.vertices:,} vertices (seed {seed}) | "
                     f"{m.seconds:.1f} s | {m.face_mm.mean_mm:.3f} / {m.face_mm.p95_mm:.3f} | "
                     f"{m.lips_mm.mean_mm:.3f} / {m.lips_mm.p95_mm:.3f} | {m.flips_lips} + {m.flips_eyelids} of "
-                    f"{m.seam_vertices} ({m.contact_vertices} in contact) | {m.face_mm_nearest_vertex.mean_mm:.3f} / "
+                    f"{m.seam_vertices:,} ({m.contact_vertices} in contact) | {m.face_mm_nearest_vertex.mean_mm:.3f} / "
                     f"{m.face_mm_nearest_vertex.p95_mm:.3f} | {m.lips_mm_nearest_vertex.mean_mm:.3f} / "
                     f"{m.lips_mm_nearest_vertex.p95_mm:.3f} | {m.flips_lips_nearest_vertex} + "
                     f"{m.flips_eyelids_nearest_vertex} |")
@@ -203,4 +203,6 @@ if __name__ == "__main__":  # python -m facetensor_lab.head_binding [data root]:
     print(table(ict), flush=True)
     print(table(ict, cases=((20000, 4),), region="head"), flush=True)
     if len(sys.argv) > 1:
+        print("\n| head | time | fit mm | follow / still | re-bound at a seam | jawOpen max |\n"
+              "|---|---|---|---|---|---|")
         print(real_rows(ict, sys.argv[1]))
