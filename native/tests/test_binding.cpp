@@ -101,6 +101,9 @@ TEST_CASE("seam_regions: an opening's sides are reached along the surface, never
   CHECK_THROWS_AS(seam_regions(s.V, s.T, {{s.corner_a, s.corner_b, hint, 1, 2, 0.0}}), InputError);
   CHECK_THROWS_AS(seam_regions(s.V, s.T, {{s.corner_a, s.corner_a, hint, 1, 2, 2.5}}), InputError);
   CHECK_THROWS_AS(seam_regions(s.V, s.T, {{s.corner_a, s.corner_b, -1, 1, 2, 2.5}}), InputError);
+  // corners far from any opening (two inner vertices 2 from the slit and from the outer rim)
+  const int32_t inner_a = int32_t(6 * 13 + 3), inner_b = int32_t(6 * 13 + 9);
+  CHECK_THROWS_AS(seam_regions(s.V, s.T, {{inner_a, inner_b, hint, 1, 2, 0.5}}), InputError);
 }
 
 TEST_CASE("bind_to_surface: a point's side is its nearest triangle's, whatever the normals say") {

@@ -359,6 +359,8 @@ std::vector<int32_t> seam_regions(const Eigen::Ref<const RowMatrixXd>& V, const 
     const std::vector<int32_t>& loop = loops[li];
     const size_t m = loop.size(), ia = nearest_on(loop, op.corner_a), ib = nearest_on(loop, op.corner_b),
                  iu = nearest_on(loop, op.upper_hint);
+    if (dist2(loop[ia], op.corner_a) > op.radius * op.radius || dist2(loop[ib], op.corner_b) > op.radius * op.radius)
+      throw InputError(which + "no boundary loop passes within radius of both corners (is the opening closed?)");
     if (m < 4 || ia == ib) throw InputError(which + "the corners fall on one rim vertex (or the rim is too short)");
     if (iu == ia || iu == ib) throw InputError(which + "the upper hint falls on a corner of the rim");
     // The two arcs from corner a to corner b, forwards and backwards round the loop.

@@ -73,7 +73,8 @@ struct SeamOpening {
 // come in space), takes the label of the rim part nearest it: upper_label, lower_label, or 0 for
 // the corner_margin fraction of each rim's length at either corner (where both sides meet).
 // Vertices reached from no rim are 0; the nearest rim wins where openings' reaches overlap.
-// Throws InputError for bad indices, labels or radii, or an opening without a boundary loop.
+// Throws InputError for bad indices, labels or radii, or an opening without a boundary loop
+// within radius of both its corners.
 std::vector<int32_t> seam_regions(const Eigen::Ref<const RowMatrixXd>& vertices,
                                   const Eigen::Ref<const TriangleIndices>& triangles,
                                   const std::vector<SeamOpening>& openings, double corner_margin = 0.04);
