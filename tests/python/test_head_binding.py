@@ -25,7 +25,7 @@ def template(model):
 def test_binding_is_exact_on_the_template_itself(model, template):
     """Each template vertex binds to itself (one barycentric weight 1): the transfer is the model's."""
     V, T = template.mesh.vertices, template.triangles()
-    regions = hb.template_regions(V, template.landmarks["ibug68"])
+    regions = hb.template_regions(V, T, template.landmarks["ibug68"])
     sb = hb.bind_to_fitted(V, T, V, T, regions, 1.0)
     corners = T[np.asarray(sb.triangles)]
     b = hb.HeadBinding(corners, sb.barycentric, sb.weight, sb.offset, sb.region, template.n_vertices, np.eye(3))
@@ -37,7 +37,7 @@ def test_binding_is_exact_on_the_template_itself(model, template):
 
 
 def test_regions_label_lips_and_eyelids(template):
-    labels = hb.template_regions(template.mesh.vertices, template.landmarks["ibug68"])
+    labels = hb.template_regions(template.mesh.vertices, template.triangles(), template.landmarks["ibug68"])
     lm = template.landmarks["ibug68"]
     assert labels[lm[62]] == hb.UPPER_LIP and labels[lm[66]] == hb.LOWER_LIP  # inner lip midpoints
     assert labels[lm[51]] == hb.UPPER_LIP and labels[lm[57]] == hb.LOWER_LIP  # outer lip midpoints
@@ -45,14 +45,22 @@ def test_regions_label_lips_and_eyelids(template):
     assert labels[lm[44]] == hb.UPPER_LID_LEFT and labels[lm[46]] == hb.LOWER_LID_LEFT
     assert labels[lm[30]] == hb.NO_REGION  # the nose tip
     assert (hb.OPPOSITE[hb.OPPOSITE[1:]] == np.arange(1, 7)).all()
+    # reached along the surface from each opening's rim: no triangle has corners on both sides,
+    # though the lips touch in space
+    L = labels[template.triangles()]
+    for upper in (hb.UPPER_LIP, hb.UPPER_LID_RIGHT, hb.UPPER_LID_LEFT):
+        assert not ((L == upper).any(1) & (L == hb.OPPOSITE[upper]).any(1)).any()
+        assert (labels == upper).sum() > 150 and (labels == hb.OPPOSITE[upper]).sum() > 150
 
 
 def test_no_flips_on_a_retessellated_head(model, template):
-    """A head of another topology (re-tessellated, posed, in mm): no vertex follows the opposite
-    lip or eyelid, while nearest-vertex copying flips some; errors against the truth in mm."""
-    m = lab.measure(model, template, target_vertices=5000, seed=3)
+    """A head of another topology (re-tessellated, posed, in mm), one on which the binding of
+    before (side from the normal-preferred triangle, lips labelled above/below a line) flipped a
+    lip vertex (2 as it counted flips then): no vertex follows the opposite lip or eyelid; errors
+    against the truth in mm."""
+    m = lab.measure(model, template, target_vertices=5000, seed=6)
     assert m.seam_vertices > 150
-    assert m.flips == 0
+    assert m.flips == 0 and m.flips_lips == 0 and m.flips_eyelids == 0
     assert m.contact_vertices > 0  # where the lips touch: either side is true, counted apart
     assert m.lips_mm.mean_mm < m.lips_mm_nearest_vertex.mean_mm
     assert m.face_mm.p95_mm < 1.0 and m.lips_mm.p95_mm < 2.0
@@ -132,7 +140,7 @@ def test_the_binding_is_the_same_for_any_thread_count(model, template):
     mesh, _, _ = lab.simulated_head(model, template, target_vertices=6000, seed=6)
     V, T = template.mesh.vertices, template.triangles()
     surface = hb._native.register.Surface(V * 10.0, T)  # the template as "fitted", mm like the head
-    labels = hb.template_regions(V, template.landmarks["ibug68"])
+    labels = hb.template_regions(V, T, template.landmarks["ibug68"])
     out = []
     for threads in (1, 2, 3):
         o = hb.BindingOptions().native(0.1)
