@@ -138,6 +138,25 @@ def test_operator_reconstructs_a_real_photo(mods, ict_path, smile_frown_model, e
     assert "facetensor_frowning_to_smiling" in face.keys() and "_facetensor_controls" in face.keys()
 
 
+def test_operator_fits_the_51_inner_points_when_told(mods, ict_path, empty_scene, monkeypatch, tmp_path):
+    """takeo's 68 points without the jaw, named ibug51: fitted as the 68 with the jaw missing; the
+    same file named ibug68 is refused, naming it, and nothing is made."""
+    pts = mods.io_landmarks.read_image_landmarks(os.path.join(PHOTOS, "takeo.pts"))[17:]
+    inner = tmp_path / "takeo51.csv"
+    inner.write_text("\n".join(f"{x:.4f},{y:.4f}" for x, y in pts) + "\n")
+    monkeypatch.setenv("FACETENSOR_ICT", ict_path)
+    photo = os.path.join(PHOTOS, "takeo.ppm")
+    before = snapshot()
+    with pytest.raises(RuntimeError, match="takeo51.csv"):
+        bpy.ops.facetensor.face_from_photo(filepath=photo, landmarks_path=str(inner), landmark_set="ibug68",
+                                           texture_size=64)
+    assert snapshot() == before
+    assert bpy.ops.facetensor.face_from_photo(filepath=photo, landmarks_path=str(inner), landmark_set="ibug51",
+                                              texture_size=64) == {"FINISHED"}
+    face = bpy.context.view_layer.objects.active
+    assert len(face.data.vertices) == 26719 and face["facetensor_photo_reprojection_px"] < 3.0
+
+
 def test_operator_with_a_bad_photo_and_real_landmarks_changes_nothing(mods, fit, empty_scene):
     _, _, _, folder, _ = fit
     bad = folder / "broken.png"

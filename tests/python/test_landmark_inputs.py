@@ -52,6 +52,15 @@ def test_csv_missing_points_are_nan_rows_3d_and_2d(tmp_path, field):
     assert_missing_rows(lm.read_image_landmarks(write(tmp_path, "i.csv", csv_text(PIXELS, field))), PIXELS)
 
 
+def test_a_trailing_delimiter_is_not_a_missing_coordinate(tmp_path):
+    """Spreadsheets end rows with a delimiter: ``x,y,z,`` is the point (x, y, z)."""
+    text = csv_text(POINTS, "nan").replace("\n", ",\n")
+    assert_missing_rows(lm.read_scan_landmarks(write(tmp_path, "s.csv", text)), POINTS)
+    rows = [";".join(f"{v:.6f}" for v in p) + ";" for p in PIXELS]
+    np.testing.assert_allclose(lm.read_image_landmarks(write(tmp_path, "i.csv", "\n".join(rows))), PIXELS,
+                               atol=1e-6)
+
+
 def test_whitespace_text_and_semicolons(tmp_path):
     rows = [" ".join(f"{v:.6f}" for v in p) for p in POINTS]
     for k in MISSING:

@@ -25,16 +25,18 @@ CAMERA_DISTANCE = 100.0  # model units (cm) in front of the nearest point, for t
 def face_from_photo(context, image_path: str, landmarks_path: Optional[str] = None, options=None, *,
                     landmarks: Optional[np.ndarray] = None, landmarks_source: str = "",
                     model_path: Optional[str] = None, name: Optional[str] = None, size: int = 1024,
-                    scale: float = 0.01, ict_path: Optional[str] = None, set_render_size: bool = True):
+                    scale: float = 0.01, ict_path: Optional[str] = None, set_render_size: bool = True,
+                    landmark_set: str = "auto"):
     """Face from Photo: ``reconstruct.reconstruct_photo`` (the fit and the bake, as the command
-    line runs them; from the landmark file, or the ``landmarks`` points (markers placed by hand,
+    line runs them; from the landmark file (``landmark_set``: its points, "ibug68", "ibug51" or
+    "auto" by their count), or the ``landmarks`` points (markers placed by hand,
     ``photo_marks.read_marks``), or else detected), then the scene's objects. Returns (face,
     camera object, fit, texture report); the scene is untouched on failure."""
     from ..reconstruct.pipeline import photo_model, reconstruct_photo, texture_layout_of
     image_path = bpy.path.abspath(image_path)
     fit, texture = reconstruct_photo(image_path, bpy.path.abspath(landmarks_path) if landmarks_path else None,
                                      options, landmarks=landmarks, landmarks_source=landmarks_source,
-                                     ict_path=ict_path, texture_size=size)
+                                     ict_path=ict_path, texture_size=size, landmark_set=landmark_set)
     model = photo_model(ict_path)  # the one reconstruct_photo used
     face, cam, report = build_face_from_photo(context, image_path, vertices=fit.vertices, camera=fit.camera,
                                               texture=texture, mesh=model.ict.neutral,

@@ -9,6 +9,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from . import photo, photo_marks
+from .registration import LANDMARK_SET_ITEMS
 
 PHOTO_GLOB = "*.jpg;*.jpeg;*.png;*.ppm;*.pgm"
 
@@ -24,6 +25,8 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
     landmarks_path: StringProperty(name="Landmarks", subtype="FILE_PATH", default="",
                                    description="The photo's iBUG-68 landmarks (.pts, .ljson, CSV or JSON); "
                                                "empty to detect them")
+    landmark_set: EnumProperty(name="Landmark Set", default="auto", items=LANDMARK_SET_ITEMS,
+                               description="The points in the landmark file")
     model_path: StringProperty(name="Model", subtype="FILE_PATH", default="",
                                description="Optional: a model file whose controls to add to the face")
     texture_size: IntProperty(name="Texture Size", default=1024, min=64, max=8192)
@@ -40,7 +43,7 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
         try:
             face, cam, fit, report = photo.face_from_photo(
                 context, image, landmarks, model_path=self.model_path or None, size=self.texture_size,
-                set_render_size=self.set_render_size)
+                set_render_size=self.set_render_size, landmark_set=self.landmark_set)
         except (OSError, ValueError) as e:
             detecting = landmarks is None and "mediapipe" in str(e)  # not installed, or no face found
             self.report({"ERROR"}, f"{e}; or place them by hand: By Hand > Place Landmarks" if detecting else str(e))

@@ -261,8 +261,8 @@ def _user_rows(path: str):
 
 def _number_rows(path: str, is_header):
     """(line number, numbers) for each non-blank line of a text/CSV landmark file ('#' starts a
-    comment; fields split at commas or semicolons, or else at white space; an empty field or nan, null,
-    none, NA is NaN); a first unparsable line for which ``is_header(lineno, fields)`` holds is skipped,
+    comment; fields split at commas or semicolons, or else at white space; one trailing delimiter after
+    numbers is ignored; an empty field or nan, null, none, NA is NaN); a first unparsable line for which ``is_header(lineno, fields)`` holds is skipped,
     any other is an InputError naming the line."""
     first = True
     with open(path, encoding="utf-8", errors="replace") as fh:
@@ -271,6 +271,8 @@ def _number_rows(path: str, is_header):
             if not text:
                 continue
             fields = re.split(r"\s*[,;]\s*|\s+", text)
+            if text[-1] in ",;" and any(fields[:-1]):
+                fields.pop()  # a trailing delimiter after numbers, as spreadsheets write: not a missing value
             try:
                 numbers = [math.nan if f.lower() in MISSING else float(f) for f in fields]
             except ValueError:

@@ -28,6 +28,7 @@ import numpy as np
 from .. import _native
 from ..errors import FacetensorError, InputError
 from ..io.mesh import Mesh
+from ..io.landmarks import REGISTRATION_MIN_LANDMARKS
 from ..units import MM_PER, mm_summary, to_mm
 from .template import RegistrationTemplate
 from .units import units_of
@@ -250,8 +251,9 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
             raise InputError(f"{where}: {landmark_set} needs {len(want)} landmarks of 3 coordinates, got "
                              f"shape {pts.shape}", path=where)
         present = np.isfinite(pts).all(1)
-        if present.sum() < 4:
-            raise InputError(f"{where}: only {int(present.sum())} of {len(want)} landmarks are finite (need 4)",
+        if present.sum() < REGISTRATION_MIN_LANDMARKS:
+            raise InputError(f"{where}: only {int(present.sum())} of {len(want)} landmarks are finite "
+                             f"(need {REGISTRATION_MIN_LANDMARKS})",
                              path=where)
         lm_idx, lm_pts = want[present], pts[present]
         report["landmarks"] = {"set": landmark_set, "given": int(len(want)), "used": int(present.sum())}
@@ -274,7 +276,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     tV = template.mesh.vertices
     tT = template.triangles()
     # 3. Initial pose.
-    if len(lm_idx) >= 4:
+    if len(lm_idx) >= REGISTRATION_MIN_LANDMARKS:
         p = _native.register.procrustes(tV[lm_idx], lm_pts, o.with_scale)
         pose = p.transform
         report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p.rms * MM_PER_CM)}
@@ -296,7 +298,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     # 4. Crop around the posed template's nose tip, or around the landmarks.
     radius = o.crop_radius
     if o.crop_around == "landmarks":
-        if len(lm_idx) < 4:
+        if len(lm_idx) < REGISTRATION_MIN_LANDMARKS:
             raise InputError(f"{where}: crop_around='landmarks' needs landmarks", path=where)
         centre = lm_pts.mean(0)
         if radius is None:
