@@ -261,9 +261,10 @@ def _user_rows(path: str):
 
 def _number_rows(path: str, is_header):
     """(line number, numbers) for each non-blank line of a text/CSV landmark file ('#' starts a
-    comment; fields split at commas or semicolons, or else at white space; one trailing delimiter after
-    numbers is ignored; an empty field or nan, null, none, NA is NaN); a first unparsable line for which ``is_header(lineno, fields)`` holds is skipped,
-    any other is an InputError naming the line."""
+    comment; fields split at commas or semicolons, or else at white space; one trailing delimiter
+    after numbers is ignored; an empty field or nan, null, none, NA is NaN); a first unparsable
+    line for which ``is_header(lineno, fields)`` holds is skipped, any other is an InputError
+    naming the line."""
     first = True
     with open(path, encoding="utf-8", errors="replace") as fh:
         for lineno, line in enumerate(fh, 1):

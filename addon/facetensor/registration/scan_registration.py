@@ -27,8 +27,8 @@ import numpy as np
 
 from .. import _native
 from ..errors import FacetensorError, InputError
-from ..io.mesh import Mesh
 from ..io.landmarks import REGISTRATION_MIN_LANDMARKS
+from ..io.mesh import Mesh
 from ..units import MM_PER, mm_summary, to_mm
 from .template import RegistrationTemplate
 from .units import units_of
