@@ -103,7 +103,7 @@ def simulated_rows(args, model, template, method, use_landmarks, timings, dense=
         t, landmark_set, found = template, "ibug68", [None] * len(names)
         if dense:
             from facetensor.registration import dense_landmarks as dl
-            points = cons.dense_points([scans[n].mesh for n in names],
+            points = cons.dense_points([scans[n].mesh for n in names], 1.0,  # the simulated scans: cm
                                        os.path.join(args.out, f"simulated-S{seed}-dense.npz"), args.dense_yaws,
                                        progress=say, fronts=[dl.FRONT @ scans[n].rotation.T for n in names])
             found = [int(np.isfinite(p).all(1).sum()) for p in points]
@@ -135,7 +135,7 @@ def face_poses_rows(args, template, method, timings, dense=False):
     landmarks, landmark_set, found, points = [None] * len(meshes), "ibug68", [None] * len(meshes), None
     if dense:
         from facetensor.registration import dense_landmarks as dl
-        points = cons.dense_points(meshes, os.path.join(args.out, "face-poses-dense.npz"), args.dense_yaws,
+        points = cons.dense_points(meshes, 1.0, os.path.join(args.out, "face-poses-dense.npz"), args.dense_yaws,
                                    progress=say)
         found = [int(np.isfinite(p).all(1).sum()) for p in points]
         pairs = [dl.registration_landmarks(template, p) for p in points]

@@ -34,7 +34,7 @@ MAX_DISTANCE_CM = 0.35
 def build_map(model, size: int):
     V = np.asarray(model.neutral.vertices, np.float64)
     T = model.neutral.triangles()
-    dense = dl.dense_landmarks(V, T, yaws=YAWS, size=size, frame=np.arange(FACE_AREA))
+    dense = dl.dense_landmarks(V, T, yaws=YAWS, size=size, frame=np.arange(FACE_AREA), cm_per_unit=1.0)  # ICT: cm
     face = V[:FACE_AREA]
     ids, vertices, distances = [], [], []
     for i in np.flatnonzero(np.isfinite(dense.points).all(1)):

@@ -226,13 +226,15 @@ RegisterSubject = Callable[[List[Mesh], List[Optional[np.ndarray]]], List[np.nda
 DENSE_CACHE_VERSION = 1
 
 
-def dense_points(meshes: Sequence[Mesh], cache: Optional[str] = None, yaws: Sequence[float] = (0.0,),
-                 size: int = 512, progress=None, fronts: Optional[Sequence[np.ndarray]] = None) -> List[np.ndarray]:
+def dense_points(meshes: Sequence[Mesh], cm_per_unit: float, cache: Optional[str] = None,
+                 yaws: Sequence[float] = (0.0,), size: int = 512, progress=None,
+                 fronts: Optional[Sequence[np.ndarray]] = None) -> List[np.ndarray]:
     """mediapipe's 468 points lifted onto each mesh (``facetensor.registration.dense_landmarks``):
     (468, 3) each, NaN where missing. ``fronts``: each mesh's camera rows (right, down, forward) for a
     front view; default ``FRONT``, a face towards +z with +y up, as the face-poses person and the ICT.
     ``cache``: an .npz read when it holds these meshes (a hash of their vertices, the views and the
-    size), else written, so that the registrations can run where mediapipe is not installed."""
+    size), else written, so that the registrations can run where mediapipe is not installed.
+    ``cm_per_unit``: the meshes' units (1: cm, as the simulated scans and face-poses here)."""
     import hashlib
 
     from facetensor.io.npz import read_npz, write_npz
@@ -249,7 +251,8 @@ def dense_points(meshes: Sequence[Mesh], cache: Optional[str] = None, yaws: Sequ
             return list(c["points"])
     out = []
     for m, front in zip(meshes, fronts, strict=True):
-        found = dl.dense_landmarks(m.vertices, m.triangles(), front=front, yaws=yaws, size=size)
+        found = dl.dense_landmarks(m.vertices, m.triangles(), front=front, yaws=yaws, size=size,
+                                   cm_per_unit=cm_per_unit)
         if progress:
             progress(f"{m.source}: {found.n_found} of {dl.N_POINTS} mediapipe points lifted (per view {found.found})")
         out.append(found.points)

@@ -30,7 +30,7 @@ MeshArrays square_mesh(const std::vector<std::vector<int32_t>>& faces) {
 
 }  // namespace
 
-TEST_CASE("clean_faces: duplicates in any order, repeated vertices, no area and unused vertices go, the rest stays") {
+TEST_CASE("clean_faces: duplicates in any order, repeated vertices, no area and the vertices only they used go, the rest stays") {
   const MeshArrays m = square_mesh({{0, 1, 2}, {0, 2, 3}, {1, 4, 5, 2},  // the good faces
                                     {2, 1, 0},                            // the first, reversed
                                     {5, 2, 1, 4},                         // the quad, rotated
@@ -39,14 +39,14 @@ TEST_CASE("clean_faces: duplicates in any order, repeated vertices, no area and 
   const FaceCleaning c = clean_faces(m);
   CHECK(c.duplicate_faces == 2);
   CHECK(c.degenerate_faces == 2);
-  CHECK(c.unused_vertices == 2);  // 6 (never used) and 7 (only by the collinear face)
+  CHECK(c.unused_vertices == 1);  // 7 (only by the collinear face); 6, loose in the input, stays
   CHECK(c.kept_face == std::vector<int64_t>{0, 1, 2});
-  CHECK(c.kept_vertex == std::vector<int64_t>{0, 1, 2, 3, 4, 5});
+  CHECK(c.kept_vertex == std::vector<int64_t>{0, 1, 2, 3, 4, 5, 6});
   CHECK(c.mesh.face_indices == std::vector<int32_t>{0, 1, 2, 0, 2, 3, 1, 4, 5, 2});
   CHECK(c.mesh.face_offsets == std::vector<int32_t>{0, 3, 6, 10});
   REQUIRE(c.mesh.uvs.size() == 20);
   CHECK(c.mesh.uvs[19] == 9.f);  // the quad's last corner is corner 9 of the input, as it was
-  CHECK(c.mesh.V.rows() == 6);
+  CHECK(c.mesh.V.rows() == 7);
 
   const FaceCleaning keep = clean_faces(m, 1e-8, false);
   CHECK(keep.unused_vertices == 0);

@@ -270,3 +270,28 @@ def test_a_failed_bake_keeps_the_earlier_bake(ft, tensor_file, monkeypatch):
     bpy.data.actions.remove(bpy.data.actions[baked["assigned"][0]])
     assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}
     assert bake_state(ft, obj)["actions"] == again["actions"]
+
+
+def test_unbaking_gives_back_the_action_and_slot_and_a_damaged_record_is_no_crash(ft, tensor_file):
+    """Remove Bake puts back the Key's own action and (Blender 4.4+) its slot; a bake record that lost
+    one of its properties by hand still bakes again and unbakes, with no KeyError."""
+    export = addon_module(ft, "blender.export")
+    obj = animated_head(ft, tensor_file)
+    keyed = obj.shape_key_add(name="artist_keyed", from_mix=False)  # the Key's own action
+    for frame, value in ((1, 0.0), (21, 0.8)):
+        keyed.value = value
+        keyed.keyframe_insert("value", frame=frame)
+    own = bake_state(ft, obj)["assigned"]
+    assert own[0] is not None
+    assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}
+    assert bake_state(ft, obj)["assigned"] != own
+    assert bpy.ops.facetensor.bake_for_export(remove=True) == {"FINISHED"}
+    assert bake_state(ft, obj)["assigned"] == own
+    assert not [k for k in obj.data.shape_keys.keys() if k.startswith("_facetensor")]
+
+    assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}
+    del obj.data.shape_keys[export.PREVIOUS_ACTION]  # a damaged record
+    assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}
+    assert bake_state(ft, obj)["assigned"][0].endswith("_shape_keys_baked")
+    assert bpy.ops.facetensor.bake_for_export(remove=True) == {"FINISHED"}
+    assert not [a for a in bpy.data.actions if "baked" in a.name]

@@ -332,6 +332,36 @@ def test_a_failed_rebind_keeps_the_earlier_binding(ft, mods, data, tmp_path, mon
         assert_same_state(before, binding_state(obj))
 
     monkeypatch.setattr(mods.binding, "_write_point_attribute", write)
+
+    # a failure part way through the swap of names (the 1st, 6th and 11th of 14 renames)
+    rename = mods.binding._rename_attribute
+    for fail_at in (1, 6, 11):
+        calls = []
+
+        def failing_rename(*args, calls=calls, fail_at=fail_at):
+            calls.append(args[1:])
+            if len(calls) == fail_at:
+                raise RuntimeError("forced by the test")
+            return rename(*args)
+        monkeypatch.setattr(mods.binding, "_rename_attribute", failing_rename)
+        with pytest.raises(RuntimeError, match="forced"):
+            mods.binding.bind_object(obj)
+        assert_same_state(before, binding_state(obj))
+    fresh = head_object(ft, data[2])  # a first bind failing in the swap leaves no binding at all
+    renamed = []
+
+    def fail_third(*args):
+        renamed.append(args[1:])
+        if len(renamed) == 3:
+            raise RuntimeError("forced by the test")
+        return rename(*args)
+    monkeypatch.setattr(mods.binding, "_rename_attribute", fail_third)
+    with pytest.raises(RuntimeError, match="forced"):
+        mods.binding.bind_object(fresh)
+    assert not [a.name for a in fresh.data.attributes if a.name.startswith("ft_")]
+    assert "_facetensor_binding" not in fresh.keys()
+    monkeypatch.setattr(mods.binding, "_rename_attribute", rename)
+    bpy.context.view_layer.objects.active = obj
     assert bpy.ops.facetensor.bind_head(region="face") == {"FINISHED"}  # the same forced binding, whole
     after = binding_state(obj)
     assert after["attributes"].keys() == before["attributes"].keys()

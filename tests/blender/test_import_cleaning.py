@@ -1,5 +1,6 @@
 """Import Face Mesh on a scan with duplicate and degenerate triangles (issue 11): Blender would refuse
-the mesh as invalid geometry; the import removes them and the vertices left unused, keeps the rest in
+the mesh as invalid geometry; the import removes them and the vertices only they used (a vertex the
+file leaves loose stays), keeps the rest in
 order with its UVs, and records what it removed on the object."""
 import json
 
@@ -13,7 +14,7 @@ from .helpers import snapshot
 GRID = [(x, y, 0.1 * x * y) for y in range(4) for x in range(4)]
 GOOD = [t for y in range(3) for x in range(3)
         for t in ((4 * y + x, 4 * y + x + 1, 4 * y + x + 5), (4 * y + x, 4 * y + x + 5, 4 * y + x + 4))]
-EXTRA = [(8.0, 8.0, 8.0), (1.5, 0.0, 0.0)]  # vertex 16: used by no face; 17: on the edge 1-2
+EXTRA = [(8.0, 8.0, 8.0), (1.5, 0.0, 0.0)]  # vertex 16: loose in the file (stays); 17: on the edge 1-2
 BAD = [GOOD[0], GOOD[3][::-1], GOOD[5][1:] + GOOD[5][:1], GOOD[7],  # 4 duplicate triangles
        (5, 5, 6), (1, 17, 2)]                                       # a repeated vertex; no area
 
@@ -47,9 +48,9 @@ def test_import_cleans_duplicate_and_degenerate_triangles(ft, empty_scene, tmp_p
     assert source.n_faces == len(GOOD) + len(BAD), "the file keeps its bad faces for the import to clean"
     obj = imported(path)
     assert json.loads(obj[ft.objects.CLEANING_PROPERTY]) == {"degenerate_faces": 2, "duplicate_faces": 4,
-                                                              "unused_vertices": 2}
-    assert len(obj.data.vertices) == len(GRID) and face_list(obj) == GOOD
-    np.testing.assert_allclose(ft.objects.base_coordinates(obj), np.array(GRID), atol=1e-6)
+                                                              "unused_vertices": 1}
+    assert len(obj.data.vertices) == len(GRID) + 1 and face_list(obj) == GOOD
+    np.testing.assert_allclose(ft.objects.base_coordinates(obj), np.array(GRID + EXTRA[:1]), atol=1e-6)
     assert not obj.data.validate(verbose=False)
     if ext == ".obj":
         uv = np.empty(len(obj.data.loops) * 2, np.float32)

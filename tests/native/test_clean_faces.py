@@ -1,6 +1,7 @@
 """clean_faces (C++ preprocess, io.mesh.clean_faces): the faces Blender refuses as invalid geometry
 (a repeated vertex, the same vertices as another face) and faces without area go, then the
-vertices no face uses; quads, order, UVs and colours of what is kept stay."""
+vertices only removed faces used (a vertex the file leaves loose stays); quads, order, UVs and
+colours of what is kept stay."""
 import numpy as np
 import pytest
 
@@ -26,15 +27,16 @@ BAD = [[4, 1, 0, 3],      # the first quad again, rotated: a duplicate
        [1, 1, 2],         # a repeated vertex
        [0, 10, 1],        # collinear (vertex 10 lies on edge 0-1): no area
        [3, 6, 6, 7]]      # a repeated vertex in a quad
-# vertex 6 is then used only by a removed face, vertex 9 by none, vertex 10 only by the collinear one
+# vertex 6 is then used only by a removed face, vertex 10 only by the collinear one; vertex 9 is loose
+# in the file itself, and stays
 
 
 def test_duplicate_degenerate_faces_and_unused_vertices_are_removed():
     mesh = polygon_mesh(GOOD + BAD, GRID, colors=True)
     cleaned, removed = clean_faces(mesh)
-    assert removed == {"degenerate_faces": 3, "duplicate_faces": 3, "unused_vertices": 3}
-    assert describe_cleaning(removed) == "3 duplicate faces, 3 degenerate faces and 3 unused vertices removed"
-    kept = [v for v in range(len(GRID)) if v not in (6, 9, 10)]
+    assert removed == {"degenerate_faces": 3, "duplicate_faces": 3, "unused_vertices": 2}
+    assert describe_cleaning(removed) == "3 duplicate faces, 3 degenerate faces and 2 unused vertices removed"
+    kept = [v for v in range(len(GRID)) if v not in (6, 10)]
     np.testing.assert_array_equal(cleaned.vertices, np.asarray(GRID)[kept])
     renumber = {old: new for new, old in enumerate(kept)}
     faces = [cleaned.face_indices[a:b].tolist() for a, b in zip(cleaned.face_offsets[:-1], cleaned.face_offsets[1:],
@@ -46,6 +48,17 @@ def test_duplicate_degenerate_faces_and_unused_vertices_are_removed():
     np.testing.assert_array_equal(cleaned.uvs, mesh.uvs[corners])
     np.testing.assert_array_equal(cleaned.colors, mesh.colors[kept])
     assert cleaned.source == "scan.obj"
+
+
+def test_a_loose_vertex_of_a_clean_mesh_stays():
+    """A loose vertex is not invalid geometry: a clean mesh keeps its vertex count and order (a
+    model-topology head must), and nothing is reported."""
+    mesh = polygon_mesh(GOOD, GRID)  # vertices 9 and 10 used by no face
+    cleaned, removed = clean_faces(mesh)
+    assert cleaned is mesh and not any(removed.values())
+    cleaned, removed = clean_faces(polygon_mesh(GOOD + [[1, 1, 2]], GRID))  # one bad face: 9 and 10 still stay
+    assert removed == {"degenerate_faces": 1, "duplicate_faces": 0, "unused_vertices": 0}
+    assert len(cleaned.vertices) == len(GRID)
 
 
 def test_a_clean_mesh_comes_back_as_it_is():

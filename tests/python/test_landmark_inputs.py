@@ -105,6 +105,16 @@ def test_missing_vertex_indices_in_a_scan_file(tmp_path):
     expect_error(path, lm.read_landmarks, f"line {MISSING[0] + 1} is not a vertex index", "missing")
 
 
+def test_landmark_transfer_files_cannot_leave_a_point_out(tmp_path):
+    """Transfer pairs every row with the other files' rows: a point missing whole (NaN, empty, null)
+    is refused by ``read_landmarks``, which landmark transfer reads with, naming the file and row."""
+    csv = write(tmp_path, "points.csv", csv_text(POINTS, ""))
+    expect_error(csv, lm.read_landmarks, f"line {MISSING[0] + 2} is a missing point")  # line 1: the header
+    js = write(tmp_path, "points.json", json.dumps([None if k in MISSING else p.tolist()
+                                                    for k, p in enumerate(POINTS)]))
+    expect_error(js, lm.read_landmarks, f"entry {MISSING[0] + 1} is a missing point")
+
+
 def test_a_half_missing_point_names_the_file_and_row(tmp_path):
     rows = [",".join(f"{v:.3f}" for v in p) for p in POINTS]
     rows[9] = "1.0,,3.0"
@@ -225,3 +235,20 @@ def test_a_photo_fits_from_its_51_inner_points(tmp_path, ict_path):
         fit = fit_photo((header.width, header.height), lm.read_image_landmarks(inner), model)
     assert fit.reprojection["all"]["n"] == 51
     assert np.linalg.norm(fit.vertices - full.vertices, axis=1).mean() < 1.0
+
+
+def test_units_come_from_the_eye_corners_of_a_partial_or_51_point_set():
+    """The eye corners (36, 45) tell the units whenever both are present, not only with all 68: a
+    scan whose hair and shoulders make its RMS radius far from a face's is still read right."""
+    from facetensor.registration.units import units_of
+    scan = np.random.default_rng(0).normal(size=(2000, 3)) * 400  # mm, but an RMS radius of 69 cm
+    with pytest.raises(InputError, match="RMS radius"):  # the radius alone cannot tell
+        units_of(scan)
+    corners = np.full((68, 3), np.nan)
+    corners[17:] = RNG.normal(size=(51, 3))
+    corners[36], corners[45] = [-47.0, 0.0, 0.0], [47.0, 0.0, 0.0]  # 9.4 cm apart, in mm
+    units = units_of(scan, landmarks=corners)
+    assert units.name == "mm" and "eye corners" in units.reason
+    corners[45] = np.nan  # one corner missing: the radius again
+    with pytest.raises(InputError, match="RMS radius"):
+        units_of(scan, landmarks=corners)

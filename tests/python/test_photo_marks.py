@@ -7,14 +7,13 @@ import pytest
 
 from facetensor.data.ict import load_ict
 from facetensor.errors import InputError
-from facetensor.io.landmarks import read_image_landmarks
+from facetensor.io.landmarks import read_image_landmarks, write_image_landmarks
 from facetensor.reconstruct import PhotoModel
 from facetensor.reconstruct.marks import (
     ImagePlane,
     landmark_group,
     marker_name,
     mean_face_landmarks,
-    write_image_landmarks,
 )
 
 from ..data_paths import shared_data

@@ -211,28 +211,36 @@ def _write_point_attribute(me, name: str, kind: str, field: str, values: np.ndar
     me.attributes.new(name, kind, "POINT").data.foreach_set(field, values)
 
 
+def _rename_attribute(me, name: str, new_name: str) -> None:
+    me.attributes[name].name = new_name  # looked up by name each time: a removal may move the others
+
+
 def _write_binding(obj, columns, record: dict) -> None:
     """Write a binding so that a failure at any point leaves the earlier one (attributes and
     record) exactly as it was: the new attributes are written under staged names first, then the
-    record, then the names are swapped."""
+    record, then the names are swapped; a failure part way through the swap undoes it."""
     me = obj.data
     earlier = _stored(obj) if RECORD in obj.keys() else None
     for name in ATTRIBUTES:  # left over by an interrupted session, never the earlier binding's
         _remove_attribute(me, STAGED + name)
         _remove_attribute(me, KEPT + name)
+    swapped = []  # names that already hold the new binding's attribute
     try:
         for name, kind, field, values in columns:
             _write_point_attribute(me, STAGED + name, kind, field, values)
         obj[RECORD] = record
-        for name in ATTRIBUTES:  # the swap: the earlier attributes aside, the staged ones named
+        for name in ATTRIBUTES:  # the swap: the earlier attribute aside, the staged one named
             if me.attributes.get(name) is not None:
-                me.attributes[name].name = KEPT + name
-            me.attributes[STAGED + name].name = name
+                _rename_attribute(me, name, KEPT + name)
+            _rename_attribute(me, STAGED + name, name)
+            swapped.append(name)
     except BaseException:
         for name in ATTRIBUTES:
+            if name in swapped:
+                _remove_attribute(me, name)  # the new one
             if me.attributes.get(KEPT + name) is not None:
                 _remove_attribute(me, name)
-                me.attributes[KEPT + name].name = name
+                _rename_attribute(me, KEPT + name, name)
             _remove_attribute(me, STAGED + name)
         if earlier is None:
             obj.pop(RECORD, None)

@@ -34,8 +34,9 @@ class FACETENSOR_OT_bind_head(_OnMesh, bpy.types.Operator):
                                 ("head", "Whole Head", "Face, head and neck (11,248 vertices): a full head")],
                          description="How much of the template to fit to the mesh")
     landmarks_path: StringProperty(name="Landmarks", subtype="FILE_PATH", default="",
-                                   description="Optional: the 68 iBUG landmarks on the head, in the object's "
-                                               "local coordinates; empty to bind without")
+                                   description="Optional: the 68 iBUG landmarks (or the 51 inner ones) on the "
+                                               "head, in the object's local coordinates; empty to bind "
+                                               "without")
     landmark_set: EnumProperty(name="Landmark Set", default="auto", items=LANDMARK_SET_ITEMS,
                                description="The points in the landmark file")
     units: EnumProperty(name="Units", default="AUTO", items=UNIT_ITEMS,

@@ -21,6 +21,7 @@ from ..errors import InputError
 
 BAKED_ACTION = "_facetensor_baked_action"    # on the Key: the name of the action baked
 PREVIOUS_ACTION = "_facetensor_previous_action"  # on the Key: the action it had before ("" none)
+PREVIOUS_SLOT = "_facetensor_previous_slot"      # on the Key: that action's slot identifier (Blender 4.4+)
 
 
 def _animated_blocks(key) -> list[str]:
@@ -69,6 +70,14 @@ def _assignment(anim):
     return anim.action, getattr(anim, "action_slot", None)
 
 
+def _previous(key):
+    """(action, slot) the Key had before its bake, as recorded (None for what is gone)."""
+    action = bpy.data.actions.get(key.get(PREVIOUS_ACTION) or "")
+    identifier = key.get(PREVIOUS_SLOT) or ""
+    slot = next((s for s in getattr(action, "slots", ()) if s.identifier == identifier), None)
+    return action, slot
+
+
 def _assign(anim, action, slot=None) -> None:
     anim.action = action
     if hasattr(anim, "action_slot") and action is not None:
@@ -104,14 +113,14 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
     baked_before = BAKED_ACTION in key.keys()
     earlier = bpy.data.actions.get(key[BAKED_ACTION]) if baked_before else None
     if baked_before:  # the baked action must not feed a new bake: sample with the one before it
-        previous = bpy.data.actions.get(key[PREVIOUS_ACTION]) if key[PREVIOUS_ACTION] else None
+        previous, previous_slot = _previous(key)
     else:
-        previous = anim.action
+        previous, previous_slot = assigned
     wanted = name or f"{obj.name}_shape_keys_baked"
     action = None
     try:
         if baked_before:
-            _assign(anim, previous)
+            _assign(anim, previous, previous_slot)
         names, values = sample_shape_keys(obj, frames)
         action = bpy.data.actions.new(wanted)
         _assign(anim, action)
@@ -135,6 +144,7 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
     action.use_fake_user = False
     key[BAKED_ACTION] = action.name
     key[PREVIOUS_ACTION] = previous.name if previous is not None else ""
+    key[PREVIOUS_SLOT] = previous_slot.identifier if previous is not None and previous_slot is not None else ""
     return action
 
 
@@ -145,12 +155,13 @@ def unbake_shape_keys(obj) -> bool:
     if key is None or BAKED_ACTION not in key.keys():
         return False
     baked = bpy.data.actions.get(key[BAKED_ACTION])
-    previous = bpy.data.actions.get(key[PREVIOUS_ACTION]) if key[PREVIOUS_ACTION] else None
+    previous, previous_slot = _previous(key)
     if key.animation_data is not None:
-        key.animation_data.action = previous
+        _assign(key.animation_data, previous, previous_slot)
     if baked is not None:
         bpy.data.actions.remove(baked)
-    del key[BAKED_ACTION], key[PREVIOUS_ACTION]
+    for name in (BAKED_ACTION, PREVIOUS_ACTION, PREVIOUS_SLOT):
+        key.pop(name, None)
     return True
 
 

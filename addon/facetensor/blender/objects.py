@@ -54,6 +54,14 @@ def cleaned_mesh_object(mesh: Mesh, name: str, collection=None,
     return obj, removed
 
 
+def select_only(context, obj) -> None:
+    """``obj`` selected and active, nothing else selected: how an operator hands over what it made."""
+    for o in context.view_layer.objects.selected:
+        o.select_set(False)
+    obj.select_set(True)
+    context.view_layer.objects.active = obj
+
+
 def base_coordinates(obj: bpy.types.Object) -> np.ndarray:
     """(n, 3) float32 rest positions: the reference shape key if any, else the vertices."""
     me = obj.data

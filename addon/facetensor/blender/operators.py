@@ -21,7 +21,7 @@ from ..model.two_class import TwoClassModel
 from . import registration
 from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
-from .objects import cleaned_mesh_object
+from .objects import cleaned_mesh_object, select_only
 from .registration import LANDMARK_SET_ITEMS
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
@@ -113,10 +113,7 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
             return {"CANCELLED"}
         # The vertices stay as in the file; the object's transform stands the head up.
         obj.matrix_world = rotation @ Matrix.Scale(self.scale, 4)
-        for o in context.view_layer.objects.selected:
-            o.select_set(False)
-        obj.select_set(True)
-        context.view_layer.objects.active = obj
+        select_only(context, obj)
         cleaning = describe_cleaning(removed)
         if cleaning:
             self.report({"WARNING"}, f"{obj.name}: {cleaning} ({self.filepath})")
@@ -493,8 +490,9 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     landmarks_path: StringProperty(name="Landmarks", subtype="FILE_PATH", default="",
-                                   description="Optional: the 68 iBUG landmarks on the scan (.ljson, or CSV/"
-                                               "text/JSON of x y z or scan vertex indices), in the scan "
+                                   description="Optional: the 68 iBUG landmarks (or the 51 inner ones) on the "
+                                               "scan (.ljson, or CSV/text/JSON of x y z or scan vertex "
+                                               "indices), in the scan "
                                                "object's local coordinates; empty to register without")
     landmark_set: EnumProperty(name="Landmark Set", default="auto", items=LANDMARK_SET_ITEMS,
                                description="The points in the landmark file")
@@ -534,10 +532,7 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
         except Exception as e:  # the API removed whatever it had made
             self.report({"ERROR"}, f"registration of {scan.name} failed: {e}")
             return {"CANCELLED"}
-        for o in context.view_layer.objects.selected:
-            o.select_set(False)
-        obj.select_set(True)
-        context.view_layer.objects.active = obj
+        select_only(context, obj)
         rep = registration.short_report_of(obj)
         lm = rep.get("landmark_error_mm", {}).get("mean")
         sd = rep.get("surface_distance_mm_inliers", {}).get("mean")

@@ -184,7 +184,7 @@ def load_marks(photo, path: str) -> int:
 
 def save_marks(photo, path: str) -> None:
     """``photo``'s markers as a landmark file: .pts (all 68 placed) or .json (missing as null)."""
-    from ..reconstruct.marks import write_image_landmarks
+    from ..io.landmarks import write_image_landmarks
     write_image_landmarks(bpy.path.abspath(path), read_marks(photo))
 
 
@@ -207,6 +207,8 @@ def _start_points(image_path: str, size: Tuple[int, int], start, ict_path: Optio
             why = " (mediapipe is not installed)"
         except InputError:
             why = " (mediapipe found no face)"
+        except (RuntimeError, OSError) as e:  # mediapipe's own failures (its graph, its model files)
+            why = f" (mediapipe failed: {str(e)[:80]})"
     from ..reconstruct.pipeline import photo_model
     return mean_face_landmarks(photo_model(ict_path), size), "the mean face" + why
 

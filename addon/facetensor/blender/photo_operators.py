@@ -9,6 +9,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from . import photo, photo_marks
+from .objects import select_only
 from .registration import LANDMARK_SET_ITEMS
 
 PHOTO_GLOB = "*.jpg;*.jpeg;*.png;*.ppm;*.pgm"
@@ -48,16 +49,9 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
             detecting = landmarks is None and "mediapipe" in str(e)  # not installed, or no face found
             self.report({"ERROR"}, f"{e}; or place them by hand: By Hand > Place Landmarks" if detecting else str(e))
             return {"CANCELLED"}
-        _select_only(context, face)
+        select_only(context, face)
         self.report({"INFO"}, _summary(face, fit, report))
         return {"FINISHED"}
-
-
-def _select_only(context, obj) -> None:
-    for o in context.view_layer.objects.selected:
-        o.select_set(False)
-    obj.select_set(True)
-    context.view_layer.objects.active = obj
 
 
 class FACETENSOR_OT_add_photo_marks(bpy.types.Operator):
@@ -83,7 +77,7 @@ class FACETENSOR_OT_add_photo_marks(bpy.types.Operator):
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        _select_only(context, board)
+        select_only(context, board)
         self.report({"INFO"}, f"{board.name}: {len(photo_marks.markers(board))} markers from {source}; move them "
                               "in the front view (numpad 1) and delete those not seen")
         return {"FINISHED"}
@@ -188,7 +182,7 @@ class FACETENSOR_OT_face_from_marks(_OnPhotoMarks, bpy.types.Operator):
         except (OSError, ValueError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        _select_only(context, face)
+        select_only(context, face)
         self.report({"INFO"}, _summary(face, fit, report))
         return {"FINISHED"}
 

@@ -43,6 +43,7 @@ from typing import Optional
 import numpy as np
 
 from ..errors import FacetensorError, FileError, InputError, MissingFileError
+from .npz import atomic_file
 
 BND_POINTS = 83
 
@@ -244,10 +245,17 @@ def _check_missing(path: str, points: np.ndarray, what: str, first: int, numbers
 @_file_errors
 def read_landmarks(path: str | os.PathLike) -> np.ndarray:
     """(L,) int64 vertex indices or (L, 3) float64 points, NaN rows where missing; errors name the
-    file and line. A vertex-index file cannot leave a landmark out here (``read_scan_landmarks`` can)."""
+    file and line. No landmark may be missing here (landmark transfer pairs every row with the
+    others' rows); ``read_scan_landmarks`` and ``read_image_landmarks`` allow gaps."""
     _require_file(path, "landmark")
     rows, what = _user_rows(path)
-    return _checked(path, rows, what)
+    landmarks = _checked(path, rows, what)
+    missing = np.flatnonzero(np.isnan(landmarks).all(1)) if landmarks.ndim == 2 else ()
+    if len(missing):
+        raise InputError(f"{path}: {what} {rows[missing[0]][0]} is a missing point (NaN, null or empty); "
+                         "landmark transfer needs every landmark: give it, or leave that landmark out of "
+                         "every file", path)
+    return landmarks
 
 
 def _user_rows(path: str):
@@ -496,3 +504,30 @@ def read_image_landmarks(path: str | os.PathLike, landmark_set: str = "auto") ->
         raise InputError(f"{path}: image landmarks must be 2D points (x y), one per row; got shape {pts.shape}",
                          path)
     return as_ibug68(path, pts, landmark_set, "a photo")
+
+
+def write_image_landmarks(path: str | os.PathLike, points: np.ndarray) -> None:
+    """Write (68, 2) pixel landmarks (NaN rows: missing) to ``path``, atomically: an iBUG ``.pts``
+    (which has no missing points: InputError when some are) or a ``.json`` list of ``[x, y]`` /
+    ``null``. Coordinates are written as Python's repr, which reads back exactly."""
+    path = os.fspath(path)
+    pts = np.asarray(points, np.float64)
+    if pts.shape != (IBUG68_POINTS, 2):
+        raise InputError(f"{path}: need the {IBUG68_POINTS} iBUG landmarks as x y pixels, got shape {pts.shape}", path)
+    missing = np.isnan(pts).any(1)
+    if np.isinf(pts).any():
+        raise InputError(f"{path}: a landmark is infinite", path)
+    lower = path.lower()
+    if lower.endswith(".pts"):
+        if missing.any():
+            raise InputError(f"{path}: {int(missing.sum())} of {IBUG68_POINTS} landmarks are missing (first "
+                             f"{int(np.flatnonzero(missing)[0])}): other tools read a .pts as 68 points, "
+                             f"none missing; save as .json, which keeps them as null", path)
+        rows = "".join(f"{x!r} {y!r}\n" for x, y in pts.tolist())
+        text = f"version: 1\nn_points: {IBUG68_POINTS}\n{{\n{rows}}}\n"
+    elif lower.endswith(".json"):
+        text = json.dumps([None if m else p for p, m in zip(pts.tolist(), missing, strict=True)]) + "\n"
+    else:
+        raise InputError(f"{path}: landmarks are saved as .pts (all {IBUG68_POINTS}) or .json (any)", path)
+    with atomic_file(path) as fh:
+        fh.write(text.encode("utf-8"))

@@ -86,7 +86,10 @@ def read_mesh(path: str | os.PathLike, triangulate: bool = False) -> Mesh:
     """Read an OBJ, PLY, OFF or STL file (PLY and STL through OpenMesh) or a VRML 2.0
     ``.wrl``/``.vrml`` file (its IndexedFaceSets), vertices in file order.
 
-    Quads and n-gons are kept unless ``triangulate``. ``colors`` is set when a
+    Quads and n-gons are kept unless ``triangulate``. Faces are read as the file
+    has them, duplicate faces and faces with a repeated vertex included: the
+    import (``clean_faces``) and the registration's cleaning remove them; other
+    callers that need a valid surface should clean too. ``colors`` is set when a
     VRML file has per-vertex colours. Raises FileNotFoundError
     for a missing file and ValueError, naming the file, for malformed content.
     """
@@ -102,7 +105,8 @@ def clean_faces(mesh: Mesh, relative_area: float = 1e-8) -> Tuple[Mesh, Dict[str
     """``mesh`` without the faces Blender refuses as invalid geometry or that bound no surface, and
     the counts of what was removed: ``degenerate_faces`` (a repeated vertex, or an area below
     ``relative_area`` x the mean edge length squared), ``duplicate_faces`` (the same vertices as an
-    earlier face, in any order; the first is kept) and ``unused_vertices`` (used by no face kept).
+    earlier face, in any order; the first is kept) and ``unused_vertices`` (used only by
+    faces removed; a vertex the file leaves loose stays, so the vertex order of a clean mesh holds).
     Quads and n-gons stay; what is kept keeps its order, UVs and colours; with nothing removed the
     mesh is returned as it is. Raises ValueError, naming the mesh's file, when no face is left."""
     empty_uvs, empty_colors = np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32)

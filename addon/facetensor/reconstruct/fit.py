@@ -18,9 +18,9 @@ import numpy as np
 
 from .. import _native
 from ..errors import InputError
-from ..io.landmarks import IBUG68_GROUPS, IBUG68_POINTS
+from ..io.landmarks import IBUG68_GROUPS, IBUG68_JAW, IBUG68_POINTS
 
-JAW = range(0, 17)              # iBUG's face outline: slides along the silhouette
+JAW = range(0, IBUG68_JAW)      # iBUG's face outline: slides along the silhouette
 OUTER_EYE_CORNERS = (36, 45)    # the inter-ocular distance of 300-W's normalised error
 MIN_LANDMARKS = 8               # fewer do not determine a camera and a shape with any margin
 YAW_WARNING_DEGREES = 60.0

@@ -6,22 +6,19 @@ half of Blender's photo markers (``blender/photo_marks.py``).
   the exact map between that plane and the fit's pixels (x right, y down, the image's top-left
   corner at (0, 0), its bottom-right at (width, height));
 - ``mean_face_landmarks``: the model's mean face seen from the front and placed in the middle of
-  the photo, the markers' start when no detector is at hand, so that they only need nudging;
-- ``write_image_landmarks``: the points as an iBUG ``.pts`` (all 68 present) or a ``.json`` list
-  (``null`` for a missing point), both read back by ``io.landmarks.read_image_landmarks``.
+  the photo, the markers' start when no detector is at hand, so that they only need nudging.
+
+Saving them is ``io.landmarks.write_image_landmarks``, beside the readers.
 """
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass
 from typing import Tuple
 
 import numpy as np
 
 from ..errors import InputError
-from ..io.landmarks import IBUG68_GROUPS, IBUG68_POINTS
-from ..io.npz import atomic_file
+from ..io.landmarks import IBUG68_GROUPS
 
 # iBUG index -> its group's name (jaw, left_eyebrow, ...: the image's left, as menpo names them)
 LANDMARK_GROUPS = tuple(name for name, size, _ in IBUG68_GROUPS for _ in range(size))
@@ -88,30 +85,3 @@ def mean_face_landmarks(model, image_size: Tuple[int, int]) -> np.ndarray:
     low, high = points.min(0), points.max(0)
     scale = min(MEAN_FACE_WIDTH * width / (high[0] - low[0]), MEAN_FACE_HEIGHT * height / (high[1] - low[1]))
     return (points - (low + high) / 2) * scale + [width / 2, height / 2]
-
-
-def write_image_landmarks(path: str | os.PathLike, points: np.ndarray) -> None:
-    """Write (68, 2) pixel landmarks (NaN rows: missing) to ``path``, atomically: an iBUG ``.pts``
-    (which has no missing points: InputError when some are) or a ``.json`` list of ``[x, y]`` /
-    ``null``. Coordinates are written as Python's repr, which reads back exactly."""
-    path = os.fspath(path)
-    pts = np.asarray(points, np.float64)
-    if pts.shape != (IBUG68_POINTS, 2):
-        raise InputError(f"{path}: need the {IBUG68_POINTS} iBUG landmarks as x y pixels, got shape {pts.shape}", path)
-    missing = np.isnan(pts).any(1)
-    if np.isinf(pts).any():
-        raise InputError(f"{path}: a landmark is infinite", path)
-    lower = path.lower()
-    if lower.endswith(".pts"):
-        if missing.any():
-            raise InputError(f"{path}: {int(missing.sum())} of {IBUG68_POINTS} landmarks are missing (first "
-                             f"{int(np.flatnonzero(missing)[0])}) and a .pts file has no missing points: save as "
-                             f".json, which keeps them as null", path)
-        rows = "".join(f"{x!r} {y!r}\n" for x, y in pts.tolist())
-        text = f"version: 1\nn_points: {IBUG68_POINTS}\n{{\n{rows}}}\n"
-    elif lower.endswith(".json"):
-        text = json.dumps([None if m else p for p, m in zip(pts.tolist(), missing, strict=True)]) + "\n"
-    else:
-        raise InputError(f"{path}: landmarks are saved as .pts (all {IBUG68_POINTS}) or .json (any)", path)
-    with atomic_file(path) as fh:
-        fh.write(text.encode("utf-8"))

@@ -129,13 +129,16 @@ class DenseLandmarks:
 
 def dense_landmarks(vertices: np.ndarray, triangles: np.ndarray, front: np.ndarray = FRONT,
                     yaws: Sequence[float] = (0.0,), size: int = 512, colours: Optional[np.ndarray] = None,
-                    detector: Optional[Detector] = None, agree: float = 0.3,
+                    detector: Optional[Detector] = None, agree_cm: float = 0.3, cm_per_unit: float = 1.0,
                     frame: Optional[np.ndarray] = None) -> DenseLandmarks:
     """The 468 points on a mesh from renders at each yaw (degrees). The first view's points stand;
     a later view fills a point the first could not lift, and where both lifted it, their mean is kept
-    when they lie within ``agree`` (mesh units) of each other (else the first view's). ``frame``: as
-    ``render_view``."""
+    when they lie within ``agree_cm`` of each other (else the first view's); ``cm_per_unit``: the
+    mesh's units (1: cm, as the template and the lab's scans; 0.1: mm; 100: m). ``frame``: as ``render_view``."""
     detect = detector or detect_face_mesh
+    if not cm_per_unit > 0:
+        raise InputError(f"dense landmarks: cm_per_unit must be > 0, got {cm_per_unit}")
+    agree = agree_cm / cm_per_unit  # in mesh units
     V = np.ascontiguousarray(vertices, np.float64)
     T = np.ascontiguousarray(triangles, np.int32)
     points = np.full((N_POINTS, 3), np.nan)

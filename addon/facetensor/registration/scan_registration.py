@@ -259,7 +259,8 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         report["landmarks"] = {"set": landmark_set, "given": int(len(want)), "used": int(present.sum())}
 
     # 1. Units.
-    units = units_of(scan.vertices, o.units, pts if scan_landmarks is not None and present.all() else None, where)
+    eye_corners = pts if scan_landmarks is not None and landmark_set.split("+")[0] == "ibug68" else None
+    units = units_of(scan.vertices, o.units, eye_corners, where)
     f = units.cm_per_unit
     report["units"] = {"name": units.name, "cm_per_unit": f, "detected": units.detected, "reason": units.reason}
     V = scan.vertices * f

@@ -3,8 +3,9 @@
 A face is about 14 cm wide whatever the scanner wrote, so the unit is the one
 of mm, cm and m that brings a size measured on the scan closest to that of a
 real face: the outer eye corners (iBUG 36 and 45, about 9.5 cm apart) when
-68 landmarks are given, else the RMS distance of the vertices from their
-centroid (5-10 cm for a face scan, more for a head).
+iBUG landmarks with both corners are given (a partial set or the 51 inner
+points too), else the RMS distance of the vertices from their centroid
+(5-10 cm for a face scan, more for a head).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from ..errors import InputError
+from ..io.landmarks import IBUG68_POINTS
 from ..units import CM_PER
 
 _EYE_CORNERS_CM = 9.5  # iBUG 36-45, adult faces (anthropometric tables: 8.5-10.5 cm)
@@ -34,8 +36,9 @@ def units_of(points: np.ndarray, given: Optional[str] = None, landmarks: Optiona
         if given not in CM_PER:
             raise InputError(f"{source}: unknown units {given!r} (use one of mm, cm, m)", path=source or None)
         return Units(given, CM_PER[given], False, "given")
-    if landmarks is not None and len(landmarks) == 68:
-        size = float(np.linalg.norm(landmarks[36] - landmarks[45]))
+    corners = None if landmarks is None or len(landmarks) < IBUG68_POINTS else np.asarray(landmarks)[[36, 45], :3]
+    if corners is not None and np.isfinite(corners).all():
+        size = float(np.linalg.norm(corners[0] - corners[1]))
         expected, what = _EYE_CORNERS_CM, "outer eye corners (landmarks 36-45)"
     else:
         centred = points - points.mean(0)

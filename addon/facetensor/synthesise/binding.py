@@ -32,6 +32,7 @@ import numpy as np
 
 from .. import _native
 from ..errors import InputError
+from ..io.landmarks import IBUG68_POINTS
 from ..io.mesh import Mesh
 
 # Region labels of the template's seams; OPPOSITE[r] is the label r never binds to.
@@ -191,7 +192,7 @@ def bind_head(mesh: Mesh, template, landmarks: Optional[np.ndarray] = None, regi
     cm_per_unit = float(reg.report["units"]["cm_per_unit"])
     lm = template.landmarks.get("ibug68")
     regions = (template_regions(template.mesh.vertices, template.triangles(), lm)
-               if lm is not None and len(lm) == 68 else None)
+               if lm is not None and len(lm) == IBUG68_POINTS else None)
     try:
         sb = bind_to_fitted(mesh.vertices, mesh.triangles(), reg.vertices, template.triangles(), regions,
                             cm_per_unit, options)

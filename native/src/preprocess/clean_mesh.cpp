@@ -387,11 +387,16 @@ FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop
   if (out.degenerate_faces + out.duplicate_faces == m)
     throw InputError("clean_faces: no face is left: " + std::to_string(out.degenerate_faces) + " degenerate and " +
                      std::to_string(out.duplicate_faces) + " duplicate faces of " + std::to_string(m));
-  // The vertices kept, in order, and the faces renumbered onto them.
-  std::vector<int64_t> new_index(static_cast<size_t>(n), drop_unused_vertices ? -1 : 0);
-  for (int64_t f = 0; f < m; ++f)
-    if (keep[size_t(f)] && drop_unused_vertices)
-      for (int32_t c = off[f]; c < off[f + 1]; ++c) new_index[size_t(idx[c])] = 0;
+  // The vertices kept, in order, and the faces renumbered onto them. Only vertices that the removed faces
+  // alone used are dropped: a loose vertex of the file stays, so a clean mesh keeps its vertex count.
+  std::vector<int64_t> new_index(static_cast<size_t>(n), 0);
+  if (drop_unused_vertices) {
+    std::vector<char> used_by_removed(static_cast<size_t>(n), 0), used_by_kept(static_cast<size_t>(n), 0);
+    for (int64_t f = 0; f < m; ++f)
+      for (int32_t c = off[f]; c < off[f + 1]; ++c) (keep[size_t(f)] ? used_by_kept : used_by_removed)[size_t(idx[c])] = 1;
+    for (int64_t i = 0; i < n; ++i)
+      if (used_by_removed[size_t(i)] && !used_by_kept[size_t(i)]) new_index[size_t(i)] = -1;
+  }
   for (int64_t i = 0; i < n; ++i)
     if (new_index[size_t(i)] >= 0) {
       new_index[size_t(i)] = int64_t(out.kept_vertex.size());

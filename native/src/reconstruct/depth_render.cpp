@@ -25,6 +25,12 @@ Eigen::Vector3d barycentric(const Eigen::Vector2d& p, const Eigen::Vector2d& a, 
 
 std::uint8_t to_byte(double x) { return std::uint8_t(std::lround(std::clamp(x, 0.0, 1.0) * 255.0)); }
 
+// A pixel bound as an int within [lo, hi], clamped as a double first: a far-off vertex (a huge
+// camera scale) must not overflow the cast.
+int pixel_bound(double v, int lo, int hi) {
+  return int(std::clamp(v, double(lo), double(hi)));
+}
+
 }  // namespace
 
 DepthRender render_depth(const Eigen::Ref<const RowMatrixXd>& vertices, const Eigen::Ref<const TriangleIndices>& triangles,
@@ -59,10 +65,10 @@ DepthRender render_depth(const Eigen::Ref<const RowMatrixXd>& vertices, const Ei
     const double area = cross2(pb - pa, pc - pa);
     if (std::abs(area) < 1e-12) continue;
     // pixel (x, y) covers [x, x+1) x [y, y+1); its centre is at x + 0.5
-    const int x0 = std::max(0, int(std::floor(std::min({pa.x(), pb.x(), pc.x()}) - 0.5)));
-    const int x1 = std::min(w - 1, int(std::ceil(std::max({pa.x(), pb.x(), pc.x()}) - 0.5)));
-    const int y0 = std::max(0, int(std::floor(std::min({pa.y(), pb.y(), pc.y()}) - 0.5)));
-    const int y1 = std::min(h - 1, int(std::ceil(std::max({pa.y(), pb.y(), pc.y()}) - 0.5)));
+    const int x0 = pixel_bound(std::floor(std::min({pa.x(), pb.x(), pc.x()}) - 0.5), 0, w);
+    const int x1 = pixel_bound(std::ceil(std::max({pa.x(), pb.x(), pc.x()}) - 0.5), -1, w - 1);
+    const int y0 = pixel_bound(std::floor(std::min({pa.y(), pb.y(), pc.y()}) - 0.5), 0, h);
+    const int y1 = pixel_bound(std::ceil(std::max({pa.y(), pb.y(), pc.y()}) - 0.5), -1, h - 1);
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {
         const Eigen::Vector3d wt = barycentric({x + 0.5, y + 0.5}, pa, pb, pc, area);
@@ -104,6 +110,7 @@ RowMatrixXd lift_points(const DepthRender& render, const Eigen::Ref<const RowMat
   const int w = render.width, h = render.height;
   if (render.depth.size() != size_t(w) * size_t(h) || render.triangle.size() != render.depth.size())
     throw InputError("lift_points: the render is empty or inconsistent");
+  validate_triangle_mesh(vertices, triangles, "lift_points");
   if (points.cols() != 2) throw InputError("lift_points: points must be k x 2 pixels");
   if (options.radius < 0 || !(options.max_slope > 0)) throw InputError("lift_points: radius >= 0 and max_slope > 0");
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -111,9 +118,8 @@ RowMatrixXd lift_points(const DepthRender& render, const Eigen::Ref<const RowMat
   const double unit_per_pixel = 1.0 / camera.s;
   for (Eigen::Index i = 0; i < points.rows(); ++i) {
     const Eigen::Vector2d p = points.row(i).transpose();
-    if (!p.allFinite()) continue;
-    const int x = int(std::floor(p.x())), y = int(std::floor(p.y()));
-    if (x < 0 || y < 0 || x >= w || y >= h) continue;
+    if (!(p.x() >= 0 && p.y() >= 0 && p.x() < w && p.y() < h)) continue;  // off the image, or NaN
+    const int x = int(p.x()), y = int(p.y());
     const std::int32_t f = render.triangle[size_t(y) * w + x];
     if (f < 0 || f >= triangles.rows()) continue;
     const auto tri = triangles.row(f);

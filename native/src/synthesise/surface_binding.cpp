@@ -13,6 +13,7 @@
 #include "facetensor/core/checks.h"
 #include "facetensor/core/errors.h"
 #include "facetensor/core/threads.h"
+#include "facetensor/preprocess/clean_mesh.h"  // boundary_loops
 #include "facetensor/register/nearest_neighbours.h"
 #include "facetensor/register/rigid_icp.h"  // vertex_normals
 
@@ -271,48 +272,6 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
   return out;
 }
 
-namespace {
-
-// The boundary loops of a triangle mesh, each as its vertices in order: the boundary edges
-// (half-edges without a twin) chained head to tail. A vertex where several loops touch
-// (non-manifold) ends the chain early; the rest of the loop is found from its other edges.
-std::vector<std::vector<int32_t>> boundary_loops(const Eigen::Ref<const TriangleIndices>& T) {
-  std::vector<std::pair<int32_t, int32_t>> half;
-  half.reserve(size_t(3 * T.rows()));
-  for (Eigen::Index f = 0; f < T.rows(); ++f)
-    for (int c = 0; c < 3; ++c) half.emplace_back(T(f, c), T(f, (c + 1) % 3));
-  std::vector<std::pair<int32_t, int32_t>> sorted = half;
-  std::sort(sorted.begin(), sorted.end());
-  std::vector<std::pair<int32_t, int32_t>> boundary;  // (from, to), sorted by from
-  for (const auto& e : sorted)
-    if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(e.second, e.first))) boundary.push_back(e);
-  std::vector<char> used(boundary.size(), 0);
-  std::vector<std::vector<int32_t>> loops;
-  for (size_t start = 0; start < boundary.size(); ++start) {
-    if (used[start]) continue;
-    std::vector<int32_t> loop;
-    size_t e = start;
-    while (true) {
-      used[e] = 1;
-      loop.push_back(boundary[e].first);
-      const int32_t to = boundary[e].second;
-      auto it = std::lower_bound(boundary.begin(), boundary.end(), std::make_pair(to, std::numeric_limits<int32_t>::min()));
-      size_t next = boundary.size();
-      for (; it != boundary.end() && it->first == to; ++it)
-        if (!used[size_t(it - boundary.begin())]) {
-          next = size_t(it - boundary.begin());
-          break;
-        }
-      if (next == boundary.size()) break;  // back at the start (or a non-manifold end)
-      e = next;
-    }
-    loops.push_back(std::move(loop));
-  }
-  return loops;
-}
-
-}  // namespace
-
 std::vector<int32_t> seam_regions(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
                                   const std::vector<SeamOpening>& openings, double corner_margin) {
   const Eigen::Index n = V.rows();
@@ -321,7 +280,7 @@ std::vector<int32_t> seam_regions(const Eigen::Ref<const RowMatrixXd>& V, const 
   if (T.rows() == 0 || T.minCoeff() < 0 || T.maxCoeff() >= n)
     throw InputError("seam_regions: the triangles must index 0.." + std::to_string(n - 1));
   if (!(corner_margin >= 0 && corner_margin < 0.5)) throw InputError("seam_regions: need 0 <= corner_margin < 0.5");
-  const std::vector<std::vector<int32_t>> loops = boundary_loops(T);
+  const std::vector<std::vector<int32_t>> loops = boundary_loops(T, n);  // preprocess/clean_mesh
   auto dist2 = [&](int32_t a, int32_t b) { return (V.row(a) - V.row(b)).squaredNorm(); };
   // The position in a loop of surface vertex v, or of the rim vertex nearest it (v off the rim).
   auto nearest_on = [&](const std::vector<int32_t>& loop, int32_t v) {

@@ -99,7 +99,8 @@ MeshCleaning clean_mesh(const Eigen::Ref<const RowMatrixXd>& vertices,
 // refuses or that bound no surface, before a mesh object is built from it: faces with a repeated vertex
 // or an area below relative_area x (mean edge length)^2 (as remove_degenerate_faces), faces using the
 // same vertices as an earlier face in any order or direction (Blender's duplicate test; the first is
-// kept), then, with drop_unused_vertices, the vertices no face uses. What is kept keeps its order. A
+// kept), then, with drop_unused_vertices, the vertices that only removed faces used (a vertex the file
+// itself leaves loose stays, so a clean mesh keeps its vertex count). What is kept keeps its order. A
 // mesh without faces is returned as it is; throws InputError for a bad mesh or when no face is left.
 struct FaceCleaning {
   MeshArrays mesh;
@@ -107,7 +108,7 @@ struct FaceCleaning {
   std::vector<int64_t> kept_face;    // new -> input face
   int64_t degenerate_faces = 0;      // repeated vertex or (near) zero area
   int64_t duplicate_faces = 0;
-  int64_t unused_vertices = 0;       // removed (0 when drop_unused_vertices is off)
+  int64_t unused_vertices = 0;       // removed: used by removed faces only (0 when drop_unused_vertices is off)
 };
 
 FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area = 1e-8, bool drop_unused_vertices = true);
