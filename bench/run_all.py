@@ -37,7 +37,7 @@ for cmd in runs:
     print(f"== {' '.join(os.path.basename(c) for c in cmd)}", flush=True)
     env = os.environ if cmd[0] == sys.executable else blender_env
     out = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True, env=env)
-    words = ("ms", "fps", "mm", "MB", "modes", "Blender", "not")
+    words = ("ms", "fps", "mm", "MB", "modes", "Blender", "not", "ratio", "target")
     lines = [l for l in out.stdout.splitlines() if ":" in l and any(w in l for w in words)]
     print("\n".join(lines) or out.stdout[-2000:], flush=True)
     if out.returncode:
