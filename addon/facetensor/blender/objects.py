@@ -54,6 +54,16 @@ def cleaned_mesh_object(mesh: Mesh, name: str, collection=None,
     return obj, removed
 
 
+def remove_made(made) -> None:
+    """Undo what a failed operation made: ``made`` lists (bpy.data collection, data-block) in the
+    order made; blocks already gone with another (an object's mesh) are passed over."""
+    for collection, block in made:
+        try:
+            collection.remove(block)
+        except (ReferenceError, RuntimeError):
+            pass
+
+
 def select_only(context, obj) -> None:
     """``obj`` selected and active, nothing else selected: how an operator hands over what it made."""
     for o in context.view_layer.objects.selected:

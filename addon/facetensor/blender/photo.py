@@ -17,7 +17,7 @@ from mathutils import Matrix
 from .. import _native
 from ..reconstruct import lighting as _lighting
 from ..reconstruct import texture as _texture
-from .objects import mesh_to_object
+from .objects import mesh_to_object, remove_made
 
 CAMERA_DISTANCE = 100.0  # model units (cm) in front of the nearest point, for the orthographic camera
 
@@ -167,11 +167,7 @@ def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, cam
         scene.camera = cam
         context.view_layer.update()
     except BaseException:
-        for collection, block in made:
-            try:
-                collection.remove(block)
-            except (ReferenceError, RuntimeError):
-                pass
+        remove_made(made)
         scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = old_resolution
         raise
     return obj, cam, {**result.report(),

@@ -25,6 +25,7 @@ from .. import _native
 from ..errors import InputError
 from ..io.landmarks import IBUG68_POINTS
 from ..reconstruct.marks import ImagePlane, marker_name, mean_face_landmarks
+from .objects import remove_made
 from .photo import _image_datablock
 
 PHOTO_KEY = "facetensor_marks_photo"   # on the image empty: the photo's file, as the fit reads it
@@ -269,11 +270,7 @@ def add_photo_marks(context, image_path: str, start=START_DETECT, *, name: Optio
         finally:
             made[:0] = [(bpy.data.objects, o) for o in set(bpy.data.objects) - before]
     except BaseException:
-        for collection, block in made:
-            try:
-                collection.remove(block)
-            except (ReferenceError, RuntimeError):
-                pass
+        remove_made(made)
         raise
     return photo, source
 
