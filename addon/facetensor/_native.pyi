@@ -312,6 +312,10 @@ class register:
             """
             (indices q x k int64, squared distances q x k float64) of the k nearest points to each row, nearest first, ties by the smaller index; -1 and inf where fewer than k lie within max_distance. threads 0: all this process may use.
             """
+        def query_with_colour(self, colours: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], point_colours: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], colour_weight: typing.SupportsFloat | typing.SupportsIndex, k: typing.SupportsInt | typing.SupportsIndex = 1, max_distance: typing.SupportsFloat | typing.SupportsIndex = ..., threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.int64], numpy.typing.NDArray[numpy.float64]]:
+            """
+            As query, in the joint space |x - y|^2 + colour_weight^2 |c_x - c_y|^2: colours n x c for the tree's points, point_colours q x c for the queries; the squared distances returned are the joint ones.
+            """
         @property
         def n_points(self) -> int:
             ...
@@ -604,6 +608,14 @@ class register:
         def cg_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
             ...
         @property
+        def colour_weight(self) -> float:
+            """
+            the data's units per unit colour (0: off): the correspondence search's joint distance |x - y|^2 + colour_weight^2 |c_x - c_y|^2
+            """
+        @colour_weight.setter
+        def colour_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
         def gamma(self) -> float:
             ...
         @gamma.setter
@@ -614,6 +626,14 @@ class register:
             ...
         @refactor_fraction.setter
         def refactor_fraction(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def scan_colours(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+            """
+            the scan's vertices x c, in [0, 1]
+            """
+        @scan_colours.setter
+        def scan_colours(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"]) -> None:
             ...
         @property
         def stages(self) -> list[NonrigidStage]:
@@ -630,6 +650,14 @@ class register:
             """
         @tangential_weight.setter
         def tangential_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def template_colours(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+            """
+            n x c, in [0, 1]
+            """
+        @template_colours.setter
+        def template_colours(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"]) -> None:
             ...
         @property
         def tolerance(self) -> float:

@@ -67,7 +67,27 @@ void bind_register(py::module_& m) {
           py::arg("threads") = 0,
           "(indices q x k int64, squared distances q x k float64) of the k nearest points to each row, nearest "
           "first, ties by the smaller index; -1 and inf where fewer than k lie within max_distance. threads 0: "
-          "all this process may use.");
+          "all this process may use.")
+      .def(
+          "query_with_colour",
+          [](const NearestNeighbours& t, const Array<double>& colours, const Array<double>& points,
+             const Array<double>& point_colours, double colour_weight, int k, double max_distance, int threads) {
+            const auto c = matrix_view(colours, "colours");
+            const auto q = matrix_view(points, "points");
+            const auto qc = matrix_view(point_colours, "point_colours");
+            Neighbours nn;
+            {
+              py::gil_scoped_release nogil;
+              nn = nearest_neighbours_with_colour(t, c, q, qc, colour_weight, k, max_distance, threads);
+            }
+            const py::ssize_t r = nn.indices.rows(), cols = nn.indices.cols();
+            return py::make_tuple(give<int64_t>(std::move(nn.indices), {r, cols}),
+                                  give(std::move(nn.squared_distances)));
+          },
+          py::arg("colours"), py::arg("points"), py::arg("point_colours"), py::arg("colour_weight"), py::arg("k") = 1,
+          py::arg("max_distance") = std::numeric_limits<double>::infinity(), py::arg("threads") = 0,
+          "As query, in the joint space |x - y|^2 + colour_weight^2 |c_x - c_y|^2: colours n x c for the tree's "
+          "points, point_colours q x c for the queries; the squared distances returned are the joint ones.");
 
   m.def(
       "vertex_normals",
@@ -197,6 +217,11 @@ void bind_register(py::module_& m) {
       .def_readwrite("refactor_fraction", &NonrigidIcpOptions::refactor_fraction)
       .def_readwrite("tangential_weight", &NonrigidIcpOptions::tangential_weight,
                      "0..1: the share of each target's sliding from the start (tangential) that is removed")
+      .def_readwrite("colour_weight", &NonrigidIcpOptions::colour_weight,
+                     "the data's units per unit colour (0: off): the correspondence search's joint distance "
+                     "|x - y|^2 + colour_weight^2 |c_x - c_y|^2")
+      .def_readwrite("template_colours", &NonrigidIcpOptions::template_colours, "n x c, in [0, 1]")
+      .def_readwrite("scan_colours", &NonrigidIcpOptions::scan_colours, "the scan's vertices x c, in [0, 1]")
       .def_readwrite("rules", &NonrigidIcpOptions::rules);
 
   py::class_<NonrigidStageReport>(m, "NonrigidStageReport")

@@ -82,9 +82,13 @@ SurfaceIndex build_surface_index(const Eigen::Ref<const RowMatrixXd>& V, const E
 
 ClosestPoints closest_points(const SurfaceIndex& s, const Eigen::Ref<const RowMatrixXd>& Q, int k, int threads) {
   if (k < 1) throw InputError("closest_points: k must be at least 1");
-  const Eigen::Index q = Q.rows();
   const int kk = int(std::min<Eigen::Index>(k, s.tree.size()));
-  const Neighbours nn = nearest_neighbours(s.tree, Q, kk, std::numeric_limits<double>::infinity(), threads);
+  return closest_points(s, Q, nearest_neighbours(s.tree, Q, kk, std::numeric_limits<double>::infinity(), threads));
+}
+
+ClosestPoints closest_points(const SurfaceIndex& s, const Eigen::Ref<const RowMatrixXd>& Q, const Neighbours& nn) {
+  const Eigen::Index q = Q.rows();
+  const int kk = int(nn.indices.cols());
   ClosestPoints out;
   out.points.resize(q, 3);
   out.distances.resize(q);
@@ -143,7 +147,17 @@ void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<cons
 Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& V,
                                   const Eigen::Ref<const RowMatrixXd>& normals, const CorrespondenceRules& o,
                                   ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch) {
-  cp = closest_points(scan, V, o.neighbours, o.threads);
+  const int kk = int(std::min<Eigen::Index>(o.neighbours, scan.tree.size()));
+  return find_correspondences(scan, V, nearest_neighbours(scan.tree, V, kk, std::numeric_limits<double>::infinity(),
+                                                          o.threads),
+                              normals, o, cp, keep, scratch);
+}
+
+Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& V,
+                                  const Neighbours& nearest, const Eigen::Ref<const RowMatrixXd>& normals,
+                                  const CorrespondenceRules& o, ClosestPoints& cp, std::vector<bool>& keep,
+                                  std::vector<double>& scratch) {
+  cp = closest_points(scan, V, nearest);
   const Eigen::Index n = V.rows();
   RowMatrixXd scan_normals(n, 3);
   std::vector<bool> on_boundary(size_t(n), false);

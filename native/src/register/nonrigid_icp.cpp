@@ -180,6 +180,8 @@ void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>
   if (!(o.refactor_fraction >= 0)) throw InputError("nonrigid_icp: refactor_fraction must be >= 0");
   if (!(o.tangential_weight >= 0 && o.tangential_weight <= 1))
     throw InputError("nonrigid_icp: tangential_weight must be in [0, 1]");
+  if (!(o.colour_weight >= 0) || !std::isfinite(o.colour_weight))
+    throw InputError("nonrigid_icp: colour_weight must be finite and >= 0");
   check_rules(o.rules, "nonrigid_icp");
 }
 
@@ -193,6 +195,14 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
   check_options(o, stages);
   const Eigen::Index n = V0.rows();
   check_landmarks(landmark_vertices, landmark_points, n, "nonrigid_icp");
+  const bool colour = o.colour_weight > 0 || o.template_colours.size() > 0 || o.scan_colours.size() > 0;
+  if (colour) {
+    check_colours(o.template_colours, n, "the template's colours", "nonrigid_icp");
+    check_colours(o.scan_colours, scan.vertices.rows(), "the scan's colours", "nonrigid_icp");
+    if (o.template_colours.cols() != o.scan_colours.cols())
+      throw InputError("nonrigid_icp: the template's colours have " + std::to_string(o.template_colours.cols()) +
+                       " channels, the scan's " + std::to_string(o.scan_colours.cols()));
+  }
   const size_t L = landmark_vertices.size();
 
   // Unique edges (a > b) of the template, and its mean edge length for the tolerance.
@@ -248,6 +258,17 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
     return u - o.tangential_weight * (offset - offset.dot(normal) * normal);
   };
 
+  // V's correspondences into cp and keep; with the colour cue, on the triangles of the joint-nearest scan vertices.
+  auto correspondences = [&]() -> Eigen::Index {
+    if (!(o.colour_weight > 0)) return find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+    const int k = int(std::min<Eigen::Index>(o.rules.neighbours, scan.tree.size()));
+    Neighbours nearest = nearest_neighbours_with_colour(scan.tree, o.scan_colours, V, o.template_colours,
+                                                        o.colour_weight, k, std::numeric_limits<double>::infinity(),
+                                                        o.rules.threads);
+    for (Eigen::Index i = 0; i < n; ++i)  // closest_points starts from the nearest vertex's spatial distance
+      nearest.squared_distances(i, 0) = (scan.vertices.row(nearest.indices(i, 0)) - V.row(i)).squaredNorm();
+    return find_correspondences(scan, V, nearest, vertex_normals(V, F), o.rules, cp, keep, scratch);
+  };
   Eigen::Index matched = -1;  // >= 0: cp and keep hold V's correspondences (that many kept)
   for (const NonrigidStage& stage : stages) {
     NonrigidStageReport report;
@@ -257,8 +278,7 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
     std::vector<bool> factored;  // the inlier set of the current factorisation
     for (int it = 0; it < stage.max_iterations; ++it) {
       // The correspondences of V: the previous stage's report found them already at a stage's start.
-      const Eigen::Index count =
-          matched >= 0 ? matched : find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+      const Eigen::Index count = matched >= 0 ? matched : correspondences();
       matched = -1;  // V moves below
       if (count + Eigen::Index(b2 > 0 ? L : 0) < need)
         throw InputError("nonrigid_icp: only " + std::to_string(count) + " correspondences survive the rejection at " +
@@ -332,7 +352,7 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
       if (move < o.tolerance * mean_edge) break;
     }
     // The stage's fit, at its final vertices.
-    report.n_inliers = matched = find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+    report.n_inliers = matched = correspondences();
     double sum = 0;
     for (Eigen::Index i = 0; i < n; ++i)
       if (keep[size_t(i)]) sum += cp.distances(i) * cp.distances(i);

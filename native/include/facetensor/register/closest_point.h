@@ -45,6 +45,11 @@ struct ClosestPoints {
 ClosestPoints closest_points(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& queries, int k = 3,
                              int threads = 0);
 
+// The same on the triangles of given nearest vertices (nearest: q rows, nearest first, e.g. a search
+// with colour; squared_distances(r, 0) must be the spatial one of indices(r, 0), which must be >= 0).
+ClosestPoints closest_points(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& queries,
+                             const Neighbours& nearest);
+
 // Landmark pairs of a registration: L template vertex indices in [0, n) and L x 3 finite points on
 // the scan (L may be 0). Throws InputError naming where and the first bad landmark.
 void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<const RowMatrixXd>& points,
@@ -56,6 +61,12 @@ void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<cons
 Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& points,
                                   const Eigen::Ref<const RowMatrixXd>& normals, const CorrespondenceRules& rules,
                                   ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch);
+
+// The same on the triangles of given nearest scan vertices (as closest_points with nearest).
+Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& points,
+                                  const Neighbours& nearest, const Eigen::Ref<const RowMatrixXd>& normals,
+                                  const CorrespondenceRules& rules, ClosestPoints& cp, std::vector<bool>& keep,
+                                  std::vector<double>& scratch);
 
 // The closest point of triangle (a, b, c) to p, as barycentric coordinates (Ericson 2005, 5.1.5).
 Eigen::Vector3d closest_point_barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a,

@@ -7,6 +7,7 @@
 // not depend on the number of threads.
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "facetensor/core/types.h"
@@ -41,5 +42,20 @@ NearestNeighbours build_nearest_neighbours(const Eigen::Ref<const RowMatrixXd>& 
 // may use, core/threads.h); results are identical for any count.
 Neighbours nearest_neighbours(const NearestNeighbours& tree, const Eigen::Ref<const RowMatrixXd>& queries, int k = 1,
                               double max_distance = std::numeric_limits<double>::infinity(), int threads = 0);
+
+// The same search in a joint space: the cost of point j for query r is
+//   |x_j - q_r|^2 + colour_weight^2 |colours_j - query_colours_r|^2,
+// reported in squared_distances (max_distance bounds its square root). colours: n x c for the
+// tree's points (its original order), query_colours: q x c, both finite; colour_weight finite, >= 0
+// (the data's units per unit colour). The kd-tree prunes by the spatial part alone, a lower bound.
+Neighbours nearest_neighbours_with_colour(const NearestNeighbours& tree, const Eigen::Ref<const RowMatrixXd>& colours,
+                                          const Eigen::Ref<const RowMatrixXd>& queries,
+                                          const Eigen::Ref<const RowMatrixXd>& query_colours, double colour_weight,
+                                          int k = 1, double max_distance = std::numeric_limits<double>::infinity(),
+                                          int threads = 0);
+
+// Throws InputError(where: what must be rows x c ...) unless colours has rows rows, c >= 1 columns, all finite.
+void check_colours(const Eigen::Ref<const RowMatrixXd>& colours, Eigen::Index rows, const char* what,
+                   const std::string& where);
 
 }  // namespace facetensor

@@ -59,6 +59,14 @@ struct NonrigidIcpOptions {
   // surface, u_i - w (I - n0_i n0_i^T)(u_i - x0_i). 0: plain closest points; 1: a vertex moves only
   // along its start normal, so the start (a model fit) fixes where on the surface it lands.
   double tangential_weight = 0;
+  // A colour cue (0: off): each vertex's partner is searched in the joint space
+  // |x - y|^2 + colour_weight^2 |c_x - c_y|^2 (nearest_neighbours_with_colour), so the scan vertex that
+  // is near and of the vertex's colour picks the triangles its closest point lies on. colour_weight:
+  // the data's units per unit colour; template_colours: n x c, scan_colours: the scan's vertices x c,
+  // both finite (checked whenever either is given or the weight is > 0).
+  double colour_weight = 0;
+  RowMatrixXd template_colours;
+  RowMatrixXd scan_colours;
   CorrespondenceRules rules;          // normals: the deformed template's; threads: for the queries only
 };
 
