@@ -30,6 +30,7 @@ from ..errors import FacetensorError, InputError
 from ..io.landmarks import REGISTRATION_MIN_LANDMARKS
 from ..io.mesh import Mesh
 from ..units import MM_PER, mm_summary, to_mm
+from . import colour
 from .template import RegistrationTemplate
 from .units import units_of
 
@@ -48,7 +49,9 @@ class RegistrationOptions:
     ``start_rotation`` (3x3, nested tuples) with ``start_rms_mm``: the landmark-free start tries this
     orientation first and keeps it, skipping the other starts, when it is accepted with an RMS within
     ``HINT_RMS_FACTOR`` (5) x ``start_rms_mm`` (``register_subject`` passes the neutral's for the
-    person's other scans)."""
+    person's other scans). ``colour_weight`` (cm per unit colour, colours in [0, 1]; 0: off): the
+    non-rigid ICP searches partners by |x - y|^2 + w^2 |c_x - c_y|^2 where the template has colours
+    (``register_subject`` gives its expressions the neutral's) and the scan has vertex colours or a texture."""
     units: Optional[str] = None
     clean: bool = True
     crop_radius: Optional[float] = None
@@ -67,6 +70,7 @@ class RegistrationOptions:
     tangential_weight: float = 0.0
     start_rotation: Optional[Tuple[Tuple[float, float, float], ...]] = None
     start_rms_mm: Optional[float] = None
+    colour_weight: float = 0.0
 
     def validate(self) -> "RegistrationOptions":
         if self.crop_radius is not None and not self.crop_radius >= 0:
@@ -85,6 +89,8 @@ class RegistrationOptions:
             raise ValueError("start_rotation must be a finite 3 x 3 rotation (nested tuples) or None")
         if not 0 <= self.tangential_weight <= 1:
             raise ValueError(f"tangential_weight={self.tangential_weight!r} must be in [0, 1]")
+        if not (np.isfinite(self.colour_weight) and self.colour_weight >= 0):
+            raise ValueError(f"colour_weight={self.colour_weight!r} must be finite and >= 0")
         if not self.reject_factor > 1:
             raise ValueError("reject_factor must be > 1")
         return self
@@ -186,6 +192,17 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried, counts
 
 
+def _colours_kept(C: np.ndarray, before: np.ndarray, after: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """The colours of the cleaned vertices (``kept``: new -> old, -1 for a vertex cleaning added, which
+    takes its nearest original vertex's colour)."""
+    out = C[np.maximum(kept, 0)]
+    added = np.flatnonzero(kept < 0)
+    if added.size:
+        nearest, _ = _native.register.NearestNeighbours(before).query(after[added])
+        out[added] = C[nearest[:, 0]]
+    return out
+
+
 def _landmark_cues(template, landmark_set: str, present: np.ndarray) -> List[str]:
     """One cue per landmark set in ``landmark_set`` ("ibug68+mediapipe": the 68, then the dense points
     that ``dense_landmarks.registration_landmarks`` put after them), with how many were present."""
@@ -203,8 +220,13 @@ def _landmark_cues(template, landmark_set: str, present: np.ndarray) -> List[str
 
 
 def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
-                  options: Optional[RegistrationOptions] = None, landmark_set: str = "ibug68") -> Registration:
+                  options: Optional[RegistrationOptions] = None, landmark_set: str = "ibug68",
+                  template_colours: Optional[np.ndarray] = None) -> Registration:
     """Register ``template`` onto ``scan`` (any units; see ``options.units``).
+
+    ``template_colours``: (n, 3) RGB in [0, 1] per template vertex; with ``options.colour_weight`` > 0
+    the non-rigid ICP uses them against the scan's colours (``colour.vertex_colours``: its vertex
+    colours or texture; a scan with neither is refused).
 
     ``scan_landmarks``: (L, 3) points on the scan, in the scan's units, matching
     ``template.landmarks[landmark_set]`` in order; rows of NaN mark landmarks
@@ -214,14 +236,14 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
     o = (options or RegistrationOptions()).validate()
     where = scan.source or "the scan"
     try:
-        return _register(scan, template, scan_landmarks, o, landmark_set, where)
+        return _register(scan, template, scan_landmarks, o, landmark_set, where, template_colours)
     except ValueError as e:  # the native steps' messages, named after the scan
         if isinstance(e, FacetensorError) and e.path == where:
             raise
         raise InputError(f"{where}: {e}", path=where) from e
 
 
-def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registration:
+def _register(scan, template, scan_landmarks, o, landmark_set, where, template_colours=None) -> Registration:
     times: Dict[str, float] = {}
     clock = time.perf_counter()
 
@@ -237,6 +259,15 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
         raise InputError(f"{where}: the scan has NaN or infinite vertex coordinates", path=where)
     report: Dict[str, object] = {"scan": where, "template": template.name,
                                  "scan_vertices": scan.n_vertices, "scan_faces": scan.n_faces}
+    # The colour cue: the template's colours against the scan's, carried through cleaning and cropping.
+    C = None
+    if o.colour_weight > 0 and template_colours is not None:
+        template_colours = colour.check_colours(template_colours, template.n_vertices,
+                                                f"{where}: the template's colours")
+        C = colour.vertex_colours(scan)
+        if C is None:
+            raise InputError(f"{where}: colour_weight > 0 but the scan has no vertex colours or texture",
+                             path=where)
 
     # Landmarks: which template vertices they belong to, which are present.
     lm_idx = np.zeros(0, np.int64)
@@ -271,6 +302,8 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     if o.clean:
         cleaned = _native.preprocess.clean_mesh(V, T)
         V, T = cleaned.vertices, cleaned.triangles
+        if C is not None:
+            C = _colours_kept(C, scan.vertices * f, V, np.asarray(cleaned.kept_vertex))
         report["cleaning"] = {step.name: int(step.count) for step in cleaned.steps}
     lap("units_and_cleaning")
 
@@ -318,6 +351,7 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
             keep_face = keep[T].all(1)
             new_index = np.cumsum(keep) - 1
             V, T = V[keep], new_index[T[keep_face]].astype(np.int32)
+            C = C[keep] if C is not None else None
         report["crop"] = {"around": o.crop_around, "radius_cm": radius, "removed_vertices": int((~keep).sum())}
     if len(T) == 0:
         raise InputError(f"{where}: no scan triangle is left after cleaning and cropping", path=where)
@@ -360,6 +394,10 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     no.rules.reject_angle_degrees = o.reject_angle_degrees
     no.rules.threads = o.threads
     no.tangential_weight = o.tangential_weight
+    if C is not None:
+        no.colour_weight = o.colour_weight
+        no.template_colours = template_colours
+        no.scan_colours = C
     nr = _native.register.nonrigid_icp(start, tT, surf, lmv, lmp, no)
     lap("nonrigid_icp")
     X = nr.vertices
@@ -371,11 +409,13 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where) -> Registr
     # Observed: the closest scan point is inside the scan; filled: it is on the scan's border, so the
     # vertex lies beyond the scan and the model (and the stiffness) put it there.
     beyond = np.asarray(surf.boundary)[T[np.asarray(surf.closest_points(X, threads=o.threads).triangles)]].any(1)
-    # Which cues placed the correspondence (texture and vertex colour are not used yet).
+    # Which cues placed the correspondence.
     report["cues"] = (["geometry: closest points and normals"]
                       + (_landmark_cues(template, landmark_set, present) if len(lm_idx) else [])
                       + (["morphable-model fit"] if fitted else [])
-                      + ([f"tangential prior {o.tangential_weight:g}"] if o.tangential_weight > 0 else []))
+                      + ([f"tangential prior {o.tangential_weight:g}"] if o.tangential_weight > 0 else [])
+                      + ([f"colour: joint position + colour search, {o.colour_weight:g} cm per unit colour"]
+                         if C is not None else []))
     report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
                                      "all": _mm_summary(nr.residuals),
                                      "observed": _mm_summary(nr.residuals[~beyond]),

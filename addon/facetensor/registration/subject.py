@@ -14,6 +14,13 @@ subject scale. An expression whose model fit stays far worse than the
 neutral's (a wide-open mouth the closed template cannot reach by closest
 points) is fitted again from the largest expression shape half on, and the
 better fit is kept.
+
+With ``options.colour_weight`` > 0 and a neutral scan that has colour (vertex
+colours or a texture), the neutral's colour is sampled onto the registered
+template's vertices (closest point on the neutral scan) and every expression's
+non-rigid correspondence search is by position and colour together: the same
+skin keeps its colour from one expression to the next where geometry alone
+lets a vertex slide.
 """
 from __future__ import annotations
 
@@ -24,6 +31,7 @@ import numpy as np
 
 from .. import _native
 from ..io.mesh import Mesh
+from . import colour
 from .scan_registration import Registration, RegistrationOptions, register_scan
 from .template import RegistrationTemplate
 
@@ -70,12 +78,25 @@ def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
     o = (options or RegistrationOptions()).validate()
     first = register_neutral(scans[neutral], template, lms[neutral], o, landmark_set)
     person = subject_template(template, first)
+    colours = neutral_colours(scans[neutral], first, o.threads) if o.colour_weight > 0 else None
+    if o.colour_weight > 0:
+        first.report["subject"]["colour"] = ("sampled onto the template for the expressions" if colours is not None
+                                             else "the neutral scan has no colour: the colour cue is not used")
     out: List[Optional[Registration]] = [None] * len(scans)
     out[neutral] = first
     for k, scan in enumerate(scans):
         if k != neutral:
-            out[k] = register_expression(scan, person, first, lms[k], o, landmark_set)
+            out[k] = register_expression(scan, person, first, lms[k], o, landmark_set, colours)
     return out
+
+
+def neutral_colours(scan: Mesh, neutral: Registration, threads: int = 1) -> Optional[np.ndarray]:
+    """(n, 3) the neutral scan's colour at each registered template vertex (its closest point on the
+    scan, both in the scan's units), or None when the scan has no vertex colours or texture."""
+    C = colour.vertex_colours(scan)
+    if C is None:
+        return None
+    return colour.colours_at(neutral.vertices, scan.vertices, scan.triangles(), C, threads)
 
 
 def register_neutral(scan: Mesh, template: RegistrationTemplate, landmarks: Optional[np.ndarray],
@@ -88,16 +109,17 @@ def register_neutral(scan: Mesh, template: RegistrationTemplate, landmarks: Opti
 
 def register_expression(scan: Mesh, person: RegistrationTemplate, neutral: Registration,
                         landmarks: Optional[np.ndarray], options: RegistrationOptions,
-                        landmark_set: str = "ibug68") -> Registration:
+                        landmark_set: str = "ibug68", colours: Optional[np.ndarray] = None) -> Registration:
     """Another scan of the subject onto ``person`` (``subject_template``), the person's size held
-    (a rigid pose), in the neutral's units unless ``options.units`` says otherwise."""
+    (a rigid pose), in the neutral's units unless ``options.units`` says otherwise. ``colours``:
+    the person's per-vertex colour (``neutral_colours``) for the colour cue, or None."""
     held = replace(options, with_scale=False, units=options.units or neutral.report["units"]["name"])
     if landmarks is None and "starts" in neutral.report.get("initial_pose", {}):
         # Landmark-free: the person in one session mostly faces the same way, so the neutral's
         # orientation is tried first, and kept when it fits about as well as the neutral's best start.
         held = replace(held, start_rotation=tuple(map(tuple, np.asarray(neutral.rotation, float))),
                        start_rms_mm=min(c["rms_mm"] for c in neutral.report["initial_pose"]["starts"]))
-    r = register_scan(scan, person, landmarks, held, landmark_set)
+    r = register_scan(scan, person, landmarks, held, landmark_set, colours)
     base, fit = _fit_rms(neutral), _fit_rms(r)
     if person.basis is not None and base and fit and fit > RETRY_FIT_RMS * base:
         # A model fit stuck far above the neutral's: most often a wide-open mouth whose chin the closed
@@ -106,7 +128,7 @@ def register_expression(scan: Mesh, person: RegistrationTemplate, neutral: Regis
         k = int(np.argmax(np.linalg.norm(person.basis, axis=1)))
         start = person.mesh.vertices + 0.5 * person.basis[k].reshape(-1, 3)
         again = register_scan(scan, replace(person, mesh=person.mesh.with_vertices(start)), landmarks, held,
-                              landmark_set)
+                              landmark_set, colours)
         retry = {"shape": k, "fit_rms_mm": [fit, _fit_rms(again)],
                  "kept": "retry" if _fit_rms(again) < fit else "first"}
         if _fit_rms(again) < fit:

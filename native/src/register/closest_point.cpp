@@ -14,35 +14,7 @@ namespace facetensor {
 
 Eigen::Vector3d closest_point_barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                                           const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-  // Voronoi regions of the vertices, then of the edges, else the face (Ericson, Real-Time Collision Detection).
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 / (d1 - d3);
-    return {1 - v, v, 0};
-  }
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 / (d2 - d6);
-    return {1 - w, 0, w};
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return {0, 1 - w, w};
-  }
-  const double denom = va + vb + vc;
-  if (!(denom > 0)) return {1, 0, 0};  // a degenerate triangle: its first vertex
-  const double v = vb / denom, w = vc / denom;
-  return {1 - v - w, v, w};
+  return closest_point_barycentric_any(p, a, b, c);
 }
 
 SurfaceIndex build_surface_index(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T) {
@@ -82,13 +54,9 @@ SurfaceIndex build_surface_index(const Eigen::Ref<const RowMatrixXd>& V, const E
 
 ClosestPoints closest_points(const SurfaceIndex& s, const Eigen::Ref<const RowMatrixXd>& Q, int k, int threads) {
   if (k < 1) throw InputError("closest_points: k must be at least 1");
-  const int kk = int(std::min<Eigen::Index>(k, s.tree.size()));
-  return closest_points(s, Q, nearest_neighbours(s.tree, Q, kk, std::numeric_limits<double>::infinity(), threads));
-}
-
-ClosestPoints closest_points(const SurfaceIndex& s, const Eigen::Ref<const RowMatrixXd>& Q, const Neighbours& nn) {
   const Eigen::Index q = Q.rows();
-  const int kk = int(nn.indices.cols());
+  const int kk = int(std::min<Eigen::Index>(k, s.tree.size()));
+  const Neighbours nn = nearest_neighbours(s.tree, Q, kk, std::numeric_limits<double>::infinity(), threads);
   ClosestPoints out;
   out.points.resize(q, 3);
   out.distances.resize(q);
@@ -147,18 +115,14 @@ void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<cons
 Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& V,
                                   const Eigen::Ref<const RowMatrixXd>& normals, const CorrespondenceRules& o,
                                   ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch) {
-  const int kk = int(std::min<Eigen::Index>(o.neighbours, scan.tree.size()));
-  return find_correspondences(scan, V, nearest_neighbours(scan.tree, V, kk, std::numeric_limits<double>::infinity(),
-                                                          o.threads),
-                              normals, o, cp, keep, scratch);
+  cp = closest_points(scan, V, o.neighbours, o.threads);
+  return select_correspondences(scan, normals, o, cp, keep, scratch);
 }
 
-Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& V,
-                                  const Neighbours& nearest, const Eigen::Ref<const RowMatrixXd>& normals,
-                                  const CorrespondenceRules& o, ClosestPoints& cp, std::vector<bool>& keep,
-                                  std::vector<double>& scratch) {
-  cp = closest_points(scan, V, nearest);
-  const Eigen::Index n = V.rows();
+Eigen::Index select_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& normals,
+                                    const CorrespondenceRules& o, const ClosestPoints& cp, std::vector<bool>& keep,
+                                    std::vector<double>& scratch) {
+  const Eigen::Index n = cp.points.rows();
   RowMatrixXd scan_normals(n, 3);
   std::vector<bool> on_boundary(size_t(n), false);
   for (Eigen::Index i = 0; i < n; ++i) {

@@ -163,6 +163,65 @@ int conjugate_gradients(const RowSparse& A, const ComponentPreconditioner& M, co
   return it;
 }
 
+// Position and colour together, at most 3 + kMaxColourChannels values (no heap allocation).
+constexpr Eigen::Index kMaxColourChannels = 4;
+using JointVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 + kMaxColourChannels, 1>;
+
+// The closest scan points in the joint space of position and colour: for vertex i, the triangles
+// around its k joint-nearest scan vertices are searched for the point y minimising
+// |x_i - y|^2 + w^2 |c_i - c(y)|^2, the colour c(y) linear over each triangle (the closest point to
+// (x_i, w c_i) of the triangle lifted to (y, w c(y))). distances: the spatial ones.
+void joint_closest_points(const SurfaceIndex& scan, const RowMatrixXd& scan_colours, const RowMatrixXd& V,
+                          const RowMatrixXd& colours, double w, int k, int threads, ClosestPoints& out) {
+  const Eigen::Index n = V.rows(), c = colours.cols();
+  k = int(std::min<Eigen::Index>(k, scan.tree.size()));
+  const Neighbours nn = nearest_neighbours_with_colour(scan.tree, scan_colours, V, colours, w, k,
+                                                       std::numeric_limits<double>::infinity(), threads);
+  auto lifted = [&](const Eigen::RowVector3d& x, const auto& colour) {
+    JointVector v(3 + c);
+    v.head<3>() = x.transpose();
+    v.tail(c) = w * colour.transpose();
+    return v;
+  };
+  out.points.resize(n, 3);
+  out.distances.resize(n);
+  out.triangle.assign(size_t(n), -1);
+  out.barycentric.resize(n, 3);
+  out.nearest_vertex.resize(size_t(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const int64_t first = nn.indices(i, 0);
+    out.nearest_vertex[size_t(i)] = int32_t(first);
+    const JointVector q = lifted(V.row(i), colours.row(i));
+    double best = nn.squared_distances(i, 0);  // the nearest vertex itself, in case it is on no triangle
+    Eigen::RowVector3d best_point = scan.vertices.row(first);
+    Eigen::Vector3d best_bary(1, 0, 0);
+    int32_t best_triangle = -1;
+    for (int j = 0; j < k; ++j) {
+      const int64_t v = nn.indices(i, j);
+      if (v < 0) break;
+      for (int32_t t = scan.vertex_triangle_offsets[size_t(v)]; t < scan.vertex_triangle_offsets[size_t(v) + 1]; ++t) {
+        const int32_t f = scan.vertex_triangles[size_t(t)];
+        const int a = scan.triangles(f, 0), b = scan.triangles(f, 1), d = scan.triangles(f, 2);
+        const JointVector A = lifted(scan.vertices.row(a), scan_colours.row(a)),
+                          B = lifted(scan.vertices.row(b), scan_colours.row(b)),
+                          C = lifted(scan.vertices.row(d), scan_colours.row(d));
+        const Eigen::Vector3d bary = closest_point_barycentric_any(q, A, B, C);
+        const double cost = (bary(0) * A + bary(1) * B + bary(2) * C - q).squaredNorm();
+        if (cost < best || (best_triangle < 0 && cost <= best)) {
+          best = cost;
+          best_point = bary(0) * scan.vertices.row(a) + bary(1) * scan.vertices.row(b) + bary(2) * scan.vertices.row(d);
+          best_bary = bary;
+          best_triangle = f;
+        }
+      }
+    }
+    out.points.row(i) = best_point;
+    out.distances(i) = (best_point - V.row(i)).norm();
+    out.triangle[size_t(i)] = best_triangle;
+    out.barycentric.row(i) = best_bary.transpose();
+  }
+}
+
 void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>& stages) {
   if (stages.empty()) throw InputError("nonrigid_icp: the stage list is empty");
   for (size_t k = 0; k < stages.size(); ++k) {
@@ -198,6 +257,9 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
   const bool colour = o.colour_weight > 0 || o.template_colours.size() > 0 || o.scan_colours.size() > 0;
   if (colour) {
     check_colours(o.template_colours, n, "the template's colours", "nonrigid_icp");
+    if (o.template_colours.cols() > kMaxColourChannels)
+      throw InputError("nonrigid_icp: the colours have " + std::to_string(o.template_colours.cols()) +
+                       " channels, at most " + std::to_string(kMaxColourChannels) + " are supported");
     check_colours(o.scan_colours, scan.vertices.rows(), "the scan's colours", "nonrigid_icp");
     if (o.template_colours.cols() != o.scan_colours.cols())
       throw InputError("nonrigid_icp: the template's colours have " + std::to_string(o.template_colours.cols()) +
@@ -258,16 +320,12 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
     return u - o.tangential_weight * (offset - offset.dot(normal) * normal);
   };
 
-  // V's correspondences into cp and keep; with the colour cue, on the triangles of the joint-nearest scan vertices.
+  // V's correspondences into cp and keep; with the colour cue, closest in position and colour together.
   auto correspondences = [&]() -> Eigen::Index {
     if (!(o.colour_weight > 0)) return find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
-    const int k = int(std::min<Eigen::Index>(o.rules.neighbours, scan.tree.size()));
-    Neighbours nearest = nearest_neighbours_with_colour(scan.tree, o.scan_colours, V, o.template_colours,
-                                                        o.colour_weight, k, std::numeric_limits<double>::infinity(),
-                                                        o.rules.threads);
-    for (Eigen::Index i = 0; i < n; ++i)  // closest_points starts from the nearest vertex's spatial distance
-      nearest.squared_distances(i, 0) = (scan.vertices.row(nearest.indices(i, 0)) - V.row(i)).squaredNorm();
-    return find_correspondences(scan, V, nearest, vertex_normals(V, F), o.rules, cp, keep, scratch);
+    joint_closest_points(scan, o.scan_colours, V, o.template_colours, o.colour_weight, o.rules.neighbours,
+                         o.rules.threads, cp);
+    return select_correspondences(scan, vertex_normals(V, F), o.rules, cp, keep, scratch);
   };
   Eigen::Index matched = -1;  // >= 0: cp and keep hold V's correspondences (that many kept)
   for (const NonrigidStage& stage : stages) {

@@ -45,11 +45,6 @@ struct ClosestPoints {
 ClosestPoints closest_points(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& queries, int k = 3,
                              int threads = 0);
 
-// The same on the triangles of given nearest vertices (nearest: q rows, nearest first, e.g. a search
-// with colour; squared_distances(r, 0) must be the spatial one of indices(r, 0), which must be >= 0).
-ClosestPoints closest_points(const SurfaceIndex& surface, const Eigen::Ref<const RowMatrixXd>& queries,
-                             const Neighbours& nearest);
-
 // Landmark pairs of a registration: L template vertex indices in [0, n) and L x 3 finite points on
 // the scan (L may be 0). Throws InputError naming where and the first bad landmark.
 void check_landmarks(const std::vector<int64_t>& vertices, const Eigen::Ref<const RowMatrixXd>& points,
@@ -62,14 +57,48 @@ Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<con
                                   const Eigen::Ref<const RowMatrixXd>& normals, const CorrespondenceRules& rules,
                                   ClosestPoints& cp, std::vector<bool>& keep, std::vector<double>& scratch);
 
-// The same on the triangles of given nearest scan vertices (as closest_points with nearest).
-Eigen::Index find_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& points,
-                                  const Neighbours& nearest, const Eigen::Ref<const RowMatrixXd>& normals,
-                                  const CorrespondenceRules& rules, ClosestPoints& cp, std::vector<bool>& keep,
-                                  std::vector<double>& scratch);
+// find_correspondences' rules on closest points found otherwise (cp: one row per point, with its nearest
+// scan vertex, e.g. a search with colour).
+Eigen::Index select_correspondences(const SurfaceIndex& scan, const Eigen::Ref<const RowMatrixXd>& normals,
+                                    const CorrespondenceRules& rules, const ClosestPoints& cp,
+                                    std::vector<bool>& keep, std::vector<double>& scratch);
 
 // The closest point of triangle (a, b, c) to p, as barycentric coordinates (Ericson 2005, 5.1.5).
 Eigen::Vector3d closest_point_barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                                           const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
+// The same in any dimension (only dot products are used), e.g. position and colour together.
+template <class Vector>
+Eigen::Vector3d closest_point_barycentric_any(const Vector& p, const Vector& a, const Vector& b, const Vector& c) {
+  // Voronoi regions of the vertices, then of the edges, else the face (Ericson, Real-Time Collision Detection).
+  const Vector ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  const Vector bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {1 - v, v, 0};
+  }
+  const Vector cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {1 - w, 0, w};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {0, 1 - w, w};
+  }
+  const double denom = va + vb + vc;
+  if (!(denom > 0)) return {1, 0, 0};  // a degenerate triangle: its first vertex
+  const double v = vb / denom, w = vc / denom;
+  return {1 - v - w, v, w};
+}
 
 }  // namespace facetensor
