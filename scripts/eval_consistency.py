@@ -15,6 +15,12 @@ on both scans, beside the true motion of those points. Methods:
                        over the subject's expressions; pose, expression and residual per scan
     subject-tangential subject, plus the non-rigid ICP's tangential prior (the template may not
                        slide along the surface away from the model fit)
+    subject-colour     subject, plus the colour cue: the neutral's colour sampled onto the template, the
+                       expressions' correspondences searched by position and colour (--colour-weight cm
+                       per unit colour). The simulated scans get a SIMULATED skin texture that moves
+                       exactly with the skin (facetensor_lab.consistency.with_skin_colour), which
+                       flatters the cue; face-poses has no texture (the method is skipped there).
+    subject-tangential-colour  both the tangential prior and the colour cue
 
 --dense adds every method again with the dense-mediapipe cue: mediapipe's 468 face-mesh points found
 on a shaded render of each scan (face-poses: front on; simulated: front on by the scan's true pose, and
@@ -48,7 +54,10 @@ METHODS = {
     "independent": "today's pipeline, every scan on its own",
     "subject": "subject-consistent (identity and scale from the neutral, held)",
     "subject-tangential": "subject-consistent + tangential prior in the non-rigid ICP",
+    "subject-colour": "subject-consistent + the colour cue (simulated skin texture)",
+    "subject-tangential-colour": "subject-consistent + tangential prior + the colour cue",
 }
+COLOUR_METHODS = ("subject-colour", "subject-tangential-colour")
 
 
 def parse(argv=None):
@@ -59,6 +68,8 @@ def parse(argv=None):
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     ap.add_argument("--landmarks", choices=("both", "with", "without"), default="both")
     ap.add_argument("--no-face-poses", action="store_true", help="skip the real face-poses person")
+    ap.add_argument("--colour-weight", type=float, default=3.0,
+                    help="subject-colour's weight, cm per unit colour (colours in [0, 1])")
     ap.add_argument("--dense", action="store_true",
                     help="every method again with the dense-mediapipe cue (mediapipe, or the cached points)")
     ap.add_argument("--dense-yaws", type=float, nargs="+", default=[0.0],
@@ -75,14 +86,16 @@ def say(text):
     print(f"eval-consistency: {text}", flush=True)
 
 
-def register_all(method, meshes, landmarks, template, units, landmark_set="ibug68"):
+def register_all(method, meshes, landmarks, template, units, landmark_set="ibug68", colour_weight=3.0):
     """Registrations (Registration objects) of one person's scans, the neutral first."""
     options = RegistrationOptions(units=units)
     if method == "independent":
         return [register_scan(m, template, lm, options, landmark_set) for m, lm in zip(meshes, landmarks, strict=True)]
     from facetensor.registration import register_subject
-    if method == "subject-tangential":
+    if method.startswith("subject-tangential"):
         options = replace(options, tangential_weight=1.0)
+    if method in COLOUR_METHODS:
+        options = replace(options, colour_weight=colour_weight)
     return register_subject(meshes, template, landmarks, options, landmark_set=landmark_set)
 
 
@@ -96,7 +109,7 @@ def simulated_rows(args, model, template, method, use_landmarks, timings, dense=
     for s in range(args.subjects):
         seed = 100 * args.seed + s
         subject = cons.simulated_subject(model, T, template.n_vertices, seed)
-        scans = cons.simulated_scans(subject, template.mesh, seed)
+        scans = cons.with_skin_colour(cons.simulated_scans(subject, template.mesh, seed), subject)
         names = list(scans)
         lm = [cons.true_landmarks(scans[n], template.landmarks["ibug68"]) if use_landmarks else None
               for n in names]
@@ -110,7 +123,7 @@ def simulated_rows(args, model, template, method, use_landmarks, timings, dense=
             pairs = [dl.registration_landmarks(template, p) for p in points]
             t, landmark_set, lm = pairs[0][0], pairs[0][2], [p[1] for p in pairs]
         t0 = time.perf_counter()
-        regs = register_all(method, [scans[n].mesh for n in names], lm, t, "cm", landmark_set)
+        regs = register_all(method, [scans[n].mesh for n in names], lm, t, "cm", landmark_set, args.colour_weight)
         timings[label] = timings.get(label, 0.0) + time.perf_counter() - t0
         for k, (n, reg) in enumerate(zip(names[1:], regs[1:], strict=True), 1):
             drift, motion, _ = cons.simulated_drift_mm(regs[0].vertices, reg.vertices, scans["NE"], scans[n])
@@ -192,7 +205,7 @@ def main(argv=None):
         if args.subjects and args.dense:
             say(f"simulated, {method} + dense-mediapipe (no 68)")
             rows += simulated_rows(args, model, template, method, False, timings, dense=True)
-        if not args.no_face_poses:
+        if not args.no_face_poses and method not in COLOUR_METHODS:  # face-poses has no texture
             say(f"face-poses, {method}")
             rows += face_poses_rows(args, template, method, timings)
             if args.dense:

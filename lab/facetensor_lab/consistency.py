@@ -26,12 +26,19 @@ Two sources of truth:
   barycentric coordinates), carried to the expression registration with the
   same coordinates, and compared with the same face-poses vertex in that pose.
 
+The colour cue (issue 11) is measured on the simulated subjects with a skin
+texture that moves with the material point (``skin_albedo``, ``with_skin_colour``):
+a smooth procedural albedo with freckle-like spots, defined on the true neutral
+face and carried by each scan vertex's true material point. Real skin texture
+changes with expression (wrinkles, blood flow, shading); this one does not, so it
+flatters the cue. face-poses has no texture.
+
 These simulated subjects are made from a model; they are not real people.
 """
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
@@ -123,6 +130,43 @@ def simulated_scans(subject: SimulatedSubject, template: Mesh, seed: int,
     faces = {"NE": subject.neutral, **subject.expressions}
     return {name: simulate_scan(template.with_vertices(V), params, seed=1000 * seed + k)
             for k, (name, V) in enumerate(faces.items())}
+
+
+FRECKLES = 400                # spots per subject
+FRECKLE_RADIUS = (0.08, 0.25)  # cm
+COLOUR_NOISE_SD = 0.01         # per channel, per scan vertex (the camera's noise)
+
+
+def skin_albedo(points: np.ndarray, anchors: np.ndarray, seed: int) -> np.ndarray:
+    """(k, 3) RGB in [0, 1] of a SIMULATED skin at ``points`` (k, 3, material positions on the subject's
+    true neutral, cm): a skin tone, smooth blotches (a few sinusoids of 3-8 cm wavelength) and
+    ``FRECKLES`` darker spots centred on random ``anchors`` (the neutral's vertices). Same seed, same skin."""
+    rng = np.random.default_rng([seed, 21])
+    tone = np.array([0.78, 0.58, 0.48]) * rng.uniform(0.85, 1.1)
+    out = np.tile(tone, (len(points), 1))
+    for _ in range(4):  # blotches: redness and brightness varying slowly over the face
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        wave = np.sin(2 * np.pi * points @ d / rng.uniform(3.0, 8.0) + rng.uniform(0, 2 * np.pi))
+        out += 0.04 * wave[:, None] * np.array([1.0, 0.4, 0.3])
+    centres = anchors[rng.choice(len(anchors), FRECKLES)]
+    spots = _bump_field(points, centres, rng.uniform(*FRECKLE_RADIUS, FRECKLES), rng.uniform(0.2, 0.45, FRECKLES))
+    out *= 1 - np.clip(spots, 0, 0.6)[:, None] * np.array([0.8, 1.0, 1.1])
+    return np.clip(out, 0, 1)
+
+
+def with_skin_colour(scans: Dict[str, SimulatedScan], subject: SimulatedSubject) -> Dict[str, SimulatedScan]:
+    """The scans with vertex colours from ``skin_albedo`` at each vertex's true material point (its source
+    triangle and barycentric coordinates on the true neutral), plus camera noise: the texture moves
+    exactly with the skin."""
+    out = {}
+    for k, (name, scan) in enumerate(scans.items()):
+        T = scan.template.triangles()
+        material = np.einsum("kc,kcd->kd", scan.source_barycentric, subject.neutral[T[scan.source_triangle]])
+        rgb = skin_albedo(material, subject.neutral, subject.seed)
+        rgb += np.random.default_rng([subject.seed, 22, k]).normal(0, COLOUR_NOISE_SD, rgb.shape)
+        out[name] = replace(scan, mesh=replace(scan.mesh, colors=np.clip(rgb, 0, 1).astype(np.float32)))
+    return out
 
 
 def true_landmarks(scan: SimulatedScan, landmark_vertices: np.ndarray) -> np.ndarray:

@@ -139,3 +139,49 @@ def test_bad_colours_are_refused():
         colour.check_colours(bad_nan, 36, "the colours")
     with pytest.raises(InputError, match=r"must be 36 x 3"):
         colour.check_colours(good[:, :2], 36, "the colours")
+
+
+@pytest.fixture(scope="module")
+def coloured_person(ict_path):
+    """A SIMULATED subject, neutral and smiling, scanned on its own each, with a skin texture that moves
+    with the skin (facetensor_lab.consistency.with_skin_colour)."""
+    from dataclasses import replace
+
+    from facetensor.data import ict as ictmod
+    from facetensor.registration import ict_template
+    from facetensor_lab import consistency as cons
+    model = ictmod.load_ict(ict_path)
+    template = ict_template(model)
+    subject = cons.simulated_subject(model, template.triangles(), template.n_vertices, seed=5, expressions=["smile"])
+    params = replace(cons.SCAN_PARAMS, target_vertices=8000)
+    scans = cons.with_skin_colour(cons.simulated_scans(subject, template.mesh, seed=5, params=params), subject)
+    return template, scans
+
+
+def test_register_subject_with_and_without_the_colour_cue(coloured_person):
+    from dataclasses import replace
+
+    from facetensor.registration import RegistrationOptions, register_scan, register_subject
+    from facetensor_lab import consistency as cons
+    template, scans = coloured_person
+    meshes = [scans["NE"].mesh, scans["smile"].mesh]
+    assert meshes[0].colors is not None and meshes[0].colors.shape == (meshes[0].n_vertices, 3)
+    plain = register_subject([replace(m, colors=None) for m in meshes], template, options=RegistrationOptions(units="cm"))
+    zero = register_subject(meshes, template, options=RegistrationOptions(units="cm", colour_weight=0.0))
+    np.testing.assert_array_equal(zero[1].vertices, plain[1].vertices)  # the cue off: today's result
+    assert not any(c.startswith("colour") for c in zero[1].report["cues"])
+    cued = register_subject(meshes, template, options=RegistrationOptions(units="cm", colour_weight=3.0))
+    assert any(c.startswith("colour: joint position + colour") for c in cued[1].report["cues"])
+    assert cued[0].report["subject"]["colour"].startswith("sampled onto the template")
+    np.testing.assert_array_equal(cued[0].vertices, plain[0].vertices)  # the neutral is registered as before
+    drift = {name: cons.simulated_drift_mm(r[0].vertices, r[1].vertices, scans["NE"], scans["smile"])[0].mean()
+             for name, r in (("plain", plain), ("colour", cued))}
+    assert drift["colour"] < 1.0 and not np.array_equal(cued[1].vertices, plain[1].vertices), drift
+    # template colours against a scan without any: refused, naming the scan
+    bare = replace(meshes[1], colors=None, source="bare-scan")
+    with pytest.raises(InputError, match="bare-scan: colour_weight > 0 but the scan has no vertex colours"):
+        register_scan(bare, template, options=RegistrationOptions(units="cm", colour_weight=3.0),
+                      template_colours=np.full((template.n_vertices, 3), 0.5))
+    with pytest.raises(InputError, match="the template's colours: row 0 is not finite"):
+        register_scan(meshes[1], template, options=RegistrationOptions(units="cm", colour_weight=3.0),
+                      template_colours=np.full((template.n_vertices, 3), np.nan))
