@@ -166,7 +166,8 @@ def test_register_subject_with_and_without_the_colour_cue(coloured_person):
     template, scans = coloured_person
     meshes = [scans["NE"].mesh, scans["smile"].mesh]
     assert meshes[0].colors is not None and meshes[0].colors.shape == (meshes[0].n_vertices, 3)
-    plain = register_subject([replace(m, colors=None) for m in meshes], template, options=RegistrationOptions(units="cm"))
+    plain = register_subject([replace(m, colors=None) for m in meshes], template,
+                             options=RegistrationOptions(units="cm"))
     zero = register_subject(meshes, template, options=RegistrationOptions(units="cm", colour_weight=0.0))
     np.testing.assert_array_equal(zero[1].vertices, plain[1].vertices)  # the cue off: today's result
     assert not any(c.startswith("colour") for c in zero[1].report["cues"])
