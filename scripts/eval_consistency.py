@@ -17,7 +17,7 @@ on both scans, beside the true motion of those points. Methods:
                        slide along the surface away from the model fit)
     subject-colour     subject, plus the colour cue: the neutral's colour sampled onto the template, the
                        expressions' correspondences searched by position and colour (--colour-weight cm
-                       per unit colour). The simulated scans get a SIMULATED skin texture that moves
+                       per unit colour, default 1). The simulated scans get a SIMULATED skin texture that moves
                        exactly with the skin (facetensor_lab.consistency.with_skin_colour), which
                        flatters the cue; face-poses has no texture (the method is skipped there).
     subject-tangential-colour  both the tangential prior and the colour cue
@@ -68,7 +68,7 @@ def parse(argv=None):
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     ap.add_argument("--landmarks", choices=("both", "with", "without"), default="both")
     ap.add_argument("--no-face-poses", action="store_true", help="skip the real face-poses person")
-    ap.add_argument("--colour-weight", type=float, default=3.0,
+    ap.add_argument("--colour-weight", type=float, default=1.0,
                     help="subject-colour's weight, cm per unit colour (colours in [0, 1])")
     ap.add_argument("--dense", action="store_true",
                     help="every method again with the dense-mediapipe cue (mediapipe, or the cached points)")
@@ -86,7 +86,7 @@ def say(text):
     print(f"eval-consistency: {text}", flush=True)
 
 
-def register_all(method, meshes, landmarks, template, units, landmark_set="ibug68", colour_weight=3.0):
+def register_all(method, meshes, landmarks, template, units, landmark_set="ibug68", colour_weight=1.0):
     """Registrations (Registration objects) of one person's scans, the neutral first."""
     options = RegistrationOptions(units=units)
     if method == "independent":
