@@ -1,7 +1,7 @@
 """`make eval-consistency`: drift of correspondence between one person's neutral and expression registrations.
 
     PYTHONPATH=addon:lab python3 scripts/eval_consistency.py [--subjects 3] [--seed 0] [--out out/consistency]
-        [--methods independent subject ...] [--landmarks both|with|without] [--no-face-poses]
+        [--methods independent subject ...] [--landmarks both|with|without] [--no-face-poses] [--colour-weight 1]
 
 Simulated subjects outside the model's span, each scan re-tessellated, holed,
 cropped, spiked and noised on its own (``facetensor_lab.consistency``), and the
