@@ -163,6 +163,65 @@ int conjugate_gradients(const RowSparse& A, const ComponentPreconditioner& M, co
   return it;
 }
 
+// Position and colour together, at most 3 + kMaxColourChannels values (no heap allocation).
+constexpr Eigen::Index kMaxColourChannels = 4;
+using JointVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 + kMaxColourChannels, 1>;
+
+// The closest scan points in the joint space of position and colour: for vertex i, the triangles
+// around its k joint-nearest scan vertices are searched for the point y minimising
+// |x_i - y|^2 + w^2 |c_i - c(y)|^2, the colour c(y) linear over each triangle (the closest point to
+// (x_i, w c_i) of the triangle lifted to (y, w c(y))). distances: the spatial ones.
+void joint_closest_points(const SurfaceIndex& scan, const RowMatrixXd& scan_colours, const RowMatrixXd& V,
+                          const RowMatrixXd& colours, double w, int k, int threads, ClosestPoints& out) {
+  const Eigen::Index n = V.rows(), c = colours.cols();
+  k = int(std::min<Eigen::Index>(k, scan.tree.size()));
+  const Neighbours nn = nearest_neighbours_with_colour(scan.tree, scan_colours, V, colours, w, k,
+                                                       std::numeric_limits<double>::infinity(), threads);
+  auto lifted = [&](const Eigen::RowVector3d& x, const auto& colour) {
+    JointVector v(3 + c);
+    v.head<3>() = x.transpose();
+    v.tail(c) = w * colour.transpose();
+    return v;
+  };
+  out.points.resize(n, 3);
+  out.distances.resize(n);
+  out.triangle.assign(size_t(n), -1);
+  out.barycentric.resize(n, 3);
+  out.nearest_vertex.resize(size_t(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const int64_t first = nn.indices(i, 0);
+    out.nearest_vertex[size_t(i)] = int32_t(first);
+    const JointVector q = lifted(V.row(i), colours.row(i));
+    double best = nn.squared_distances(i, 0);  // the nearest vertex itself, in case it is on no triangle
+    Eigen::RowVector3d best_point = scan.vertices.row(first);
+    Eigen::Vector3d best_bary(1, 0, 0);
+    int32_t best_triangle = -1;
+    for (int j = 0; j < k; ++j) {
+      const int64_t v = nn.indices(i, j);
+      if (v < 0) break;
+      for (int32_t t = scan.vertex_triangle_offsets[size_t(v)]; t < scan.vertex_triangle_offsets[size_t(v) + 1]; ++t) {
+        const int32_t f = scan.vertex_triangles[size_t(t)];
+        const int a = scan.triangles(f, 0), b = scan.triangles(f, 1), d = scan.triangles(f, 2);
+        const JointVector A = lifted(scan.vertices.row(a), scan_colours.row(a)),
+                          B = lifted(scan.vertices.row(b), scan_colours.row(b)),
+                          C = lifted(scan.vertices.row(d), scan_colours.row(d));
+        const Eigen::Vector3d bary = closest_point_barycentric_any(q, A, B, C);
+        const double cost = (bary(0) * A + bary(1) * B + bary(2) * C - q).squaredNorm();
+        if (cost < best || (best_triangle < 0 && cost <= best)) {
+          best = cost;
+          best_point = bary(0) * scan.vertices.row(a) + bary(1) * scan.vertices.row(b) + bary(2) * scan.vertices.row(d);
+          best_bary = bary;
+          best_triangle = f;
+        }
+      }
+    }
+    out.points.row(i) = best_point;
+    out.distances(i) = (best_point - V.row(i)).norm();
+    out.triangle[size_t(i)] = best_triangle;
+    out.barycentric.row(i) = best_bary.transpose();
+  }
+}
+
 void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>& stages) {
   if (stages.empty()) throw InputError("nonrigid_icp: the stage list is empty");
   for (size_t k = 0; k < stages.size(); ++k) {
@@ -180,6 +239,8 @@ void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>
   if (!(o.refactor_fraction >= 0)) throw InputError("nonrigid_icp: refactor_fraction must be >= 0");
   if (!(o.tangential_weight >= 0 && o.tangential_weight <= 1))
     throw InputError("nonrigid_icp: tangential_weight must be in [0, 1]");
+  if (!(o.colour_weight >= 0) || !std::isfinite(o.colour_weight))
+    throw InputError("nonrigid_icp: colour_weight must be finite and >= 0");
   check_rules(o.rules, "nonrigid_icp");
 }
 
@@ -193,6 +254,17 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
   check_options(o, stages);
   const Eigen::Index n = V0.rows();
   check_landmarks(landmark_vertices, landmark_points, n, "nonrigid_icp");
+  const bool colour = o.colour_weight > 0 || o.template_colours.size() > 0 || o.scan_colours.size() > 0;
+  if (colour) {
+    check_colours(o.template_colours, n, "the template's colours", "nonrigid_icp");
+    if (o.template_colours.cols() > kMaxColourChannels)
+      throw InputError("nonrigid_icp: the colours have " + std::to_string(o.template_colours.cols()) +
+                       " channels, at most " + std::to_string(kMaxColourChannels) + " are supported");
+    check_colours(o.scan_colours, scan.vertices.rows(), "the scan's colours", "nonrigid_icp");
+    if (o.template_colours.cols() != o.scan_colours.cols())
+      throw InputError("nonrigid_icp: the template's colours have " + std::to_string(o.template_colours.cols()) +
+                       " channels, the scan's " + std::to_string(o.scan_colours.cols()));
+  }
   const size_t L = landmark_vertices.size();
 
   // Unique edges (a > b) of the template, and its mean edge length for the tolerance.
@@ -248,6 +320,13 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
     return u - o.tangential_weight * (offset - offset.dot(normal) * normal);
   };
 
+  // V's correspondences into cp and keep; with the colour cue, closest in position and colour together.
+  auto correspondences = [&]() -> Eigen::Index {
+    if (!(o.colour_weight > 0)) return find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+    joint_closest_points(scan, o.scan_colours, V, o.template_colours, o.colour_weight, o.rules.neighbours,
+                         o.rules.threads, cp);
+    return select_correspondences(scan, vertex_normals(V, F), o.rules, cp, keep, scratch);
+  };
   Eigen::Index matched = -1;  // >= 0: cp and keep hold V's correspondences (that many kept)
   for (const NonrigidStage& stage : stages) {
     NonrigidStageReport report;
@@ -257,8 +336,7 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
     std::vector<bool> factored;  // the inlier set of the current factorisation
     for (int it = 0; it < stage.max_iterations; ++it) {
       // The correspondences of V: the previous stage's report found them already at a stage's start.
-      const Eigen::Index count =
-          matched >= 0 ? matched : find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+      const Eigen::Index count = matched >= 0 ? matched : correspondences();
       matched = -1;  // V moves below
       if (count + Eigen::Index(b2 > 0 ? L : 0) < need)
         throw InputError("nonrigid_icp: only " + std::to_string(count) + " correspondences survive the rejection at " +
@@ -332,7 +410,7 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
       if (move < o.tolerance * mean_edge) break;
     }
     // The stage's fit, at its final vertices.
-    report.n_inliers = matched = find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
+    report.n_inliers = matched = correspondences();
     double sum = 0;
     for (Eigen::Index i = 0; i < n; ++i)
       if (keep[size_t(i)]) sum += cp.distances(i) * cp.distances(i);
