@@ -10,6 +10,7 @@ add_library(facetensor_core STATIC
   src/core/rotation.cpp
   src/core/threads.cpp
   src/core/triangle_mesh.cpp
+  src/core/rasterise.cpp
   src/core/correspondence_rules.cpp
   src/model/pca.cpp
   src/model/mlda.cpp

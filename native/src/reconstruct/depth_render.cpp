@@ -6,6 +6,7 @@
 #include <string>
 
 #include "facetensor/core/errors.h"
+#include "facetensor/core/rasterise.h"
 
 namespace facetensor {
 
@@ -13,23 +14,7 @@ namespace {
 
 constexpr int kMaxRenderSide = 8192;
 
-double cross2(const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.x() * b.y() - a.y() * b.x(); }
-
-// Barycentric coordinates of p in the 2D triangle (a, b, c) of signed double area `area`.
-Eigen::Vector3d barycentric(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b,
-                            const Eigen::Vector2d& c, double area) {
-  const double w0 = cross2(b - p, c - p) / area;
-  const double w1 = cross2(c - p, a - p) / area;
-  return {w0, w1, 1 - w0 - w1};
-}
-
 std::uint8_t to_byte(double x) { return std::uint8_t(std::lround(std::clamp(x, 0.0, 1.0) * 255.0)); }
-
-// A pixel bound as an int within [lo, hi], clamped as a double first: a far-off vertex (a huge
-// camera scale) must not overflow the cast.
-int pixel_bound(double v, int lo, int hi) {
-  return int(std::clamp(v, double(lo), double(hi)));
-}
 
 }  // namespace
 
@@ -52,35 +37,14 @@ DepthRender render_depth(const Eigen::Ref<const RowMatrixXd>& vertices, const Ei
   const Eigen::VectorXd depths = vertices * camera.R.row(2).transpose();
   const RowMatrixXd normals = vertex_normals(vertices, triangles);
 
+  DepthRaster raster = rasterise_depth(pixels, depths, triangles, w, h);
   DepthRender out;
   out.width = w;
   out.height = h;
+  out.depth = std::move(raster.depth);
+  out.triangle = std::move(raster.triangle);
+  const std::vector<float>& bary = raster.barycentric;
   const size_t n_pixels = size_t(w) * size_t(h);
-  out.depth.assign(n_pixels, std::numeric_limits<float>::infinity());
-  out.triangle.assign(n_pixels, -1);
-  std::vector<float> bary(3 * n_pixels, 0.0f);
-  for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
-    const int a = triangles(f, 0), b = triangles(f, 1), c = triangles(f, 2);
-    const Eigen::Vector2d pa = pixels.row(a), pb = pixels.row(b), pc = pixels.row(c);
-    const double area = cross2(pb - pa, pc - pa);
-    if (std::abs(area) < 1e-12) continue;
-    // pixel (x, y) covers [x, x+1) x [y, y+1); its centre is at x + 0.5
-    const int x0 = pixel_bound(std::floor(std::min({pa.x(), pb.x(), pc.x()}) - 0.5), 0, w);
-    const int x1 = pixel_bound(std::ceil(std::max({pa.x(), pb.x(), pc.x()}) - 0.5), -1, w - 1);
-    const int y0 = pixel_bound(std::floor(std::min({pa.y(), pb.y(), pc.y()}) - 0.5), 0, h);
-    const int y1 = pixel_bound(std::ceil(std::max({pa.y(), pb.y(), pc.y()}) - 0.5), -1, h - 1);
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        const Eigen::Vector3d wt = barycentric({x + 0.5, y + 0.5}, pa, pb, pc, area);
-        if (wt.minCoeff() < -1e-9) continue;
-        const float d = float(wt[0] * depths[a] + wt[1] * depths[b] + wt[2] * depths[c]);
-        const size_t k = size_t(y) * w + x;
-        if (!(d < out.depth[k])) continue;
-        out.depth[k] = d;
-        out.triangle[k] = std::int32_t(f);
-        for (int j = 0; j < 3; ++j) bary[3 * k + j] = float(wt[j]);
-      }
-  }
 
   const Eigen::Vector3d light = (camera.R.transpose() * options.light).normalized();  // model axes
   out.image.resize(3 * n_pixels);
@@ -126,10 +90,10 @@ RowMatrixXd lift_points(const DepthRender& render, const Eigen::Ref<const RowMat
     const Eigen::Vector2d pa = camera.project(vertices.row(tri[0]).transpose());
     const Eigen::Vector2d pb = camera.project(vertices.row(tri[1]).transpose());
     const Eigen::Vector2d pc = camera.project(vertices.row(tri[2]).transpose());
-    const double area = cross2(pb - pa, pc - pa);
+    const double area = signed_area2(pa, pb, pc);
     if (std::abs(area) < 1e-12) continue;
     // The ray meets the plane of the drawn triangle (the point may lie a fraction of a pixel outside it).
-    const Eigen::Vector3d wt = barycentric(p, pa, pb, pc, area);
+    const Eigen::Vector3d wt = barycentric2(p, pa, pb, pc, area);
     const Eigen::Vector3d X = wt[0] * vertices.row(tri[0]).transpose() + wt[1] * vertices.row(tri[1]).transpose() +
                               wt[2] * vertices.row(tri[2]).transpose();
     const double d = camera.R.row(2).dot(X);

@@ -10,6 +10,7 @@
 
 #include "facetensor/core/checks.h"
 #include "facetensor/core/errors.h"
+#include "facetensor/core/rasterise.h"
 #include "facetensor/core/threads.h"
 
 namespace facetensor {
@@ -29,35 +30,6 @@ void parallel_blocks(long long n, int threads, Fn fn) {
 double smoothstep(double lo, double hi, double x) {
   const double t = std::clamp((x - lo) / (hi - lo), 0.0, 1.0);
   return t * t * (3 - 2 * t);
-}
-
-// The smallest depth of the occluders at every pixel (screen-space linear depth).
-std::vector<float> depth_buffer(const RowMatrixXd& pixels, const Eigen::VectorXd& depths,
-                                const Eigen::Ref<const TriangleIndices>& occluders, int width, int height) {
-  std::vector<float> z(size_t(width) * height, std::numeric_limits<float>::infinity());
-  for (Eigen::Index f = 0; f < occluders.rows(); ++f) {
-    const int a = occluders(f, 0), b = occluders(f, 1), c = occluders(f, 2);
-    const Eigen::Vector2d pa = pixels.row(a), pb = pixels.row(b), pc = pixels.row(c);
-    const double area = (pb - pa).x() * (pc - pa).y() - (pb - pa).y() * (pc - pa).x();
-    if (std::abs(area) < 1e-12) continue;
-    // pixel (x, y) covers [x, x+1) x [y, y+1); its centre is at x + 0.5
-    const int x0 = std::max(0, int(std::floor(std::min({pa.x(), pb.x(), pc.x()}) - 0.5)));
-    const int x1 = std::min(width - 1, int(std::ceil(std::max({pa.x(), pb.x(), pc.x()}) - 0.5)));
-    const int y0 = std::max(0, int(std::floor(std::min({pa.y(), pb.y(), pc.y()}) - 0.5)));
-    const int y1 = std::min(height - 1, int(std::ceil(std::max({pa.y(), pb.y(), pc.y()}) - 0.5)));
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        const Eigen::Vector2d p(x + 0.5, y + 0.5);
-        const double w0 = ((pb - p).x() * (pc - p).y() - (pb - p).y() * (pc - p).x()) / area;
-        const double w1 = ((pc - p).x() * (pa - p).y() - (pc - p).y() * (pa - p).x()) / area;
-        const double w2 = 1 - w0 - w1;
-        if (w0 < -1e-9 || w1 < -1e-9 || w2 < -1e-9) continue;
-        const float d = float(w0 * depths[a] + w1 * depths[b] + w2 * depths[c]);
-        float& slot = z[size_t(y) * width + x];
-        if (d < slot) slot = d;
-      }
-  }
-  return z;
 }
 
 // Bilinear RGB in [0, 1] at pixel position p (pixel centres at + 0.5).
@@ -139,7 +111,9 @@ BakedTexture bake_texture(const Eigen::Ref<const RowMatrixXd>& vertices, const E
   project(camera, vertices, pixels, depths);
   const RowMatrixXd normals = vertex_normals(vertices, triangles);
   const RowMatrixXd to_camera = directions_to_camera(camera, vertices);
-  const std::vector<float> zbuffer = depth_buffer(pixels, depths, occluders, image.width, image.height);
+  // The smallest depth of the occluders at every pixel (screen-space linear depth).
+  const std::vector<float> zbuffer =
+      rasterise_depth(pixels, depths, occluders, image.width, image.height, /*keep_triangles=*/false).depth;
   const double diagonal = (vertices.colwise().maxCoeff() - vertices.colwise().minCoeff()).norm();
   const double slack = o.depth_tolerance * diagonal * (camera.perspective ? 1.0 : 1.0);
 
@@ -151,22 +125,19 @@ BakedTexture bake_texture(const Eigen::Ref<const RowMatrixXd>& vertices, const E
   for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
     Eigen::Vector2d q[3];
     for (int k = 0; k < 3; ++k) q[k] = {triangle_uvs(f, 2 * k) * n - 0.5, (1 - triangle_uvs(f, 2 * k + 1)) * n - 0.5};
-    const double area = (q[1] - q[0]).x() * (q[2] - q[0]).y() - (q[1] - q[0]).y() * (q[2] - q[0]).x();
+    const double area = signed_area2(q[0], q[1], q[2]);
     if (std::abs(area) < 1e-14) continue;
-    const int j0 = std::max(0, int(std::floor(std::min({q[0].x(), q[1].x(), q[2].x()}))));
-    const int j1 = std::min(n - 1, int(std::ceil(std::max({q[0].x(), q[1].x(), q[2].x()}))));
-    const int i0 = std::max(0, int(std::floor(std::min({q[0].y(), q[1].y(), q[2].y()}))));
-    const int i1 = std::min(n - 1, int(std::ceil(std::max({q[0].y(), q[1].y(), q[2].y()}))));
+    const int j0 = pixel_bound(std::floor(std::min({q[0].x(), q[1].x(), q[2].x()})), 0, n);
+    const int j1 = pixel_bound(std::ceil(std::max({q[0].x(), q[1].x(), q[2].x()})), -1, n - 1);
+    const int i0 = pixel_bound(std::floor(std::min({q[0].y(), q[1].y(), q[2].y()})), 0, n);
+    const int i1 = pixel_bound(std::ceil(std::max({q[0].y(), q[1].y(), q[2].y()})), -1, n - 1);
     for (int i = i0; i <= i1; ++i)
       for (int j = j0; j <= j1; ++j) {
-        const Eigen::Vector2d p(j, i);
-        const double w0 = ((q[1] - p).x() * (q[2] - p).y() - (q[1] - p).y() * (q[2] - p).x()) / area;
-        const double w1 = ((q[2] - p).x() * (q[0] - p).y() - (q[2] - p).y() * (q[0] - p).x()) / area;
-        const double w2 = 1 - w0 - w1;
-        if (w0 < -1e-7 || w1 < -1e-7 || w2 < -1e-7) continue;
+        const Eigen::Vector3d w = barycentric2(Eigen::Vector2d(j, i), q[0], q[1], q[2], area);
+        if (w[0] < -1e-7 || w[1] < -1e-7 || w[2] < -1e-7) continue;
         const size_t k = size_t(i) * n + j;
         t.triangle[k] = std::int32_t(f);
-        t.barycentric[3 * k] = float(w0), t.barycentric[3 * k + 1] = float(w1), t.barycentric[3 * k + 2] = float(w2);
+        for (int c = 0; c < 3; ++c) t.barycentric[3 * k + c] = float(w[c]);
       }
   }
 
