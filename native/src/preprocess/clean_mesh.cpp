@@ -51,6 +51,23 @@ int64_t find_root(std::vector<int64_t>& parent, int64_t i) {
   return i;
 }
 
+// The area below which a face counts as degenerate: relative_area x (mean edge length)^2, the mean
+// over every edge of the m faces (corner c to c + 1, the last back to the first). face_size(f) is
+// face f's corner count, vertex(f, c) its c-th vertex.
+template <typename FaceSize, typename Vertex>
+double degenerate_area(const Eigen::Ref<const RowMatrixXd>& V, int64_t m, FaceSize face_size, Vertex vertex,
+                       double relative_area) {
+  double edge_sum = 0;
+  int64_t edges = 0;
+  for (int64_t f = 0; f < m; ++f) {
+    const int k = face_size(f);
+    for (int c = 0; c < k; ++c) edge_sum += (V.row(vertex(f, c)) - V.row(vertex(f, (c + 1) % k))).norm();
+    edges += k;
+  }
+  const double mean_edge = edge_sum / double(edges);
+  return relative_area * mean_edge * mean_edge;
+}
+
 uint64_t edge_key(int32_t a, int32_t b) { return (uint64_t(uint32_t(a)) << 32) | uint32_t(b); }
 
 }  // namespace
@@ -60,11 +77,8 @@ CleanedMesh remove_degenerate_faces(const Eigen::Ref<const RowMatrixXd>& V, cons
   validate_triangle_mesh(V, T, "remove_degenerate_faces");
   if (!(relative_area >= 0)) throw InputError("remove_degenerate_faces: relative_area must be >= 0");
   const Eigen::Index m = T.rows();
-  double edge_sum = 0;
-  for (Eigen::Index f = 0; f < m; ++f)
-    for (int c = 0; c < 3; ++c) edge_sum += (V.row(T(f, c)) - V.row(T(f, (c + 1) % 3))).norm();
-  const double mean_edge = edge_sum / double(3 * m);
-  const double min_area = relative_area * mean_edge * mean_edge;
+  const double min_area = degenerate_area(
+      V, m, [](int64_t) { return 3; }, [&](int64_t f, int c) { return T(f, c); }, relative_area);
   std::vector<char> keep(static_cast<size_t>(m), 1);
   int64_t removed = 0;
   for (Eigen::Index f = 0; f < m; ++f) {
@@ -345,14 +359,9 @@ FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop
     return out;
   }
   // Degenerate: a repeated vertex, or an area (half the norm of Newell's vector) below the threshold.
-  double edge_sum = 0;
-  for (int64_t f = 0; f < m; ++f)
-    for (int32_t c = off[f]; c < off[f + 1]; ++c) {
-      const int32_t next = c + 1 < off[f + 1] ? c + 1 : off[f];
-      edge_sum += (mesh.V.row(idx[c]) - mesh.V.row(idx[next])).norm();
-    }
-  const double mean_edge = edge_sum / double(idx.size());
-  const double min_area = relative_area * mean_edge * mean_edge;
+  const double min_area = degenerate_area(
+      mesh.V, m, [&](int64_t f) { return int(off[f + 1] - off[f]); },
+      [&](int64_t f, int c) { return idx[size_t(off[f] + c)]; }, relative_area);
   std::vector<char> keep(static_cast<size_t>(m), 1);
   std::vector<std::vector<int32_t>> sorted(static_cast<size_t>(m));
   for (int64_t f = 0; f < m; ++f) {
