@@ -9,6 +9,43 @@
 
 namespace facetensor {
 
+namespace {
+
+template <bool kKeepTriangles>
+void draw(const Eigen::Ref<const RowMatrixXd>& pixels, const Eigen::Ref<const Eigen::VectorXd>& depths,
+          const Eigen::Ref<const TriangleIndices>& triangles, DepthRaster& out) {
+  const int width = out.width, height = out.height;
+  float* depth = out.depth.data();
+  std::int32_t* triangle = out.triangle.data();
+  float* barycentric = out.barycentric.data();
+  for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
+    const int a = triangles(f, 0), b = triangles(f, 1), c = triangles(f, 2);
+    const Eigen::Vector2d pa = pixels.row(a), pb = pixels.row(b), pc = pixels.row(c);
+    const double area2 = signed_area2(pa, pb, pc);
+    if (!(std::abs(area2) >= 1e-12)) continue;  // degenerate, or a vertex not finite (NaN)
+    // the pixels whose centres x + 0.5, y + 0.5 lie in the triangle's bounding box
+    const int x0 = pixel_bound(std::floor(std::min({pa.x(), pb.x(), pc.x()}) - 0.5), 0, width);
+    const int x1 = pixel_bound(std::ceil(std::max({pa.x(), pb.x(), pc.x()}) - 0.5), -1, width - 1);
+    const int y0 = pixel_bound(std::floor(std::min({pa.y(), pb.y(), pc.y()}) - 0.5), 0, height);
+    const int y1 = pixel_bound(std::ceil(std::max({pa.y(), pb.y(), pc.y()}) - 0.5), -1, height - 1);
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector3d w = barycentric2({x + 0.5, y + 0.5}, pa, pb, pc, area2);
+        if (w[0] < -1e-9 || w[1] < -1e-9 || w[2] < -1e-9) continue;
+        const float d = float(w[0] * depths[a] + w[1] * depths[b] + w[2] * depths[c]);
+        const size_t k = size_t(y) * width + x;
+        if (!(d < depth[k])) continue;  // nearer only: of equal depths the earlier triangle stays
+        depth[k] = d;
+        if constexpr (kKeepTriangles) {
+          triangle[k] = std::int32_t(f);
+          for (int j = 0; j < 3; ++j) barycentric[3 * k + j] = float(w[j]);
+        }
+      }
+  }
+}
+
+}  // namespace
+
 DepthRaster rasterise_depth(const Eigen::Ref<const RowMatrixXd>& pixels, const Eigen::Ref<const Eigen::VectorXd>& depths,
                             const Eigen::Ref<const TriangleIndices>& triangles, int width, int height,
                             bool keep_triangles) {
@@ -30,29 +67,10 @@ DepthRaster rasterise_depth(const Eigen::Ref<const RowMatrixXd>& pixels, const E
     out.triangle.assign(n_pixels, -1);
     out.barycentric.assign(3 * n_pixels, 0.0f);
   }
-  for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
-    const int a = triangles(f, 0), b = triangles(f, 1), c = triangles(f, 2);
-    const Eigen::Vector2d pa = pixels.row(a), pb = pixels.row(b), pc = pixels.row(c);
-    const double area2 = signed_area2(pa, pb, pc);
-    if (!(std::abs(area2) >= 1e-12)) continue;  // degenerate, or a vertex not finite (NaN)
-    // the pixels whose centres x + 0.5, y + 0.5 lie in the triangle's bounding box
-    const int x0 = pixel_bound(std::floor(std::min({pa.x(), pb.x(), pc.x()}) - 0.5), 0, width);
-    const int x1 = pixel_bound(std::ceil(std::max({pa.x(), pb.x(), pc.x()}) - 0.5), -1, width - 1);
-    const int y0 = pixel_bound(std::floor(std::min({pa.y(), pb.y(), pc.y()}) - 0.5), 0, height);
-    const int y1 = pixel_bound(std::ceil(std::max({pa.y(), pb.y(), pc.y()}) - 0.5), -1, height - 1);
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        const Eigen::Vector3d w = barycentric2({x + 0.5, y + 0.5}, pa, pb, pc, area2);
-        if (w[0] < -1e-9 || w[1] < -1e-9 || w[2] < -1e-9) continue;
-        const float d = float(w[0] * depths[a] + w[1] * depths[b] + w[2] * depths[c]);
-        const size_t k = size_t(y) * width + x;
-        if (!(d < out.depth[k])) continue;
-        out.depth[k] = d;
-        if (!keep_triangles) continue;
-        out.triangle[k] = std::int32_t(f);
-        for (int j = 0; j < 3; ++j) out.barycentric[3 * k + j] = float(w[j]);
-      }
-  }
+  if (keep_triangles)
+    draw<true>(pixels, depths, triangles, out);
+  else
+    draw<false>(pixels, depths, triangles, out);
   return out;
 }
 

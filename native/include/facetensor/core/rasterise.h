@@ -32,8 +32,7 @@ inline int pixel_bound(double v, int lo, int hi) { return int(std::clamp(v, doub
 
 // Twice the signed area of the 2D triangle (a, b, c): > 0 when it turns counter-clockwise.
 inline double signed_area2(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
-  const Eigen::Vector2d u = b - a, v = c - a;
-  return u.x() * v.y() - u.y() * v.x();
+  return (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();  // lazy: scalar arithmetic, no vector temporaries
 }
 
 // Barycentric coordinates of p in the 2D triangle (a, b, c), given area2 = signed_area2(a, b, c) != 0.
