@@ -108,6 +108,14 @@ TEST_CASE("rasterise_depth: triangles far outside the image cover nothing and do
   nan_vertex << 0, 0, 8, 0, std::numeric_limits<double>::quiet_NaN(), 8;
   const DepthRaster none = rasterise_depth(nan_vertex, Eigen::VectorXd::Zero(3), one_triangle(0, 1, 2), 8, 8);
   for (size_t k = 0; k < 64; ++k) CHECK(none.triangle[k] == -1);
+  // Nor does an infinite one (its weights are NaN).
+  RowMatrixXd inf_vertex(3, 2);
+  inf_vertex << 0, 0, std::numeric_limits<double>::infinity(), 0, 0, 4;
+  const DepthRaster inf = rasterise_depth(inf_vertex, Eigen::VectorXd::Zero(3), one_triangle(0, 1, 2), 8, 8);
+  for (size_t k = 0; k < 64; ++k) {
+    CHECK(inf.triangle[k] == -1);
+    CHECK(std::isinf(inf.depth[k]));
+  }
 }
 
 TEST_CASE("rasterise_depth: bad arguments are refused") {

@@ -31,7 +31,9 @@ void draw(const Eigen::Ref<const RowMatrixXd>& pixels, const Eigen::Ref<const Ei
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {
         const Eigen::Vector3d w = barycentric2({x + 0.5, y + 0.5}, pa, pb, pc, area2);
-        if (w[0] < -1e-9 || w[1] < -1e-9 || w[2] < -1e-9) continue;
+        // branch-free on the weights (faster on the many small triangles); a NaN weight (an infinite
+        // vertex) gives a NaN depth, which the depth test refuses
+        if (w.minCoeff() < -1e-9) continue;
         const float d = float(w[0] * depths[a] + w[1] * depths[b] + w[2] * depths[c]);
         const size_t k = size_t(y) * width + x;
         if (!(d < depth[k])) continue;  // nearer only: of equal depths the earlier triangle stays
