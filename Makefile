@@ -41,7 +41,9 @@ test-cpp:  # the C++ tests (native/tests, doctest) in ./build, through ctest
 SANITIZE_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 SANITIZE_ENV := ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
     LSAN_OPTIONS=suppressions=$(CURDIR)/native/tests/lsan.supp
-SANITIZE_PYTHON_ENV := LD_PRELOAD=$$(gcc -print-file-name=libasan.so) \
+# libstdc++ preloaded beside ASan: else ASan's __cxa_throw interceptor finds no real one to call and
+# the first C++ exception from the module aborts ("CHECK failed: asan_interceptors.cpp:320").
+SANITIZE_PYTHON_ENV := LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libstdc++.so)" \
     ASAN_OPTIONS=halt_on_error=1:detect_leaks=0 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 SANITIZE_PYTEST ?= tests/native tests/python
 test-sanitize: deps
