@@ -58,43 +58,11 @@ ClosestPoints closest_points(const SurfaceIndex& s, const Eigen::Ref<const RowMa
   const int kk = int(std::min<Eigen::Index>(k, s.tree.size()));
   const Neighbours nn = nearest_neighbours(s.tree, Q, kk, std::numeric_limits<double>::infinity(), threads);
   ClosestPoints out;
-  out.points.resize(q, 3);
-  out.distances.resize(q);
-  out.triangle.assign(size_t(q), -1);
-  out.barycentric.resize(q, 3);
-  out.nearest_vertex.resize(size_t(q));
-  for (Eigen::Index r = 0; r < q; ++r) {
-    const Eigen::Vector3d p = Q.row(r).transpose();
-    out.nearest_vertex[size_t(r)] = int32_t(nn.indices(r, 0));
-    // The nearest vertex itself, in case it is on no triangle.
-    double best = nn.squared_distances(r, 0);
-    Eigen::Vector3d best_point = s.vertices.row(nn.indices(r, 0)).transpose();
-    Eigen::Vector3d best_bary(1, 0, 0);
-    int32_t best_triangle = -1;
-    for (int j = 0; j < kk; ++j) {
-      const int64_t v = nn.indices(r, j);
-      if (v < 0) break;
-      for (int32_t t = s.vertex_triangle_offsets[size_t(v)]; t < s.vertex_triangle_offsets[size_t(v) + 1]; ++t) {
-        const int32_t f = s.vertex_triangles[size_t(t)];
-        const Eigen::Vector3d a = s.vertices.row(s.triangles(f, 0)).transpose(),
-                              b = s.vertices.row(s.triangles(f, 1)).transpose(),
-                              c = s.vertices.row(s.triangles(f, 2)).transpose();
-        const Eigen::Vector3d bary = closest_point_barycentric(p, a, b, c);
-        const Eigen::Vector3d x = bary(0) * a + bary(1) * b + bary(2) * c;
-        const double d2 = (x - p).squaredNorm();
-        if (d2 < best || (best_triangle < 0 && d2 <= best)) {
-          best = d2;
-          best_point = x;
-          best_bary = bary;
-          best_triangle = f;
-        }
-      }
-    }
-    out.points.row(r) = best_point.transpose();
-    out.distances(r) = std::sqrt(best);
-    out.triangle[size_t(r)] = best_triangle;
-    out.barycentric.row(r) = best_bary.transpose();
-  }
+  out.resize(q);
+  const auto position = [&](int v) -> Eigen::Vector3d { return s.vertices.row(v).transpose(); };
+  for (Eigen::Index r = 0; r < q; ++r)
+    out.distances(r) = std::sqrt(closest_on_nearby_triangles(s, nn, r, kk, Eigen::Vector3d(Q.row(r).transpose()),
+                                                             position, out));
   return out;
 }
 

@@ -183,42 +183,11 @@ void joint_closest_points(const SurfaceIndex& scan, const RowMatrixXd& scan_colo
     v.tail(c) = w * colour.transpose();
     return v;
   };
-  out.points.resize(n, 3);
-  out.distances.resize(n);
-  out.triangle.assign(size_t(n), -1);
-  out.barycentric.resize(n, 3);
-  out.nearest_vertex.resize(size_t(n));
+  out.resize(n);
   for (Eigen::Index i = 0; i < n; ++i) {
-    const int64_t first = nn.indices(i, 0);
-    out.nearest_vertex[size_t(i)] = int32_t(first);
-    const JointVector q = lifted(V.row(i), colours.row(i));
-    double best = nn.squared_distances(i, 0);  // the nearest vertex itself, in case it is on no triangle
-    Eigen::RowVector3d best_point = scan.vertices.row(first);
-    Eigen::Vector3d best_bary(1, 0, 0);
-    int32_t best_triangle = -1;
-    for (int j = 0; j < k; ++j) {
-      const int64_t v = nn.indices(i, j);
-      if (v < 0) break;
-      for (int32_t t = scan.vertex_triangle_offsets[size_t(v)]; t < scan.vertex_triangle_offsets[size_t(v) + 1]; ++t) {
-        const int32_t f = scan.vertex_triangles[size_t(t)];
-        const int a = scan.triangles(f, 0), b = scan.triangles(f, 1), d = scan.triangles(f, 2);
-        const JointVector A = lifted(scan.vertices.row(a), scan_colours.row(a)),
-                          B = lifted(scan.vertices.row(b), scan_colours.row(b)),
-                          C = lifted(scan.vertices.row(d), scan_colours.row(d));
-        const Eigen::Vector3d bary = closest_point_barycentric_any(q, A, B, C);
-        const double cost = (bary(0) * A + bary(1) * B + bary(2) * C - q).squaredNorm();
-        if (cost < best || (best_triangle < 0 && cost <= best)) {
-          best = cost;
-          best_point = bary(0) * scan.vertices.row(a) + bary(1) * scan.vertices.row(b) + bary(2) * scan.vertices.row(d);
-          best_bary = bary;
-          best_triangle = f;
-        }
-      }
-    }
-    out.points.row(i) = best_point;
-    out.distances(i) = (best_point - V.row(i)).norm();
-    out.triangle[size_t(i)] = best_triangle;
-    out.barycentric.row(i) = best_bary.transpose();
+    closest_on_nearby_triangles(scan, nn, i, k, lifted(V.row(i), colours.row(i)),
+                                [&](int v) { return lifted(scan.vertices.row(v), scan_colours.row(v)); }, out);
+    out.distances(i) = (out.points.row(i) - V.row(i)).norm();
   }
 }
 

@@ -39,6 +39,14 @@ struct ClosestPoints {
   std::vector<int32_t> triangle;      // q, the triangle the point lies on
   RowMatrixXd barycentric;            // q x 3, points = sum_k b_k V[T[triangle, k]]
   std::vector<int32_t> nearest_vertex;  // q, the nearest mesh vertex
+
+  void resize(Eigen::Index q) {
+    points.resize(q, 3);
+    distances.resize(q);
+    triangle.assign(size_t(q), -1);
+    barycentric.resize(q, 3);
+    nearest_vertex.resize(size_t(q));
+  }
 };
 
 // queries: q x 3, finite. k >= 1 nearest vertices searched (3 is plenty for scans).
@@ -99,6 +107,46 @@ Eigen::Vector3d closest_point_barycentric_any(const Vector& p, const Vector& a, 
   if (!(denom > 0)) return {1, 0, 0};  // a degenerate triangle: its first vertex
   const double v = vb / denom, w = vc / denom;
   return {1 - v - w, v, w};
+}
+
+// Row r of out: the closest point of the surface's triangles around the query's k nearest vertices
+// (row r of nn, its first column the nearest; -1 ends a row) to q, measured in a space where
+// lift(vertex index) places each surface vertex (the identity on positions, or position and colour
+// together): the point minimising |sum_k b_k lift(T[f, k]) - q|^2, or the nearest vertex itself when
+// no triangle does better. out gets the surface point (those b_k on the vertices' positions), its
+// triangle, b and the nearest vertex; out.distances is the caller's. Returns the minimised squared
+// distance in the lifted space.
+template <class Vector, class Lift>
+double closest_on_nearby_triangles(const SurfaceIndex& s, const Neighbours& nn, Eigen::Index r, int k,
+                                   const Vector& q, const Lift& lift, ClosestPoints& out) {
+  const int64_t first = nn.indices(r, 0);
+  out.nearest_vertex[size_t(r)] = int32_t(first);
+  double best = nn.squared_distances(r, 0);  // the nearest vertex itself, in case it is on no triangle
+  Eigen::RowVector3d best_point = s.vertices.row(first);
+  Eigen::Vector3d best_bary(1, 0, 0);
+  int32_t best_triangle = -1;
+  for (int j = 0; j < k; ++j) {
+    const int64_t v = nn.indices(r, j);
+    if (v < 0) break;
+    for (int32_t t = s.vertex_triangle_offsets[size_t(v)]; t < s.vertex_triangle_offsets[size_t(v) + 1]; ++t) {
+      const int32_t f = s.vertex_triangles[size_t(t)];
+      const int a = s.triangles(f, 0), b = s.triangles(f, 1), c = s.triangles(f, 2);
+      const Vector A = lift(a), B = lift(b), C = lift(c);
+      const Eigen::Vector3d bary = closest_point_barycentric_any(q, A, B, C);
+      const Vector x = bary(0) * A + bary(1) * B + bary(2) * C;
+      const double d2 = (x - q).squaredNorm();
+      if (d2 < best || (best_triangle < 0 && d2 <= best)) {
+        best = d2;
+        best_point = bary(0) * s.vertices.row(a) + bary(1) * s.vertices.row(b) + bary(2) * s.vertices.row(c);
+        best_bary = bary;
+        best_triangle = f;
+      }
+    }
+  }
+  out.points.row(r) = best_point;
+  out.triangle[size_t(r)] = best_triangle;
+  out.barycentric.row(r) = best_bary.transpose();
+  return best;
 }
 
 }  // namespace facetensor
