@@ -159,6 +159,7 @@ def face_poses_rows(args, template, method, timings, dense=False):
     regs = register_all(method.removesuffix("+dense"), meshes, landmarks, template, "cm", landmark_set)
     timings[method + " face-poses"] = time.perf_counter() - t0
     T = template.triangles()
+    nose = cons.nose_non_rigidity_mm(V)
     rows = []
     for k in range(1, len(names)):
         drift, motion, _ = cons.carried_drift_mm(V[0], V[k], regs[0].vertices, regs[k].vertices, T,
@@ -166,6 +167,7 @@ def face_poses_rows(args, template, method, timings, dense=False):
         cue = cons.summary(cons.detector_drift_mm(points[0], points[k], V[0], V[k], F, 10.0)) if dense else None
         rows.append(dict(data="face-poses", method=method, landmarks=False, subject="face-poses",
                          expression=names[k], **_stats(drift, motion), scale_ratio=regs[k].scale / regs[0].scale,
+                         data_nose_non_rigid_mm=nose[k - 1],
                          dense_found=found[k], dense_found_neutral=found[0],
                          dense_cue_drift_mean_mm=cue and cue["mean"], dense_cue_drift_p95_mm=cue and cue["p95"]))
     return rows
@@ -216,6 +218,11 @@ def main(argv=None):
         w.writeheader()
         w.writerows(rows)
     text = table(rows)
+    nose = {r["expression"]: r["data_nose_non_rigid_mm"] for r in rows if r["data"] == "face-poses"}
+    if nose:  # what the real measure can reach: the data's correspondence is itself a registration
+        text += (f"\n\nface-poses, the data's own correspondence on the nose (2 cm around the tip, the least "
+                 f"moving part), fitted rigidly pose onto neutral: mean residual {min(nose.values()):.2f}-"
+                 f"{max(nose.values()):.2f} mm per pose (mean {np.mean(list(nose.values())):.2f}).")
     per_scan = "\n".join(f"- {r['data']} {r['method']} lm={'y' if r['landmarks'] else 'n'} {r['subject']} "
                          f"{r['expression']}: drift {r['drift_mean_mm']:.2f} / p95 {r['drift_p95_mm']:.2f} mm, "
                          f"motion {r['motion_mean_mm']:.2f} mm"

@@ -262,6 +262,22 @@ def face_poses_mesh(vertices: np.ndarray, faces: np.ndarray, name: str) -> Mesh:
                 face_offsets=np.arange(0, 3 * k + 1, 3, dtype=np.int32), uvs=None, source=f"face-poses {name}")
 
 
+def nose_non_rigidity_mm(vertices: np.ndarray, radius: float = 2.0, mm_per_unit: float = 10.0) -> np.ndarray:
+    """(poses - 1,) mean mm: how far the data's own correspondence is from rigid on the face's least
+    moving part. ``vertices`` (poses, n, 3), pose 0 the neutral, one topology, facing +z: the
+    vertices within ``radius`` of the neutral's most forward vertex (the nose tip), each pose fitted
+    rigidly onto the neutral's by their shared vertex order, the mean residual. A registration that
+    found the true skin motion exactly would still drift this much against the data there, unless
+    the nose really deforms that much (it moves a little with the upper lip)."""
+    V = np.asarray(vertices, np.float64)
+    nose = np.flatnonzero(np.linalg.norm(V[0] - V[0][np.argmax(V[0][:, 2])], axis=1) <= radius)
+    out = []
+    for k in range(1, len(V)):
+        fit = _native.register.procrustes(V[0][nose], V[k][nose], False).transform
+        out.append(np.linalg.norm(fit.apply(V[0][nose]) - V[k][nose], axis=1).mean() * mm_per_unit)
+    return np.asarray(out)
+
+
 RegisterSubject = Callable[[List[Mesh], List[Optional[np.ndarray]]], List[np.ndarray]]
 
 

@@ -143,3 +143,22 @@ def test_a_stuck_expression_fit_is_tried_again_from_an_open_mouth(template, pers
     assert retry["kept"] in ("first", "retry") and len(retry["fit_rms_mm"]) == 2
     assert ex.report["morphable_model_fit"]["rms_mm"] == pytest.approx(min(retry["fit_rms_mm"]))
     assert "retried_from_open_shape" not in ne.report and ex.scale == ne.scale
+
+
+def test_nose_non_rigidity_is_zero_for_rigid_poses_and_sees_a_bent_nose():
+    rng = np.random.default_rng(0)
+    neutral = rng.normal(size=(400, 3)) * [3.0, 4.0, 1.0]
+    neutral[0] = [0, 0, 9.0]  # the most forward vertex: the nose tip
+    neutral[1:60] = neutral[0] + rng.normal(size=(59, 3)) * 0.5  # the nose around it
+    turn = _native.core.Similarity(_rotation_y(0.2), np.array([0.3, -0.1, 0.5]), 1.0)
+    bent = turn.apply(neutral)
+    bent[1:30, 1] += 0.1  # 1 mm of non-rigid motion on half the nose
+    got = cons.nose_non_rigidity_mm(np.stack([neutral, turn.apply(neutral), bent]), radius=2.0)
+    assert got.shape == (2,)
+    assert got[0] < 1e-9
+    assert 0.2 < got[1] < 1.0
+
+
+def _rotation_y(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
