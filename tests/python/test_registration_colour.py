@@ -50,6 +50,25 @@ def test_vertex_colours_from_an_obj_texture(tmp_path):
         colour.vertex_colours(mesh)
 
 
+def test_with_texture_colours_keeps_what_it_cannot_read_and_says_why(tmp_path):
+    (tmp_path / "face.mtl").write_text("newmtl m\nmap_Kd gone.png\n")
+    (tmp_path / "face.obj").write_text("mtllib face.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n"
+                                       "vt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
+    mesh = read_mesh(str(tmp_path / "face.obj"))
+    same, note = colour.with_texture_colours(mesh)
+    assert same is mesh and "its texture was not read" in note and "gone.png" in note
+    _native.reconstruct.write_png(str(tmp_path / "gone.png"), np.full((2, 2, 3), 128, np.uint8))
+    coloured, note = colour.with_texture_colours(mesh)
+    assert note == "" and coloured.colors.dtype == np.float32
+    np.testing.assert_allclose(coloured.colors, 128 / 255, atol=1e-6)
+    kept, note = colour.with_texture_colours(coloured)  # colours already: kept as they are
+    assert kept is coloured and note == ""
+    (tmp_path / "face.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")  # no UVs: nothing to sample
+    plain = read_mesh(str(tmp_path / "face.obj"))
+    kept, note = colour.with_texture_colours(plain)
+    assert kept is plain and note == ""
+
+
 def test_joint_search_picks_the_partner_of_the_same_colour():
     # Two candidates; position alone prefers a (0.1 away) over b (0.3 away); b has the query's colour.
     points = np.array([[0.1, 0, 0], [-0.3, 0, 0], [5, 5, 5]])

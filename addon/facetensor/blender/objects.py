@@ -12,10 +12,14 @@ from ..io.mesh import Mesh, clean_faces
 # JSON: what clean_faces removed before the mesh was built (a record, as _facetensor_controls: not a
 # control's facetensor_* property); set only when something was removed.
 CLEANING_PROPERTY = "_facetensor_import_cleaning"
+# A scan's own colours per vertex (the file's vertex colours, or its texture sampled per vertex):
+# what the colour cue of a person's registration reads.
+SCAN_COLOUR_ATTRIBUTE = "scan_colour"
 
 
 def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -> bpy.types.Object:
-    """A new mesh object with ``mesh``'s vertices (order kept), faces and UVs."""
+    """A new mesh object with ``mesh``'s vertices (order kept), faces, UVs and colours (as the point
+    colour attribute ``SCAN_COLOUR_ATTRIBUTE``)."""
     me = bpy.data.meshes.new(name)
     try:
         me.vertices.add(mesh.n_vertices)
@@ -29,6 +33,10 @@ def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -
         if mesh.uvs is not None:
             me.uv_layers.new(name="UVMap").data.foreach_set("uv", mesh.uvs.astype(np.float32).ravel())
         me.polygons.foreach_set("use_smooth", np.ones(mesh.n_faces, bool))
+        if mesh.colors is not None:
+            rgba = np.ones((mesh.n_vertices, 4), np.float32)
+            rgba[:, :3] = mesh.colors
+            me.attributes.new(SCAN_COLOUR_ATTRIBUTE, "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.ravel())
         me.update(calc_edges=True)
         if me.validate(verbose=False):
             raise ValueError(f"{mesh.source or name}: Blender found invalid geometry in the mesh")

@@ -18,6 +18,7 @@ from ..io.mesh import describe_cleaning, read_mesh
 from ..model import asm, load_model, tensor, two_class
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
+from ..registration.colour import with_texture_colours
 from . import registration
 from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
@@ -28,20 +29,30 @@ KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM
 
 
 @contextmanager
-def busy(context, text: str):
+def busy(context, text: str, total: int = 1):
     """Progress for a long step: the busy cursor (window_manager.progress_*) and ``text`` in
-    the status bar, drawn before the step starts; both cleared after, whatever happens."""
+    the status bar, drawn before the step starts; both cleared after, whatever happens. Yields
+    ``advance(done)`` for a step of ``total`` parts (the status bar then shows "done of total")."""
     wm = context.window_manager
     workspace = getattr(context, "workspace", None)
-    wm.progress_begin(0, 1)
+    wm.progress_begin(0, total)
     wm.progress_update(0)
-    if workspace is not None:
-        workspace.status_text_set(text)
-        if not bpy.app.background and context.window is not None:  # show it before the UI blocks
-            bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
+
+    def show(status):
+        if workspace is not None:
+            workspace.status_text_set(status)
+            if not bpy.app.background and context.window is not None:  # show it before the UI blocks
+                bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
+
+    def advance(done: int) -> None:
+        wm.progress_update(done)
+        if done < total:
+            show(f"{text} ({done} of {total} done)")
+
+    show(text)
     try:
-        yield
-        wm.progress_update(1)
+        yield advance
+        wm.progress_update(total)
     finally:
         wm.progress_end()
         if workspace is not None:
@@ -106,6 +117,7 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
         try:
             rotation = axis_matrix(self.forward_axis, self.up_axis)
             mesh = read_mesh(self.filepath)
+            mesh, colour_note = with_texture_colours(mesh)
             obj, removed = cleaned_mesh_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
                                                context.collection, self.scale)
         except (OSError, ValueError) as e:
@@ -114,10 +126,11 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
         # The vertices stay as in the file; the object's transform stands the head up.
         obj.matrix_world = rotation @ Matrix.Scale(self.scale, 4)
         select_only(context, obj)
-        cleaning = describe_cleaning(removed)
-        if cleaning:
-            self.report({"WARNING"}, f"{obj.name}: {cleaning} ({self.filepath})")
+        notes = [n for n in (describe_cleaning(removed), colour_note) if n]
+        if notes:
+            self.report({"WARNING"}, f"{obj.name}: {'; '.join(notes)} ({self.filepath})")
         return {"FINISHED"}
+
 
 
 class FACETENSOR_OT_add_expression_control(_OnFace, _PicksFile, bpy.types.Operator):
@@ -483,6 +496,12 @@ class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
         return {"FINISHED"}
 
 
+_SCAN_UNITS = [("AUTO", "Auto", "Detect the scan's length unit from its size"),
+               ("mm", "Millimetres", "The scan's coordinates are millimetres"),
+               ("cm", "Centimetres", "The scan's coordinates are centimetres"),
+               ("m", "Metres", "The scan's coordinates are metres")]
+
+
 class FACETENSOR_OT_register_scan(bpy.types.Operator):
     """Fit the face template to the active scan (rigid, model and non-rigid ICP) as a new object on the template's topology, with its residuals as attributes"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.register_scan"
@@ -496,11 +515,7 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
                                                "object's local coordinates; empty to register without")
     landmark_set: EnumProperty(name="Landmark Set", default="auto", items=LANDMARK_SET_ITEMS,
                                description="The points in the landmark file")
-    units: EnumProperty(name="Units", default="AUTO",
-                        items=[("AUTO", "Auto", "Detect the scan's length unit from its size"),
-                               ("mm", "Millimetres", "The scan's coordinates are millimetres"),
-                               ("cm", "Centimetres", "The scan's coordinates are centimetres"),
-                               ("m", "Metres", "The scan's coordinates are metres")],
+    units: EnumProperty(name="Units", default="AUTO", items=_SCAN_UNITS,
                         description="The length unit of the scan object's local coordinates")
     result_name: StringProperty(name="Name", default="",
                                 description="The new object's name (default: <scan>_registered)")
@@ -543,7 +558,77 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class FACETENSOR_OT_register_subject(bpy.types.Operator):
+    """Register one person's scans alike: the active scan is their neutral (it fixes their face and size), the other selected scans are their expressions; a new object on the template's topology for each"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
+    bl_idname = "facetensor.register_subject"
+    bl_label = "Register a Person's Scans"
+    bl_options = {"REGISTER", "UNDO"}
+
+    units: EnumProperty(name="Units", default="AUTO", items=_SCAN_UNITS,
+                        description="The length unit of the scan objects' local coordinates (one for all)")
+    use_colour: BoolProperty(name="Use Scan Colours", default=False,
+                             description="Match the skin's colour as well as its shape between the neutral "
+                                         "and each expression (every scan needs colours: Import Face Mesh "
+                                         "keeps a file's vertex colours or an OBJ's texture as 'scan_colour')")
+    colour_weight: FloatProperty(name="Colour Weight", default=1.0, min=0.01, max=10.0,
+                                 description="How much a colour difference counts against a distance, in "
+                                             "centimetres per unit of colour (1: a full colour step weighs "
+                                             "as 1 cm)")
+
+    @classmethod
+    def poll(cls, context):
+        return context.active_object is not None and context.active_object.type == "MESH"
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        scans = _person_scans(context)
+        self.layout.label(text=f"Neutral: {context.active_object.name}; {len(scans) - 1} more selected")
+        for name in ("units", "use_colour"):
+            self.layout.prop(self, name)
+        row = self.layout.row()
+        row.enabled = self.use_colour
+        row.prop(self, "colour_weight")
+
+    def execute(self, context):
+        neutral = context.active_object
+        scans = _person_scans(context)
+        units = None if self.units == "AUTO" else self.units
+        weight = self.colour_weight if self.use_colour else 0.0
+        try:
+            with busy(context, f"Registering {len(scans)} scans of one person", total=len(scans)) as advance:
+                made = registration.register_subject_objects(scans, neutral, units, colour_weight=weight,
+                                                             progress=lambda done, total: advance(done))
+        except Exception as e:  # bad input is refused before anything is made; a failure removes what was
+            self.report({"ERROR"}, f"registering the scans of {neutral.name}'s person failed: {e}")
+            return {"CANCELLED"}
+        for obj in context.view_layer.objects.selected:
+            obj.select_set(False)
+        for obj in made:
+            obj.select_set(True)
+        context.view_layer.objects.active = made[scans.index(neutral)]
+        reports = [registration.short_report_of(o) for o in made]
+        sd = [r.get("surface_distance_mm_inliers", {}).get("mean") for r in reports]
+        sd = [v for v in sd if v is not None]
+        scale = reports[0].get("pose", {}).get("scale")
+        self.report({"INFO"}, f"{len(made)} scans registered as one person"
+                              + (f", scale {scale:.4g} held" if scale is not None else "")
+                              + (f", surface distance {min(sd):.3g}-{max(sd):.3g} mm (mean, inliers)" if sd else "")
+                              + (", colour cue on" if weight > 0 else ""))
+        return {"FINISHED"}
+
+
+def _person_scans(context) -> list:
+    """The selected mesh objects and the active one (the neutral), by name."""
+    chosen = {o.name: o for o in context.selected_objects if o.type == "MESH"}
+    if context.active_object is not None and context.active_object.type == "MESH":
+        chosen[context.active_object.name] = context.active_object
+    return [chosen[n] for n in sorted(chosen)]
+
+
 classes = (FACETENSOR_OT_import_face, FACETENSOR_OT_add_expression_control, FACETENSOR_PG_choice,
            FACETENSOR_OT_add_model_controls,
            FACETENSOR_OT_reset_controls, FACETENSOR_OT_key_controls, FACETENSOR_OT_remove_controls,
-           FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer, FACETENSOR_OT_register_scan)
+           FACETENSOR_OT_add_landmark_groups, FACETENSOR_OT_add_landmark_transfer, FACETENSOR_OT_register_scan,
+           FACETENSOR_OT_register_subject)

@@ -21,6 +21,7 @@ from .operators import (
     FACETENSOR_OT_import_face,
     FACETENSOR_OT_key_controls,
     FACETENSOR_OT_register_scan,
+    FACETENSOR_OT_register_subject,
     FACETENSOR_OT_remove_controls,
     FACETENSOR_OT_reset_controls,
 )
@@ -71,6 +72,8 @@ class FACETENSOR_PT_controls(bpy.types.Panel):
         col = layout.column(align=True)
         col.operator(FACETENSOR_OT_add_model_controls.bl_idname, text="Add Controls", icon="SHAPEKEY_DATA")
         col.operator(FACETENSOR_OT_register_scan.bl_idname, text="Register to Scan", icon="MOD_SHRINKWRAP")
+        if len([o for o in context.selected_objects if o.type == "MESH"]) > 1:  # a person's scans
+            col.operator(FACETENSOR_OT_register_subject.bl_idname, text="Register Person", icon="COMMUNITY")
         row = layout.row(align=True)
         row.operator(FACETENSOR_OT_add_landmark_groups.bl_idname, text="Landmarks", icon="GROUP_VERTEX")
         row.operator(FACETENSOR_OT_add_landmark_transfer.bl_idname, text="Transfer", icon="MOD_MESHDEFORM")

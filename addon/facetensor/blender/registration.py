@@ -30,7 +30,7 @@ from ..io.landmarks import LANDMARK_FILE_SETS
 from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
 from ..units import UNITS
-from .objects import mesh_to_object
+from .objects import SCAN_COLOUR_ATTRIBUTE, mesh_to_object, remove_made
 
 RESIDUAL_ATTRIBUTE = "ft_residual_mm"
 COLOR_ATTRIBUTE = "ft_residual"
@@ -70,9 +70,10 @@ def default_template():
     return templates.get()
 
 
-def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
+def scan_mesh(obj: bpy.types.Object, depsgraph=None, colours: bool = False) -> Mesh:
     """The object's evaluated mesh (modifiers and shape keys applied) as a Mesh, in
-    object-local coordinates. Raises ValueError for a non-mesh or an empty mesh."""
+    object-local coordinates; with ``colours``, its scan colours too (``Mesh.colors``, from
+    ``scan_colours``; None when it has none). Raises ValueError for a non-mesh or an empty mesh."""
     if obj is None or obj.type != "MESH":
         raise ValueError(f"need a mesh object, got {obj.name!r} ({obj.type.lower()})" if obj is not None
                          else "need a mesh object, got nothing (select the scan)")
@@ -91,6 +92,7 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
         me.polygons.foreach_get("loop_start", start)
         total = np.empty(nf, np.int32)
         me.polygons.foreach_get("loop_total", total)
+        rgb = _colour_attribute(me, idx) if colours else None
     finally:
         ev.to_mesh_clear()
     # Corners in face order (Blender keeps them so, but loop_start is the contract).
@@ -101,7 +103,34 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None) -> Mesh:
     corners = np.concatenate([np.arange(s, s + t) for s, t in zip(start, total, strict=True)]) \
         if not np.array_equal(start, offsets[:-1]) else np.arange(nl)
     return Mesh(co.reshape(-1, 3).astype(np.float64), np.ascontiguousarray(idx[corners], np.int32), offsets,
-                source=obj.name)
+                source=obj.name, colors=rgb)
+
+
+def _colour_attribute(me, loop_vertex: np.ndarray) -> Optional[np.ndarray]:
+    """(n, 3) float32 RGB per vertex of ``me``: its ``SCAN_COLOUR_ATTRIBUTE``, else its active colour
+    attribute (point or face-corner colours, corners averaged per vertex); None when it has neither.
+    Blender's linear colour values, the same for every scan of a person, which is what the cue needs."""
+    attr = me.attributes.get(SCAN_COLOUR_ATTRIBUTE)
+    colors = getattr(me, "color_attributes", None)
+    if attr is None and colors is not None:
+        attr = colors.active_color
+    if attr is None or attr.data_type not in ("FLOAT_COLOR", "BYTE_COLOR") or attr.domain not in ("POINT", "CORNER"):
+        return None
+    nv = len(me.vertices)
+    rgba = np.empty(len(attr.data) * 4, np.float32)
+    attr.data.foreach_get("color", rgba)
+    rgb = rgba.reshape(-1, 4)[:, :3]
+    if attr.domain == "CORNER":
+        count = np.bincount(loop_vertex, minlength=nv).astype(np.float32)
+        total = np.zeros((nv, 3), np.float32)
+        np.add.at(total, loop_vertex, rgb)
+        rgb = total / np.maximum(count, 1)[:, None]  # a vertex no face uses: black, and no scan point is there
+    return np.ascontiguousarray(rgb, np.float32)
+
+
+def scan_colours(obj: bpy.types.Object, depsgraph=None) -> Optional[np.ndarray]:
+    """(n, 3) the scan object's per-vertex colours (see ``_colour_attribute``), or None."""
+    return scan_mesh(obj, depsgraph, colours=True).colors
 
 
 def read_scan_landmarks(path: str, scan_vertices: Optional[np.ndarray] = None,
@@ -143,6 +172,9 @@ def short_report(report: dict) -> dict:
         out["inlier_fraction"] = round(float(report["inlier_fraction"]), 4)
     if "seconds_total" in report:
         out["seconds"] = report["seconds_total"]
+    for key in ("cues", "subject"):  # which cues placed the correspondence; a person's role and scale
+        if key in report:
+            out[key] = report[key]
     if "pose" in report:  # template frame (cm) -> scan frame (cm): x = scale R y + t
         out["pose"] = {k: report["pose"][k] for k in ("scale", "rotation", "translation_cm") if k in report["pose"]}
     return out
@@ -198,26 +230,78 @@ def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[st
     if units is not None:
         options = replace(options, units=units)
     result = _register.register_scan(mesh, template, points, options)
+    return _registered_object(scan_obj, template, result, name)
 
+
+def _registered_object(scan_obj, template, result, name: Optional[str] = None) -> bpy.types.Object:
+    """A new object on the template's topology at ``result``'s vertices, placed and collected as
+    ``scan_obj``, with the residual attributes and the short report; nothing is left on failure."""
     out_mesh = template.mesh.with_vertices(result.vertices, source=f"{scan_obj.name} (registered)")
     collections = list(scan_obj.users_collection) or [bpy.context.scene.collection]
-    obj = me = None
+    obj = None
     try:
         obj = mesh_to_object(out_mesh, name or f"{scan_obj.name}_registered", collections[0])
-        me = obj.data
         obj.matrix_world = scan_obj.matrix_world.copy()
         for extra in collections[1:]:
             extra.objects.link(obj)
-        _add_attributes(me, result.residuals_mm)
+        _add_attributes(obj.data, result.residuals_mm)
         obj[REPORT_PROPERTY] = json.dumps(short_report(result.report), separators=(",", ":"))
     except BaseException:
         if obj is not None:
-            me = obj.data
-            bpy.data.objects.remove(obj)
-        if me is not None and me.users == 0:
-            bpy.data.meshes.remove(me)
+            remove_made(_made_by(obj))
         raise
     return obj
+
+
+def _made_by(obj) -> list:
+    """What ``_registered_object`` made for ``obj``, for ``remove_made``: the object, then its mesh."""
+    return [(bpy.data.objects, obj), (bpy.data.meshes, obj.data)]
+
+
+def register_subject_objects(scan_objs, neutral_obj: bpy.types.Object, units: Optional[str] = None,
+                             template=None, options=None, colour_weight: float = 0.0,
+                             progress=None) -> list:
+    """Register one person's scan objects consistently (``facetensor.registration.register_subject``:
+    the identity and scale from ``neutral_obj``, held over the others; pose, expression and residual
+    per scan); return the new objects, one per scan in ``scan_objs``' order, each as
+    ``register_scan_object`` makes it (its report has the subject's role and the cues used).
+
+    ``colour_weight`` > 0 (cm per unit colour, e.g. 1): the colour cue, from every scan's colours
+    (``scan_colours``); ``progress(done, total)`` after each scan. Landmark-free. Raises ValueError
+    before anything is created for bad input (fewer than two scans, the neutral not among them, the
+    same object twice, a scan without colours when the cue is asked for); on any failure later, every
+    object it made is removed before the exception propagates."""
+    scans = list(scan_objs)
+    if len(scans) < 2:
+        raise ValueError(f"a person's scans: select at least two scan objects, got {len(scans)}")
+    if len({o.name for o in scans}) != len(scans):
+        raise ValueError("a person's scans: the same object is selected twice")
+    if neutral_obj not in scans:
+        raise ValueError(f"the neutral scan {getattr(neutral_obj, 'name', neutral_obj)!r} is not among the scans")
+    if units is not None and units not in UNITS:
+        raise ValueError(f"units={units!r}: use one of {', '.join(UNITS)}, or None to detect them")
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    meshes = [scan_mesh(o, depsgraph, colours=colour_weight > 0) for o in scans]
+    if colour_weight > 0:
+        bare = [o.name for o, m in zip(scans, meshes, strict=True) if m.colors is None]
+        if bare:
+            raise ValueError(f"the colour cue needs every scan's colours; {', '.join(bare)} "
+                             f"{'has' if len(bare) == 1 else 'have'} no colour attribute "
+                             f"({SCAN_COLOUR_ATTRIBUTE!r} or an active colour attribute)")
+    template = default_template() if template is None else template
+    options = replace(options or _register.RegistrationOptions(), colour_weight=float(colour_weight))
+    if units is not None:
+        options = replace(options, units=units)
+    results = _register.register_subject(meshes, template, None, options, neutral=scans.index(neutral_obj),
+                                         progress=progress)
+    made = []
+    try:
+        for scan_obj, result in zip(scans, results, strict=True):
+            made.append(_registered_object(scan_obj, template, result))
+    except BaseException:
+        remove_made([pair for obj in made for pair in _made_by(obj)])
+        raise
+    return made
 
 
 def register_dataset_objects(data: str, out: str, workers: Optional[int] = None, scheduler: Optional[str] = None,

@@ -10,7 +10,8 @@ Colours are RGB in [0, 1]; the cue's search is in C++
 from __future__ import annotations
 
 import os
-from typing import Optional
+from dataclasses import replace
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -96,6 +97,19 @@ def vertex_colours(mesh: Mesh, texture: Optional[str] = None) -> Optional[np.nda
     out[used] = total[used] / count[used, None]
     out[~used] = corner.mean(0)
     return out
+
+
+def with_texture_colours(mesh: Mesh) -> Tuple[Mesh, str]:
+    """(mesh, note): a mesh without vertex colours but with UVs and a texture (an OBJ's ``map_Kd``)
+    gets the texture sampled per vertex as its colours (``vertex_colours``); ``note`` says why a
+    texture that is named was not read (the mesh comes back without colours then)."""
+    if mesh.colors is not None or mesh.uvs is None:
+        return mesh, ""
+    try:
+        rgb = vertex_colours(mesh)
+    except (OSError, ValueError) as e:
+        return mesh, f"its texture was not read, so it has no scan colours: {e}"
+    return (mesh if rgb is None else replace(mesh, colors=rgb.astype(np.float32))), ""
 
 
 def check_colours(colours, n: int, what: str) -> np.ndarray:

@@ -25,7 +25,7 @@ lets a vertex slide.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 import numpy as np
 
@@ -59,12 +59,14 @@ def subject_template(template: RegistrationTemplate, neutral: Registration) -> R
 def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
                      landmarks: Optional[Sequence[Optional[np.ndarray]]] = None,
                      options: Optional[RegistrationOptions] = None, neutral: int = 0,
-                     landmark_set: str = "ibug68") -> List[Registration]:
+                     landmark_set: str = "ibug68",
+                     progress: Optional[Callable[[int, int], None]] = None) -> List[Registration]:
     """Register one person's ``scans`` (the same person, any expressions) consistently.
 
     ``neutral``: the index of the scan whose registration fixes the person's identity and scale
     (their neutral expression where there is one). ``landmarks``: one entry per scan (None for none),
-    as in ``register_scan``. Returns the registrations in the order of ``scans``; each has the
+    as in ``register_scan``. ``progress(done, total)``: called after each scan (the neutral first).
+    Returns the registrations in the order of ``scans``; each has the
     subject's scale, and ``normalised`` divides by that one scale (with ``normalise_scale``).
     Raises what ``register_scan`` raises, naming the scan."""
     scans = list(scans)
@@ -84,9 +86,15 @@ def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
                                              else "the neutral scan has no colour: the colour cue is not used")
     out: List[Optional[Registration]] = [None] * len(scans)
     out[neutral] = first
+    done = 1
+    if progress is not None:
+        progress(done, len(scans))
     for k, scan in enumerate(scans):
         if k != neutral:
             out[k] = register_expression(scan, person, first, lms[k], o, landmark_set, colours)
+            done += 1
+            if progress is not None:
+                progress(done, len(scans))
     return out
 
 
