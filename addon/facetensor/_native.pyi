@@ -1145,6 +1145,14 @@ class synthesise:
         def __init__(self) -> None:
             ...
         @property
+        def contact_distance(self) -> float:
+            """
+            a point whose opposite side is at most this much farther than its nearest triangle takes its side from its own mesh
+            """
+        @contact_distance.setter
+        def contact_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
         def far_distance(self) -> float:
             """
             weight 0 from this distance
@@ -1185,6 +1193,14 @@ class synthesise:
         def region_rings(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
             ...
         @property
+        def side_reach(self) -> float:
+            """
+            how far along its own mesh such a point looks for a point whose side is clear (0: off)
+            """
+        @side_reach.setter
+        def side_reach(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
         def still_piece_fraction(self) -> float:
             """
             a piece of the points' mesh with fewer of its points near the surface stays still (0: off)
@@ -1223,9 +1239,19 @@ class synthesise:
             q, to the bound surface point
             """
         @property
+        def n_ambiguous(self) -> int:
+            """
+            points with both sides of a seam within contact_distance (their side from their own mesh)
+            """
+        @property
         def n_region_constrained(self) -> int:
             """
             points whose nearest triangle was in the region opposite their own
+            """
+        @property
+        def n_side_from_mesh(self) -> int:
+            """
+            of them, those whose mesh gave the other side than their nearest triangle
             """
         @property
         def n_still_pieces(self) -> int:

@@ -43,6 +43,8 @@ class BindingMeasurement:
     vertices: int
     seconds: float
     flips: int                 # lips and eyelids
+    flips_joined: int          # of them, vertices whose own mesh has an edge to the opposite side
+    flips_contact: int         # among the contact vertices (not counted above): bound to the other side
     flips_lips: int
     flips_eyelids: int
     flips_nearest_vertex: int  # the peer's, lips and eyelids
@@ -72,13 +74,55 @@ def simulated_head(model, template, target_vertices: int = 20000, seed: int = 0,
     return mesh, scan, factor
 
 
+def subdivided_head(model, template, seed: int = 0, identity_sd: float = 0.7, mm: bool = True):
+    """A head of another topology that keeps the template's openings, as an artist's head does (its
+    lips and eyelids apart in the mesh, where a scan joins them): ``template``'s region of the ICT
+    model with a random identity, every triangle split in four at its edge midpoints, posed (up to
+    30 degrees and 10 cm, scale 1), in mm (``mm``). Returns (mesh, truth, factor) as
+    ``simulated_head`` does; the truth's scan-only fields (``template_truth``) are empty."""
+    from .scan_simulator import SimulatedScan, _random_rotation
+    rng = np.random.default_rng([seed, 98])
+    n = template.n_vertices
+    person = model.compose(identity_weights=identity_sd * rng.standard_normal(model.n_identity), n_vertices=n)
+    T = template.triangles().astype(np.int64)
+    m = len(T)
+    edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)  # side j of triangle t: j*m+t
+    unique, first_edge, inverse = np.unique(edges, axis=0, return_index=True, return_inverse=True)
+    mid = n + inverse.reshape(3, m).T  # (m, 3): the vertices at the midpoints of sides 0-1, 1-2, 2-0
+    a, b, c = T.T
+    ab, bc, ca = mid.T
+    F = np.concatenate([np.c_[a, ab, ca], np.c_[ab, b, bc], np.c_[ca, bc, c], np.c_[ab, bc, ca]]).astype(np.int32)
+    q = n + len(unique)
+    source = np.zeros(q, np.int32)
+    bary = np.zeros((q, 3))
+    used, first_corner = np.unique(T.ravel(), return_index=True)  # a template vertex: a corner of one triangle
+    source[used], bary[used, first_corner % 3] = first_corner // 3, 1.0
+    side, tri = first_edge // m, first_edge % m  # a midpoint: half of each end of one triangle's side
+    source[n:] = tri
+    bary[n + np.arange(len(unique)), side] = 0.5
+    bary[n + np.arange(len(unique)), (side + 1) % 3] = 0.5
+    R = _random_rotation(rng, 30.0)
+    t = rng.uniform(-10.0, 10.0, 3)
+    clean = np.einsum("kc,kcd->kd", bary, person[T[source]]) @ R.T + t
+    face = template.mesh.with_vertices(person)
+    truth = SimulatedScan(Mesh(clean, F.ravel(), np.arange(0, 3 * len(F) + 1, 3, dtype=np.int32)), clean, source,
+                          bary, face, np.full((n, 3), np.nan), np.full(n, -1, np.int32), np.zeros((n, 3)), R, t, 1.0,
+                          ScanParams(), seed)
+    factor = 10.0 if mm else 1.0
+    mesh = Mesh(clean * factor, F.ravel(), truth.mesh.face_offsets,
+                source=f"subdivided head ({n}-vertex template, seed {seed})")
+    return mesh, truth, factor
+
+
 def true_regions(scan, labels: np.ndarray) -> np.ndarray:
     """Each scan vertex's true side: the label of its source triangle's labelled corner of largest
-    barycentric weight (0: none labelled), as the binding reads a triangle's side."""
+    barycentric weight (0: no corner with a weight is labelled, e.g. a point on an unlabelled
+    vertex or edge, where the sides meet), as the binding reads a triangle's side."""
     corners = scan.template.triangles()[scan.source_triangle]
     L = labels[corners]
-    w = np.where(L > 0, scan.source_barycentric, -1.0)
-    return np.where((L > 0).any(1), L[np.arange(len(L)), w.argmax(1)], 0).astype(np.int32)
+    sided = (L > 0) & (scan.source_barycentric > 0)
+    w = np.where(sided, scan.source_barycentric, -1.0)
+    return np.where(sided.any(1), L[np.arange(len(L)), w.argmax(1)], 0).astype(np.int32)
 
 
 def flip_mask(corners: np.ndarray, labels: np.ndarray, true_region: np.ndarray, counted: np.ndarray) -> np.ndarray:
@@ -104,11 +148,29 @@ def _contact(scan, labels, true_region) -> np.ndarray:
     return out
 
 
+def joined_to_other_side(mesh: Mesh, true_region: np.ndarray) -> np.ndarray:
+    """(q,) bool: seam vertices with an edge of their own mesh to a vertex of the opposite side
+    (a scan joins the lips where they touch; an artist's head keeps them apart)."""
+    T = mesh.triangles()
+    other = hb.OPPOSITE[true_region]
+    out = np.zeros(len(true_region), bool)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        for u, v in ((T[:, i], T[:, j]), (T[:, j], T[:, i])):
+            hit = (true_region[u] > 0) & (true_region[v] == other[u])
+            out[u[hit]] = True
+    return out
+
+
 def measure(model, template, target_vertices: int = 20000, seed: int = 0,
-            expressions: Sequence[str] = EXPRESSIONS, options=None) -> BindingMeasurement:
+            expressions: Sequence[str] = EXPRESSIONS, options=None, head: str = "retessellated") -> BindingMeasurement:
+    """``head``: "retessellated" (``simulated_head``: a scan-like mesh of about ``target_vertices``)
+    or "subdivided" (``subdivided_head``: the openings kept; ``target_vertices`` is not used)."""
     from scipy.spatial import cKDTree
 
-    mesh, scan, factor = simulated_head(model, template, target_vertices, seed)
+    if head == "subdivided":
+        mesh, scan, factor = subdivided_head(model, template, seed)
+    else:
+        mesh, scan, factor = simulated_head(model, template, target_vertices, seed)
     start = time.perf_counter()
     binding = hb.bind_head(mesh, template, options=options)
     seconds = time.perf_counter() - start
@@ -133,25 +195,34 @@ def measure(model, template, target_vertices: int = 20000, seed: int = 0,
     def stats(pred, where):
         return ErrorStats.of(np.linalg.norm(pred - truth, axis=2)[:, where])
 
-    return BindingMeasurement(mesh.n_vertices, seconds, int(flips.sum()), int((flips & lips).sum()),
+    joined = int((flips & joined_to_other_side(mesh, true_region)).sum())
+    in_contact = int(flip_mask(binding.corners, labels, true_region, (true_region > 0) & contact).sum())
+    return BindingMeasurement(mesh.n_vertices, seconds, int(flips.sum()), joined, in_contact,
+                              int((flips & lips).sum()),
                               int((flips & lids).sum()), int(flips_nv.sum()), int((flips_nv & lips).sum()),
                               int((flips_nv & lids).sum()), int(counted.sum()), int(contact.sum()),
                               stats(ours, slice(None)), stats(ours, lips), stats(peer, slice(None)),
                               stats(peer, lips), binding.report)
 
 
-def table(model, cases=((5000, 3), (8000, 2), (12000, 5), (20000, 0), (50000, 1)), region: str = "face") -> str:
+def table(model, cases=((5000, 3), (8000, 2), (12000, 5), (20000, 0), (50000, 1)), region: str = "face",
+          head: str = "retessellated") -> str:
     """Markdown rows of ``measure`` over simulated heads (target vertices, seed): time, errors (mm,
-    mean / p95, face and lips), flips (lips + eyelids of the counted seam vertices), and the same
-    for nearest-vertex copying."""
+    mean / p95, face and lips), flips (lips + eyelids of the counted seam vertices; of them, those
+    whose own mesh joins them to the other side), and the same for nearest-vertex copying."""
     template = hb.head_template(region, model)
     rows = []
     for target, seed in cases:
-        m = measure(model, template, target, seed)
-        rows.append(f"| simulated, {region} template, re-tessellated to {m.vertices:,} vertices (seed {seed}) | "
+        m = measure(model, template, target, seed, head=head)
+        kind = ("subdivided (its openings kept, as an artist's head)" if head == "subdivided"
+                else "re-tessellated")
+        joined = f", {m.flips_joined} joined" if m.flips else ""
+        rows.append(f"| simulated, {region} template, {kind} to {m.vertices:,} vertices (seed {seed}) | "
                     f"{m.seconds:.1f} s | {m.face_mm.mean_mm:.3f} / {m.face_mm.p95_mm:.3f} | "
-                    f"{m.lips_mm.mean_mm:.3f} / {m.lips_mm.p95_mm:.3f} | {m.flips_lips} + {m.flips_eyelids} of "
-                    f"{m.seam_vertices:,} ({m.contact_vertices} in contact) | {m.face_mm_nearest_vertex.mean_mm:.3f} / "
+                    f"{m.lips_mm.mean_mm:.3f} / {m.lips_mm.p95_mm:.3f} | {m.flips_lips} + {m.flips_eyelids}{joined} "
+                    f"of {m.seam_vertices:,} ({m.contact_vertices} in contact, {m.flips_contact} of them on the "
+                    f"other side) | "
+                    f"{m.face_mm_nearest_vertex.mean_mm:.3f} / "
                     f"{m.face_mm_nearest_vertex.p95_mm:.3f} | {m.lips_mm_nearest_vertex.mean_mm:.3f} / "
                     f"{m.lips_mm_nearest_vertex.p95_mm:.3f} | {m.flips_lips_nearest_vertex} + "
                     f"{m.flips_eyelids_nearest_vertex} |")
@@ -202,6 +273,8 @@ if __name__ == "__main__":  # python -m facetensor_lab.head_binding [data root]:
           "peer lips mm | peer flips |\n|---|---|---|---|---|---|---|---|", flush=True)
     print(table(ict), flush=True)
     print(table(ict, cases=((20000, 4),), region="head"), flush=True)
+    print(table(ict, cases=((0, 0), (0, 1)), head="subdivided"), flush=True)
+    print(table(ict, cases=((0, 2),), region="head", head="subdivided"), flush=True)
     if len(sys.argv) > 1:
         print("\n| head | time | fit mm | follow / still | re-bound at a seam | jawOpen max |\n"
               "|---|---|---|---|---|---|")

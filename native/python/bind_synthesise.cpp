@@ -72,6 +72,11 @@ void bind_synthesise(py::module_& m) {
                      "rings of the point's own mesh voting for its region")
       .def_readwrite("trust_distance", &SurfaceBindingOptions::trust_distance,
                      "a point this close to its nearest triangle keeps that triangle's region")
+      .def_readwrite("contact_distance", &SurfaceBindingOptions::contact_distance,
+                     "a point whose opposite side is at most this much farther than its nearest triangle takes "
+                     "its side from its own mesh")
+      .def_readwrite("side_reach", &SurfaceBindingOptions::side_reach,
+                     "how far along its own mesh such a point looks for a point whose side is clear (0: off)")
       .def_readwrite("near_distance", &SurfaceBindingOptions::near_distance, "weight 1 up to this distance")
       .def_readwrite("far_distance", &SurfaceBindingOptions::far_distance, "weight 0 from this distance")
       .def_readwrite("still_piece_fraction", &SurfaceBindingOptions::still_piece_fraction,
@@ -90,6 +95,10 @@ void bind_synthesise(py::module_& m) {
           "q, the bound triangle passed the normal rule")
       .def_readonly("n_region_constrained", &SurfaceBinding::n_region_constrained,
                     "points whose nearest triangle was in the region opposite their own")
+      .def_readonly("n_ambiguous", &SurfaceBinding::n_ambiguous,
+                    "points with both sides of a seam within contact_distance (their side from their own mesh)")
+      .def_readonly("n_side_from_mesh", &SurfaceBinding::n_side_from_mesh,
+                    "of them, those whose mesh gave the other side than their nearest triangle")
       .def_readonly("n_still_pieces", &SurfaceBinding::n_still_pieces, "pieces of the points' mesh left still");
 
   m.def(

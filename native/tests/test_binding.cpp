@@ -141,3 +141,57 @@ TEST_CASE("bind_to_surface: a point's side is its nearest triangle's, whatever t
   }
   CHECK(b.n_region_constrained == 3);
 }
+
+TEST_CASE("bind_to_surface: where the lips are pressed together, a mesh that keeps them apart tells the side") {
+  // The surface: a sheet with a slit whose lips touch in space (labels from seam_regions). The user's
+  // mesh: the same sheet, its upper lip's rim moved 0.01 across, so that the fit's nearest triangle is
+  // the lower lip's there (a registration error at pressed lips).
+  const Slit s = slit_sheet(12, 4);
+  const std::vector<int32_t> label =
+      seam_regions(s.V, s.T, {{s.corner_a, s.corner_b, s.upper_rim[s.upper_rim.size() / 2], 1, 2, 2.5}}, 0.1);
+  const SurfaceIndex surface = build_surface_index(s.V, s.T);
+  const std::vector<int32_t> opposite{-1, 2, 1};
+  std::vector<int32_t> moved;  // the upper rim vertices with a side (not at the corners)
+  for (int32_t v : s.upper_rim)
+    if (label[size_t(v)] == 1) moved.push_back(v);
+  REQUIRE(moved.size() >= 4);
+  RowMatrixXd P = s.V;
+  for (int32_t v : moved) P(v, 1) = -0.01;
+  SurfaceBindingOptions o;
+  o.trust_distance = 0.05;
+  o.contact_distance = 0.05;
+  o.side_reach = 3.0;  // around the slit's corner is farther than this: the lower lip is out of reach
+
+  SurfaceBindingOptions off = o;
+  off.side_reach = 0;
+  const SurfaceBinding fit_only = bind_to_surface(surface, P, s.T, label, opposite, off);
+  for (int32_t v : moved) CHECK(fit_only.region[size_t(v)] == 2);  // the fit alone flips them
+  CHECK(fit_only.n_side_from_mesh == 0);
+
+  const SurfaceBinding b = bind_to_surface(surface, P, s.T, label, opposite, o);
+  Eigen::Index fit_wrong = 0;  // the moved points, and the lower rim's (where the lips touch, a tie)
+  for (size_t k = 0; k < s.upper_rim.size(); ++k)
+    for (int32_t v : {s.upper_rim[k], s.lower_rim[k]}) {
+      if (label[size_t(v)] == 0) continue;  // at a corner: no side
+      fit_wrong += fit_only.region[size_t(v)] != label[size_t(v)];
+      CHECK(b.region[size_t(v)] == label[size_t(v)]);
+      for (int c = 0; c < 3; ++c) CHECK(label[size_t(s.T(b.triangle[size_t(v)], c))] != opposite[size_t(label[size_t(v)])]);
+    }
+  CHECK(fit_wrong >= Eigen::Index(moved.size()));
+  CHECK(b.n_side_from_mesh == fit_wrong);
+  CHECK(b.n_ambiguous >= Eigen::Index(2 * moved.size()));
+
+  // A mesh that joins the lips (the slit closed: the upper rim's triangles use the lower copies too)
+  // gives no such evidence: the moved points have edges to the lower lip, and the fit's side stays.
+  TriangleIndices joined = s.T;
+  for (Eigen::Index f = 0; f < joined.rows(); ++f)
+    for (int c = 0; c < 3; ++c)
+      for (size_t k = 0; k < s.upper_rim.size(); ++k)
+        if (joined(f, c) == s.lower_rim[k]) joined(f, c) = s.upper_rim[k];
+  const SurfaceBinding j = bind_to_surface(surface, P, joined, label, opposite, o);
+  for (int32_t v : moved) CHECK(j.region[size_t(v)] == 2);
+  CHECK(j.n_side_from_mesh == 0);
+
+  o.contact_distance = -1;
+  CHECK_THROWS_AS(bind_to_surface(surface, P, s.T, label, opposite, o), InputError);
+}

@@ -66,6 +66,20 @@ def test_no_flips_on_a_retessellated_head(model, template):
     assert m.face_mm.p95_mm < 1.0 and m.lips_mm.p95_mm < 2.0
 
 
+def test_pressed_lips_follow_their_own_side_where_the_mesh_keeps_them_apart(model, template):
+    """An artist-like head (the template subdivided: its openings kept, another identity, posed, mm)
+    whose closed lips touch: where the fit cannot tell the sides (both within 0.5 mm), the head's own
+    mesh does. No seam vertex follows the other side, the pressed-together ones included; without
+    that rule (side_reach_cm=0) some did."""
+    m = lab.measure(model, template, seed=0, head="subdivided")
+    assert m.contact_vertices > 1000 and m.seam_vertices > 3000
+    assert m.flips == 0 and m.flips_contact == 0
+    assert m.report["seam_side_from_mesh"] > 0
+    fit_only = lab.measure(model, template, seed=0, head="subdivided", options=hb.BindingOptions(side_reach_cm=0))
+    assert fit_only.flips_contact > 0 and fit_only.report["seam_side_from_mesh"] == 0
+    assert m.lips_mm.mean_mm <= fit_only.lips_mm.mean_mm + 1e-6
+
+
 def test_falloff_and_still_pieces(model, template):
     """A separate piece far from the face (an accessory) stays still; a vertex between near and far
     gets a weight between 0 and 1; vertices on the face move fully."""

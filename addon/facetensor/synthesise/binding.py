@@ -17,7 +17,10 @@ a hole of the template's mesh, split at its corner landmarks and reached along t
 no template triangle has corners on both sides). A user vertex takes the side of its nearest
 fitted triangle (normals aside) and never binds to a triangle with a corner of the opposite
 side (upper lip never to lower lip); among the rest, triangles whose normal disagrees with the
-vertex's are passed over while another is near.
+vertex's are passed over while another is near. Where closed lips press together and both sides
+are about as near (``contact_cm``), the head's own mesh may tell: a vertex with no edge to its
+nearest side's clear vertices, whose other side's clear vertices are far nearer along its mesh
+(an artist's head keeps the lips apart; ``side_reach_cm``), takes that side.
 
 Falloff (parts the template does not cover: hair, eyeballs, teeth, accessories): weight 1 up to
 ``near_cm`` from the fitted surface, 0 beyond ``far_cm``, a smoothstep between; and a connected
@@ -68,8 +71,9 @@ def template_regions(vertices: np.ndarray, triangles: np.ndarray, landmarks68: n
 @dataclass(frozen=True)
 class BindingOptions:
     """``near_cm``/``far_cm``: the falloff from the fitted surface (centimetres, the template's
-    units); ``max_normal_angle_degrees``, ``neighbours``, ``region_rings``, ``trust_cm``: how each
-    vertex chooses its triangle (native ``SurfaceBindingOptions``); ``still_piece_fraction``: a piece of
+    units); ``max_normal_angle_degrees``, ``neighbours``, ``region_rings``, ``trust_cm``,
+    ``contact_cm``, ``side_reach_cm`` (0: the pressed-lips rule off): how each vertex chooses its
+    triangle and side (native ``SurfaceBindingOptions``); ``still_piece_fraction``: a piece of
     the mesh with fewer of its vertices within ``near_cm`` stays still (0: off)."""
     near_cm: float = 0.5
     far_cm: float = 1.5
@@ -77,6 +81,8 @@ class BindingOptions:
     neighbours: int = 8
     region_rings: int = 2
     trust_cm: float = 0.05
+    contact_cm: float = 0.05
+    side_reach_cm: float = 1.0
     still_piece_fraction: float = 0.5
     seams: bool = True
 
@@ -90,6 +96,8 @@ class BindingOptions:
         o.neighbours = self.neighbours
         o.region_rings = self.region_rings
         o.trust_distance = self.trust_cm / cm_per_unit
+        o.contact_distance = self.contact_cm / cm_per_unit
+        o.side_reach = self.side_reach_cm / cm_per_unit
         o.still_piece_fraction = self.still_piece_fraction
         return o
 
@@ -207,6 +215,7 @@ def bind_head(mesh: Mesh, template, landmarks: Optional[np.ndarray] = None, regi
               "template": getattr(template, "name", ""), "template_vertices": int(template.n_vertices),
               "vertices": int(mesh.n_vertices), "moving": int((weight > 0).sum()),
               "still": int((weight == 0).sum()), "region_constrained": int(sb.n_region_constrained),
+              "seam_ambiguous": int(sb.n_ambiguous), "seam_side_from_mesh": int(sb.n_side_from_mesh),
               "still_pieces": int(sb.n_still_pieces),
               "normal_compatible": float(np.asarray(sb.normal_compatible).mean())}
     return HeadBinding(corners, sb.barycentric, weight, sb.offset, sb.region, int(template.n_vertices),

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <queue>
 #include <string>
 #include <thread>
 #include <utility>
@@ -29,12 +30,13 @@ struct Candidate {
 };
 
 // The label of a triangle seen from a point: that of its labelled corner with the largest weight
-// (0 if none is labelled), so a triangle at the edge of a region still tells the point its side.
+// (0 if no corner with a weight is labelled), so a triangle at the edge of a region still tells the
+// point its side; a point on the triangle's unlabelled corner or edge has none (where sides meet).
 int32_t corner_region(const std::vector<int32_t>& vertex_region, const SurfaceIndex& s, int32_t f,
                       const Eigen::Vector3d& bary) {
   if (vertex_region.empty()) return 0;
   int32_t label = 0;
-  double best = -1;
+  double best = 0;
   for (int c = 0; c < 3; ++c) {
     const int32_t l = vertex_region[size_t(s.triangles(f, c))];
     if (l != 0 && bary(c) > best) best = bary(c), label = l;
@@ -71,6 +73,40 @@ void mesh_rings(const Eigen::Ref<const TriangleIndices>& T, Eigen::Index n, std:
   for (Eigen::Index v = 0; v < n; ++v) offsets[size_t(v) + 1] += offsets[size_t(v)];
 }
 
+// The distance from each of P's given rows to the nearest of the surface's triangles with a corner of
+// the given label (infinity when it has none): closest points on those triangles alone.
+Eigen::VectorXd distance_to_triangles_of(const SurfaceIndex& s, const std::vector<int32_t>& vertex_region,
+                                         int32_t label, const Eigen::Ref<const RowMatrixXd>& P,
+                                         const std::vector<Eigen::Index>& rows, int threads) {
+  Eigen::VectorXd out = Eigen::VectorXd::Constant(Eigen::Index(rows.size()), std::numeric_limits<double>::infinity());
+  std::vector<int32_t> index(size_t(s.vertices.rows()), -1);
+  std::vector<Eigen::Index> kept;
+  int32_t used = 0;
+  for (Eigen::Index f = 0; f < s.triangles.rows(); ++f)
+    if (touches_region(vertex_region, s, int32_t(f), label)) {
+      kept.push_back(f);
+      for (int c = 0; c < 3; ++c)
+        if (index[size_t(s.triangles(f, c))] < 0) index[size_t(s.triangles(f, c))] = used++;
+    }
+  if (kept.empty()) return out;
+  RowMatrixXd V(used, 3);
+  for (Eigen::Index v = 0; v < s.vertices.rows(); ++v)
+    if (index[size_t(v)] >= 0) V.row(index[size_t(v)]) = s.vertices.row(v);
+  TriangleIndices T(Eigen::Index(kept.size()), 3);
+  for (size_t i = 0; i < kept.size(); ++i)
+    for (int c = 0; c < 3; ++c) T(Eigen::Index(i), c) = index[size_t(s.triangles(kept[i], c))];
+  RowMatrixXd Q(Eigen::Index(rows.size()), 3);
+  for (size_t i = 0; i < rows.size(); ++i) Q.row(Eigen::Index(i)) = P.row(rows[i]);
+  return closest_points(build_surface_index(V, T), Q, 3, threads).distances;
+}
+
+// How much nearer along a point's mesh the other side's clear points must be than its nearest side's
+// for the mesh to overrule the fit. Measured on simulated heads (docs/own-head.md): 2 relabels
+// wrongly where a dense scan joins the lips (6 flips on 8 heads of 20,000-50,000 vertices, 1 without
+// the rule); 4 keeps those at 1 and the coarse scans' at 13 on 24, and on 3 subdivided face heads (lips
+// apart in the mesh) leaves 1 flip among the pressed-together vertices (13 without the rule, 0 with 2).
+constexpr double kSideRatio = 4.0;
+
 double smoothstep_weight(double d, double near, double far) {
   if (!(d > near)) return 1.0;
   if (!(d < far)) return 0.0;
@@ -93,6 +129,8 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
   if (o.region_rings < 0) throw InputError("bind_to_surface: region_rings must be >= 0");
   if (!(o.max_normal_angle_degrees > 0)) throw InputError("bind_to_surface: max_normal_angle_degrees must be > 0");
   if (!(o.trust_distance >= 0)) throw InputError("bind_to_surface: trust_distance must be >= 0");
+  if (!(o.contact_distance >= 0)) throw InputError("bind_to_surface: contact_distance must be >= 0");
+  if (!(o.side_reach >= 0)) throw InputError("bind_to_surface: side_reach must be >= 0");
   if (!(o.near_distance >= 0) || !(o.far_distance > o.near_distance))
     throw InputError("bind_to_surface: need 0 <= near_distance < far_distance");
   const int32_t n_labels = int32_t(opposite.size());
@@ -179,13 +217,74 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
   // (at a lip the point's normal, averaged over its mesh's faces, may point across the opening).
   for (Eigen::Index r = 0; r < q; ++r) out.region[size_t(r)] = nearest[size_t(r)].region;
 
+  std::vector<int32_t> offsets, neighbours;  // the points' own mesh, for the rules below
+  if (!vertex_region.empty() && n_labels > 1) mesh_rings(PT, q, offsets, neighbours);
+
+  // Both sides about as near (lips pressed together, the other side within contact_distance of the
+  // nearest): the point's own mesh may tell, by how far along its edges (a Dijkstra from the points
+  // whose side is clear, within side_reach) each side's clear points are.
+  if (!vertex_region.empty() && n_labels > 1 && o.side_reach > 0) {
+    std::vector<char> ambiguous(static_cast<size_t>(q), 0);
+    for (int32_t other = 1; other < n_labels; ++other) {
+      std::vector<Eigen::Index> rows;  // the points whose opposite side is `other`
+      for (Eigen::Index r = 0; r < q; ++r) {
+        const int32_t own = out.region[size_t(r)];
+        if (own > 0 && opposite[size_t(own)] == other) rows.push_back(r);
+      }
+      if (rows.empty()) continue;
+      const Eigen::VectorXd d = distance_to_triangles_of(s, vertex_region, other, P, rows, threads);
+      for (size_t i = 0; i < rows.size(); ++i)
+        if (d(Eigen::Index(i)) <= std::sqrt(nearest[size_t(rows[i])].squared_distance) + o.contact_distance)
+          ambiguous[size_t(rows[i])] = 1, ++out.n_ambiguous;
+    }
+    if (out.n_ambiguous > 0) {
+      // along[l][r]: how far along the mesh point r is from the nearest point whose side is clearly l.
+      std::vector<std::vector<double>> along(static_cast<size_t>(n_labels));
+      using Item = std::pair<double, int32_t>;
+      for (int32_t l = 1; l < n_labels; ++l) {
+        std::vector<double>& dist = along[size_t(l)];
+        dist.assign(size_t(q), std::numeric_limits<double>::infinity());
+        std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
+        for (Eigen::Index r = 0; r < q; ++r)
+          if (out.region[size_t(r)] == l && !ambiguous[size_t(r)]) dist[size_t(r)] = 0, heap.emplace(0.0, int32_t(r));
+        while (!heap.empty()) {
+          const auto [d, v] = heap.top();
+          heap.pop();
+          if (d > dist[size_t(v)]) continue;
+          for (int32_t i = offsets[size_t(v)]; i < offsets[size_t(v) + 1]; ++i) {
+            const int32_t w = neighbours[size_t(i)];
+            const double dw = d + (P.row(v) - P.row(w)).norm();
+            if (dw < dist[size_t(w)] && dw <= o.side_reach) dist[size_t(w)] = dw, heap.emplace(dw, w);
+          }
+        }
+      }
+      // The other side only where the mesh keeps the sides apart: the point has no edge to a point
+      // clearly of its nearest side, and the other side's clear points are kSideRatio times nearer
+      // along the mesh (an artist's pressed lips: its own lip is near along the mesh, the lip the
+      // fit put it on is around the mouth's corner or inside). Where a scan joins the lips both are
+      // near, and the fit's side stays.
+      for (Eigen::Index r = 0; r < q; ++r) {
+        if (!ambiguous[size_t(r)]) continue;
+        const int32_t own = out.region[size_t(r)], other = opposite[size_t(own)];
+        bool joined = false;
+        for (int32_t i = offsets[size_t(r)]; i < offsets[size_t(r) + 1]; ++i) {
+          const int32_t w = neighbours[size_t(i)];
+          joined = joined || (!ambiguous[size_t(w)] && out.region[size_t(w)] == own);
+        }
+        const double d_own = along[size_t(own)][size_t(r)], d_other = along[size_t(other)][size_t(r)];
+        if (!joined && d_other < std::numeric_limits<double>::infinity() && kSideRatio * d_other < d_own) {
+          out.region[size_t(r)] = other;
+          ++out.n_side_from_mesh;
+        }
+      }
+    }
+  }
+
   // The region vote over rings of the point's own mesh: a point not on the surface (farther than
   // trust_distance) takes the label of a clear majority of its labelled neighbourhood, repeated
   // region_rings times. Points on the surface keep theirs: where a scan's mesh bridges closed
   // lips its rings cross the opening, and only the surface itself can tell.
   if (!vertex_region.empty() && o.region_rings > 0 && n_labels > 1) {
-    std::vector<int32_t> offsets, neighbours;
-    mesh_rings(PT, q, offsets, neighbours);
     std::vector<int32_t> votes(static_cast<size_t>(n_labels));
     for (int ring = 0; ring < o.region_rings; ++ring) {
       std::vector<int32_t> next = out.region;

@@ -11,7 +11,12 @@
 //   point's own normal is the least reliable thing there is), or that of a clear majority (twice
 //   its own) of its mesh neighbourhood (rings of its own mesh) when it is not on the surface
 //   itself (farther than trust_distance), and is never bound to a triangle with a corner of the
-//   opposite label;
+//   opposite label. Where both sides are about as near (the opposite side's triangles within
+//   contact_distance of its nearest: lips pressed together, where the fit cannot tell), the point's
+//   own mesh may decide: it takes the other side when it has no edge to a point clearly of its
+//   nearest side and the other side's clear points are 4 times nearer along its mesh's edges
+//   (within side_reach; the nearest side's may be out of reach). A head that keeps its lips apart (an artist's) reaches its own lip
+//   first; where a scan's mesh joins the lips, both are near and the fit's side stays;
 // - normal compatibility: among the triangles it may bind to, one whose normal is more than
 //   max_normal_angle_degrees from the point's own normal is passed over while another is found.
 // Points far from the surface (hair, eyeballs, accessories) get a smaller weight:
@@ -31,6 +36,8 @@ struct SurfaceBindingOptions {
   double max_normal_angle_degrees = 80;   // between the point's normal and a candidate triangle's
   int region_rings = 2;                   // rings of the point's own mesh voting for its region
   double trust_distance = 0.05;           // a point this close to its nearest triangle keeps its region
+  double contact_distance = 0.05;         // the other side this much farther than the nearest, or less: ambiguous
+  double side_reach = 1.0;                // how far along its own mesh an ambiguous point looks for a clear side
   double near_distance = 1.0;             // weight 1 up to here (the data's units) ...
   double far_distance = 2.0;              // ... 0 from here (infinity: every point weight 1)
   double still_piece_fraction = 0.5;      // pieces with fewer points near the surface stay still (0: off)
@@ -46,6 +53,8 @@ struct SurfaceBinding {
   std::vector<int32_t> region;    // q, the point's region label (0: none)
   std::vector<bool> normal_compatible;  // q, the bound triangle passed the normal rule
   Eigen::Index n_region_constrained = 0;  // points whose best triangle touched the opposite region (re-bound)
+  Eigen::Index n_ambiguous = 0;           // points with both sides within contact_distance (side from their mesh)
+  Eigen::Index n_side_from_mesh = 0;      // of them, those whose mesh gave the other side than the nearest triangle
   Eigen::Index n_still_pieces = 0;        // pieces of the points' mesh left still as a whole
 };
 
