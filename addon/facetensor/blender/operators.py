@@ -132,7 +132,6 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
         return {"FINISHED"}
 
 
-
 class FACETENSOR_OT_add_expression_control(_OnFace, _PicksFile, bpy.types.Operator):
     """Add a shape key and a keyframable property, joined by a Python-free driver, for a two-class expression model"""
     bl_idname = "facetensor.add_expression_control"
