@@ -1147,7 +1147,7 @@ class synthesise:
         @property
         def contact_distance(self) -> float:
             """
-            a point whose opposite side is at most this much farther than its nearest triangle takes its side from its own mesh
+            a point whose opposite side is at most this much farther than its nearest triangle may take its side from its own mesh
             """
         @contact_distance.setter
         def contact_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:

@@ -78,7 +78,7 @@ def subdivided_head(model, template, seed: int = 0, identity_sd: float = 0.7, mm
     """A head of another topology that keeps the template's openings, as an artist's head does (its
     lips and eyelids apart in the mesh, where a scan joins them): ``template``'s region of the ICT
     model with a random identity, every triangle split in four at its edge midpoints, posed (up to
-    30 degrees and 10 cm, scale 1), in mm (``mm``). Returns (mesh, truth, factor) as
+    30 degrees, and up to 10 cm along each axis; scale 1), in mm (``mm``). Returns (mesh, truth, factor) as
     ``simulated_head`` does; the truth's scan-only fields (``template_truth``) are empty."""
     from .scan_simulator import SimulatedScan, _random_rotation
     rng = np.random.default_rng([seed, 98])

@@ -73,8 +73,8 @@ void bind_synthesise(py::module_& m) {
       .def_readwrite("trust_distance", &SurfaceBindingOptions::trust_distance,
                      "a point this close to its nearest triangle keeps that triangle's region")
       .def_readwrite("contact_distance", &SurfaceBindingOptions::contact_distance,
-                     "a point whose opposite side is at most this much farther than its nearest triangle takes "
-                     "its side from its own mesh")
+                     "a point whose opposite side is at most this much farther than its nearest triangle may "
+                     "take its side from its own mesh")
       .def_readwrite("side_reach", &SurfaceBindingOptions::side_reach,
                      "how far along its own mesh such a point looks for a point whose side is clear (0: off)")
       .def_readwrite("near_distance", &SurfaceBindingOptions::near_distance, "weight 1 up to this distance")

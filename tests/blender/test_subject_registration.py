@@ -23,6 +23,7 @@ def mods(ft, lab):
         pipeline = importlib.import_module(f"{ft.name}.registration")
         ict = importlib.import_module(f"{ft.name}.data.ict")
         cons = importlib.import_module("facetensor_lab.consistency")
+        colour = importlib.import_module(f"{ft.name}.registration.colour")
         sim = lab.scan_simulator
     return M
 
@@ -66,10 +67,30 @@ def local_vertices(obj):
 
 
 def test_the_scan_colours_are_an_attribute_of_the_scan_objects(ft, mods, person, scene):
+    """Stored scene-linear, read back as the scan's own (sRGB) values; a byte colour attribute made by
+    hand reads the same; the residual view is never taken for a scan's colours."""
     _, scans = person
+    want = scans["smile"].mesh.colors
     got = mods.registration.scan_colours(scene["smile"])
     assert got.shape == (scans["smile"].mesh.n_vertices, 3)
-    assert np.allclose(got, scans["smile"].mesh.colors, atol=1e-6)
+    assert np.allclose(got, want, atol=1e-5)
+    me = scene["smile"].data
+    stored = np.empty(4 * len(me.vertices), np.float32)
+    me.attributes["scan_colour"].data.foreach_get("color", stored)
+    assert np.all(stored.reshape(-1, 4)[:, :3] <= want + 1e-6)  # linear is darker than sRGB in (0, 1)
+    me.attributes.remove(me.attributes["scan_colour"])
+    assert mods.registration.scan_colours(scene["smile"]) is None
+    residual = me.color_attributes.new("ft_residual", "FLOAT_COLOR", "POINT")
+    me.color_attributes.active_color = residual
+    assert mods.registration.scan_colours(scene["smile"]) is None
+    byte = me.color_attributes.new("Col", "BYTE_COLOR", "CORNER")
+    corner_rgba = np.ones((len(me.loops), 4), np.float32)
+    loop_vertex = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", loop_vertex)
+    corner_rgba[:, :3] = mods.colour.srgb_to_linear(want[loop_vertex])
+    byte.data.foreach_set("color", corner_rgba.ravel())
+    me.color_attributes.active_color = byte
+    assert np.allclose(mods.registration.scan_colours(scene["smile"]), want, atol=0.01)  # 8 bits a channel
 
 
 @pytest.mark.parametrize("use_colour", [True, False])
@@ -115,7 +136,7 @@ def test_one_scan_alone_is_refused(ft, scene):
 def test_the_colour_cue_without_colours_is_refused(ft, scene):
     me = scene["surprise"].data
     me.attributes.remove(me.attributes["scan_colour"])
-    expect_cancelled("surprise has no colour attribute", units="cm", use_colour=True)
+    expect_cancelled("surprise has no usable colour attribute", units="cm", use_colour=True)
 
 
 def test_a_failure_part_way_removes_every_object_made(ft, mods, scene, monkeypatch):
@@ -133,10 +154,11 @@ def test_a_failure_part_way_removes_every_object_made(ft, mods, scene, monkeypat
     assert len(calls) == 2
 
 
-def test_import_keeps_an_obj_texture_as_the_scan_colours(ft, tmp_path):
-    """A quad in two triangles, UV'd over a 2 x 2 texture (red, green / blue, white)."""
+def test_import_keeps_an_obj_texture_as_the_scan_colours(ft, mods, tmp_path):
+    """A quad in two triangles, UV'd over a 2 x 2 texture (red, green / blue, mid-grey): the file's
+    sRGB values are stored as Blender's scene-linear colours and read back as they were."""
     image = tmp_path / "skin.ppm"
-    image.write_bytes(b"P6\n2 2\n255\n" + bytes([255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255]))
+    image.write_bytes(b"P6\n2 2\n255\n" + bytes([255, 0, 0, 0, 255, 0, 0, 0, 255, 128, 128, 128]))
     (tmp_path / "quad.mtl").write_text("newmtl skin\nmap_Kd skin.ppm\n")
     (tmp_path / "quad.obj").write_text(
         "mtllib quad.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
@@ -150,5 +172,8 @@ def test_import_keeps_an_obj_texture_as_the_scan_colours(ft, tmp_path):
     rgba = np.empty(4 * len(me.vertices), np.float32)
     attr.data.foreach_get("color", rgba)
     rgb = rgba.reshape(-1, 4)[:, :3]
-    # each vertex's texel (v = 1 is the image's top row): red, green, white, blue
-    assert np.allclose(rgb, [[1, 0, 0], [0, 1, 0], [1, 1, 1], [0, 0, 1]], atol=0.02), rgb
+    # each vertex's texel (v = 1 is the image's top row): red, green, grey, blue; sRGB 128 is linear 0.216
+    grey = ((128 / 255 + 0.055) / 1.055) ** 2.4
+    assert np.allclose(rgb, [[1, 0, 0], [0, 1, 0], [grey] * 3, [0, 0, 1]], atol=1e-3), rgb
+    got = mods.registration.scan_colours(bpy.context.active_object)
+    assert np.allclose(got, [[1, 0, 0], [0, 1, 0], [128 / 255] * 3, [0, 0, 1]], atol=1e-4), got

@@ -8,6 +8,7 @@ import bpy
 import numpy as np
 
 from ..io.mesh import Mesh, clean_faces
+from ..registration.colour import srgb_to_linear
 
 # JSON: what clean_faces removed before the mesh was built (a record, as _facetensor_controls: not a
 # control's facetensor_* property); set only when something was removed.
@@ -33,9 +34,9 @@ def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -
         if mesh.uvs is not None:
             me.uv_layers.new(name="UVMap").data.foreach_set("uv", mesh.uvs.astype(np.float32).ravel())
         me.polygons.foreach_set("use_smooth", np.ones(mesh.n_faces, bool))
-        if mesh.colors is not None:
+        if mesh.colors is not None:  # a file's colours are sRGB; Blender's float colours are linear
             rgba = np.ones((mesh.n_vertices, 4), np.float32)
-            rgba[:, :3] = mesh.colors
+            rgba[:, :3] = srgb_to_linear(mesh.colors)
             me.attributes.new(SCAN_COLOUR_ATTRIBUTE, "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.ravel())
         me.update(calc_edges=True)
         if me.validate(verbose=False):

@@ -600,7 +600,7 @@ class FACETENSOR_OT_register_subject(bpy.types.Operator):
                 made = registration.register_subject_objects(scans, neutral, units, colour_weight=weight,
                                                              progress=lambda done, total: advance(done))
         except Exception as e:  # bad input is refused before anything is made; a failure removes what was
-            self.report({"ERROR"}, f"registering the scans of {neutral.name}'s person failed: {e}")
+            self.report({"ERROR"}, f"{self.bl_label} (neutral {neutral.name}): {e}")
             return {"CANCELLED"}
         for obj in context.view_layer.objects.selected:
             obj.select_set(False)

@@ -29,6 +29,7 @@ from .. import registration as _register
 from ..io.landmarks import LANDMARK_FILE_SETS
 from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
+from ..registration import colour as _colour
 from ..units import UNITS
 from .objects import SCAN_COLOUR_ATTRIBUTE, mesh_to_object, remove_made
 
@@ -107,22 +108,27 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None, colours: bool = False) -> M
 
 
 def _colour_attribute(me, loop_vertex: np.ndarray) -> Optional[np.ndarray]:
-    """(n, 3) float32 RGB per vertex of ``me``: its ``SCAN_COLOUR_ATTRIBUTE``, else its active colour
-    attribute (point or face-corner colours, corners averaged per vertex); None when it has neither.
-    Blender's linear colour values, the same for every scan of a person, which is what the cue needs."""
+    """(n, 3) float32 RGB per vertex of ``me``, sRGB-encoded as in the scan's file (the same for every
+    scan however it came in): its ``SCAN_COLOUR_ATTRIBUTE``, else its active colour attribute (not the
+    residual view ``COLOR_ATTRIBUTE``); point or face-corner colours, corners averaged per vertex.
+    None when it has no such attribute."""
+    def usable(a):
+        return (a is not None and a.name != COLOR_ATTRIBUTE and a.data_type in ("FLOAT_COLOR", "BYTE_COLOR")
+                and a.domain in ("POINT", "CORNER"))
+
     attr = me.attributes.get(SCAN_COLOUR_ATTRIBUTE)
     colors = getattr(me, "color_attributes", None)
-    if attr is None and colors is not None:
+    if not usable(attr) and colors is not None:
         attr = colors.active_color
-    if attr is None or attr.data_type not in ("FLOAT_COLOR", "BYTE_COLOR") or attr.domain not in ("POINT", "CORNER"):
+    if not usable(attr):
         return None
     nv = len(me.vertices)
     rgba = np.empty(len(attr.data) * 4, np.float32)
-    attr.data.foreach_get("color", rgba)
-    rgb = rgba.reshape(-1, 4)[:, :3]
+    attr.data.foreach_get("color", rgba)  # scene-linear for both kinds (a byte colour is stored sRGB)
+    rgb = _colour.linear_to_srgb(rgba.reshape(-1, 4)[:, :3])
     if attr.domain == "CORNER":
-        count = np.bincount(loop_vertex, minlength=nv).astype(np.float32)
-        total = np.zeros((nv, 3), np.float32)
+        count = np.bincount(loop_vertex, minlength=nv).astype(np.float64)
+        total = np.zeros((nv, 3))
         np.add.at(total, loop_vertex, rgb)
         rgb = total / np.maximum(count, 1)[:, None]  # a vertex no face uses: black, and no scan point is there
     return np.ascontiguousarray(rgb, np.float32)
@@ -286,8 +292,8 @@ def register_subject_objects(scan_objs, neutral_obj: bpy.types.Object, units: Op
         bare = [o.name for o, m in zip(scans, meshes, strict=True) if m.colors is None]
         if bare:
             raise ValueError(f"the colour cue needs every scan's colours; {', '.join(bare)} "
-                             f"{'has' if len(bare) == 1 else 'have'} no colour attribute "
-                             f"({SCAN_COLOUR_ATTRIBUTE!r} or an active colour attribute)")
+                             f"{'has' if len(bare) == 1 else 'have'} no usable colour attribute (a point or "
+                             f"face-corner colour: {SCAN_COLOUR_ATTRIBUTE!r}, else the active one)")
     template = default_template() if template is None else template
     options = replace(options or _register.RegistrationOptions(), colour_weight=float(colour_weight))
     if units is not None:

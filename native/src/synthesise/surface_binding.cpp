@@ -74,10 +74,11 @@ void mesh_rings(const Eigen::Ref<const TriangleIndices>& T, Eigen::Index n, std:
 }
 
 // The distance from each of P's given rows to the nearest of the surface's triangles with a corner of
-// the given label (infinity when it has none): closest points on those triangles alone.
+// the given label (infinity when it has none): closest points on those triangles alone, searched
+// around each row's k nearest of their vertices.
 Eigen::VectorXd distance_to_triangles_of(const SurfaceIndex& s, const std::vector<int32_t>& vertex_region,
                                          int32_t label, const Eigen::Ref<const RowMatrixXd>& P,
-                                         const std::vector<Eigen::Index>& rows, int threads) {
+                                         const std::vector<Eigen::Index>& rows, int k, int threads) {
   Eigen::VectorXd out = Eigen::VectorXd::Constant(Eigen::Index(rows.size()), std::numeric_limits<double>::infinity());
   std::vector<int32_t> index(size_t(s.vertices.rows()), -1);
   std::vector<Eigen::Index> kept;
@@ -97,14 +98,15 @@ Eigen::VectorXd distance_to_triangles_of(const SurfaceIndex& s, const std::vecto
     for (int c = 0; c < 3; ++c) T(Eigen::Index(i), c) = index[size_t(s.triangles(kept[i], c))];
   RowMatrixXd Q(Eigen::Index(rows.size()), 3);
   for (size_t i = 0; i < rows.size(); ++i) Q.row(Eigen::Index(i)) = P.row(rows[i]);
-  return closest_points(build_surface_index(V, T), Q, 3, threads).distances;
+  return closest_points(build_surface_index(V, T), Q, k, threads).distances;
 }
 
 // How much nearer along a point's mesh the other side's clear points must be than its nearest side's
 // for the mesh to overrule the fit. Measured on simulated heads (docs/own-head.md): 2 relabels
 // wrongly where a dense scan joins the lips (6 flips on 8 heads of 20,000-50,000 vertices, 1 without
-// the rule); 4 keeps those at 1 and the coarse scans' at 13 on 24, and on 3 subdivided face heads (lips
-// apart in the mesh) leaves 1 flip among the pressed-together vertices (13 without the rule, 0 with 2).
+// the rule); 4 keeps those at 1 and the coarse scans' at 13 on 24, and on the subdivided face heads of
+// seeds 0-2 (lips apart in the mesh) leaves 1 flip among the pressed-together vertices (13 without the
+// rule, 0 with 2).
 constexpr double kSideRatio = 4.0;
 
 double smoothstep_weight(double d, double near, double far) {
@@ -232,7 +234,7 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
         if (own > 0 && opposite[size_t(own)] == other) rows.push_back(r);
       }
       if (rows.empty()) continue;
-      const Eigen::VectorXd d = distance_to_triangles_of(s, vertex_region, other, P, rows, threads);
+      const Eigen::VectorXd d = distance_to_triangles_of(s, vertex_region, other, P, rows, o.neighbours, threads);
       for (size_t i = 0; i < rows.size(); ++i)
         if (d(Eigen::Index(i)) <= std::sqrt(nearest[size_t(rows[i])].squared_distance) + o.contact_distance)
           ambiguous[size_t(rows[i])] = 1, ++out.n_ambiguous;
@@ -259,7 +261,7 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& s, const Eigen::Ref<const Row
         }
       }
       // The other side only where the mesh keeps the sides apart: the point has no edge to a point
-      // clearly of its nearest side, and the other side's clear points are kSideRatio times nearer
+      // clearly of its nearest side, and the other side's clear points are more than kSideRatio times nearer
       // along the mesh (an artist's pressed lips: its own lip is near along the mesh, the lip the
       // fit put it on is around the mouth's corner or inside). Where a scan joins the lips both are
       // near, and the fit's side stays.

@@ -14,7 +14,7 @@
 //   opposite label. Where both sides are about as near (the opposite side's triangles within
 //   contact_distance of its nearest: lips pressed together, where the fit cannot tell), the point's
 //   own mesh may decide: it takes the other side when it has no edge to a point clearly of its
-//   nearest side and the other side's clear points are 4 times nearer along its mesh's edges
+//   nearest side and the other side's clear points are more than 4 times nearer along its mesh's edges
 //   (within side_reach; the nearest side's may be out of reach). A head that keeps its lips apart (an artist's) reaches its own lip
 //   first; where a scan's mesh joins the lips, both are near and the fit's side stays;
 // - normal compatibility: among the triangles it may bind to, one whose normal is more than
