@@ -177,3 +177,38 @@ def test_import_keeps_an_obj_texture_as_the_scan_colours(ft, mods, tmp_path):
     assert np.allclose(rgb, [[1, 0, 0], [0, 1, 0], [grey] * 3, [0, 0, 1]], atol=1e-3), rgb
     got = mods.registration.scan_colours(bpy.context.active_object)
     assert np.allclose(got, [[1, 0, 0], [0, 1, 0], [128 / 255] * 3, [0, 0, 1]], atol=1e-4), got
+
+
+def test_the_real_face_poses_person_through_the_operator(ft, mods, person):
+    """REAL data (face-poses: one person, one topology, cm): neutral, smile and surprise as objects in
+    metres, turned. The operator gives what ``register_subject`` gives on the same meshes, whatever the
+    objects' transforms, and the same skin point lands within its expression's motion of where the
+    data's own correspondence puts it (the docs' drift: smile 2.6 mm, surprise 4.3)."""
+    from ..data_paths import shared_data
+    cons = mods.cons
+    root = shared_data()
+    if not (root / cons.FACE_POSES).is_file():
+        pytest.skip(f"face-poses not found under {root} (set FACETENSOR_DATA)")
+    tmpl, _ = person
+    names, V, F = cons.read_face_poses(str(root))
+    chosen = [names.index(n) for n in ("reference", "smile", "surprise")]
+    meshes = [cons.face_poses_mesh(V[k], F, names[k]) for k in chosen]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    objs = []
+    for i, m in enumerate(meshes):
+        obj = ft.objects.mesh_to_object(m, f"fp_{names[chosen[i]]}", bpy.context.scene.collection, scale=0.01)
+        obj.rotation_euler = (math.radians(90), 0, math.radians(15 * i))
+        obj.select_set(True)
+        objs.append(obj)
+    bpy.context.view_layer.objects.active = objs[0]
+    assert bpy.ops.facetensor.register_subject(units="cm") == {"FINISHED"}
+    made = [bpy.data.objects[f"{o.name}_registered"] for o in objs]
+    as_stored = [cons.face_poses_mesh(V[k].astype(np.float32).astype(np.float64), F, names[k]) for k in chosen]
+    direct = mods.pipeline.register_subject(as_stored, tmpl, None, mods.pipeline.RegistrationOptions(units="cm"))
+    for obj, r in zip(made, direct, strict=True):
+        assert np.allclose(local_vertices(obj), r.vertices, atol=1e-4)  # float32 in Blender
+    for k in (1, 2):
+        drift, motion, _ = cons.carried_drift_mm(V[0], V[chosen[k]], local_vertices(made[0]),
+                                                 local_vertices(made[k]), tmpl.triangles(), 0.1, 10.0)
+        assert drift.mean() < motion.mean(), (names[chosen[k]], drift.mean(), motion.mean())
+        assert drift.mean() < 5.0
