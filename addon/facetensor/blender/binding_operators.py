@@ -5,9 +5,9 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
-from ..errors import InputError
 from ..registration import RegistrationOptions
 from . import binding
+from .operator_base import USER_ERRORS, PicksFile, cancels_on_error
 from .registration import LANDMARK_SET_ITEMS
 
 UNIT_ITEMS = [("AUTO", "Auto", "Detect the length unit of the head in world space from its size"),
@@ -54,7 +54,7 @@ class FACETENSOR_OT_bind_head(_OnMesh, bpy.types.Operator):
         try:
             report = binding.bind_object(obj, self.region, path, registration_options=options,
                                          progress=wm.progress_update, landmark_set=self.landmark_set)
-        except (InputError, OSError, ValueError) as e:
+        except USER_ERRORS as e:
             self.report({"ERROR"}, f"binding {obj.name} failed: {e}")
             return {"CANCELLED"}
         finally:
@@ -66,7 +66,7 @@ class FACETENSOR_OT_bind_head(_OnMesh, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class FACETENSOR_OT_add_bound_controls(_OnMesh, bpy.types.Operator):
+class FACETENSOR_OT_add_bound_controls(_OnMesh, PicksFile, bpy.types.Operator):
     """Add the controls of a facetensor model file (tensor, two-class or ASM) to the active bound head"""
     bl_idname = "facetensor.add_bound_controls"
     bl_label = "Add Model Controls"
@@ -83,18 +83,11 @@ class FACETENSOR_OT_add_bound_controls(_OnMesh, bpy.types.Operator):
     def poll(cls, context):
         return binding.is_bound(context.active_object)
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
-
+    @cancels_on_error
     def execute(self, context):
         obj = context.active_object
-        try:
-            _, made = binding.add_bound_controls_from_file(obj, bpy.path.abspath(self.filepath), self.replace,
-                                                           transitions=self.transitions)
-        except (InputError, OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        _, made = binding.add_bound_controls_from_file(obj, bpy.path.abspath(self.filepath), self.replace,
+                                                       transitions=self.transitions)
         self.report({"INFO"}, f"{obj.name}: {len(made)} controls")
         return {"FINISHED"}
 
@@ -108,13 +101,10 @@ class FACETENSOR_OT_add_arkit_controls(_OnMesh, bpy.types.Operator):
     replace: BoolProperty(name="Replace", default=False,
                           description="Replace same-named properties and shape keys facetensor did not make")
 
+    @cancels_on_error
     def execute(self, context):
         obj = context.active_object
-        try:
-            made = binding.add_arkit_controls(obj, replace=self.replace)
-        except (InputError, OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        made = binding.add_arkit_controls(obj, replace=self.replace)
         self.report({"INFO"}, f"{obj.name}: {len(made)} ARKit shapes")
         return {"FINISHED"}
 

@@ -18,6 +18,7 @@ import numpy as np
 from bpy.props import BoolProperty, IntProperty
 
 from ..errors import InputError
+from .operator_base import cancels_on_error
 
 BAKED_ACTION = "_facetensor_baked_action"    # on the Key: the name of the action baked
 PREVIOUS_ACTION = "_facetensor_previous_action"  # on the Key: the action it had before ("" none)
@@ -185,20 +186,17 @@ class FACETENSOR_OT_bake_for_export(bpy.types.Operator):
         obj = context.active_object
         return obj is not None and obj.type == "MESH" and obj.data.shape_keys is not None
 
+    @cancels_on_error
     def execute(self, context):
         obj = context.active_object
         if self.remove:
             done = unbake_shape_keys(obj)
             self.report({"INFO"}, "bake removed" if done else "there was no bake to remove")
             return {"FINISHED"}
-        try:
-            if self.use_scene_range:
-                action = bake_shape_keys(obj, step=self.step)
-            else:
-                action = bake_shape_keys(obj, self.frame_start, self.frame_end, self.step)
-        except ValueError as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        if self.use_scene_range:
+            action = bake_shape_keys(obj, step=self.step)
+        else:
+            action = bake_shape_keys(obj, self.frame_start, self.frame_end, self.step)
         from .objects import fcurves_of
         self.report({"INFO"}, f"baked {len(fcurves_of(action))} shape keys into {action.name}")
         return {"FINISHED"}

@@ -23,6 +23,7 @@ from . import registration
 from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
 from .landmarks import add_landmark_groups, add_landmark_transfer_control
 from .objects import cleaned_mesh_object, select_only
+from .operator_base import PicksFile, cancels_on_error
 from .registration import LANDMARK_SET_ITEMS
 
 KIND_NAMES = {two_class.KIND: "two-class", tensor.KIND: "tensor", asm.KIND: "ASM"}
@@ -67,14 +68,6 @@ class _OnFace:
         return context.active_object is not None and context.active_object.type == "MESH"
 
 
-class _PicksFile:
-    """Operators that open the file browser first."""
-
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
-
-
 
 _AXES = [("X", "X", "Positive X axis"), ("Y", "Y", "Positive Y axis"), ("Z", "Z", "Positive Z axis"),
          ("-X", "-X", "Negative X axis"), ("-Y", "-Y", "Negative Y axis"), ("-Z", "-Z", "Negative Z axis")]
@@ -89,7 +82,7 @@ def axis_matrix(forward: str, up: str):
     return axis_conversion(from_forward=forward, from_up=up).to_4x4()
 
 
-class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
+class FACETENSOR_OT_import_face(PicksFile, bpy.types.Operator):
     """Import a face mesh (vertex order and UVs kept, which the models need), standing upright; duplicate and degenerate faces and unused vertices are removed and reported"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.import_face"
     bl_label = "Import Face Mesh"
@@ -112,17 +105,14 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
         layout.prop(self, "forward_axis")
         layout.prop(self, "up_axis")
 
+    @cancels_on_error
     def execute(self, context):
         from mathutils import Matrix
-        try:
-            rotation = axis_matrix(self.forward_axis, self.up_axis)
-            mesh = read_mesh(self.filepath)
-            mesh, colour_note = with_texture_colours(mesh)
-            obj, removed = cleaned_mesh_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
-                                               context.collection, self.scale)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        rotation = axis_matrix(self.forward_axis, self.up_axis)
+        mesh = read_mesh(self.filepath)
+        mesh, colour_note = with_texture_colours(mesh)
+        obj, removed = cleaned_mesh_object(mesh, os.path.splitext(os.path.basename(self.filepath))[0],
+                                           context.collection, self.scale)
         # The vertices stay as in the file; the object's transform stands the head up.
         obj.matrix_world = rotation @ Matrix.Scale(self.scale, 4)
         select_only(context, obj)
@@ -132,7 +122,7 @@ class FACETENSOR_OT_import_face(_PicksFile, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class FACETENSOR_OT_add_expression_control(_OnFace, _PicksFile, bpy.types.Operator):
+class FACETENSOR_OT_add_expression_control(_OnFace, PicksFile, bpy.types.Operator):
     """Add a shape key and a keyframable property, joined by a Python-free driver, for a two-class expression model"""
     bl_idname = "facetensor.add_expression_control"
     bl_label = "Add Expression Control"
@@ -146,21 +136,17 @@ class FACETENSOR_OT_add_expression_control(_OnFace, _PicksFile, bpy.types.Operat
                           description="Overwrite a property or shape key of the same name that "
                                       "facetensor did not make")
 
-
+    @cancels_on_error
     def execute(self, context):
         obj = context.active_object
-        try:
-            kind = peek_kind(self.filepath)
-            if kind != two_class.KIND:
-                raise ValueError(f"{self.filepath}: holds a {KIND_NAMES.get(kind, repr(kind))} model; "
-                                 f"this operator takes a two-class model, use "
-                                 f"{FACETENSOR_OT_add_model_controls.bl_label} (facetensor.add_model_controls)")
-            model = TwoClassModel.load(self.filepath)
-            control = add_expression_control(obj, model, self.control_name or None, self.replace,
-                                             source=model_source(model, self.filepath))
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        kind = peek_kind(self.filepath)
+        if kind != two_class.KIND:
+            raise ValueError(f"{self.filepath}: holds a {KIND_NAMES.get(kind, repr(kind))} model; "
+                             f"this operator takes a two-class model, use "
+                             f"{FACETENSOR_OT_add_model_controls.bl_label} (facetensor.add_model_controls)")
+        model = TwoClassModel.load(self.filepath)
+        control = add_expression_control(obj, model, self.control_name or None, self.replace,
+                                         source=model_source(model, self.filepath))
         self.report({"INFO"}, f"{control.property_name} drives {control.shape_key_name}, "
                               f"range [{control.range[0]:.3g}, {control.range[1]:.3g}]")
         return {"FINISHED"}
@@ -238,7 +224,7 @@ def fill_choices(op) -> bool:
     return True
 
 
-class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
+class FACETENSOR_OT_add_model_controls(_OnFace, PicksFile, bpy.types.Operator):
     """Add a model's sliders to the active head: an expression (two-class model), the expressions and chosen transitions (tensor model), or face-shape sliders (ASM)"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_model_controls"
     bl_label = "Add Controls from Model"
@@ -329,18 +315,15 @@ class FACETENSOR_OT_add_model_controls(_OnFace, _PicksFile, bpy.types.Operator):
             return expressions, text
         return expressions, ", ".join(ticked_transitions + ([text] if text else []))
 
+    @cancels_on_error
     def execute(self, context):
         obj = context.active_object
-        try:
-            expressions, transitions = self._choices()
-            with busy(context, f"Adding controls from {os.path.basename(self.filepath)}..."):
-                model, controls = add_controls_from_file(
-                    obj, self.filepath, name=self.control_name or None, expressions=expressions,
-                    transitions=transitions, transition_style=self.transition_style,
-                    asm_modes=self.asm_modes or None, replace=self.replace)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        expressions, transitions = self._choices()
+        with busy(context, f"Adding controls from {os.path.basename(self.filepath)}..."):
+            model, controls = add_controls_from_file(
+                obj, self.filepath, name=self.control_name or None, expressions=expressions,
+                transitions=transitions, transition_style=self.transition_style,
+                asm_modes=self.asm_modes or None, replace=self.replace)
         counts = {g: sum(c.group == g for c in controls) for g in (EXPRESSION, TRANSITION, ASM_MODE)}
         what = ", ".join(f"{n} {label}" for n, label in
                          zip(counts.values(), ("expressions", "transitions", "ASM modes"), strict=True) if n)
@@ -366,12 +349,9 @@ class FACETENSOR_OT_reset_controls(_OnFace, bpy.types.Operator):
 
     family: _FAMILY
 
+    @cancels_on_error
     def execute(self, context):
-        try:
-            props = reset_controls(context.active_object, self.family or None)
-        except ValueError as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        props = reset_controls(context.active_object, self.family or None)
         self.report({"INFO"}, f"reset {_which(len(props), self.family)}")
         return {"FINISHED"}
 
@@ -384,12 +364,9 @@ class FACETENSOR_OT_key_controls(_OnFace, bpy.types.Operator):
 
     family: _FAMILY
 
+    @cancels_on_error
     def execute(self, context):
-        try:
-            props = key_controls(context.active_object, context.scene.frame_current, self.family or None)
-        except ValueError as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        props = key_controls(context.active_object, context.scene.frame_current, self.family or None)
         self.report({"INFO"}, f"keyed {_which(len(props), self.family)} at frame {context.scene.frame_current}")
         return {"FINISHED"}
 
@@ -405,13 +382,10 @@ class FACETENSOR_OT_remove_controls(_OnFace, bpy.types.Operator):
                             description="The control to remove (e.g. facetensor_happiness); empty for "
                                         "the whole family")
 
+    @cancels_on_error
     def execute(self, context):
         obj = context.active_object
-        try:
-            props = remove_controls(obj, self.family or None, [self.control] if self.control else None)
-        except ValueError as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        props = remove_controls(obj, self.family or None, [self.control] if self.control else None)
         self.report({"INFO"}, f"removed {', '.join(props) if len(props) < 4 else _which(len(props), self.family)}"
                     if props else "no controls to remove")
         return {"FINISHED"}
@@ -423,13 +397,9 @@ class FACETENSOR_OT_add_landmark_groups(_OnFace, bpy.types.Operator):
     bl_label = "Show Landmark Sets"
     bl_options = {"REGISTER", "UNDO"}
 
-
+    @cancels_on_error
     def execute(self, context):
-        try:
-            made = add_landmark_groups(context.active_object)
-        except ValueError as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        made = add_landmark_groups(context.active_object)
         self.report({"INFO"}, f"added {', '.join(made)}" if made else "the landmark groups were there already")
         return {"FINISHED"}
 
@@ -480,17 +450,14 @@ class FACETENSOR_OT_add_landmark_transfer(_OnFace, bpy.types.Operator):
             raise ValueError(f"the {what} must be a mesh object or a mesh file; got {object_name!r}")
         return obj
 
+    @cancels_on_error
     def execute(self, context):
-        try:
-            neutral = self._source(self.source_neutral, self.source_neutral_path, "source neutral")
-            expression = self._source(self.source_expression, self.source_expression_path, "source expression")
-            control = add_landmark_transfer_control(
-                context.active_object, neutral, expression, self.control_name, self.landmarks,
-                anchors="rim" if self.rim_anchors else None, max_intensity=self.max_intensity,
-                replace=self.replace)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        neutral = self._source(self.source_neutral, self.source_neutral_path, "source neutral")
+        expression = self._source(self.source_expression, self.source_expression_path, "source expression")
+        control = add_landmark_transfer_control(
+            context.active_object, neutral, expression, self.control_name, self.landmarks,
+            anchors="rim" if self.rim_anchors else None, max_intensity=self.max_intensity,
+            replace=self.replace)
         self.report({"INFO"}, f"{control.property_name} drives {control.shape_key_name}")
         return {"FINISHED"}
 
@@ -526,17 +493,14 @@ class FACETENSOR_OT_register_scan(bpy.types.Operator):
         for name in ("landmarks_path", "landmark_set", "units", "result_name"):
             self.layout.prop(self, name)
 
+    @cancels_on_error
     def execute(self, context):
         scan = context.active_object
         # Check everything before changing anything.
-        try:
-            mesh = registration.scan_mesh(scan, context.evaluated_depsgraph_get())
-            path = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else ""
-            if path:
-                registration.read_scan_landmarks(path, mesh.vertices, self.landmark_set)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        mesh = registration.scan_mesh(scan, context.evaluated_depsgraph_get())
+        path = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else ""
+        if path:
+            registration.read_scan_landmarks(path, mesh.vertices, self.landmark_set)
         try:
             with busy(context, f"Registering the template to {scan.name} (a few seconds)..."):
                 obj = registration.register_scan_object(scan, path or None,

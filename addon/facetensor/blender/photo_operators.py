@@ -10,12 +10,13 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from . import photo, photo_marks
 from .objects import select_only
+from .operator_base import USER_ERRORS, PicksFile, cancels_on_error
 from .registration import LANDMARK_SET_ITEMS
 
 PHOTO_GLOB = "*.jpg;*.jpeg;*.png;*.ppm;*.pgm"
 
 
-class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
+class FACETENSOR_OT_face_from_photo(PicksFile, bpy.types.Operator):
     """Reconstruct a textured face from one photo and its landmarks, with a camera matched to the photo and, optionally, expression controls"""  # noqa: E501 (the tooltip)
     bl_idname = "facetensor.face_from_photo"
     bl_label = "Face from Photo"
@@ -34,10 +35,6 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
     set_render_size: BoolProperty(name="Render at Photo Size", default=True,
                                   description="Set the scene's render resolution to the photo's")
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
-
     def execute(self, context):
         image = bpy.path.abspath(self.filepath)
         landmarks = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else None
@@ -45,7 +42,7 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
             face, cam, fit, report = photo.face_from_photo(
                 context, image, landmarks, model_path=self.model_path or None, size=self.texture_size,
                 set_render_size=self.set_render_size, landmark_set=self.landmark_set)
-        except (OSError, ValueError) as e:
+        except USER_ERRORS as e:
             detecting = landmarks is None and "mediapipe" in str(e)  # not installed, or no face found
             self.report({"ERROR"}, f"{e}; or place them by hand: By Hand > Place Landmarks" if detecting else str(e))
             return {"CANCELLED"}
@@ -54,7 +51,7 @@ class FACETENSOR_OT_face_from_photo(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class FACETENSOR_OT_add_photo_marks(bpy.types.Operator):
+class FACETENSOR_OT_add_photo_marks(PicksFile, bpy.types.Operator):
     """Show a photo facing the front view, with the 68 iBUG landmarks on it as markers to move (started from mediapipe's detection when it is installed, else from the mean face); delete the markers of points that cannot be seen"""  # noqa: E501 (the tooltip)
     bl_idname = "facetensor.add_photo_marks"
     bl_label = "Place Landmarks"
@@ -67,16 +64,9 @@ class FACETENSOR_OT_add_photo_marks(bpy.types.Operator):
                                                 "else the mean face"),
         (photo_marks.START_MEAN_FACE, "Mean Face", "The model's mean face, frontal, in the middle of the photo")))
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
-
+    @cancels_on_error
     def execute(self, context):
-        try:
-            board, source = photo_marks.add_photo_marks(context, self.filepath, self.start)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        board, source = photo_marks.add_photo_marks(context, self.filepath, self.start)
         select_only(context, board)
         self.report({"INFO"}, f"{board.name}: {len(photo_marks.markers(board))} markers from {source}; move them "
                               "in the front view (numpad 1) and delete those not seen")
@@ -89,7 +79,7 @@ class _OnPhotoMarks:
         return photo_marks.photo_of(context.active_object) is not None
 
 
-class FACETENSOR_OT_load_photo_marks(_OnPhotoMarks, bpy.types.Operator):
+class FACETENSOR_OT_load_photo_marks(_OnPhotoMarks, PicksFile, bpy.types.Operator):
     """Put the active photo's markers at a landmark file's points (.pts, .ljson, CSV or JSON); its missing points remove their markers"""  # noqa: E501 (the tooltip)
     bl_idname = "facetensor.load_photo_marks"
     bl_label = "Load Landmarks"
@@ -98,17 +88,10 @@ class FACETENSOR_OT_load_photo_marks(_OnPhotoMarks, bpy.types.Operator):
     filepath: StringProperty(name="Landmarks", subtype="FILE_PATH")
     filter_glob: StringProperty(default="*.pts;*.ljson;*.json;*.csv;*.txt", options={"HIDDEN"})
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
-
+    @cancels_on_error
     def execute(self, context):
         board = photo_marks.photo_of(context.active_object)
-        try:
-            n = photo_marks.load_marks(board, self.filepath)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        n = photo_marks.load_marks(board, self.filepath)
         self.report({"INFO"}, f"{board.name}: {n} markers from {bpy.path.basename(self.filepath)}")
         return {"FINISHED"}
 
@@ -119,13 +102,10 @@ class FACETENSOR_OT_restore_photo_marks(_OnPhotoMarks, bpy.types.Operator):
     bl_label = "Restore Deleted Markers"
     bl_options = {"REGISTER", "UNDO"}
 
+    @cancels_on_error
     def execute(self, context):
         board = photo_marks.photo_of(context.active_object)
-        try:
-            n = photo_marks.restore_marks(board)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        n = photo_marks.restore_marks(board)
         self.report({"INFO"}, f"{board.name}: {n} markers put back")
         return {"FINISHED"}
 
@@ -147,13 +127,10 @@ class FACETENSOR_OT_save_photo_marks(_OnPhotoMarks, bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @cancels_on_error
     def execute(self, context):
         board = photo_marks.photo_of(context.active_object)
-        try:
-            photo_marks.save_marks(board, bpy.path.abspath(self.filepath))
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        photo_marks.save_marks(board, bpy.path.abspath(self.filepath))
         self.report({"INFO"}, f"{board.name}: landmarks saved to {self.filepath}")
         return {"FINISHED"}
 
@@ -173,15 +150,12 @@ class FACETENSOR_OT_face_from_marks(_OnPhotoMarks, bpy.types.Operator):
     def invoke(self, context, event):
         return context.window_manager.invoke_props_dialog(self)
 
+    @cancels_on_error
     def execute(self, context):
         board = photo_marks.photo_of(context.active_object)
-        try:
-            face, cam, fit, report = photo_marks.face_from_marks(
-                context, board, model_path=self.model_path or None, size=self.texture_size,
-                set_render_size=self.set_render_size)
-        except (OSError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        face, cam, fit, report = photo_marks.face_from_marks(
+            context, board, model_path=self.model_path or None, size=self.texture_size,
+            set_render_size=self.set_render_size)
         select_only(context, face)
         self.report({"INFO"}, _summary(face, fit, report))
         return {"FINISHED"}
