@@ -14,35 +14,6 @@ namespace facetensor {
 
 namespace {
 
-// Keeps the triangles with keep_face set; with drop_unreferenced, only the vertices they use (in order).
-CleanedMesh compact(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
-                    const std::vector<char>& keep_face, bool drop_unreferenced) {
-  const Eigen::Index n = V.rows(), m = T.rows();
-  std::vector<int64_t> new_index(static_cast<size_t>(n), drop_unreferenced ? -1 : 0);
-  CleanedMesh out;
-  if (drop_unreferenced) {
-    for (Eigen::Index f = 0; f < m; ++f)
-      if (keep_face[size_t(f)])
-        for (int c = 0; c < 3; ++c) new_index[size_t(T(f, c))] = 1;
-  } else {
-    std::fill(new_index.begin(), new_index.end(), 1);
-  }
-  for (Eigen::Index i = 0; i < n; ++i)
-    if (new_index[size_t(i)] >= 0) {
-      new_index[size_t(i)] = int64_t(out.kept_vertex.size());
-      out.kept_vertex.push_back(i);
-    }
-  out.vertices.resize(Eigen::Index(out.kept_vertex.size()), 3);
-  for (size_t j = 0; j < out.kept_vertex.size(); ++j) out.vertices.row(Eigen::Index(j)) = V.row(out.kept_vertex[j]);
-  for (Eigen::Index f = 0; f < m; ++f)
-    if (keep_face[size_t(f)]) out.kept_face.push_back(f);
-  out.triangles.resize(Eigen::Index(out.kept_face.size()), 3);
-  for (size_t j = 0; j < out.kept_face.size(); ++j)
-    for (int c = 0; c < 3; ++c) out.triangles(Eigen::Index(j), c) = int(new_index[size_t(T(out.kept_face[j], c))]);
-  out.removed_vertices = int64_t(n) - int64_t(out.kept_vertex.size());
-  return out;
-}
-
 int64_t find_root(std::vector<int64_t>& parent, int64_t i) {
   while (parent[size_t(i)] != i) {
     parent[size_t(i)] = parent[size_t(parent[size_t(i)])];
@@ -72,6 +43,34 @@ uint64_t edge_key(int32_t a, int32_t b) { return (uint64_t(uint32_t(a)) << 32) |
 
 }  // namespace
 
+CleanedMesh keep_faces(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
+                       const std::vector<char>& keep_face, bool drop_unreferenced) {
+  const Eigen::Index n = V.rows(), m = T.rows();
+  std::vector<int64_t> new_index(static_cast<size_t>(n), drop_unreferenced ? -1 : 0);
+  CleanedMesh out;
+  if (drop_unreferenced) {
+    for (Eigen::Index f = 0; f < m; ++f)
+      if (keep_face[size_t(f)])
+        for (int c = 0; c < 3; ++c) new_index[size_t(T(f, c))] = 1;
+  } else {
+    std::fill(new_index.begin(), new_index.end(), 1);
+  }
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (new_index[size_t(i)] >= 0) {
+      new_index[size_t(i)] = int64_t(out.kept_vertex.size());
+      out.kept_vertex.push_back(i);
+    }
+  out.vertices.resize(Eigen::Index(out.kept_vertex.size()), 3);
+  for (size_t j = 0; j < out.kept_vertex.size(); ++j) out.vertices.row(Eigen::Index(j)) = V.row(out.kept_vertex[j]);
+  for (Eigen::Index f = 0; f < m; ++f)
+    if (keep_face[size_t(f)]) out.kept_face.push_back(f);
+  out.triangles.resize(Eigen::Index(out.kept_face.size()), 3);
+  for (size_t j = 0; j < out.kept_face.size(); ++j)
+    for (int c = 0; c < 3; ++c) out.triangles(Eigen::Index(j), c) = int(new_index[size_t(T(out.kept_face[j], c))]);
+  out.removed_vertices = int64_t(n) - int64_t(out.kept_vertex.size());
+  return out;
+}
+
 CleanedMesh remove_degenerate_faces(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
                                     double relative_area) {
   validate_triangle_mesh(V, T, "remove_degenerate_faces");
@@ -93,7 +92,7 @@ CleanedMesh remove_degenerate_faces(const Eigen::Ref<const RowMatrixXd>& V, cons
       ++removed;
     }
   }
-  CleanedMesh out = compact(V, T, keep, false);
+  CleanedMesh out = keep_faces(V, T, keep, false);
   out.count = removed;
   return out;
 }
@@ -131,7 +130,7 @@ CleanedMesh remove_small_components(const Eigen::Ref<const RowMatrixXd>& V, cons
     }
   std::vector<char> keep(static_cast<size_t>(m));
   for (Eigen::Index f = 0; f < m; ++f) keep[size_t(f)] = keep_root[size_t(find_root(parent, T(f, 0)))];
-  CleanedMesh out = compact(V, T, keep, true);
+  CleanedMesh out = keep_faces(V, T, keep, true);
   out.count = components - kept_components;
   return out;
 }
@@ -194,7 +193,7 @@ CleanedMesh remove_spikes(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::R
   for (Eigen::Index f = 0; f < m; ++f)
     for (int c = 0; c < 3; ++c)
       if (spike[size_t(T(f, c))]) keep[size_t(f)] = 0;
-  CleanedMesh out = compact(V, T, keep, true);
+  CleanedMesh out = keep_faces(V, T, keep, true);
   out.count = spikes;
   return out;
 }

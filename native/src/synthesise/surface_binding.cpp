@@ -14,7 +14,7 @@
 #include "facetensor/core/checks.h"
 #include "facetensor/core/errors.h"
 #include "facetensor/core/threads.h"
-#include "facetensor/preprocess/clean_mesh.h"  // boundary_loops
+#include "facetensor/preprocess/clean_mesh.h"  // boundary_loops, keep_faces
 #include "facetensor/register/nearest_neighbours.h"
 #include "facetensor/register/rigid_icp.h"  // vertex_normals
 
@@ -80,25 +80,14 @@ Eigen::VectorXd distance_to_triangles_of(const SurfaceIndex& s, const std::vecto
                                          int32_t label, const Eigen::Ref<const RowMatrixXd>& P,
                                          const std::vector<Eigen::Index>& rows, int k, int threads) {
   Eigen::VectorXd out = Eigen::VectorXd::Constant(Eigen::Index(rows.size()), std::numeric_limits<double>::infinity());
-  std::vector<int32_t> index(size_t(s.vertices.rows()), -1);
-  std::vector<Eigen::Index> kept;
-  int32_t used = 0;
+  std::vector<char> keep(size_t(s.triangles.rows()), 0);
   for (Eigen::Index f = 0; f < s.triangles.rows(); ++f)
-    if (touches_region(vertex_region, s, int32_t(f), label)) {
-      kept.push_back(f);
-      for (int c = 0; c < 3; ++c)
-        if (index[size_t(s.triangles(f, c))] < 0) index[size_t(s.triangles(f, c))] = used++;
-    }
-  if (kept.empty()) return out;
-  RowMatrixXd V(used, 3);
-  for (Eigen::Index v = 0; v < s.vertices.rows(); ++v)
-    if (index[size_t(v)] >= 0) V.row(index[size_t(v)]) = s.vertices.row(v);
-  TriangleIndices T(Eigen::Index(kept.size()), 3);
-  for (size_t i = 0; i < kept.size(); ++i)
-    for (int c = 0; c < 3; ++c) T(Eigen::Index(i), c) = index[size_t(s.triangles(kept[i], c))];
+    keep[size_t(f)] = touches_region(vertex_region, s, int32_t(f), label);
+  if (std::find(keep.begin(), keep.end(), 1) == keep.end()) return out;
+  const CleanedMesh side = keep_faces(s.vertices, s.triangles, keep, true);  // preprocess/clean_mesh
   RowMatrixXd Q(Eigen::Index(rows.size()), 3);
   for (size_t i = 0; i < rows.size(); ++i) Q.row(Eigen::Index(i)) = P.row(rows[i]);
-  return closest_points(build_surface_index(V, T), Q, k, threads).distances;
+  return closest_points(build_surface_index(side.vertices, side.triangles), Q, k, threads).distances;
 }
 
 // How much nearer along a point's mesh the other side's clear points must be than its nearest side's

@@ -26,6 +26,12 @@ struct CleanedMesh {
   int64_t removed_vertices = 0;      // input vertices not kept
 };
 
+// The triangles with keep_face set (one flag per triangle); with drop_unreferenced, only the vertices
+// they use (in their order), indices compacted; else every vertex (count = 0).
+CleanedMesh keep_faces(const Eigen::Ref<const RowMatrixXd>& vertices,
+                       const Eigen::Ref<const TriangleIndices>& triangles, const std::vector<char>& keep_face,
+                       bool drop_unreferenced);
+
 // Drops triangles with a repeated vertex or area < relative_area x (mean edge length)^2.
 // Vertices are kept as they are (count = triangles removed).
 CleanedMesh remove_degenerate_faces(const Eigen::Ref<const RowMatrixXd>& vertices,
