@@ -122,15 +122,11 @@ def _colour_attribute(me, loop_vertex: np.ndarray) -> Optional[np.ndarray]:
         attr = colors.active_color
     if not usable(attr):
         return None
-    nv = len(me.vertices)
     rgba = np.empty(len(attr.data) * 4, np.float32)
     attr.data.foreach_get("color", rgba)  # scene-linear for both kinds (a byte colour is stored sRGB)
     rgb = _colour.linear_to_srgb(rgba.reshape(-1, 4)[:, :3])
     if attr.domain == "CORNER":
-        count = np.bincount(loop_vertex, minlength=nv).astype(np.float64)
-        total = np.zeros((nv, 3))
-        np.add.at(total, loop_vertex, rgb)
-        rgb = total / np.maximum(count, 1)[:, None]  # a vertex no face uses: black, and no scan point is there
+        rgb = _colour.corners_to_vertices(rgb, loop_vertex, len(me.vertices))
     return np.ascontiguousarray(rgb, np.float32)
 
 

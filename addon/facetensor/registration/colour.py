@@ -89,13 +89,19 @@ def vertex_colours(mesh: Mesh, texture: Optional[str] = None) -> Optional[np.nda
     if len(index) != len(corner):
         raise InputError(f"{mesh.source or 'the mesh'}: {len(corner)} UVs for {len(index)} face corners",
                          path=mesh.source or None)
-    total = np.zeros((mesh.n_vertices, 3))
-    count = np.bincount(index, minlength=mesh.n_vertices).astype(np.float64)
-    np.add.at(total, index, corner)
+    return corners_to_vertices(corner, index, mesh.n_vertices)
+
+
+def corners_to_vertices(corner: np.ndarray, corner_vertex: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(n, 3) float64: per-corner colours (k, 3) averaged over each vertex's corners (``corner_vertex``:
+    (k,) vertex indices); a vertex no face uses gets the mean colour."""
+    total = np.zeros((n_vertices, 3))
+    count = np.bincount(corner_vertex, minlength=n_vertices).astype(np.float64)
+    np.add.at(total, corner_vertex, corner)
     used = count > 0
     out = np.empty_like(total)
     out[used] = total[used] / count[used, None]
-    out[~used] = corner.mean(0)
+    out[~used] = np.asarray(corner, np.float64).mean(0)
     return out
 
 
