@@ -40,6 +40,8 @@ N_VERTICES = 26719  # full head
 FACE_AREA = 9409  # vertices 0-9408: the face area
 NARROW_FACE = 6706  # vertices 0-6705: the narrow face area
 REGIONS = {"face": FACE_AREA, "narrow": NARROW_FACE}
+HEAD_SKIN = 11248  # vertices 0-11247: face, head and neck skin (no eyes, mouth interior)
+TOPOLOGY_SIZES = (NARROW_FACE, FACE_AREA, HEAD_SKIN, N_VERTICES)  # a mesh on the ICT topology has one of these
 
 NEUTRAL_OBJ = "FaceXModel/generic_neutral_mesh.obj"
 INDEX_JSON = "FaceXModel/vertex_indices.json"
