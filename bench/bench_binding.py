@@ -28,6 +28,7 @@ from common import ict_folder, median_time  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 from facetensor.blender import binding as blender_binding  # noqa: E402
+from facetensor.blender import controls as blender_controls  # noqa: E402
 from facetensor.blender.objects import mesh_to_object  # noqa: E402
 from facetensor.data.ict import load_ict  # noqa: E402
 from facetensor.model.tensor import fit_tensor  # noqa: E402
@@ -92,9 +93,9 @@ print(f"bind_object (Blender, attributes + record included): {time.perf_counter(
 
 
 def add_60():
-    a = blender_binding.add_bound_model_controls(obj, tensor, transitions="anger:fear, fear:surprise, "
-                                                                           "happiness:sadness", replace=True)
-    b = blender_binding.add_arkit_controls(obj, model, replace=True)
+    a = blender_controls.add_tensor_controls(obj, tensor, transitions="anger:fear, fear:surprise, "
+                                                                       "happiness:sadness", replace=True)
+    b = blender_controls.add_arkit_controls(obj, model, replace=True)
     assert len(a) + len(b) == 60, (len(a), len(b))
 
 

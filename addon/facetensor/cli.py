@@ -28,13 +28,14 @@ from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
+from .controls.model_kinds import kind_of
 from .data import facs
 from .errors import FileError, InputError
 from .io.landmarks import LANDMARK_SET_CHOICES
 from .model import load_model
-from .model.asm import ShapeModel, fit_asm
-from .model.tensor import TensorModel, fit_tensor
-from .model.two_class import TwoClassModel, fit_two_class
+from .model.asm import fit_asm
+from .model.tensor import fit_tensor
+from .model.two_class import fit_two_class
 
 EXIT_FAILED_SCANS = 3  # register: done, but some scans did not register
 EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
@@ -178,23 +179,10 @@ def info(argv: Sequence[str]) -> int:
     ap.add_argument("model")
     path = ap.parse_args(argv).model
     m = load_model(path)
-    if isinstance(m, TwoClassModel):
-        lo, hi = m.control_range
-        print(f"{path}: two-class direction {m.classes[0]} -> {m.classes[1]}, {m.vertex_count} vertices ({m.units})")
-        print(f"  trained on {m.class_sizes[0]} + {m.class_sizes[1]} faces from {m.source}")
-        print(f"  class means {m.class_means[0]:.3f} / {m.class_means[1]:.3f}, sd {m.class_sds[0]:.3f} / "
-              f"{m.class_sds[1]:.3f}; control range [{lo:.3f}, {hi:.3f}]")
-        print(f"  largest displacement at t = 1: {np.linalg.norm(m.delta, axis=1).max():.3f} {m.units}")
-    elif isinstance(m, TensorModel):
-        print(f"{path}: tensor model, {len(m.subjects)} subjects x {len(m.classes)} expressions x "
-              f"{len(m.levels)} levels x {m.vertex_count} vertices ({m.units}), from {m.source}")
-        print(f"  classes {', '.join(m.classes)}; levels {', '.join(map(str, m.levels))}; core "
-              f"{'x'.join(map(str, m.core.shape))}; points basis keeps {m.points_energy * 100:.3f}% of the variance")
-        print(f"  relative reconstruction error {m.relative_error:.2e}; {len(m.pairs)} pairwise directions")
-    else:
-        assert isinstance(m, ShapeModel)
-        print(f"{path}: active shape model, {m.modes.shape[0]} modes of {m.vertex_count} vertices "
-              f"({m.explained.sum() * 100:.1f}% of the variance), from {m.source}")
+    first, *rest = kind_of(m).describe(m)
+    print(f"{path}: {first}")
+    for line in rest:
+        print(line)
     return 0
 
 

@@ -95,7 +95,7 @@ def test_bind_then_every_family_then_reload(ft, mods, data, tmp_path):
     assert mods.binding.is_bound(obj)
     shown = draw_panel(panels.FACETENSOR_PT_own_head, bpy.context)
     assert ("label", "Bound: face template") in [item[:2] for item in shown]
-    assert ("operator", "facetensor.add_bound_controls") in [item[:2] for item in shown]
+    assert ("operator", "facetensor.add_model_controls") in [item[:2] for item in shown]
     assert obj["_facetensor_binding"]["n_vertices"] == mesh.n_vertices
     assert len(obj.data.uv_layers) == uv_before and obj.data.shape_keys is None  # nothing of the user's changed
 
@@ -162,14 +162,14 @@ def test_transforms_give_the_same_world_motion(ft, mods, data):
     bpy.ops.wm.read_homefile(use_empty=True)
     a = head_object(ft, mesh, "Unapplied")
     mods.binding.bind_object(a)
-    mods.binding.add_arkit_controls(a, model, names=["jawOpen", "eyeBlinkLeft"])
+    ft.controls.add_arkit_controls(a, model, names=["jawOpen", "eyeBlinkLeft"])
     motion_a = world_motion(ft, a, "facetensor_jawOpen")
 
     M = np.array(a.matrix_world)
     applied = mesh.with_vertices(mesh.vertices @ M[:3, :3].T + M[:3, 3])  # metres, identity transform
     b = head_object(ft, applied, "Applied", scale=1.0, rotation=(0, 0, 0), location=(0, 0, 0))
     mods.binding.bind_object(b)
-    mods.binding.add_arkit_controls(b, model, names=["jawOpen"])
+    ft.controls.add_arkit_controls(b, model, names=["jawOpen"])
     motion_b = world_motion(ft, b, "facetensor_jawOpen")
     size = np.abs(motion_a).max()
     assert size > 0.005
@@ -183,14 +183,14 @@ def test_transforms_give_the_same_world_motion(ft, mods, data):
     for p in [k for k in a.keys() if k.startswith("facetensor_") or k == "_facetensor_controls"]:
         del a[p]
     bpy.ops.object.transform_apply(location=True, rotation=True, scale=True)
-    mods.binding.add_arkit_controls(a, model, names=["jawOpen"])
+    ft.controls.add_arkit_controls(a, model, names=["jawOpen"])
     np.testing.assert_allclose(world_motion(ft, a, "facetensor_jawOpen"), motion_a, atol=1e-6)
 
     # the mesh itself changed since binding: refused, not silently wrong
     a.shape_key_clear()
     a.data.vertices[0].co.x += 0.05
     with pytest.raises(Exception, match="changed since it was bound"):
-        mods.binding.add_arkit_controls(a, model, names=["jawOpen"], replace=True)
+        ft.controls.add_arkit_controls(a, model, names=["jawOpen"], replace=True)
 
 
 def test_unbound_heads_of_another_topology_are_refused(ft, mods, data, tmp_path):
@@ -206,7 +206,7 @@ def test_unbound_heads_of_another_topology_are_refused(ft, mods, data, tmp_path)
     with pytest.raises(Exception, match="bind the head first"):
         ft.controls.add_controls_from_file(obj, paths["two_class"])
     with pytest.raises(Exception, match="bind it first"):
-        mods.binding.add_arkit_controls(obj, model)
+        ft.controls.add_arkit_controls(obj, model)
     assert obj.data.shape_keys is None and not obj.vertex_groups and "_facetensor_controls" not in obj.keys()
     # the operators say so too, and cancel
     with pytest.raises(RuntimeError, match="Bind the head"):
@@ -218,7 +218,7 @@ def test_arkit_on_the_ict_head_itself(ft, mods, data):
     model = data[0]
     bpy.ops.wm.read_homefile(use_empty=True)
     obj = ft.objects.mesh_to_object(model.neutral, "ICT", bpy.context.scene.collection, scale=0.01)
-    made = mods.binding.add_arkit_controls(obj, model, names=["jawOpen", "eyeBlinkLeft", "browInnerUp"])
+    made = ft.controls.add_arkit_controls(obj, model, names=["jawOpen", "eyeBlinkLeft", "browInnerUp"])
     assert [c.shape_key_name for c in made] == ["jawOpen", "eyeBlinkLeft", "browInnerUp"]
     record = obj["_facetensor_controls"]["controls"]
     assert record["facetensor_eyeBlinkLeft"]["family"] == "arkit"
@@ -240,7 +240,8 @@ def test_a_full_head_model_on_the_face_area_says_what_to_do(ft, mods, data, tmp_
     face = ft.objects.mesh_to_object(model.neutral.crop_prefix(N_FACE), "Face", bpy.context.scene.collection)
     path = str(tmp_path / "full_head.npz")
     two_class_model(ft.two_class, model.neutral.vertices, np.random.default_rng(4), n_per=4).save(path)
-    with pytest.raises(Exception, match="full heads and this is the face area: train the model on the face area"):
+    with pytest.raises(Exception, match="This mesh is the ICT face area and the model is for the full ICT head: "
+                                         "train the model on this region"):
         ft.controls.add_controls_from_file(face, path)
     assert face.data.shape_keys is None
 
@@ -288,7 +289,7 @@ def test_a_failed_rebind_keeps_the_earlier_binding(ft, mods, data, tmp_path, mon
     bpy.ops.wm.read_homefile(use_empty=True)
     obj = head_object(ft, data[2])
     mods.binding.bind_object(obj)
-    mods.binding.add_arkit_controls(obj, model, names=["jawOpen"])
+    ft.controls.add_arkit_controls(obj, model, names=["jawOpen"])
     obj["facetensor_jawOpen"] = 0.4
     before = binding_state(obj)
     assert len(before["attributes"]) == 7

@@ -31,9 +31,9 @@ def head_with_controls(files):
 
 
 def test_the_operators_are_each_one_undo_step(ft):
-    ops = addon_module(ft, "blender.operators")
+    ops = addon_module(ft, "blender.controls_operators")
     for cls in (ops.FACETENSOR_OT_reset_controls, ops.FACETENSOR_OT_key_controls, ops.FACETENSOR_OT_remove_controls,
-                addon_module(ft, "blender.export").FACETENSOR_OT_bake_for_export):
+                addon_module(ft, "blender.export_operators").FACETENSOR_OT_bake_for_export):
         assert cls.bl_options == {"REGISTER", "UNDO"}
 
 
@@ -131,7 +131,7 @@ def test_a_control_from_another_model_needs_replace(ft, files):
 
 def test_the_panel_says_what_is_selected_when_it_is_not_a_mesh(ft, empty_scene):
     from .helpers import draw_panel
-    panels = addon_module(ft, "blender.panels")
+    panels = addon_module(ft, "blender.controls_panels")
     assert ("label", "Select a head (a mesh)") in draw_panel(panels.FACETENSOR_PT_controls, bpy.context)
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     bpy.context.scene.collection.objects.link(cam)

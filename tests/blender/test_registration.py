@@ -167,7 +167,7 @@ def test_not_a_mesh_and_empty_mesh(ft, data, scan_obj):
 
 def test_failure_after_the_object_exists_rolls_back(ft, mods, data, scan_obj, monkeypatch):
     def broken(*args, **kwargs):
-        raise RuntimeError("simulated failure while adding the attributes")
+        raise OSError("simulated failure while adding the attributes")  # a user error: reported
 
     monkeypatch.setattr(mods.registration, "_add_attributes", broken)
     expect_cancelled("registration of Scan failed: simulated failure")
@@ -222,9 +222,9 @@ def test_the_addon_register_function_survives_the_registration_subpackage(ft, mo
 
 def test_panel_offers_the_operator(ft, scan_obj):
     from .helpers import addon_module, draw_panel
-    panels = addon_module(ft, "blender.panels")
+    panels = addon_module(ft, "blender.controls_panels")
     assert ("operator", "facetensor.register_scan") in draw_panel(panels.FACETENSOR_PT_controls, bpy.context)
-    options = draw_panel(addon_module(ft, "blender.operators").FACETENSOR_OT_register_scan, bpy.context)
+    options = draw_panel(addon_module(ft, "blender.registration_operators").FACETENSOR_OT_register_scan, bpy.context)
     assert [item[1] for item in options] == ["landmarks_path", "landmark_set", "units", "result_name"]
 
 

@@ -146,7 +146,7 @@ def test_a_failure_part_way_removes_every_object_made(ft, mods, scene, monkeypat
     def fails_second(*args, **kwargs):
         calls.append(1)
         if len(calls) == 2:
-            raise RuntimeError("simulated failure on the second object")
+            raise OSError("simulated failure on the second object")  # a user error: reported
         return real(*args, **kwargs)
 
     monkeypatch.setattr(mods.registration, "_registered_object", fails_second)

@@ -374,7 +374,7 @@ def sliders(log):
 
 def test_panel_groups_the_controls(ft, models):
     obj = artist_head_without_lookalike()
-    panels = addon_module(ft, "blender.panels")
+    panels = addon_module(ft, "blender.controls_panels")
     ctx = bpy.context
     main = draw_panel(panels.FACETENSOR_PT_controls, ctx)
     assert ("operator", "facetensor.add_model_controls") in main
@@ -423,7 +423,7 @@ def operator_stub(**settings):
 def draw_operator(ft, ctx, **settings):
     """What Add Controls shows in its file browser for ``settings`` (filepath, ...)."""
     stub = operator_stub(**settings)
-    addon_module(ft, "blender.operators").FACETENSOR_OT_add_model_controls.draw(stub, ctx)
+    addon_module(ft, "blender.controls_operators").FACETENSOR_OT_add_model_controls.draw(stub, ctx)
     return stub.layout.log
 
 
@@ -447,7 +447,7 @@ def test_add_controls_shows_what_a_model_file_holds(ft, models):
         "expressions", *["chosen"] * (6 + 15), "transitions", "transition_style", "replace"]
     assert ticks(log)[:7] == [e.title() for e in EXPRESSIONS] + ["Anger \u2192 Disgust"]
     assert ticks(draw_operator(ft, ctx, filepath=models.path.tensor, expressions=False))[0] == "Anger \u2192 Disgust"
-    operators = addon_module(ft, "blender.operators")
+    operators = addon_module(ft, "blender.controls_operators")
     stub = operator_stub(filepath=models.path.tensor)
     assert operators.fill_choices(stub) and not operators.fill_choices(stub)  # once per file
     assert [c.name for c in stub.chosen_expressions] == list(EXPRESSIONS)
@@ -490,7 +490,7 @@ def test_a_transition_past_the_32nd_can_be_chosen(ft, models):
     model.save(path)
     pairs = [f"{a}:{b}" for a, b in combinations(NINE, 2)]
     assert len(pairs) == 36
-    operators = addon_module(ft, "blender.operators")
+    operators = addon_module(ft, "blender.controls_operators")
     stub = operator_stub(filepath=path)
     operators.fill_choices(stub)
     assert [c.name for c in stub.chosen_transitions] == pairs
@@ -573,7 +573,7 @@ def test_editing_a_tooltip_keeps_the_family(ft, models, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
     obj = bpy.data.objects["ArtistHead"]
     assert ft.controls.controls_by_group(obj) == groups
-    panels = addon_module(ft, "blender.panels")
+    panels = addon_module(ft, "blender.controls_panels")
     assert sliders(draw_panel(panels.FACETENSOR_PT_transitions, bpy.context)) == [
         ("prop", '["facetensor_anger_to_fear"]', "Anger \u2192 Fear")]
     # running again updates its own control in place, tooltip included
@@ -624,7 +624,7 @@ def test_a_file_made_by_0_1_0(ft, models):
                 "asm_mode": ["facetensor_asm_mode_1", "facetensor_asm_mode_2"], "landmark": [], "arkit": []}
     assert ft.controls.controls_by_group(obj) == expected
     assert obj["facetensor_anger"] == pytest.approx(0.5)
-    panels = addon_module(ft, "blender.panels")
+    panels = addon_module(ft, "blender.controls_panels")
     assert sliders(draw_panel(panels.FACETENSOR_PT_asm_modes, bpy.context)) == [
         ("prop", '["facetensor_asm_mode_1"]', "Mode 1"), ("prop", '["facetensor_asm_mode_2"]', "Mode 2")]
     # the same controls again: updated in place, now with their record; the others as they were

@@ -331,7 +331,7 @@ def test_a_region_mismatch_says_what_to_do():
     with pytest.raises(InputError, match=r"has 9409 vertices.*This mesh is the ICT face area and the model is "
                                          r"for the full ICT head: train the model on this region \(.*--crop face"):
         specs.check_correspondence(np.zeros((9409, 3)), full_head, "object 'Mask'")
-    with pytest.raises(InputError, match="bind this head to the template"):
+    with pytest.raises(InputError, match="bind the head first"):
         specs.check_correspondence(np.zeros((5000, 3)), full_head, "object 'Scan'")
 
 

@@ -23,38 +23,22 @@ world's units, and into the object's local frame by the inverse of its transform
 transform was applied since binding (the local vertices changed, the world ones did not), the
 current transform is used; if the mesh itself changed, the binding is refused ("bind it again").
 
-Controls are written with ``blender.controls.add_controls``: the same shape keys, bounded
-properties, Python-free drivers and records as on the ICT head. Nothing of the user's is changed.
+Which heads take a model through their binding is decided in ``blender/placement.py``; the
+controls are then written as on the ICT head (``blender/controls.py``): the same shape keys,
+bounded properties, Python-free drivers and records. Nothing of the user's is changed.
 """
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
-from typing import Optional, Sequence
+from typing import Optional
 
-import bpy  # noqa: F401  (kept: this module is Blender-only and fails early outside it)
 import numpy as np
 
-from ..controls.families import ARKIT
-from ..controls.records import ModelSource
-from ..controls.specs import (
-    ControlSpec,
-    asm_control_specs,
-    control_from_displacement,
-    model_source,
-    tensor_control_specs,
-    two_class_spec,
-)
-from ..data import arkit as _arkit
 from ..errors import InputError
 from ..io.mesh import Mesh
-from ..model import load_model
-from ..model.asm import ShapeModel
-from ..model.tensor import TensorModel
-from ..model.two_class import TwoClassModel
 from ..synthesise import binding as _binding
-from .controls import ExpressionControl, add_controls
-from .objects import base_coordinates
+from .objects import base_coordinates, check_mesh
+from .registration import read_scan_landmarks
 
 RECORD = "_facetensor_binding"
 FORMAT = "facetensor-head-binding"
@@ -63,7 +47,6 @@ CORNERS = ("ft_bind_corner_0", "ft_bind_corner_1", "ft_bind_corner_2")
 BARYCENTRIC, WEIGHT, OFFSET, REGION = "ft_bind_barycentric", "ft_bind_weight", "ft_bind_offset", "ft_bind_region"
 ATTRIBUTES = CORNERS + (BARYCENTRIC, WEIGHT, OFFSET, REGION)
 SAMPLE = 16  # vertices whose local position at binding time tells if the mesh or its transform changed
-ICT_COUNTS = (6706, 9409, 11248, 26719)  # vertex counts of the ICT topology's regions
 
 
 class BindingTemplates:
@@ -87,18 +70,13 @@ class BindingTemplates:
 templates = BindingTemplates()
 
 
-def _check_mesh(obj) -> None:
-    if obj is None or obj.type != "MESH":
-        raise InputError(f"binding a head needs a mesh object, got {getattr(obj, 'type', None)!r}")
-
-
 def _matrix(obj) -> np.ndarray:
     return np.array(obj.matrix_world, np.float64).reshape(4, 4)
 
 
 def world_mesh(obj) -> Mesh:
     """The object's rest shape (reference key or vertices) in world space, with its faces."""
-    _check_mesh(obj)
+    check_mesh(obj, "binding a head")
     me = obj.data
     nv, nf = len(me.vertices), len(me.polygons)
     if nv == 0 or nf == 0:
@@ -262,11 +240,9 @@ def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None,
     interruption) the object keeps its earlier binding, record and controls exactly as they were.
     Returns the short report. Raises InputError for bad input or a registration that cannot start
     or gives no usable binding."""
-    _check_mesh(obj)
     mesh = world_mesh(obj)
     points = None
     if landmarks_path:
-        from .registration import read_scan_landmarks
         local = base_coordinates(obj).astype(np.float64)
         points = read_scan_landmarks(landmarks_path, local, landmark_set)
         M = _matrix(obj)
@@ -347,141 +323,12 @@ def read_binding(obj) -> _binding.HeadBinding:
                                 to_local, binding_report(obj))
 
 
-def bound_specs(obj, specs: Sequence[ControlSpec], binding: Optional[_binding.HeadBinding] = None) \
-        -> list[ControlSpec]:
-    """Specs made for the template (displacements (n, 3) cm, ICT topology, n = 9,409 or 26,719)
-    re-made for the bound object: each displacement carried through its binding, in its local
-    frame and units."""
-    binding = binding or read_binding(obj)
-    if not specs:
-        return []
-    n = min(min(len(s.delta) for s in specs), binding.n_template)
-    D = np.stack([np.asarray(s.delta, np.float32)[:n] for s in specs])
-    moved = binding.transfer(D)
-    return [replace(s, delta=np.ascontiguousarray(moved[i])) for i, s in enumerate(specs)]
-
-
-def check_model_fits(obj, model) -> None:
-    """Refuse, with what to do, a model whose vertex count cannot be the bound template's."""
-    n = int(model.vertex_count)
-    if n < 9409 and n not in ICT_COUNTS:
-        raise InputError(f"the model ({model.source or 'file'}) has {n} vertices: not the ICT face area "
-                         f"(9,409) or full head (26,719), so it cannot be carried through a binding")
-
-
-def explain_mismatch(obj, model) -> None:
-    """On an unbound object whose vertex count is not the model's: what to do, in the error."""
-    n, m = len(obj.data.vertices), int(model.vertex_count)
-    if n == m:
-        return
-    what = f"object {obj.name!r} has {n:,} vertices; the model ({model.source or 'file'}) was made for {m:,}"
-    if n == 9409 and m == 26719:
-        hint = ("the model is of full heads and this is the face area: train the model on the face area "
-                "(simulate or register with --crop face, then train-*), or bind the head (Own Head > Bind Head)")
-    elif n == 26719 and m == 9409:
-        hint = ("the model is of the face area and this is the full head: bind the head (Own Head > Bind Head) "
-                "to carry it over, or train on full heads")
-    else:
-        hint = "it is another topology: bind the head first (facetensor > Own Head > Bind Head), then add the controls"
-    raise InputError(f"{what}: {hint}", path=obj.name)
-
-
-def model_specs(model, source, *, name=None, expressions=True, transitions=(), transition_style="direction",
-                asm_modes=None) -> list[ControlSpec]:
-    """The specs of any model kind, as made for the model's own topology."""
-    if isinstance(model, TwoClassModel):
-        return [two_class_spec(model, name, source)]
-    if isinstance(model, TensorModel):
-        return tensor_control_specs(model, expressions, transitions, transition_style, source)
-    if isinstance(model, ShapeModel):
-        return asm_control_specs(model, asm_modes, name or "asm", source)
-    raise InputError(f"a {type(model).__name__} has no Blender controls")
-
-
-def add_bound_model_controls(obj, model, source: Optional[ModelSource] = None, replace: bool = False,
-                             **kwargs) -> list[ExpressionControl]:
-    """The controls of ``model`` (two-class, tensor, ASM on the ICT topology) on the bound ``obj``.
-    ``kwargs``: as ``model_specs`` (name, expressions, transitions, transition_style, asm_modes)."""
-    binding = read_binding(obj)
-    check_model_fits(obj, model)
-    specs = model_specs(model, source or model_source(model), **kwargs)
-    if not specs:
-        raise InputError("nothing to add: ask for expressions, transitions or modes")
-    return add_controls(obj, bound_specs(obj, specs, binding), replace)
-
-
-def add_bound_controls_from_file(obj, path, replace: bool = False, **kwargs):
-    """Load any model file and add its controls to the bound ``obj``; returns (model, controls)."""
-    model = load_model(path)
-    if not isinstance(model, (TwoClassModel, TensorModel, ShapeModel)):
-        raise InputError(f"{path}: a {type(model).__name__} has no Blender controls", path)
-    return model, add_bound_model_controls(obj, model, model_source(model, path), replace, **kwargs)
-
-
-# --- ARKit shapes ------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class NamedKeySpec(ControlSpec):
-    """A spec whose shape key has a name of its own (ARKit's, for retargeting by name) instead of
-    ``ft_<name>``."""
-    key: str = ""
-
-    @property
-    def shape_key_name(self) -> str:
-        return self.key or super().shape_key_name
-
-
-def arkit_specs(ict_model, names: Optional[Sequence[str]] = None) -> list[NamedKeySpec]:
-    """One spec per ARKit blendshape the ICT model gives (``data.arkit``), on the ICT topology
-    (cm): property ``facetensor_<arkitName>``, shape key ``<arkitName>``, range 0..1."""
-    shapes = _arkit.arkit_shapes(ict_model.expression_names)
-    if names is not None:
-        unknown = [n for n in names if n not in shapes]
-        if unknown:
-            raise InputError(f"no ARKit shape {', '.join(map(repr, unknown))} in the ICT model; it has "
-                             f"{', '.join(shapes)}")
-        shapes = {n: shapes[n] for n in names}
-    source = ModelSource("ict_arkit", learnt_from=str(getattr(ict_model, "source", "")))
-    out = []
-    for name, parts in shapes.items():
-        delta = sum(ict_model.expression_delta(p).astype(np.float32) for p in parts)
-        spec = control_from_displacement(name, delta, (0.0, 1.0), ARKIT, source,
-                                         f"ARKit {name} (ICT {' + '.join(parts)}): 0 none, 1 full")
-        out.append(NamedKeySpec(**{f: getattr(spec, f) for f in spec.__dataclass_fields__}, key=name))
-    return out
-
-
-def add_arkit_controls(obj, ict_model=None, names: Optional[Sequence[str]] = None,
-                       replace: bool = False) -> list[ExpressionControl]:
-    """The ARKit shapes as controls on ``obj``: through its binding when it is bound, else on the
-    ICT topology itself (its vertex count a prefix of the ICT head: 9,409 face area or 26,719
-    full head), its vertex order checked and the ICT's centimetres taken through the object's
-    rest shape into its own frame and units, as every other family is."""
-    from ..data.ict import load_ict
-    _check_mesh(obj)
-    model = load_ict() if ict_model is None else ict_model
-    specs = arkit_specs(model, names)
-    if is_bound(obj):
-        return add_controls(obj, bound_specs(obj, specs), replace)
-    n = len(obj.data.vertices)
-    if n not in ICT_COUNTS:
-        raise InputError(f"object {obj.name!r} has {n} vertices, not the ICT topology: bind it first "
-                         "(facetensor > Own Head > Bind Head)", path=obj.name)
-    from types import SimpleNamespace
-
-    from .controls import check_correspondence, in_frame
-    ict_head = SimpleNamespace(vertex_count=n, mean=np.asarray(model.neutral.vertices[:n], np.float64),
-                               source="the ICT Face Model")
-    frame = check_correspondence(obj, ict_head)
-    return add_controls(obj, in_frame([replace_delta(s, s.delta[:n]) for s in specs], frame), replace)
-
-
-def replace_delta(spec, delta):
-    return replace(spec, delta=np.ascontiguousarray(delta, np.float32))
-
-
 # --- landmarks through the binding ---------------------------------------------------------------
+
+
+def template_of(obj):
+    """The registration template the bound ``obj`` was bound to (its record's region)."""
+    return templates.get(_stored(obj).get("region", "face"))
 
 
 def landmark_vertices(obj, template_vertices: np.ndarray, template=None) -> np.ndarray:
@@ -489,46 +336,10 @@ def landmark_vertices(obj, template_vertices: np.ndarray, template=None) -> np.n
     vertex placed on the template by its binding: sum_c b_c V[corners_c]); the landmark sets on a
     head of another topology. Vertices that stay still (weight 0) are not chosen."""
     b = read_binding(obj)
-    template = template or templates.get(_stored(obj).get("region", "face"))
+    template = template or template_of(obj)
     V = template.mesh.vertices
     on_template = np.einsum("vc,vcd->vd", b.barycentric, V[b.corners])
     on_template[b.weight <= 0] = np.inf
     want = V[np.asarray(template_vertices, np.int64)]
     d = ((on_template[None, :, :] - want[:, None, :]) ** 2).sum(2)
     return d.argmin(1).astype(np.int64)
-
-
-def add_bound_landmark_transfer(obj, source_neutral, source_expression, name: str = "transfer",
-                                landmarks: str = "43", align: str = "similarity", max_intensity: float = 2.0,
-                                replace: bool = False, template=None) -> ExpressionControl:
-    """Landmark transfer onto a bound head: the field is made on the ICT template (its neutral,
-    cm) from sources on the ICT topology (objects, files or arrays), then carried through the
-    binding."""
-    from ..controls.records import TransferSource
-    from ..controls.specs import landmark_transfer_spec
-    from ..data.landmark_sets import landmark_indices
-    from ..synthesise.landmark_transfer import LandmarkTransfer
-    from .landmarks import _source_landmarks, _source_shape
-
-    b = read_binding(obj)
-    template = template or templates.get(_stored(obj).get("region", "face"))
-    base = template.mesh.vertices.astype(np.float64)
-    indices = np.array(landmark_indices(landmarks), np.int64)
-    transfer = LandmarkTransfer(base, indices)
-
-    def on_template(source):  # an ICT-topology object (face area or full head) as its rest positions
-        if getattr(source, "type", None) == "MESH" and len(source.data.vertices) in ICT_COUNTS:
-            return base_coordinates(source).astype(np.float64)
-        if getattr(source, "type", None) == "MESH":
-            raise InputError(f"source {source.name!r} has {len(source.data.vertices)} vertices, not the ICT "
-                             "topology: a landmark transfer onto a bound head takes sources on the template")
-        return source
-
-    sn = _source_landmarks(on_template(source_neutral), indices, None, landmarks)
-    se = _source_landmarks(on_template(source_expression), indices, None, landmarks)
-    field = transfer.field(sn, se, align)
-    source = TransferSource(_source_shape(source_neutral), _source_shape(source_expression), str(landmarks),
-                            int(indices.size), align, "")
-    spec = landmark_transfer_spec(name, field, max_intensity, source)
-    (control,) = add_controls(obj, bound_specs(obj, [spec], b), replace)
-    return control

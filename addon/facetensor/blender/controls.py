@@ -10,11 +10,13 @@ Every control is
   range, source file and hash; ``facetensor.controls.records``).
 
 What a control holds (its spec) comes from the bpy-free layer
-``facetensor.controls``; this module only writes specs onto an object
+``facetensor.controls``: any model kind's specs through ``controls.model_kinds``,
+the ARKit shapes through ``controls.arkit``. This module places them on the object
+(``blender.placement``: its own topology, or through its binding), writes them
 (``add_controls``) and reads the record back. The families
-(docs/blender-controls.md): expressions, transitions, ASM modes and landmark
-transfers (blender/landmarks.py). All keys are relative to the reference key,
-so the controls add up.
+(docs/blender-controls.md): expressions, transitions, ASM modes, landmark
+transfers (blender/landmarks.py) and ARKit shapes. All keys are relative to the
+reference key, so the controls add up.
 
 Nothing the user made is changed: a name clash with a property or shape key
 that facetensor did not make is an error unless ``replace=True``. Running it
@@ -28,9 +30,12 @@ import keyword
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
+import bpy
 import numpy as np
 
 from ..controls import records as _records
+from ..controls.arkit import arkit_specs
+from ..controls.carry import RestShape, first_vertices
 from ..controls.families import (
     ASM_MODE,
     EXPRESSION,
@@ -40,6 +45,7 @@ from ..controls.families import (
     TRANSITION_STYLES,
     family_from_legacy_text,
 )
+from ..controls.model_kinds import ControlRequest, load_control_model, model_specs
 from ..controls.naming import MARK, PROPERTY_PREFIX, SHAPE_KEY_PREFIX, control_name, property_name, shape_key_name
 from ..controls.records import RECORD_PROPERTY, ControlRecord, ModelSource
 from ..controls.specs import (
@@ -47,43 +53,41 @@ from ..controls.specs import (
     ControlSpec,
     asm_control_specs,
     check_batch,
-    in_frame,
     model_source,
     parse_pairs,
     tensor_control_specs,
-    two_class_spec,
 )
-from ..controls.specs import check_correspondence as _check_rest_shape
+from ..data.ict import TOPOLOGY_SIZES, load_ict
 from ..errors import InputError
-from ..model import load_model
 from ..model.asm import ShapeModel
 from ..model.tensor import TensorModel
 from ..model.two_class import TwoClassModel
-from .objects import base_coordinates, fcurves_of, remove_fcurve
-
-GROUPS = FAMILIES  # the families, by the name the panels and the 0.1.0 API used
+from .objects import base_coordinates, check_mesh, fcurves_of, remove_fcurve
+from .placement import check_correspondence, placed, through_binding
 
 __all__ = [
-    "ASM_MODE", "EXPRESSION", "GROUPS", "LANDMARK", "MARK", "PROPERTY_PREFIX", "SHAPE_KEY_PREFIX", "SLIDER_LIMIT",
-    "TRANSITION", "TRANSITION_STYLES", "Control", "ControlSpec", "ExpressionControl", "add_asm_controls",
-    "add_controls", "add_controls_from_file", "add_expression_control", "add_tensor_controls",
-    "asm_control_specs", "check_correspondence", "control_group", "control_name", "control_records",
-    "controls_by_group", "controls_of", "is_facetensor_property", "key_controls", "parse_pairs",
-    "remove_control", "remove_controls", "remove_expression_control", "remove_shape_key", "reset_controls",
-    "tensor_control_specs",
+    "ASM_MODE", "EXPRESSION", "FAMILIES", "GROUPS", "LANDMARK", "MARK", "PROPERTY_PREFIX", "SHAPE_KEY_PREFIX",
+    "SLIDER_LIMIT", "TRANSITION", "TRANSITION_STYLES", "add_arkit_controls", "add_asm_controls", "add_controls",
+    "add_controls_from_file", "add_expression_control", "add_model_controls", "add_tensor_controls",
+    "asm_control_specs", "check_correspondence", "Control", "control_family", "control_group", "control_name",
+    "control_records", "controls_by_family", "controls_by_group", "controls_of", "ControlSpec", "ExpressionControl",
+    "is_facetensor_property", "key_controls", "parse_pairs", "remove_control", "remove_controls",
+    "remove_expression_control", "remove_shape_key", "reset_controls", "tensor_control_specs",
 ]
 
 
 @dataclass(frozen=True)
 class ExpressionControl:
-    """A control on an object: its property, shape key, range and family (``group``)."""
+    """A control on an object: its property, shape key, range and family."""
     property_name: str
     shape_key_name: str
     range: tuple[float, float]
-    group: str = EXPRESSION
+    family: str = EXPRESSION
 
-
-Control = ExpressionControl  # every family returns the same record
+    @property
+    def group(self) -> str:
+        """The family, by its facetensor 0.1.0 name."""
+        return self.family
 
 
 # --- reading: which properties are controls, of which family ------------------------------
@@ -136,17 +140,17 @@ def controls_of(obj) -> list[str]:
     return [p for p in obj.keys() if p.startswith(PROPERTY_PREFIX) and _family(obj, p, records) is not None]
 
 
-def control_group(obj, prop: str) -> Optional[str]:
+def control_family(obj, prop: str) -> Optional[str]:
     """The family of a facetensor control (``"expression"``, ``"transition"``, ``"asm_mode"``,
     ``"landmark"``), else None. Read from the object's record; a control without one (made by
     facetensor 0.1.0) is read from its tooltip, "facetensor: <family> ..."."""
     return _family(obj, prop, control_records(obj))
 
 
-def controls_by_group(obj) -> dict[str, list[str]]:
+def controls_by_family(obj) -> dict[str, list[str]]:
     """The facetensor controls of ``obj`` by family, each list in the order they were added."""
     records = control_records(obj)
-    out = {g: [] for g in GROUPS}
+    out = {f: [] for f in FAMILIES}
     for p in obj.keys():
         if p.startswith(PROPERTY_PREFIX):
             family = _family(obj, p, records)
@@ -172,24 +176,16 @@ def _driven_by(key, key_name: str, obj, prop: str) -> bool:
                for v in fc.driver.variables for t in v.targets)
 
 
-def _check_mesh(obj, what: str = "controls") -> None:
-    if obj is None or obj.type != "MESH":
-        raise InputError(f"{what} need a mesh object, got {getattr(obj, 'type', None)!r}")
+# --- the model kinds (controls.model_kinds) -----------------------------------------------
 
 
-def check_correspondence(obj, model, min_similarity: float = 0.9):
-    """Raise unless ``obj``'s rest shape can be in vertex correspondence with the model, in any
-    rotation, scale or position (its rotation or scale applied, or imported with other axes);
-    returns the 3 x 3 map from the model's displacements to the object's local frame and units.
-
-    ``model`` is any model with ``vertex_count``, ``mean`` and ``source``
-    (two-class, tensor, ASM).
-    """
-    _check_mesh(obj, "expression controls")
-    return _check_rest_shape(base_coordinates(obj), model, f"object {obj.name!r}", min_similarity)
-
-
-# --- the model kinds ---------------------------------------------------------------------
+def add_model_controls(obj, model, request: Optional[ControlRequest] = None, replace: bool = False,
+                       source: Optional[ModelSource] = None) -> list[ExpressionControl]:
+    """Add (or update) the controls of any model kind (``controls.model_kinds``) on ``obj``: a head
+    on the model's topology, or one bound to the template (``blender.placement``). ``source``: the
+    model's record (``facetensor.controls.model_source(model, path)``; default: not from a file)."""
+    specs = model_specs(model, source, request or ControlRequest())
+    return add_controls(obj, placed(obj, specs, model), replace)
 
 
 def add_expression_control(obj, model: TwoClassModel, name: str | None = None, replace: bool = False,
@@ -197,11 +193,9 @@ def add_expression_control(obj, model: TwoClassModel, name: str | None = None, r
     """Add (or update) the control for a two-class ``model`` on mesh object ``obj``; see the module doc.
 
     A model from ``neutral`` is an expression control; one between two other
-    classes is listed with the transitions. ``source``: the model's record
-    (``facetensor.controls.model_source(model, path)``; default: not from a file).
+    classes is listed with the transitions.
     """
-    spec = two_class_spec(model, name, source)
-    (control,) = add_controls(obj, in_frame([spec], check_correspondence(obj, model)), replace)
+    (control,) = add_model_controls(obj, model, ControlRequest(name=name), replace, source)
     return control
 
 
@@ -222,10 +216,8 @@ def add_tensor_controls(obj, model: TensorModel, expressions=True, transitions=(
     difference of the two expression keys (with ``from`` at 1, the transition at 1
     is exactly ``to`` at 1). Ranges are each direction's ±3 sd range.
     """
-    specs = tensor_control_specs(model, expressions, transitions, transition_style, source)
-    if not specs:
-        raise InputError("nothing to add: ask for expressions, transitions or both")
-    return add_controls(obj, in_frame(specs, check_correspondence(obj, model)), replace)
+    request = ControlRequest(expressions=expressions, transitions=transitions, transition_style=transition_style)
+    return add_model_controls(obj, model, request, replace, source)
 
 
 def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm", replace: bool = False,
@@ -237,10 +229,7 @@ def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm", repl
     +3√λ limit. ``modes``: None for all, an int for the leading ones, or a
     list of mode numbers.
     """
-    specs = asm_control_specs(model, modes, name, source)
-    if not specs:
-        raise InputError("nothing to add: the model has no modes")
-    return add_controls(obj, in_frame(specs, check_correspondence(obj, model)), replace)
+    return add_model_controls(obj, model, ControlRequest(name=name, asm_modes=modes), replace, source)
 
 
 def add_controls_from_file(obj, path, *, name: str | None = None, expressions=True, transitions=(),
@@ -253,22 +242,28 @@ def add_controls_from_file(obj, path, *, name: str | None = None, expressions=Tr
     mode sliders (``name`` is their prefix, default ``asm``). The record names the
     file and its sha256.
     """
-    model = load_model(path)
-    if not isinstance(model, (TwoClassModel, TensorModel, ShapeModel)):
-        raise InputError(f"{path}: a {type(model).__name__} has no Blender controls", path)
-    source = model_source(model, path)
-    from . import binding  # a head of another topology, bound to the template: through its binding
-    if binding.is_bound(obj) and len(obj.data.vertices) != model.vertex_count:
-        return model, binding.add_bound_model_controls(
-            obj, model, source, replace, name=name, expressions=expressions, transitions=transitions,
-            transition_style=transition_style, asm_modes=asm_modes)
-    _check_mesh(obj)
-    binding.explain_mismatch(obj, model)
-    if isinstance(model, TwoClassModel):
-        return model, [add_expression_control(obj, model, name, replace, source)]
-    if isinstance(model, TensorModel):
-        return model, add_tensor_controls(obj, model, expressions, transitions, transition_style, replace, source)
-    return model, add_asm_controls(obj, model, asm_modes, name or "asm", replace, source)
+    model = load_control_model(path)
+    request = ControlRequest(name, expressions, transitions, transition_style, asm_modes)
+    return model, add_model_controls(obj, model, request, replace, model_source(model, path))
+
+
+def add_arkit_controls(obj, ict_model=None, names: Optional[Sequence[str]] = None,
+                       replace: bool = False) -> list[ExpressionControl]:
+    """The ARKit shapes (``controls.arkit``) as controls on ``obj``: on the ICT topology itself
+    (its vertex count a prefix of the ICT head: 9,409 face area or 26,719 full head, its vertex
+    order checked) or through its binding, the ICT's centimetres taken into the object's own
+    frame and units, as every other family is."""
+    check_mesh(obj, "ARKit shapes")
+    model = load_ict() if ict_model is None else ict_model
+    specs = arkit_specs(model, names)
+    shape = RestShape(np.asarray(model.neutral.vertices, np.float64), "the ICT Face Model")
+    if not through_binding(obj, TOPOLOGY_SIZES):
+        n = len(obj.data.vertices)
+        if n not in TOPOLOGY_SIZES:
+            raise InputError(f"object {obj.name!r} has {n} vertices, not the ICT topology: bind it first "
+                             "(facetensor > Own Head > Bind Head)", path=obj.name)
+        specs, shape = first_vertices(specs, n), RestShape(shape.mean[:n], shape.source)
+    return add_controls(obj, placed(obj, specs, shape), replace)
 
 
 # --- writing a batch ---------------------------------------------------------------------
@@ -276,7 +271,7 @@ def add_controls_from_file(obj, path, *, name: str | None = None, expressions=Tr
 
 def _check_batch(obj, specs: Sequence[ControlSpec], replace: bool) -> None:
     """Every check, before anything is changed."""
-    _check_mesh(obj)
+    check_mesh(obj, "controls")
     check_batch(specs, len(obj.data.vertices))
     key = obj.data.shape_keys
     if key is not None and not key.use_relative:
@@ -499,9 +494,9 @@ remove_control = remove_expression_control
 def _chosen(obj, family: Optional[str]) -> list[str]:
     if family is None:
         return controls_of(obj)
-    if family not in GROUPS:
-        raise InputError(f"control family {family!r} is not one of {', '.join(GROUPS)}")
-    return controls_by_group(obj).get(family, [])
+    if family not in FAMILIES:
+        raise InputError(f"control family {family!r} is not one of {', '.join(FAMILIES)}")
+    return controls_by_family(obj).get(family, [])
 
 
 def reset_controls(obj, family: Optional[str] = None) -> list[str]:
@@ -517,7 +512,6 @@ def reset_controls(obj, family: Optional[str] = None) -> list[str]:
 def key_controls(obj, frame: Optional[int] = None, family: Optional[str] = None) -> list[str]:
     """Keyframe every facetensor control of ``obj`` (or of one ``family``) at ``frame`` (default: the
     scene's current frame) with its current value; returns their property names."""
-    import bpy
     frame = bpy.context.scene.frame_current if frame is None else int(frame)
     props = _chosen(obj, family)
     for prop in props:
@@ -551,3 +545,11 @@ def _remove_fcurves_of(obj, prop: str) -> None:
     path = f'["{prop}"]'
     for fc in [fc for fc in fcurves_of(action) if fc.data_path == path]:
         remove_fcurve(action, fc)
+
+
+# --- the names of facetensor 0.1.0, kept for the scripts written for it ----------------------
+
+GROUPS = FAMILIES
+Control = ExpressionControl
+control_group = control_family
+controls_by_group = controls_by_family

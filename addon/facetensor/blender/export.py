@@ -15,10 +15,9 @@ from typing import Optional
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, IntProperty
 
 from ..errors import InputError
-from .operator_base import cancels_on_error
+from .objects import fcurves_of
 
 BAKED_ACTION = "_facetensor_baked_action"    # on the Key: the name of the action baked
 PREVIOUS_ACTION = "_facetensor_previous_action"  # on the Key: the action it had before ("" none)
@@ -32,7 +31,6 @@ def _animated_blocks(key) -> list[str]:
         return []
     paths = {fc.data_path for fc in anim.drivers}
     if anim.action is not None:
-        from .objects import fcurves_of
         paths |= {fc.data_path for fc in fcurves_of(anim.action)}
     ref = key.reference_key.name
     return [b.name for b in key.key_blocks if b.name != ref and f'key_blocks["{b.name}"].value' in paths]
@@ -164,42 +162,3 @@ def unbake_shape_keys(obj) -> bool:
     for name in (BAKED_ACTION, PREVIOUS_ACTION, PREVIOUS_SLOT):
         key.pop(name, None)
     return True
-
-
-class FACETENSOR_OT_bake_for_export(bpy.types.Operator):
-    """Bake the face's animated shape keys into an action, so glTF and FBX carry the animation"""
-    bl_idname = "facetensor.bake_for_export"
-    bl_label = "Bake for Export"
-    bl_options = {"REGISTER", "UNDO"}
-
-    use_scene_range: BoolProperty(name="Scene Range", default=True,
-                                  description="Bake the scene's frame range (else the frames below)")
-    frame_start: IntProperty(name="Start", default=1, description="First frame to bake")
-    frame_end: IntProperty(name="End", default=250, description="Last frame to bake")
-    step: IntProperty(name="Step", default=1, min=1, description="Bake every n-th frame")
-    remove: BoolProperty(name="Remove Bake", default=False, options={"SKIP_SAVE"},
-                         description="Remove an earlier bake instead, giving the shape keys their "
-                                     "previous animation back")
-
-    @classmethod
-    def poll(cls, context):
-        obj = context.active_object
-        return obj is not None and obj.type == "MESH" and obj.data.shape_keys is not None
-
-    @cancels_on_error
-    def execute(self, context):
-        obj = context.active_object
-        if self.remove:
-            done = unbake_shape_keys(obj)
-            self.report({"INFO"}, "bake removed" if done else "there was no bake to remove")
-            return {"FINISHED"}
-        if self.use_scene_range:
-            action = bake_shape_keys(obj, step=self.step)
-        else:
-            action = bake_shape_keys(obj, self.frame_start, self.frame_end, self.step)
-        from .objects import fcurves_of
-        self.report({"INFO"}, f"baked {len(fcurves_of(action))} shape keys into {action.name}")
-        return {"FINISHED"}
-
-
-classes = (FACETENSOR_OT_bake_for_export,)

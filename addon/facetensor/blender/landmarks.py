@@ -12,14 +12,18 @@ import os
 
 import numpy as np
 
+from ..controls.carry import RestShape
 from ..controls.records import SourceShape, TransferSource
 from ..controls.specs import landmark_transfer_spec
+from ..data.ict import TOPOLOGY_SIZES
 from ..data.landmark_sets import LANDMARK_SETS, landmark_indices
 from ..errors import InputError
 from ..io.mesh import read_mesh
 from ..synthesise.landmark_transfer import LandmarkTransfer
+from . import binding
 from .controls import ExpressionControl, add_controls
-from .objects import base_coordinates
+from .objects import base_coordinates, check_mesh
+from .placement import check_ict_topology, placed, through_binding
 
 GROUP_PREFIX = "ft_landmarks_"
 
@@ -28,35 +32,22 @@ def group_name(landmarks: str) -> str:
     return GROUP_PREFIX + landmarks
 
 
-def check_ict_topology(obj, what: str) -> None:
-    """Refuse a head of another topology that is not bound: ICT vertex indices would land anywhere."""
-    from .binding import ICT_COUNTS
-    n = len(obj.data.vertices)
-    if n not in ICT_COUNTS:
-        raise InputError(f"object {obj.name!r} has {n} vertices, not the ICT template's topology "
-                         f"({', '.join(f'{c:,}' for c in ICT_COUNTS)}): {what} would use the template's vertex "
-                         "numbers in the wrong places. Bind the head first (facetensor > Own Head > Bind Head)",
-                         path=obj.name)
-
-
 def add_landmark_groups(obj, sets=("33", "43")) -> list[str]:
     """Vertex groups ``ft_landmarks_<set>`` on ``obj`` (ICT topology, or a head bound to it:
     then the vertices that follow the landmark vertices most), one per set.
 
     A group that already exists is left as it is: it may hold the artist's edits.
     """
-    from .binding import is_bound, landmark_vertices
-    if obj is None or obj.type != "MESH":
-        raise InputError(f"landmark groups need a mesh object, got {getattr(obj, 'type', None)!r}")
+    check_mesh(obj, "landmark groups")
     n = len(obj.data.vertices)
-    bound = is_bound(obj)
+    bound = through_binding(obj, TOPOLOGY_SIZES)
     if not bound:
         check_ict_topology(obj, "the landmark sets")
     indices = {}
     for name in sets:
         idx = landmark_indices(name)
         if bound:
-            idx = landmark_vertices(obj, idx).tolist()
+            idx = binding.landmark_vertices(obj, idx).tolist()
         elif max(idx) >= n:
             raise InputError(f"object {obj.name!r} has {n} vertices, too few for the ICT landmark set "
                              f"{name!r} (needs vertex {max(idx)})")
@@ -136,12 +127,10 @@ def add_landmark_transfer_control(target, source_neutral, source_expression, nam
     is made: after editing the landmarks, run this again to update it. The record names
     the source objects, or the files and their sha256.
     """
-    if target is None or target.type != "MESH":
-        raise InputError(f"landmark transfer needs a mesh target, got {getattr(target, 'type', None)!r}")
-    from .binding import ICT_COUNTS, add_bound_landmark_transfer, is_bound
-    if is_bound(target) and len(target.data.vertices) not in ICT_COUNTS:
-        return add_bound_landmark_transfer(target, source_neutral, source_expression, name, landmarks, align,
-                                           max_intensity, replace)
+    check_mesh(target, "landmark transfer")
+    if through_binding(target, TOPOLOGY_SIZES):
+        return _add_bound_landmark_transfer(target, source_neutral, source_expression, name, landmarks, align,
+                                            max_intensity, replace)
     if group_name(landmarks) not in target.vertex_groups:
         check_ict_topology(target, "landmark transfer")
     if not 1 <= max_intensity <= 10:
@@ -155,4 +144,33 @@ def add_landmark_transfer_control(target, source_neutral, source_expression, nam
     source = TransferSource(_source_shape(source_neutral), _source_shape(source_expression), str(landmarks),
                             int(indices.size), align, _anchors_text(anchors))
     (control,) = add_controls(target, [landmark_transfer_spec(name, field, max_intensity, source)], replace)
+    return control
+
+
+def _add_bound_landmark_transfer(obj, source_neutral, source_expression, name: str, landmarks: str, align: str,
+                                 max_intensity: float, replace: bool) -> ExpressionControl:
+    """Landmark transfer onto a bound head: the field is made on the ICT template (its neutral,
+    cm) from sources on the ICT topology (objects, files or arrays), then carried through the
+    binding."""
+    binding.read_binding(obj)  # refused before any work if the binding is unusable
+    template = binding.template_of(obj)
+    base = template.mesh.vertices.astype(np.float64)
+    indices = np.array(landmark_indices(landmarks), np.int64)
+    transfer = LandmarkTransfer(base, indices)
+
+    def on_template(source):  # an ICT-topology object (face area or full head) as its rest positions
+        if getattr(source, "type", None) == "MESH" and len(source.data.vertices) in TOPOLOGY_SIZES:
+            return base_coordinates(source).astype(np.float64)
+        if getattr(source, "type", None) == "MESH":
+            raise InputError(f"source {source.name!r} has {len(source.data.vertices)} vertices, not the ICT "
+                             "topology: a landmark transfer onto a bound head takes sources on the template")
+        return source
+
+    sn = _source_landmarks(on_template(source_neutral), indices, None, landmarks)
+    se = _source_landmarks(on_template(source_expression), indices, None, landmarks)
+    field = transfer.field(sn, se, align)
+    source = TransferSource(_source_shape(source_neutral), _source_shape(source_expression), str(landmarks),
+                            int(indices.size), align, "")
+    spec = landmark_transfer_spec(name, field, max_intensity, source)
+    (control,) = add_controls(obj, placed(obj, [spec], RestShape(base, "the template")), replace)
     return control

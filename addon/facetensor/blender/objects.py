@@ -7,6 +7,7 @@ from typing import Dict, Tuple
 import bpy
 import numpy as np
 
+from ..errors import InputError
 from ..io.mesh import Mesh, clean_faces
 from ..registration.colour import srgb_to_linear
 
@@ -71,6 +72,13 @@ def remove_made(made) -> None:
             collection.remove(block)
         except (ReferenceError, RuntimeError):
             pass
+
+
+def check_mesh(obj, what: str, hint: str = "") -> None:
+    """Refuse anything but a mesh object: "<what>: need a mesh object, got <its name and type>"."""
+    if obj is None or getattr(obj, "type", None) != "MESH":
+        got = "nothing" if obj is None else f"{getattr(obj, 'name', obj)!r} ({str(getattr(obj, 'type', '?')).lower()})"
+        raise InputError(f"{what}: need a mesh object, got {got}{hint}")
 
 
 def select_only(context, obj) -> None:

@@ -17,6 +17,8 @@ from mathutils import Matrix
 from .. import _native
 from ..reconstruct import lighting as _lighting
 from ..reconstruct import texture as _texture
+from ..reconstruct.pipeline import photo_model, reconstruct_photo, texture_layout_of
+from .controls import add_controls_from_file
 from .objects import mesh_to_object, remove_made
 
 CAMERA_DISTANCE = 100.0  # model units (cm) in front of the nearest point, for the orthographic camera
@@ -32,7 +34,6 @@ def face_from_photo(context, image_path: str, landmarks_path: Optional[str] = No
     "auto" by their count), or the ``landmarks`` points (markers placed by hand,
     ``photo_marks.read_marks``), or else detected), then the scene's objects. Returns (face,
     camera object, fit, texture report); the scene is untouched on failure."""
-    from ..reconstruct.pipeline import photo_model, reconstruct_photo, texture_layout_of
     image_path = bpy.path.abspath(image_path)
     fit, texture = reconstruct_photo(image_path, bpy.path.abspath(landmarks_path) if landmarks_path else None,
                                      options, landmarks=landmarks, landmarks_source=landmarks_source,
@@ -162,7 +163,6 @@ def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, cam
             scene.render.resolution_x, scene.render.resolution_y = width, height
             scene.render.resolution_percentage = 100
         if model_path:
-            from .controls import add_controls_from_file
             add_controls_from_file(obj, bpy.path.abspath(model_path))
         scene.camera = cam
         context.view_layer.update()

@@ -23,10 +23,13 @@ import numpy as np
 
 from .. import _native
 from ..errors import InputError
-from ..io.landmarks import IBUG68_POINTS
+from ..io.landmarks import IBUG68_POINTS, read_image_landmarks, write_image_landmarks
+from ..reconstruct.detect import detect_landmarks
+from ..reconstruct.fit import check_landmarks
 from ..reconstruct.marks import ImagePlane, marker_name, mean_face_landmarks
+from ..reconstruct.pipeline import photo_model
 from .objects import remove_made
-from .photo import _image_datablock
+from .photo import _image_datablock, face_from_photo
 
 PHOTO_KEY = "facetensor_marks_photo"   # on the image empty: the photo's file, as the fit reads it
 SIZE_KEY = "facetensor_marks_size"     # on the image empty: (width, height) in pixels
@@ -174,8 +177,6 @@ def load_marks(photo, path: str) -> int:
     .pts, .ljson, CSV or JSON; its missing points remove their markers); the file is checked
     against the photo (``reconstruct.check_landmarks``, errors naming it) before any marker moves.
     Returns the number of markers placed."""
-    from ..io.landmarks import read_image_landmarks
-    from ..reconstruct.fit import check_landmarks
     path = bpy.path.abspath(path)
     plane = image_plane(_require_photo(photo))
     points = check_landmarks(read_image_landmarks(path), (plane.width, plane.height), path)
@@ -185,7 +186,6 @@ def load_marks(photo, path: str) -> int:
 
 def save_marks(photo, path: str) -> None:
     """``photo``'s markers as a landmark file: .pts (all 68 placed) or .json (missing as null)."""
-    from ..io.landmarks import write_image_landmarks
     write_image_landmarks(bpy.path.abspath(path), read_marks(photo))
 
 
@@ -201,7 +201,6 @@ def _start_points(image_path: str, size: Tuple[int, int], start, ict_path: Optio
         raise InputError(f"start must be {START_DETECT!r} or {START_MEAN_FACE!r}, or points; got {start!r}")
     why = ""
     if start == START_DETECT:
-        from ..reconstruct.detect import detect_landmarks
         try:
             return detect_landmarks(image_path), "mediapipe's detection"
         except ImportError:
@@ -210,7 +209,6 @@ def _start_points(image_path: str, size: Tuple[int, int], start, ict_path: Optio
             why = " (mediapipe found no face)"
         except (RuntimeError, OSError) as e:  # mediapipe's own failures (its graph, its model files)
             why = f" (mediapipe failed: {str(e)[:80]})"
-    from ..reconstruct.pipeline import photo_model
     return mean_face_landmarks(photo_model(ict_path), size), "the mean face" + why
 
 
@@ -279,7 +277,6 @@ def face_from_marks(context, photo, **options):
     """*Face from Photo* from ``photo``'s markers (``photo.face_from_photo``'s options): (face,
     camera, fit, texture report). Too few markers, or one outside the photo, fail before anything
     is made."""
-    from .photo import face_from_photo
     _require_photo(photo)
     return face_from_photo(context, photo[PHOTO_KEY], landmarks=read_marks(photo),
                            landmarks_source=f"{photo.name} (markers)", **options)

@@ -10,7 +10,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from . import photo, photo_marks
 from .objects import select_only
-from .operator_base import USER_ERRORS, PicksFile, cancels_on_error
+from .operator_base import PicksFile, cancels_on_error
 from .registration import LANDMARK_SET_ITEMS
 
 PHOTO_GLOB = "*.jpg;*.jpeg;*.png;*.ppm;*.pgm"
@@ -35,20 +35,22 @@ class FACETENSOR_OT_face_from_photo(PicksFile, bpy.types.Operator):
     set_render_size: BoolProperty(name="Render at Photo Size", default=True,
                                   description="Set the scene's render resolution to the photo's")
 
+    @cancels_on_error(message=lambda op, context, e: _with_hand_hint(op, e))
     def execute(self, context):
         image = bpy.path.abspath(self.filepath)
         landmarks = bpy.path.abspath(self.landmarks_path) if self.landmarks_path else None
-        try:
-            face, cam, fit, report = photo.face_from_photo(
-                context, image, landmarks, model_path=self.model_path or None, size=self.texture_size,
-                set_render_size=self.set_render_size, landmark_set=self.landmark_set)
-        except USER_ERRORS as e:
-            detecting = landmarks is None and "mediapipe" in str(e)  # not installed, or no face found
-            self.report({"ERROR"}, f"{e}; or place them by hand: By Hand > Place Landmarks" if detecting else str(e))
-            return {"CANCELLED"}
+        face, cam, fit, report = photo.face_from_photo(
+            context, image, landmarks, model_path=self.model_path or None, size=self.texture_size,
+            set_render_size=self.set_render_size, landmark_set=self.landmark_set)
         select_only(context, face)
         self.report({"INFO"}, _summary(face, fit, report))
         return {"FINISHED"}
+
+
+def _with_hand_hint(op, e) -> str:
+    """A failed detection (mediapipe not installed, or no face found) points to placing them by hand."""
+    detecting = not op.landmarks_path and "mediapipe" in str(e)
+    return f"{e}; or place them by hand: By Hand > Place Landmarks" if detecting else str(e)
 
 
 class FACETENSOR_OT_add_photo_marks(PicksFile, bpy.types.Operator):

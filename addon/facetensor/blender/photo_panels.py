@@ -7,7 +7,7 @@ import bpy
 from ..errors import InputError
 from ..io.landmarks import IBUG68_POINTS
 from . import photo_marks
-from .panels import SubPanel
+from .controls_panels import SubPanel
 from .photo_operators import (
     FACETENSOR_OT_add_photo_marks,
     FACETENSOR_OT_face_from_marks,

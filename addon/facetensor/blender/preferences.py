@@ -6,10 +6,13 @@ The bpy-free layer never imports bpy: the preference is handed to
 """
 from __future__ import annotations
 
+import os
+
 import bpy
 from bpy.props import StringProperty
 
 from ..data import ict
+from . import registration
 
 ADDON = __package__.rpartition(".")[0]  # "facetensor", or "bl_ext.<repo>.facetensor" for an extension
 
@@ -17,7 +20,6 @@ ADDON = __package__.rpartition(".")[0]  # "facetensor", or "bl_ext.<repo>.facete
 def _apply(path: str) -> None:
     """Hand the folder to the data layer and forget a template loaded from elsewhere."""
     ict.fallback_path = bpy.path.abspath(path) if path else None
-    from . import registration
     registration.templates.clear()
 
 
@@ -36,7 +38,6 @@ class FACETENSOR_AP_preferences(bpy.types.AddonPreferences):
     def draw(self, context):
         layout = self.layout
         layout.prop(self, "ict_path")
-        import os
         if os.environ.get(ict.ENV_VAR):
             layout.label(text=f"{ict.ENV_VAR} is set and wins: {os.environ[ict.ENV_VAR]}", icon="INFO")
 

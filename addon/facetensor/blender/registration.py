@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 from dataclasses import replace
 from typing import Optional
 
@@ -30,8 +32,9 @@ from ..io.landmarks import LANDMARK_FILE_SETS
 from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
 from ..registration import colour as _colour
+from ..registration.batch import RegisteredSet
 from ..units import UNITS
-from .objects import SCAN_COLOUR_ATTRIBUTE, mesh_to_object, remove_made
+from .objects import SCAN_COLOUR_ATTRIBUTE, check_mesh, mesh_to_object, remove_made
 
 RESIDUAL_ATTRIBUTE = "ft_residual_mm"
 COLOR_ATTRIBUTE = "ft_residual"
@@ -75,9 +78,7 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None, colours: bool = False) -> M
     """The object's evaluated mesh (modifiers and shape keys applied) as a Mesh, in
     object-local coordinates; with ``colours``, its scan colours too (``Mesh.colors``, from
     ``scan_colours``; None when it has none). Raises ValueError for a non-mesh or an empty mesh."""
-    if obj is None or obj.type != "MESH":
-        raise ValueError(f"need a mesh object, got {obj.name!r} ({obj.type.lower()})" if obj is not None
-                         else "need a mesh object, got nothing (select the scan)")
+    check_mesh(obj, "the scan", " (select the scan)" if obj is None else "")
     depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
     ev = obj.evaluated_get(depsgraph)
     me = ev.to_mesh()
@@ -317,10 +318,6 @@ def register_dataset_objects(data: str, out: str, workers: Optional[int] = None,
     (Blender's own interpreter, ``sys.executable``), because its worker processes must import
     the package by a plain name (an extension lives under ``bl_ext.*``). Progress lines go to
     ``log``. Raises RuntimeError naming the data set if the batch fails; nothing is added then."""
-    import subprocess
-    import sys
-
-    from ..registration.batch import RegisteredSet
 
     package_dir = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     if os.path.basename(package_dir) != "facetensor":

@@ -19,6 +19,9 @@ from ..errors import InputError
 
 EXPRESSION, TRANSITION, ASM_MODE, LANDMARK, ARKIT = "expression", "transition", "asm_mode", "landmark", "arkit"
 FAMILIES = (EXPRESSION, TRANSITION, ASM_MODE, LANDMARK, ARKIT)
+# How reports and panels name each family's controls, in the plural
+FAMILY_LABELS = {EXPRESSION: "expressions", TRANSITION: "transitions", ASM_MODE: "ASM modes",
+                 LANDMARK: "landmark transfers", ARKIT: "ARKit shapes"}
 TRANSITION_STYLES = ("direction", "blend")
 
 

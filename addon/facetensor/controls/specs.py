@@ -15,6 +15,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .. import _native
+from ..data.ict import N_VERTICES, REGIONS
 from ..errors import InputError
 from ..model.limits import LIMIT_SD
 from .families import ASM_MODE, EXPRESSION, LANDMARK, TRANSITION, check_family, check_transition_style
@@ -154,7 +155,6 @@ def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: flo
 
 def _what_to_do(n_mesh: int, n_model: int) -> str:
     """The way forward for a vertex-count mismatch, naming the ICT regions when they are the cause."""
-    from ..data.ict import N_VERTICES, REGIONS
     regions = {N_VERTICES: "the full ICT head", **{v: f"the ICT {k} area" for k, v in REGIONS.items()}}
     if n_mesh in regions and n_model in regions:
         crop = next((k for k, v in REGIONS.items() if v == n_mesh), None)
@@ -162,8 +162,8 @@ def _what_to_do(n_mesh: int, n_model: int) -> str:
         return (f"This mesh is {regions[n_mesh]} and the model is for {regions[n_model]}: train the "
                 f"model on this region (faces made with {how}, then train-*; docs/simulated-dataset.md), "
                 "bind this head to the template (Own Head > Bind Head), or use a mesh of the model's region")
-    return ("A model is made for one topology: bind this head to the template, or train on faces "
-            "of this topology")
+    return ("A model is made for one topology: bind the head first (facetensor > Own Head > Bind Head), "
+            "then add the controls, or train on faces of this topology")
 
 
 def in_frame(specs: Sequence[ControlSpec], frame: np.ndarray) -> list[ControlSpec]:
@@ -176,19 +176,11 @@ def in_frame(specs: Sequence[ControlSpec], frame: np.ndarray) -> list[ControlSpe
             for s in specs]
 
 
-def model_kind(model) -> str:
-    """The model-file kind of a model object."""
-    from ..model import asm, tensor, two_class
-    for module, cls in ((two_class, two_class.TwoClassModel), (tensor, tensor.TensorModel),
-                        (asm, asm.ShapeModel)):
-        if isinstance(model, cls):
-            return module.KIND
-    raise InputError(f"a {type(model).__name__} has no controls")
-
-
 def model_source(model, path=None) -> ModelSource:
     """The source record of ``model``, read from the file ``path`` (None: not from a file)."""
-    kind = model_kind(model)
+    kind = getattr(type(model), "kind", None)  # the model file's kind (controls.model_kinds)
+    if kind is None:
+        raise InputError(f"a {type(model).__name__} has no controls")
     if path is None:
         return ModelSource(kind, learnt_from=model.source)
     return ModelSource.of_file(path, kind, model.source)

@@ -82,6 +82,8 @@ class Mesh:
         )
 
 
+MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")  # what read_mesh reads
+
 def read_mesh(path: str | os.PathLike, triangulate: bool = False) -> Mesh:
     """Read an OBJ, PLY, OFF or STL file (PLY and STL through OpenMesh) or a VRML 2.0
     ``.wrl``/``.vrml`` file (its IndexedFaceSets), vertices in file order.

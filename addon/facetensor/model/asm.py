@@ -7,6 +7,7 @@ the N x N Gram matrix and its eigenvectors are most of a fit's time."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -66,6 +67,7 @@ def _pca(X: np.ndarray, max_modes: int, component_energy: float, float_component
 
 @dataclass(frozen=True)
 class ShapeModel:
+    kind: ClassVar[str] = KIND  # the model file's kind (model/__init__.py: load_model)
     mean: np.ndarray        # (n, 3) float32
     modes: np.ndarray       # (k, n, 3) float32, orthonormal as 3n vectors, by decreasing variance
     variances: np.ndarray   # (k,) eigenvalues lambda_i

@@ -38,7 +38,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 from itertools import combinations
-from typing import TYPE_CHECKING, Dict, Iterable, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, ClassVar, Dict, Iterable, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -83,6 +83,7 @@ class PairStats:
 
 @dataclass(frozen=True)
 class TensorModel:
+    kind: ClassVar[str] = KIND  # the model file's kind (model/__init__.py: load_model)
     classes: tuple         # expression class names, mode 1; classes[0] is the neutral
     levels: tuple          # intensity levels, mode 2
     subjects: tuple        # training subjects, mode 0

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Sequence
+from typing import ClassVar, Sequence
 
 import numpy as np
 
@@ -27,6 +27,7 @@ KIND = "two_class_direction"
 
 @dataclass(frozen=True)
 class TwoClassModel:
+    kind: ClassVar[str] = KIND  # the model file's kind (model/__init__.py: load_model)
     classes: tuple[str, str]     # (from, to), e.g. ("neutral", "happiness")
     mean: np.ndarray             # (n, 3) float32, mean of all training faces
     direction: np.ndarray        # (n, 3) float32, unit length as one 3n vector
