@@ -123,6 +123,7 @@ def _written_set(path: str, train_subjects: Optional[int], default_fraction: flo
 
 
 def train_tensor(argv: Sequence[str]) -> int:
+    """`python -m facetensor train-tensor`: the tensor model of a data set; returns the exit code."""
     ap = argparse.ArgumentParser(prog="python -m facetensor train-tensor",
                                  description="Tensor model: subjects x expressions x levels x points.")
     ap.add_argument("--data", required=True, help="folder with manifest.csv")
@@ -158,6 +159,7 @@ def train_tensor(argv: Sequence[str]) -> int:
 
 
 def train_asm(argv: Sequence[str]) -> int:
+    """`python -m facetensor train-asm`: the active shape model of a data set; returns the exit code."""
     ap = argparse.ArgumentParser(prog="python -m facetensor train-asm", description="Active shape model.")
     ap.add_argument("--data", required=True, help="folder with manifest.csv")
     ap.add_argument("--energy", type=float, default=0.98, help="variance the modes keep (default 0.98)")
@@ -175,6 +177,7 @@ def train_asm(argv: Sequence[str]) -> int:
 
 
 def info(argv: Sequence[str]) -> int:
+    """`python -m facetensor info`: what a model file holds (``controls.model_kinds``' lines for its kind)."""
     ap = argparse.ArgumentParser(prog="python -m facetensor info", description="describe a model file")
     ap.add_argument("model")
     path = ap.parse_args(argv).model
@@ -187,6 +190,7 @@ def info(argv: Sequence[str]) -> int:
 
 
 def register(argv: Sequence[str]) -> int:
+    """`python -m facetensor register`: the template registered to every scan of a data set."""
     ap = argparse.ArgumentParser(prog="python -m facetensor register",
                                  description="Register the ICT face template to every scan of a data set "
                                              "(BU-3DFE names or a manifest; see docs/dataset.md).")
@@ -240,6 +244,7 @@ def register(argv: Sequence[str]) -> int:
 
 
 def reconstruct(argv: Sequence[str]) -> int:
+    """`python -m facetensor reconstruct`: a textured face from one photo (``reconstruct.command``)."""
     from .reconstruct.command import reconstruct_parser, write_reconstruction
 
     args = reconstruct_parser().parse_args(argv)

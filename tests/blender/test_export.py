@@ -71,7 +71,10 @@ def test_bake_writes_a_shape_key_action_and_keeps_the_drivers(ft, tensor_file):
             assert len(fc.keyframe_points) == 21
             assert [fc.evaluate(f) for f in FRAMES] == pytest.approx(values, abs=1e-6)
     assert driver_report(key) == drivers_before  # the .blend keeps its drivers
-    assert driven_values(obj) == pytest.approx(before)
+    after = driven_values(obj)  # pytest 9.2's approx compares no dict of lists: key by key
+    assert after.keys() == before.keys()
+    for name, values in before.items():
+        assert after[name] == pytest.approx(values), name
     obj["facetensor_happiness"] = 0.0  # the controls still drive the face
     obj.keyframe_delete('["facetensor_happiness"]', frame=11)
     assert bpy.ops.facetensor.bake_for_export() == {"FINISHED"}  # baking again replaces the bake

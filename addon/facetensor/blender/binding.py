@@ -213,20 +213,27 @@ def _write_binding(obj, columns, record: dict) -> None:
             _rename_attribute(me, STAGED + name, name)
             swapped.append(name)
     except BaseException:
-        for name in ATTRIBUTES:
-            if name in swapped:
-                _remove_attribute(me, name)  # the new one
-            if me.attributes.get(KEPT + name) is not None:
-                _remove_attribute(me, name)
-                _rename_attribute(me, KEPT + name, name)
-            _remove_attribute(me, STAGED + name)
-        if earlier is None:
-            obj.pop(RECORD, None)
-        else:
-            obj[RECORD] = earlier
+        _undo_write(obj, swapped, earlier)
         raise
     for name in ATTRIBUTES:
         _remove_attribute(me, KEPT + name)
+
+
+def _undo_write(obj, swapped: list[str], earlier: Optional[dict]) -> None:
+    """The earlier binding back after a failed ``_write_binding``: the new attributes (staged or
+    already swapped in) removed, the kept ones named again, the earlier record restored."""
+    me = obj.data
+    for name in ATTRIBUTES:
+        if name in swapped:
+            _remove_attribute(me, name)  # the new one
+        if me.attributes.get(KEPT + name) is not None:
+            _remove_attribute(me, name)
+            _rename_attribute(me, KEPT + name, name)
+        _remove_attribute(me, STAGED + name)
+    if earlier is None:
+        obj.pop(RECORD, None)
+    else:
+        obj[RECORD] = earlier
 
 
 def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None, template=None,

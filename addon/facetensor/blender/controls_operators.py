@@ -15,7 +15,8 @@ from ..errors import InputError
 from ..model.model_file import peek_kind
 from ..model.two_class import TwoClassModel
 from .controls import add_controls_from_file, add_expression_control, key_controls, remove_controls, reset_controls
-from .operator_base import OnMesh, PicksFile, busy, cancels_on_error
+from .operator_base import OnMesh, PicksFile, active_mesh, busy, cancels_on_error
+from .placement import through_binding
 
 
 class FACETENSOR_OT_add_expression_control(OnMesh, PicksFile, bpy.types.Operator):
@@ -113,6 +114,36 @@ def fill_choices(op) -> bool:
     return True
 
 
+def _draw_summary(box, summary: dict, obj) -> None:
+    """What the picked file holds, and a warning when the active head can take none of it."""
+    if "error" in summary:
+        box.label(text=summary["error"], icon="INFO")
+        return
+    box.label(text=f"{summary['kind'].title()} model, {summary['vertex_count']:,} vertices")
+    if "classes" in summary:
+        box.label(text=", ".join(summary["classes"]))
+    if "modes" in summary:
+        box.label(text=f"{summary['modes']} shape modes")
+    n = len(obj.data.vertices) if obj is not None else summary["vertex_count"]
+    if n != summary["vertex_count"] and not through_binding(obj, (summary["vertex_count"],)):
+        box.label(text=f"{obj.name} has {n:,} vertices", icon="ERROR")
+
+
+def _draw_tensor_choices(op, box) -> None:
+    """A tensor model's choices: its expressions and transitions as ticks, more as text, the style."""
+    box.prop(op, "expressions")
+    if op.expressions:
+        column = box.column(align=True)
+        for item in op.chosen_expressions:
+            column.prop(item, "chosen", text=_choice_label(item.name))
+    box.label(text="Transitions")
+    column = box.column_flow(columns=2, align=True)  # 36 pairs for 9 expressions
+    for item in op.chosen_transitions:
+        column.prop(item, "chosen", text=_choice_label(item.name))
+    box.prop(op, "transitions", text="More")
+    box.prop(op, "transition_style", text="Style")
+
+
 class FACETENSOR_OT_add_model_controls(OnMesh, PicksFile, bpy.types.Operator):
     """Add a model's sliders to the active head: an expression (two-class model), the expressions and chosen transitions (tensor model), or face-shape sliders (ASM)"""  # noqa: E501  (the docstring is the Blender tooltip: one line)
     bl_idname = "facetensor.add_model_controls"
@@ -158,40 +189,17 @@ class FACETENSOR_OT_add_model_controls(OnMesh, PicksFile, bpy.types.Operator):
         return fill_choices(self)
 
     def draw(self, context):
-        layout = self.layout
         fill_choices(self)
         summary = model_summary(self.filepath)
-        box = layout.box()
-        if "error" in summary:
-            box.label(text=summary["error"], icon="INFO")
-        else:
-            box.label(text=f"{summary['kind'].title()} model, {summary['vertex_count']:,} vertices")
-            if "classes" in summary:
-                box.label(text=", ".join(summary["classes"]))
-            if "modes" in summary:
-                box.label(text=f"{summary['modes']} shape modes")
-            obj = context.active_object
-            if obj is not None and obj.type == "MESH" and len(obj.data.vertices) != summary["vertex_count"]:
-                box.label(text=f"{obj.name} has {len(obj.data.vertices):,} vertices", icon="ERROR")
+        _draw_summary(self.layout.box(), summary, active_mesh(context))
         options = summary.get("options", ())
         if "expressions" in options:
-            box = layout.box()
-            box.prop(self, "expressions")
-            if self.expressions:
-                column = box.column(align=True)
-                for item in self.chosen_expressions:
-                    column.prop(item, "chosen", text=_choice_label(item.name))
-            box.label(text="Transitions")
-            column = box.column_flow(columns=2, align=True)  # 36 pairs for 9 expressions
-            for item in self.chosen_transitions:
-                column.prop(item, "chosen", text=_choice_label(item.name))
-            box.prop(self, "transitions", text="More")
-            box.prop(self, "transition_style", text="Style")
+            _draw_tensor_choices(self, self.layout.box())
         if "asm_modes" in options:
-            layout.prop(self, "asm_modes")
+            self.layout.prop(self, "asm_modes")
         if "name" in options:
-            layout.prop(self, "control_name")
-        layout.prop(self, "replace")
+            self.layout.prop(self, "control_name")
+        self.layout.prop(self, "replace")
 
     def _choices(self):
         """(expressions, transitions) for the API, from the ticks (in the model's order) and the text."""

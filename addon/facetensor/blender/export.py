@@ -86,6 +86,35 @@ def _assign(anim, action, slot=None) -> None:
             anim.action_slot = action.slots[0]
 
 
+def _frames(start: Optional[int], end: Optional[int], step: int) -> list[int]:
+    """The frames to sample: ``start..end`` (default: the scene's range) every ``step``, and the last."""
+    scene = bpy.context.scene
+    start = scene.frame_start if start is None else int(start)
+    end = scene.frame_end if end is None else int(end)
+    if end < start or step < 1:
+        raise InputError(f"frame range {start}..{end} step {step}: needs start <= end and step >= 1")
+    frames = list(range(start, end + 1, step))
+    return frames if frames[-1] == end else frames + [end]
+
+
+def _write_samples(action, key, names: list[str], frames: list[int], values: np.ndarray) -> None:
+    """One F-curve per shape key in ``action``, linear keys at ``frames``."""
+    for j, n in enumerate(names):
+        fc = _new_fcurve(action, key, f'key_blocks["{n}"].value')
+        fc.keyframe_points.add(len(frames))
+        co = np.column_stack([np.asarray(frames, np.float32), values[:, j]]).ravel()
+        fc.keyframe_points.foreach_set("co", co)
+        fc.keyframe_points.foreach_set("interpolation", [1] * len(frames))  # LINEAR
+        fc.update()
+
+
+def _record_bake(key, action, previous, previous_slot) -> None:
+    action.use_fake_user = False
+    key[BAKED_ACTION] = action.name
+    key[PREVIOUS_ACTION] = previous.name if previous is not None else ""
+    key[PREVIOUS_SLOT] = previous_slot.identifier if previous is not None and previous_slot is not None else ""
+
+
 def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[int] = None,
                     step: int = 1, name: Optional[str] = None):
     """Bake ``obj``'s animated shape-key values over ``frame_start..frame_end`` (default: the
@@ -94,27 +123,17 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
     keyframes are kept; the Key's previous action is kept aside (``unbake_shape_keys``).
     Baking again replaces the earlier bake once the new one is whole: on any failure the
     earlier baked action, its assignment and the drivers are as they were. Returns the action."""
-    scene = bpy.context.scene
-    start = scene.frame_start if frame_start is None else int(frame_start)
-    end = scene.frame_end if frame_end is None else int(frame_end)
-    if end < start or step < 1:
-        raise InputError(f"frame range {start}..{end} step {step}: needs start <= end and step >= 1")
+    frames = _frames(frame_start, frame_end, step)
     if obj is None or obj.type != "MESH" or obj.data.shape_keys is None:
         raise InputError(f"object {getattr(obj, 'name', None)!r} has no shape keys to bake")
     key = obj.data.shape_keys
-    frames = list(range(start, end + 1, step))
-    if frames[-1] != end:
-        frames.append(end)
-
     had_animation = key.animation_data is not None
     anim = key.animation_data or key.animation_data_create()
     assigned = _assignment(anim)
     baked_before = BAKED_ACTION in key.keys()
     earlier = bpy.data.actions.get(key[BAKED_ACTION]) if baked_before else None
-    if baked_before:  # the baked action must not feed a new bake: sample with the one before it
-        previous, previous_slot = _previous(key)
-    else:
-        previous, previous_slot = assigned
+    # the baked action must not feed a new bake: sample with the one before it
+    previous, previous_slot = _previous(key) if baked_before else assigned
     wanted = name or f"{obj.name}_shape_keys_baked"
     action = None
     try:
@@ -123,13 +142,7 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
         names, values = sample_shape_keys(obj, frames)
         action = bpy.data.actions.new(wanted)
         _assign(anim, action)
-        for j, n in enumerate(names):
-            fc = _new_fcurve(action, key, f'key_blocks["{n}"].value')
-            fc.keyframe_points.add(len(frames))
-            co = np.column_stack([np.asarray(frames, np.float32), values[:, j]]).ravel()
-            fc.keyframe_points.foreach_set("co", co)
-            fc.keyframe_points.foreach_set("interpolation", [1] * len(frames))  # LINEAR
-            fc.update()
+        _write_samples(action, key, names, frames, values)
     except BaseException:
         _assign(anim, *assigned)
         if action is not None:
@@ -140,10 +153,7 @@ def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[
     if earlier is not None:
         bpy.data.actions.remove(earlier)
         action.name = wanted  # it took a .001 while the earlier bake had the name
-    action.use_fake_user = False
-    key[BAKED_ACTION] = action.name
-    key[PREVIOUS_ACTION] = previous.name if previous is not None else ""
-    key[PREVIOUS_SLOT] = previous_slot.identifier if previous is not None and previous_slot is not None else ""
+    _record_bake(key, action, previous, previous_slot)
     return action
 
 

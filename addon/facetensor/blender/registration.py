@@ -156,28 +156,27 @@ def residual_colors(residuals_mm: np.ndarray, red_mm: float = RESIDUAL_RED_MM) -
     return rgba
 
 
+def _rounded(stats: dict) -> dict:
+    return {k: round(v, 4) if isinstance(v, float) else v for k, v in stats.items()}
+
+
 def short_report(report: dict) -> dict:
     """The few numbers worth keeping on the object (the full report is large)."""
-    out = {"scan": report.get("scan"), "template": report.get("template")}
     units = report.get("units", {})
-    out["units"] = {k: units.get(k) for k in ("name", "cm_per_unit", "detected")}
+    out = {"scan": report.get("scan"), "template": report.get("template"),
+           "units": {k: units.get(k) for k in ("name", "cm_per_unit", "detected")}}
     if "initial_pose" in report:
         out["initial_pose"] = report["initial_pose"].get("method")
-    for key in ("landmark_error_mm",):
-        if key in report:
-            out[key] = {k: round(v, 4) if isinstance(v, float) else v for k, v in report[key].items()}
+    if "landmark_error_mm" in report:
+        out["landmark_error_mm"] = _rounded(report["landmark_error_mm"])
     sd = report.get("surface_distance_mm", {})
-    for part in ("inliers", "all"):
-        if part in sd:
-            out[f"surface_distance_mm_{part}"] = {k: round(v, 4) if isinstance(v, float) else v
-                                                  for k, v in sd[part].items()}
+    out.update({f"surface_distance_mm_{part}": _rounded(sd[part]) for part in ("inliers", "all") if part in sd})
     if "inlier_fraction" in report:
         out["inlier_fraction"] = round(float(report["inlier_fraction"]), 4)
     if "seconds_total" in report:
         out["seconds"] = report["seconds_total"]
-    for key in ("cues", "subject"):  # which cues placed the correspondence; a person's role and scale
-        if key in report:
-            out[key] = report[key]
+    # which cues placed the correspondence; a person's role and scale
+    out.update({key: report[key] for key in ("cues", "subject") if key in report})
     if "pose" in report:  # template frame (cm) -> scan frame (cm): x = scale R y + t
         out["pose"] = {k: report["pose"][k] for k in ("scale", "rotation", "translation_cm") if k in report["pose"]}
     return out

@@ -26,6 +26,7 @@ TRANSITION_STYLES = ("direction", "blend")
 
 
 def check_family(family: str) -> str:
+    """``family`` if it is one of ``FAMILIES``, else InputError."""
     if family not in FAMILIES:
         raise InputError(f"control family {family!r} is not one of {', '.join(FAMILIES)}")
     return family
@@ -46,6 +47,7 @@ def family_from_legacy_text(text: str) -> str:
 
 
 def check_transition_style(style: Optional[str]) -> str:
+    """``style`` if it is one of ``TRANSITION_STYLES``, else InputError."""
     if style not in TRANSITION_STYLES:
         raise InputError(f"transition_style must be one of {', '.join(TRANSITION_STYLES)}, got {style!r}")
     return style

@@ -17,16 +17,19 @@ def safe_name(text) -> str:
 
 
 def check_name(name: str) -> str:
+    """``name`` if it can name a control (a property, a shape key and a driver variable), else InputError."""
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise InputError(f"control name {name!r} may hold only letters, digits and _")
     return name
 
 
 def property_name(name: str) -> str:
+    """The control property of control ``name``: ``facetensor_<name>``."""
     return PROPERTY_PREFIX + name
 
 
 def shape_key_name(name: str) -> str:
+    """The shape key of control ``name``: ``ft_<name>``."""
     return SHAPE_KEY_PREFIX + name
 
 

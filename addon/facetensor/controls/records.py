@@ -140,6 +140,7 @@ def _mapping(d: Mapping, key: str) -> Mapping:
 
 
 def source_from_dict(d: Mapping) -> Source:
+    """A control's source record (model or transfer) from its stored dict."""
     kind = d.get("type") if isinstance(d, Mapping) else None
     if kind not in _SOURCE_TYPES:
         raise InputError(f"a control's source has an unknown type {kind!r} (known: {', '.join(_SOURCE_TYPES)})")
@@ -206,4 +207,5 @@ def check_writable(value, where: str = "the object") -> None:
 
 
 def empty_record() -> dict:
+    """The object's control record with no control in it yet."""
     return {"format": FORMAT, "format_version": FORMAT_VERSION, "controls": {}}
