@@ -9,18 +9,21 @@ OUT ?= out
 DEMO_SUBJECTS ?= 50
 DEMO_TRAIN ?= 40
 
-.PHONY: all deps build lint test test-cpp test-sanitize test-python test-bpy test-blender demo bench clean
+.PHONY: all deps build lint test test-cpp test-sanitize test-python test-bpy test-bpy313 test-blender demo bench clean
 
 all: build
 
 deps:
 	@bash scripts/install_deps.sh
 
+# Python 3.13 (Blender 5.1+), a venv scripts/install_deps.sh makes from the machine's 3.13
+PY313 ?= $(CURDIR)/.venv-py313/bin/python
+
 build: deps
-	$(PYTHON) build_addon.py
+	$(PYTHON) build_addon.py --python $(PY313)
 
 test: build
-	$(MAKE) --no-print-directory lint test-cpp test-python test-bpy test-blender
+	$(MAKE) --no-print-directory lint test-cpp test-python test-bpy test-bpy313 test-blender
 
 JOBS ?= $(shell nproc)
 
@@ -111,6 +114,10 @@ test-python:  # native core and bpy-free layers, plain Python
 test-bpy:  # the Blender tests on PyPI's bpy
 	@echo "== tests/blender in bpy $$($(PYTHON) -c 'import importlib.metadata as m; print(m.version("bpy"))')"
 	$(PYTHON) -m pytest tests/blender
+
+test-bpy313:  # the same tests in PyPI's bpy for Python 3.13 (Blender 5.2 LTS, numpy 2)
+	@echo "== tests/blender in bpy $$($(PY313) -c 'import importlib.metadata as m; print(m.version("bpy"))') (Python 3.13)"
+	$(PY313) -m pytest tests/blender
 
 test-blender:  # the same tests in the Blender binary (Debian's 3.4)
 	BLENDER=$(BLENDER) bash scripts/blender_tests.sh

@@ -4,23 +4,27 @@
     python3 build_addon.py            # build/, addon/facetensor/_native*.so, dist/facetensor-<v>-<platform>.zip
     python3 build_addon.py --no-zip   # only build the module in place (for tests in plain Python)
 
+    python3 build_addon.py --python /path/to/python3.13   # also a module for that interpreter
+
 The zip holds one folder, facetensor/, with bl_info (legacy add-on, Blender
 3.x) and blender_manifest.toml (extension, Blender 4.2+), the compiled module
 and the shared libraries it needs that a bare Linux may lack (OpenMesh,
 OpenBLAS and its Fortran runtime), found through ldd and loaded through the module's
-$ORIGIN rpath. The module is built for the Python running this script: run it
-with the Python of the Blender you target (3.4 to 5.0 all use 3.11).
+$ORIGIN rpath. The module is built for the Python running this script and for each
+``--python`` (with its own pybind11), side by side: each Blender's interpreter imports the one
+of its ABI suffix (Blender 3.4 to 5.0 embed CPython 3.11, 5.1 and later 3.13). ``make build``
+adds the Python 3.13 that ``scripts/install_deps.sh`` sets up.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 import zipfile
 
 ROOT = os.path.dirname(os.path.abspath(__file__))
@@ -54,15 +58,26 @@ def run(cmd: list[str]) -> None:
     subprocess.run(cmd, check=True)
 
 
-def build_native(build_dir: str, jobs: int) -> str:
-    import pybind11
+def interpreter(python: str) -> dict:
+    """What a build for ``python`` needs to know of it: its path, version, ABI suffix and pybind11."""
+    code = ("import json, sys, sysconfig, pybind11; print(json.dumps({'executable': sys.executable, "
+            "'version': list(sys.version_info[:2]), 'suffix': sysconfig.get_config_var('EXT_SUFFIX'), "
+            "'pybind11': pybind11.get_cmake_dir()}))")
+    out = subprocess.run([python, "-c", code], capture_output=True, text=True)
+    if out.returncode != 0:
+        sys.exit(f"{python}: cannot build for this interpreter (it needs pybind11): {out.stderr.strip()}")
+    return json.loads(out.stdout)
+
+
+def build_native(build_dir: str, jobs: int, python: str = sys.executable) -> str:
+    """Build the module for ``python`` in ``build_dir``; returns the module's path."""
+    py = interpreter(python)
     run(["cmake", "-S", ROOT, "-B", build_dir, "-DCMAKE_BUILD_TYPE=Release",
-         f"-DPython_EXECUTABLE={sys.executable}", f"-Dpybind11_DIR={pybind11.get_cmake_dir()}",
+         f"-DPython_EXECUTABLE={py['executable']}", f"-Dpybind11_DIR={py['pybind11']}",
          # Debian's OpenMesh config predates CMake 4's minimum policy version.
          "-DCMAKE_POLICY_VERSION_MINIMUM=3.5"])
     run(["cmake", "--build", build_dir, "-j", str(jobs)])
-    suffix = sysconfig.get_config_var("EXT_SUFFIX")
-    module = os.path.join(build_dir, "native", "_native" + suffix)
+    module = os.path.join(build_dir, "native", "_native" + py["suffix"])
     if not os.path.exists(module):
         sys.exit(f"build finished but {module} is missing")
     return module
@@ -85,17 +100,21 @@ def bundled_libraries(module: str) -> list[str]:
     return libs
 
 
-def install_in_place(module: str) -> list[str]:
-    """Copy the module and its libraries into addon/facetensor (git ignores them)."""
+def install_in_place(modules: list[str]) -> list[str]:
+    """Copy the modules (one per interpreter) and the libraries they need into addon/facetensor
+    (git ignores them)."""
     for old in os.listdir(PACKAGE):  # stale builds and libraries an older build needed
         if (old.startswith("_native") and old.endswith((".so", ".pyd"))) or re.match(r"lib.*\.so(\.|$)", old):
             os.remove(os.path.join(PACKAGE, old))
-    shutil.copy2(module, PACKAGE)
-    shipped = [os.path.basename(module)]
-    for lib in bundled_libraries(module):
-        name = os.path.basename(lib)  # the soname ldd resolved, e.g. libOpenMeshCore.so.9.0
-        shutil.copy2(os.path.realpath(lib), os.path.join(PACKAGE, name))
-        shipped.append(name)
+    shipped = []
+    for module in modules:
+        shutil.copy2(module, PACKAGE)
+        shipped.append(os.path.basename(module))
+        for lib in bundled_libraries(module):
+            name = os.path.basename(lib)  # the soname ldd resolved, e.g. libOpenMeshCore.so.9.0
+            if name not in shipped:
+                shutil.copy2(os.path.realpath(lib), os.path.join(PACKAGE, name))
+                shipped.append(name)
     return shipped
 
 
@@ -122,12 +141,16 @@ def main() -> None:
     ap.add_argument("--dist-dir", default=os.path.join(ROOT, "dist"))
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--no-zip", action="store_true", help="build the module in place only")
+    ap.add_argument("--python", action="append", default=[],
+                    help="also build for this interpreter (Blender 5.1+ embeds CPython 3.13); repeatable")
     args = ap.parse_args()
     v = version()
-    if sys.version_info[:2] != (3, 11):
-        print(f"note: building for Python {sys.version_info.major}.{sys.version_info.minor}; "
-              "Blender 3.4-5.0 embed 3.11", file=sys.stderr)
-    shipped = install_in_place(build_native(args.build_dir, args.jobs))
+    modules = [build_native(args.build_dir, args.jobs)]
+    for python in args.python:
+        major, minor = interpreter(python)["version"]
+        if (major, minor) != sys.version_info[:2]:
+            modules.append(build_native(f"{args.build_dir}-cp{major}{minor}", args.jobs, python))
+    shipped = install_in_place(modules)
     print("in place:", ", ".join(shipped))
     if not args.no_zip:
         pack(os.path.join(args.dist_dir, f"facetensor-{v}-{platform_tag()}.zip"))

@@ -58,3 +58,36 @@ for f in "${files[@]}"; do
     echo "deps: pip packages of $f present"
   fi
 done
+
+# Python 3.13 beside the main Python: Blender 5.1+ embeds it. The module is built for it too and the
+# Blender tests run in PyPI's bpy for it (requirements-py313.txt), in a venv of the machine's 3.13.
+PY313_VENV=${PY313_VENV:-$PWD/.venv-py313}
+if [[ "${1:-}" != "--fuzz" && "${1:-}" != "--bench" ]]; then
+  if [ ! -x "$PY313_VENV/bin/python" ]; then
+    py313=""
+    candidates=($(command -v python3.13 || true))  # a pyenv shim is there, and may not run: each is tried
+    if command -v pyenv >/dev/null; then
+      for v in $(pyenv versions --bare 2>/dev/null | grep -E '^3\.13(\.|$)' | sort -rV); do
+        candidates+=("$(pyenv prefix "$v")/bin/python3.13")
+      done
+    fi
+    for c in "${candidates[@]}"; do
+      if "$c" -c 'import sys, venv; sys.exit(sys.version_info[:2] != (3, 13))' 2>/dev/null; then py313=$c; break; fi
+    done
+    if [ -z "$py313" ]; then
+      echo "deps: no Python 3.13 on this machine (not python3.13 on PATH, nor a pyenv 3.13): the module for" \
+           "Blender 5.1+ cannot be built and its tests cannot run. Install a CPython 3.13 (e.g. pyenv install" \
+           "3.13), or point PY313_VENV at a venv of one." >&2
+      exit 1
+    fi
+    echo "deps: making $PY313_VENV from $py313 (Blender 5.1+ embeds CPython 3.13)"
+    "$py313" -m venv "$PY313_VENV"
+  fi
+  mapfile -t need < <(PYTHON="$PY313_VENV/bin/python" pip_missing requirements-py313.txt)
+  if ((${#need[@]})); then
+    echo "deps: pip installing for $PY313_VENV/bin/python: ${need[*]}"
+    "$PY313_VENV/bin/python" -m pip install -q "${need[@]}"
+  else
+    echo "deps: pip packages of requirements-py313.txt present in $PY313_VENV"
+  fi
+fi
