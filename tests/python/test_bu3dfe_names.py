@@ -1,7 +1,7 @@
 """BU-3DFE file names."""
 import pytest
 
-from facetensor.data.bu3dfe_names import FaceName, parse_face_name
+from facetensor.io.bu3dfe import FaceName, parse_face_name
 
 
 @pytest.mark.parametrize("name,expected", [

@@ -22,6 +22,7 @@ from typing import List, Optional, Union
 
 import numpy as np
 
+from ..io.dataset import read_dataset
 from . import facs
 
 MANIFEST = "manifest.csv"
@@ -215,7 +216,6 @@ def read_face_set(folder: Union[str, os.PathLike]) -> FaceSet:
     weights come from ``weights.npz`` when it is present and matches the
     manifest.
     """
-    from ..io.dataset import read_dataset
     from ..io.mesh import read_mesh  # needs the native core
 
     folder = Path(os.fspath(folder))

@@ -55,37 +55,8 @@ from typing import Mapping, Sequence, Tuple, Union
 
 import numpy as np
 
-# BU-3DFE expression codes, in BU-3DFE order (neutral, then the six emotions
-# alphabetically by code, as in the data set's file names F0001_AN01...).
-EXPRESSIONS: dict = {
-    "NE": "neutral",
-    "AN": "anger",
-    "DI": "disgust",
-    "FE": "fear",
-    "HA": "happiness",
-    "SA": "sadness",
-    "SU": "surprise",
-}
-NEUTRAL = "NE"
-EMOTIONS: Tuple[str, ...] = ("AN", "DI", "FE", "HA", "SA", "SU")
-LEVELS: Tuple[int, ...] = (1, 2, 3, 4)  # BU-3DFE intensity levels; neutral is level 0
-_CODE_OF_NAME = {name: code for code, name in EXPRESSIONS.items()}
-
-
-def expression_code(text: str) -> str:
-    """The BU-3DFE code of an expression given as a code (any case) or a name:
-    ``"HA"``, ``"ha"`` and ``"happiness"`` are ``"HA"``; ValueError otherwise."""
-    text = str(text).strip()
-    code = _CODE_OF_NAME.get(text.lower(), text.upper())
-    if code not in EXPRESSIONS:
-        raise ValueError(f"unknown expression {text!r}; use one of {', '.join(EXPRESSIONS)} "
-                         f"or {', '.join(EXPRESSIONS.values())}")
-    return code
-
-
-def expression_name(code: str) -> str:
-    """``"happiness"`` for ``"HA"`` (a BU-3DFE code)."""
-    return EXPRESSIONS[code]
+# The BU-3DFE codes live with the data set's file names (io/bu3dfe.py); facs re-exports them.
+from ..io.bu3dfe import EMOTIONS, EXPRESSIONS, LEVELS, NEUTRAL, expression_code, expression_name  # noqa: F401
 
 # AU26 jaw drop is realised as jawOpen (AU27 mouth stretch in the ICT table)
 # at this reduced gain.

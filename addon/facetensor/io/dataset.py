@@ -15,9 +15,8 @@ import os
 from dataclasses import dataclass
 from typing import Iterable, List, Optional
 
-from ..data import facs
-from ..data.bu3dfe_names import parse_face_name
 from ..units import UNITS
+from . import bu3dfe
 
 MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")  # what read_mesh reads
 # Searched beside a scan, in this order: 3D point files the registration can use first, then
@@ -97,7 +96,7 @@ def _from_folder(folder: str, pattern: Optional[str], strict: bool) -> Dataset:
         if pattern and not fnmatch.fnmatch(os.path.basename(file), pattern):
             continue
         try:
-            name = parse_face_name(file)
+            name = bu3dfe.parse_face_name(file)
         except ValueError as e:
             if strict:
                 raise ValueError(f"{e} (strict=True: every mesh file in {folder} must have such a name)") from None
@@ -156,7 +155,7 @@ def _from_manifest(folder: str, manifest: str, pattern: Optional[str]) -> Datase
         subject, expression, level = row.get("subject"), row.get("expression"), row.get("level")
         if not subject or not expression or level in (None, ""):
             try:
-                parsed = parse_face_name(file)
+                parsed = bu3dfe.parse_face_name(file)
             except ValueError as e:
                 missing = [k for k, v in (("subject", subject), ("expression", expression), ("level", level))
                            if v in (None, "")]
@@ -166,17 +165,17 @@ def _from_manifest(folder: str, manifest: str, pattern: Optional[str]) -> Datase
             level = parsed.level if level in (None, "") else level
         expression = str(expression).strip()
         try:
-            code = facs.expression_code(expression)
+            code = bu3dfe.expression_code(expression)
         except ValueError:
             fail(f"unknown expression code {expression!r} for {file!r} "
-                 f"(known: {', '.join(facs.EXPRESSIONS)})")
+                 f"(known: {', '.join(bu3dfe.EXPRESSIONS)})")
         try:
             if isinstance(level, bool) or (isinstance(level, float) and level != int(level)):
                 raise ValueError
             level = int(str(level).strip()) if not isinstance(level, (int, float)) else int(level)
         except ValueError:
             fail(f"bad level {level!r} for {file!r} (a whole number: 0 for neutral, 1-4 for the others)")
-        if (code == facs.NEUTRAL) != (level == 0) or not 0 <= level <= 4:
+        if (code == bu3dfe.NEUTRAL) != (level == 0) or not 0 <= level <= 4:
             fail(f"bad level {level} for {file!r}: {code} cannot be at level {level} "
                  f"(neutral is 0, the others 1-4)")
         landmarks = row.get("landmarks")
