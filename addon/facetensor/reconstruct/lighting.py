@@ -19,6 +19,8 @@ from typing import Optional
 import numpy as np
 
 from .. import _native
+from ..colour_space import linear_to_srgb, srgb_to_linear
+from ..errors import InputError
 
 _rc = _native.reconstruct
 
@@ -32,23 +34,13 @@ MASKED_GROUPS = {
 }
 
 
-def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    c = np.asarray(c, dtype=np.float32)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
-
-
-def linear_to_srgb(c: np.ndarray) -> np.ndarray:
-    c = np.clip(np.asarray(c, dtype=np.float32), 0.0, 1.0)
-    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055).astype(np.float32)
-
-
 def skin_vertex_mask(vertices: np.ndarray, landmarks68: np.ndarray, face_vertices: int) -> np.ndarray:
     """True for the skin vertices the lighting fit may use: the first ``face_vertices`` (the
     face area), less those near the brow, nostril, eye and lip landmarks."""
     vertices = np.asarray(vertices, dtype=np.float64)
     landmarks68 = np.asarray(landmarks68, dtype=np.int64)
     if landmarks68.shape != (68,):
-        raise ValueError(f"skin_vertex_mask needs the 68 landmark vertices, got {landmarks68.shape}")
+        raise InputError(f"skin_vertex_mask needs the 68 landmark vertices, got {landmarks68.shape}")
     mask = np.zeros(len(vertices), dtype=bool)
     mask[:face_vertices] = True
     for group, radius in MASKED_GROUPS.values():
@@ -105,7 +97,7 @@ def fit_lighting(colours: np.ndarray, normals: np.ndarray, *, trim: float = 2.5,
 def remove_lighting(colours: np.ndarray, normals: np.ndarray, coefficients: np.ndarray,
                     floor: float = 0.2) -> np.ndarray:
     """The albedo (sRGB, k x 3) of sRGB colours lit by ``coefficients``."""
-    linear = srgb_to_linear(colours)
+    linear = srgb_to_linear(np.asarray(colours, np.float32))
     return linear_to_srgb(_rc.remove_shading(linear, np.asarray(normals, np.float32),
                                              np.asarray(coefficients, np.float64), floor))
 
@@ -114,12 +106,13 @@ def relight(albedo: np.ndarray, normals: np.ndarray, coefficients: Optional[np.n
     """sRGB albedo (k x 3) lit by SH ``coefficients`` (9 x 3), or by neutral light when None."""
     if coefficients is None:
         coefficients = _rc.neutral_lighting()
-    lit = _rc.apply_lighting(srgb_to_linear(albedo), np.asarray(normals, np.float32),
+    lit = _rc.apply_lighting(srgb_to_linear(np.asarray(albedo, np.float32)), np.asarray(normals, np.float32),
                              np.asarray(coefficients, np.float64))
-    return linear_to_srgb(lit)
+    return linear_to_srgb(np.asarray(lit, np.float32))
 
 
 def direction_error_degrees(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle in degrees between two directions (any lengths)."""
     a = np.asarray(a, float) / np.linalg.norm(a)
     b = np.asarray(b, float) / np.linalg.norm(b)
     return float(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))))

@@ -16,6 +16,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from .. import _native
+from ..colour_space import linear_to_srgb, srgb_to_linear  # noqa: F401 (blender/objects.py, registration.py import them here)
 from ..errors import InputError, MissingFileError
 from ..io.mesh import Mesh
 
@@ -116,19 +117,6 @@ def with_texture_colours(mesh: Mesh) -> Tuple[Mesh, str]:
     except (OSError, ValueError) as e:
         return mesh, f"its texture was not read, so it has no scan colours: {e}"
     return (mesh if rgb is None else replace(mesh, colors=rgb.astype(np.float32))), ""
-
-
-def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    """sRGB-encoded values in [0, 1] (image bytes / 255, a file's vertex colours) to scene-linear, as
-    Blender stores a float colour attribute (IEC 61966-2-1)."""
-    c = np.asarray(c, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(c: np.ndarray) -> np.ndarray:
-    """The inverse of ``srgb_to_linear``: what a scan's colours were in its file or image."""
-    c = np.clip(np.asarray(c, np.float64), 0.0, None)
-    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
 
 
 def check_colours(colours, n: int, what: str) -> np.ndarray:
