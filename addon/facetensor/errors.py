@@ -36,3 +36,9 @@ class FileError(FacetensorError, OSError):
 
 class MissingFileError(FileError, FileNotFoundError):
     """A file or folder that does not exist."""
+
+
+class MediapipeMissing(InputError, ImportError):
+    """mediapipe, the optional face-mesh detector, is not installed. An InputError, as every error a
+    user can fix is (the CLI and the Blender operators report it), and an ImportError, as a missing
+    package is, so that ``except ImportError`` keeps telling it from a photo with no face in it."""

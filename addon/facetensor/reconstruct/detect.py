@@ -1,8 +1,8 @@
 """Automatic landmarks (optional): mediapipe's face mesh (468 points) mapped to the iBUG 68.
 
-mediapipe 0.10.21 (Apache 2.0) is the last release whose cp311 wheel ships the face-mesh models; it
-runs offline. Install it with ``pip install -r requirements-photo.txt``; without it,
-``detect_landmarks`` raises an ImportError that says so.
+mediapipe runs through ``facetensor.mediapipe_adapter`` (optional: ``pip install -r
+requirements-photo.txt``); without it, ``detect_landmarks`` raises ``MediapipeMissing`` (an InputError
+and an ImportError) that says so.
 
 The mapping (``MEDIAPIPE_TO_IBUG68``): for each iBUG point, the face-mesh vertex with the same
 anatomical meaning, read from the face mesh's own named contours (mediapipe's
@@ -27,6 +27,7 @@ import os
 import numpy as np
 
 from ..errors import InputError
+from ..mediapipe_adapter import FaceMesh, read_rgb
 
 MEDIAPIPE_TO_IBUG68 = (
     127, 234, 93, 132, 58, 136, 150, 176, 152, 400, 379, 365, 288, 361, 323, 454, 356,  # outline 0-16
@@ -39,33 +40,22 @@ MEDIAPIPE_TO_IBUG68 = (
     61, 39, 37, 0, 267, 269, 291, 405, 314, 17, 84, 181,  # outer lips 48-59
     78, 82, 13, 312, 308, 317, 14, 87,      # inner lips 60-67
 )
-REQUIREMENT = "mediapipe==0.10.21"
+NEEDED_BY, OTHERWISE = "automatic landmarks", ", or give a landmark file"  # the missing-mediapipe message
 
 
 def detect_landmarks(image_path: str | os.PathLike, crop_margin: float = 0.5) -> np.ndarray:
     """(68, 2) iBUG landmarks in pixels found by mediapipe's face mesh; when the short-range detector
     misses a small face, the search is repeated on centred crops of half and a quarter of the image.
-    Raises ImportError when mediapipe is not installed, InputError naming the image when no face is
+    Raises MediapipeMissing when mediapipe is not installed, InputError naming the image when no face is
     found."""
-    try:
-        import mediapipe as mp
-    except ImportError:
-        raise ImportError(f"automatic landmarks need mediapipe, which is not installed: pip install "
-                          f"{REQUIREMENT} (requirements-photo.txt), or give a landmark file") from None
     path = os.fspath(image_path)
-    image = mp.Image.create_from_file(path)
-    pixels = np.asarray(image.numpy_view())
-    if pixels.ndim == 2:
-        pixels = np.repeat(pixels[:, :, None], 3, axis=2)
-    pixels = np.ascontiguousarray(pixels[:, :, :3])
+    pixels = read_rgb(path, NEEDED_BY, OTHERWISE)
     h, w = pixels.shape[:2]
-    with mp.solutions.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1) as mesh:
+    with FaceMesh(NEEDED_BY, OTHERWISE) as mesh:
         for fraction in (1.0, 0.5, 0.25):
             cw, ch = int(w * fraction), int(h * fraction)
             x0, y0 = (w - cw) // 2, (h - ch) // 2
-            found = mesh.process(np.ascontiguousarray(pixels[y0:y0 + ch, x0:x0 + cw]))
-            if found.multi_face_landmarks:
-                lm = found.multi_face_landmarks[0].landmark
-                pts = np.array([[lm[i].x * cw + x0, lm[i].y * ch + y0] for i in MEDIAPIPE_TO_IBUG68], np.float64)
-                return pts
+            points = mesh.points(pixels[y0:y0 + ch, x0:x0 + cw])
+            if points is not None:
+                return points[list(MEDIAPIPE_TO_IBUG68)] + (x0, y0)
     raise InputError(f"{path}: mediapipe found no face (also in centred crops); give a landmark file", path)

@@ -26,10 +26,7 @@ def read_landmarks_or_detect(image_path: str, landmarks_path: Optional[str],
         from ..io.landmarks import read_image_landmarks
         return read_image_landmarks(landmarks_path, landmark_set), os.fspath(landmarks_path)
     from .detect import detect_landmarks
-    try:
-        return detect_landmarks(image_path), f"{image_path} (mediapipe)"
-    except ImportError as e:
-        raise InputError(str(e)) from None
+    return detect_landmarks(image_path), f"{image_path} (mediapipe)"  # MediapipeMissing is an InputError
 
 
 _MODELS: dict = {}  # ICT folder -> PhotoModel, for callers that fit many photos (Blender, the evaluation)

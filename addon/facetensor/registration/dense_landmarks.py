@@ -28,12 +28,11 @@ import numpy as np
 
 from .. import _native
 from ..errors import InputError
+from ..mediapipe_adapter import N_POINTS, FaceMesh
 from .template import RegistrationTemplate
 
 MAP_FILE = Path(__file__).resolve().parents[1] / "data" / "mediapipe_ict.json"
 SET_NAME = "mediapipe"     # the template's landmark set of the mapped points (``with_dense_set``)
-N_POINTS = 468             # mediapipe's face mesh without the iris refinement
-REQUIREMENT = "mediapipe==0.10.21"
 # Camera rows (right, down, forward) that look at a face whose front is +z and top +y (ICT's axes).
 FRONT = np.diag([1.0, -1.0, -1.0])
 
@@ -98,20 +97,9 @@ def render_view(vertices: np.ndarray, triangles: np.ndarray, front: np.ndarray =
 
 def detect_face_mesh(image: np.ndarray) -> Optional[np.ndarray]:
     """mediapipe's 468 face-mesh points (468, 2) in pixels on an RGB uint8 image, or None when it finds
-    no face. Raises ImportError, saying how to install it, when mediapipe is missing."""
-    try:
-        import mediapipe as mp
-    except ImportError:
-        raise ImportError(f"dense landmarks need mediapipe, which is not installed: pip install {REQUIREMENT} "
-                          f"(requirements-photo.txt)") from None
-    pixels = np.ascontiguousarray(image[:, :, :3], np.uint8)
-    h, w = pixels.shape[:2]
-    with mp.solutions.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1) as mesh:
-        found = mesh.process(pixels)
-    if not found.multi_face_landmarks:
-        return None
-    lm = found.multi_face_landmarks[0].landmark
-    return np.array([[lm[i].x * w, lm[i].y * h] for i in range(N_POINTS)], np.float64)
+    no face. Raises MediapipeMissing (an ImportError), saying how to install it, when mediapipe is missing."""
+    with FaceMesh("dense landmarks") as mesh:
+        return mesh.points(np.ascontiguousarray(image[:, :, :3], np.uint8))
 
 
 @dataclass
