@@ -17,6 +17,7 @@ import numpy as np
 from common import ict_folder, median_time, report
 
 from facetensor import _native
+from facetensor.data.ict import FACE_AREA
 from facetensor.io.mesh import read_mesh
 
 MAX_DISTANCE = 2.0  # cm
@@ -40,7 +41,7 @@ def errors(R, t, R_true, t_true):
     return angle, np.linalg.norm(t - t_true)
 
 
-mesh = read_mesh(os.path.join(ict_folder(), "FaceXModel", "generic_neutral_mesh.obj")).crop_prefix(9409)
+mesh = read_mesh(os.path.join(ict_folder(), "FaceXModel", "generic_neutral_mesh.obj")).crop_prefix(FACE_AREA)
 rng = np.random.default_rng(0)
 V, T = subdivide(mesh.vertices, mesh.triangles())
 target = V + rng.normal(scale=0.02, size=V.shape)

@@ -28,6 +28,8 @@ from typing import Any, Optional
 import numpy as np
 
 from .. import _native
+from ..data.ict import FACE_AREA as ICT_FACE_VERTICES
+from ..data.ict import HEAD_SKIN as ICT_SKIN_VERTICES
 from ..errors import InputError
 from ..io.mesh import Mesh
 from ..io.npz import atomic_file
@@ -38,8 +40,6 @@ _rc = _native.reconstruct
 # ICT's vertex ranges (ICT-FaceKit README): the face and the head and neck are skin; eyeballs
 # and the rest hide what is behind them, but the eye occlusion shells and eyelashes
 # (25351 on) are see-through.
-ICT_SKIN_VERTICES = 11248
-ICT_FACE_VERTICES = 9409
 ICT_SEE_THROUGH_FROM = 25351
 
 DEFAULT_SIZE = 1024
