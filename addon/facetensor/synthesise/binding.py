@@ -34,6 +34,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from .. import _native
+from ..data.ict import FACE_AREA, HEAD_SKIN
 from ..errors import InputError
 from ..io.landmarks import IBUG68_POINTS
 from ..io.mesh import Mesh
@@ -68,6 +69,9 @@ def template_regions(vertices: np.ndarray, triangles: np.ndarray, landmarks68: n
                                            _CORNER_MARGIN)
 
 
+_NATIVE_DEFAULTS = _native.synthesise.SurfaceBindingOptions()
+
+
 @dataclass(frozen=True)
 class BindingOptions:
     """``near_cm``/``far_cm``: the falloff from the fitted surface (centimetres, the template's
@@ -75,18 +79,21 @@ class BindingOptions:
     ``contact_cm``, ``side_reach_cm`` (0: the pressed-lips rule off): how each vertex chooses its
     triangle and side (native ``SurfaceBindingOptions``); ``still_piece_fraction``: a piece of
     the mesh with fewer of its vertices within ``near_cm`` stays still (0: off)."""
+    # The falloff is this module's choice (C++'s own default, 1 to 2 units, is for any data); the rest
+    # are the C++ defaults, whose distances are in the template's units, cm.
     near_cm: float = 0.5
     far_cm: float = 1.5
-    max_normal_angle_degrees: float = 80.0
-    neighbours: int = 8
-    region_rings: int = 2
-    trust_cm: float = 0.05
-    contact_cm: float = 0.05
-    side_reach_cm: float = 1.0
-    still_piece_fraction: float = 0.5
+    max_normal_angle_degrees: float = _NATIVE_DEFAULTS.max_normal_angle_degrees
+    neighbours: int = _NATIVE_DEFAULTS.neighbours
+    region_rings: int = _NATIVE_DEFAULTS.region_rings
+    trust_cm: float = _NATIVE_DEFAULTS.trust_distance
+    contact_cm: float = _NATIVE_DEFAULTS.contact_distance
+    side_reach_cm: float = _NATIVE_DEFAULTS.side_reach
+    still_piece_fraction: float = _NATIVE_DEFAULTS.still_piece_fraction
     seams: bool = True
 
     def native(self, cm_per_unit: float) -> "_native.synthesise.SurfaceBindingOptions":
+        """The C++ options for a mesh of ``cm_per_unit`` (the distances converted to its units)."""
         if not 0 <= self.near_cm < self.far_cm:
             raise InputError(f"binding falloff: need 0 <= near_cm < far_cm, got {self.near_cm}, {self.far_cm}")
         o = _native.synthesise.SurfaceBindingOptions()
@@ -227,7 +234,7 @@ def head_template(region: str = "face", model=None):
     ``"head"`` the face with the head and neck (11,248: the skin of the full head, without the
     mouth and eye sockets, teeth or eyeballs)."""
     from ..registration import ict_template
-    sizes = {"face": 9409, "head": 11248}
+    sizes = {"face": FACE_AREA, "head": HEAD_SKIN}
     if region not in sizes:
         raise InputError(f"template region {region!r}: use one of {', '.join(sizes)}")
     return ict_template(model, n_vertices=sizes[region])
