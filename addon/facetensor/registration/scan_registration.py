@@ -35,6 +35,10 @@ from .template import RegistrationTemplate
 from .units import units_of
 
 MM_PER_CM = MM_PER["cm"]
+_reg = _native.register
+# The defaults the C++ core chose, read from its default-constructed options (one home per number).
+_RULES = _reg.CorrespondenceRules()
+_MODEL_FIT = _reg.MorphableModelFitOptions()
 
 
 @dataclass(frozen=True)
@@ -58,11 +62,11 @@ class RegistrationOptions:
     crop_around: str = "nose_tip"
     crop_margin: float = 1.6
     rigid_iterations: int = 40
-    reject_factor: float = 3.0
-    reject_angle_degrees: float = 60.0
+    reject_factor: float = _MODEL_FIT.rules.reject_factor   # x the median pair distance (C++: 3)
+    reject_angle_degrees: float = _RULES.reject_angle_degrees  # between normals (C++: 60)
     morphable_model_fit: bool = True
-    morphable_model_iterations: int = 12
-    landmark_weight: float = 1.0
+    morphable_model_iterations: int = _MODEL_FIT.iterations
+    landmark_weight: float = _MODEL_FIT.landmark_weight
     stages: Optional[Tuple[Tuple[float, float, int], ...]] = None
     normalise_scale: bool = True
     with_scale: bool = True   # the pose has a uniform scale (Procrustes, ICP, model fit); False: rigid
@@ -73,27 +77,66 @@ class RegistrationOptions:
     colour_weight: float = 0.0
 
     def validate(self) -> "RegistrationOptions":
+        """These options, or InputError naming the first one out of its range."""
+        self._check_steps()
+        self._check_weights()
+        return self
+
+    def _check_steps(self) -> None:
         if self.crop_radius is not None and not self.crop_radius >= 0:
-            raise ValueError(f"crop_radius={self.crop_radius!r} must be >= 0 or None")
+            raise InputError(f"crop_radius={self.crop_radius!r} must be >= 0 or None")
         for name in ("rigid_iterations", "morphable_model_iterations"):
             if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be >= 1")
+                raise InputError(f"{name} must be >= 1")
         if int(self.threads) < 0:
-            raise ValueError("threads must be >= 0 (0: all this process may use)")
+            raise InputError("threads must be >= 0 (0: all this process may use)")
         if self.crop_around not in ("nose_tip", "landmarks"):
-            raise ValueError(f"crop_around={self.crop_around!r}: use 'nose_tip' or 'landmarks'")
+            raise InputError(f"crop_around={self.crop_around!r}: use 'nose_tip' or 'landmarks'")
         if not self.crop_margin > 0:
-            raise ValueError("crop_margin must be > 0")
+            raise InputError("crop_margin must be > 0")
+
+    def _check_weights(self) -> None:
         if self.start_rotation is not None and (np.shape(self.start_rotation) != (3, 3)
                                                 or not np.isfinite(self.start_rotation).all()):
-            raise ValueError("start_rotation must be a finite 3 x 3 rotation (nested tuples) or None")
+            raise InputError("start_rotation must be a finite 3 x 3 rotation (nested tuples) or None")
         if not 0 <= self.tangential_weight <= 1:
-            raise ValueError(f"tangential_weight={self.tangential_weight!r} must be in [0, 1]")
+            raise InputError(f"tangential_weight={self.tangential_weight!r} must be in [0, 1]")
         if not (np.isfinite(self.colour_weight) and self.colour_weight >= 0):
-            raise ValueError(f"colour_weight={self.colour_weight!r} must be finite and >= 0")
+            raise InputError(f"colour_weight={self.colour_weight!r} must be finite and >= 0")
         if not self.reject_factor > 1:
-            raise ValueError("reject_factor must be > 1")
-        return self
+            raise InputError("reject_factor must be > 1")
+
+    def rigid_icp_native(self, iterations: int) -> "_native.register.RigidIcpOptions":
+        """The rigid ICP's C++ options: these rejection rules, scale and threads, ``iterations`` steps."""
+        r = _reg.RigidIcpOptions()
+        r.max_iterations = iterations
+        r.reject_factor = self.reject_factor
+        r.reject_angle_degrees = self.reject_angle_degrees
+        r.with_scale = self.with_scale
+        r.threads = self.threads
+        return r
+
+    def morphable_model_fit_native(self) -> "_native.register.MorphableModelFitOptions":
+        """The model-based ICP's C++ options."""
+        mo = _reg.MorphableModelFitOptions()
+        mo.iterations = self.morphable_model_iterations
+        mo.landmark_weight = self.landmark_weight
+        mo.with_scale = self.with_scale
+        mo.rules.reject_factor = self.reject_factor
+        mo.rules.reject_angle_degrees = self.reject_angle_degrees
+        mo.rules.threads = self.threads
+        return mo
+
+    def nonrigid_icp_native(self, stages) -> "_native.register.NonrigidIcpOptions":
+        """The non-rigid ICP's C++ options with ``stages`` ((stiffness, landmark weight, iterations)
+        tuples; None: the C++ default schedule); the colour cue is the caller's (it needs the colours)."""
+        no = _reg.NonrigidIcpOptions()
+        if stages is not None:
+            no.stages = [_reg.NonrigidStage(*s) for s in stages]
+        no.rules.reject_angle_degrees = self.reject_angle_degrees
+        no.rules.threads = self.threads
+        no.tangential_weight = self.tangential_weight
+        return no
 
 
 # After a model fit the shape is already close: a short soft schedule refines it.
@@ -134,16 +177,6 @@ def _mm_summary(values_cm: np.ndarray) -> Dict[str, float]:
     return mm_summary(to_mm(values_cm, "cm"))
 
 
-def _rigid_options(o: "RegistrationOptions", iterations: int) -> "_native.register.RigidIcpOptions":
-    r = _native.register.RigidIcpOptions()
-    r.max_iterations = iterations
-    r.reject_factor = o.reject_factor
-    r.reject_angle_degrees = o.reject_angle_degrees
-    r.with_scale = o.with_scale
-    r.threads = o.threads
-    return r
-
-
 def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.core.Similarity", List[Dict], Dict]:
     """The best rigid ICP (with scale) over starting orientations: the identity,
     +-30 degrees about each axis and the other 23 axis-aligned rotations, each with
@@ -161,7 +194,7 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     starts = ([np.eye(3)] + [core.axis_angle_rotation(np.eye(3)[a], d) for a in range(3) for d in (-30, 30)]
               + core.axis_aligned_rotations()[1:])
     sample = template_V[:: max(1, len(template_V) // 800)]  # the trials only rank the starts
-    trial = _rigid_options(options, 15)  # without source normals: no angle rule
+    trial = options.rigid_icp_native(15)  # without source normals: no angle rule
     tried, failures = [], {}
     def ok(c):
         return c["inlier_fraction"] >= 0.5 and 0.5 * s0 <= c["pose"].s <= 2 * s0
@@ -186,7 +219,7 @@ def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.c
     good = [c for c in tried if ok(c)]
     counts = {"ran": len(starts), "survived": len(tried), "accepted": len(good), "failed": failures}
     if not good:
-        raise ValueError(f"no starting orientation aligned the template to the scan ({len(tried)} of "
+        raise InputError(f"no starting orientation aligned the template to the scan ({len(tried)} of "
                          f"{len(starts)} starts survived, none kept half the points at a plausible scale; "
                          f"failures: {failures or 'none'}); give landmarks, or check that the scan is a face")
     return min(good, key=lambda c: c["rms"] / c["pose"].s)["pose"], tried, counts
@@ -243,100 +276,128 @@ def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Op
         raise InputError(f"{where}: {e}", path=where) from e
 
 
-def _register(scan, template, scan_landmarks, o, landmark_set, where, template_colours=None) -> Registration:
-    times: Dict[str, float] = {}
-    clock = time.perf_counter()
+class _Laps:
+    """Seconds per step, each from the end of the one before (the report's ``seconds``)."""
 
-    def lap(name):
-        nonlocal clock
+    def __init__(self):
+        self.times: Dict[str, float] = {}
+        self._clock = time.perf_counter()
+
+    def __call__(self, name: str) -> None:
         now = time.perf_counter()
-        times[name] = round(now - clock, 4)
-        clock = now
+        self.times[name] = round(now - self._clock, 4)
+        self._clock = now
 
+
+@dataclass
+class _Landmarks:
+    """The scan's landmarks in use: template vertices ``idx`` (k,), scan points ``pts`` (k, 3; the
+    template's units once converted), ``present`` (L,) which of the given rows were finite, ``given``
+    the (L, 3) rows as given (scan units; None without landmarks)."""
+    idx: np.ndarray
+    pts: np.ndarray
+    present: Optional[np.ndarray] = None
+    given: Optional[np.ndarray] = None
+
+
+@dataclass
+class _WorkingScan:
+    """The scan as the steps change it: vertices V (cm), triangles T, colours C (or None)."""
+    V: np.ndarray
+    T: np.ndarray
+    C: Optional[np.ndarray]
+
+
+def _check_scan(scan: Mesh, where: str) -> None:
     if scan.n_vertices == 0 or scan.n_faces == 0:
         raise InputError(f"{where}: the scan mesh is empty", path=where)
     if not np.isfinite(scan.vertices).all():
         raise InputError(f"{where}: the scan has NaN or infinite vertex coordinates", path=where)
-    report: Dict[str, object] = {"scan": where, "template": template.name,
-                                 "scan_vertices": scan.n_vertices, "scan_faces": scan.n_faces}
-    # The colour cue: the template's colours against the scan's, carried through cleaning and cropping.
-    C = None
-    if o.colour_weight > 0 and template_colours is not None:
-        template_colours = colour.check_colours(template_colours, template.n_vertices,
-                                                f"{where}: the template's colours")
-        C = colour.vertex_colours(scan)
-        if C is None:
-            raise InputError(f"{where}: colour_weight > 0 but the scan has no vertex colours or texture",
-                             path=where)
 
-    # Landmarks: which template vertices they belong to, which are present.
-    lm_idx = np.zeros(0, np.int64)
-    lm_pts = np.zeros((0, 3))
-    if scan_landmarks is not None:
-        if landmark_set not in template.landmarks:
-            raise InputError(f"{where}: the template has no landmark set {landmark_set!r} "
-                             f"(it has {sorted(template.landmarks) or 'none'})", path=where)
-        want = template.landmarks[landmark_set]
-        pts = np.asarray(scan_landmarks, np.float64)
-        if pts.ndim != 2 or pts.shape != (len(want), 3):
-            raise InputError(f"{where}: {landmark_set} needs {len(want)} landmarks of 3 coordinates, got "
-                             f"shape {pts.shape}", path=where)
-        present = np.isfinite(pts).all(1)
-        if present.sum() < REGISTRATION_MIN_LANDMARKS:
-            raise InputError(f"{where}: only {int(present.sum())} of {len(want)} landmarks are finite "
-                             f"(need {REGISTRATION_MIN_LANDMARKS})",
-                             path=where)
-        lm_idx, lm_pts = want[present], pts[present]
-        report["landmarks"] = {"set": landmark_set, "given": int(len(want)), "used": int(present.sum())}
 
-    # 1. Units.
-    eye_corners = pts if scan_landmarks is not None and landmark_set.split("+")[0] == "ibug68" else None
+def _colour_cue(scan: Mesh, template, o, template_colours, where: str):
+    """(template colours, scan colours) for the colour cue, or (given, None) when it is off."""
+    if not (o.colour_weight > 0 and template_colours is not None):
+        return template_colours, None
+    template_colours = colour.check_colours(template_colours, template.n_vertices, f"{where}: the template's colours")
+    C = colour.vertex_colours(scan)
+    if C is None:
+        raise InputError(f"{where}: colour_weight > 0 but the scan has no vertex colours or texture", path=where)
+    return template_colours, C
+
+
+def _scan_landmarks(template, scan_landmarks, landmark_set: str, where: str, report: Dict) -> _Landmarks:
+    """Which template vertices the landmarks belong to, and which are present."""
+    if scan_landmarks is None:
+        return _Landmarks(np.zeros(0, np.int64), np.zeros((0, 3)))
+    if landmark_set not in template.landmarks:
+        raise InputError(f"{where}: the template has no landmark set {landmark_set!r} "
+                         f"(it has {sorted(template.landmarks) or 'none'})", path=where)
+    want = template.landmarks[landmark_set]
+    pts = np.asarray(scan_landmarks, np.float64)
+    if pts.ndim != 2 or pts.shape != (len(want), 3):
+        raise InputError(f"{where}: {landmark_set} needs {len(want)} landmarks of 3 coordinates, got "
+                         f"shape {pts.shape}", path=where)
+    present = np.isfinite(pts).all(1)
+    if present.sum() < REGISTRATION_MIN_LANDMARKS:
+        raise InputError(f"{where}: only {int(present.sum())} of {len(want)} landmarks are finite "
+                         f"(need {REGISTRATION_MIN_LANDMARKS})",
+                         path=where)
+    report["landmarks"] = {"set": landmark_set, "given": int(len(want)), "used": int(present.sum())}
+    return _Landmarks(want[present], pts[present], present, pts)
+
+
+def _units_and_cleaning(scan: Mesh, o, lm: _Landmarks, landmark_set: str, C, where: str,
+                        report: Dict) -> Tuple[_WorkingScan, float]:
+    """Steps 1 and 2: the scan (and ``lm.pts``, in place) in cm, cleaned; and cm per scan unit."""
+    eye_corners = lm.given if lm.given is not None and landmark_set.split("+")[0] == "ibug68" else None
     units = units_of(scan.vertices, o.units, eye_corners, where)
     f = units.cm_per_unit
     report["units"] = {"name": units.name, "cm_per_unit": f, "detected": units.detected, "reason": units.reason}
     V = scan.vertices * f
-    lm_pts = lm_pts * f
+    lm.pts = lm.pts * f
     T = scan.triangles()
-
-    # 2. Cleaning.
     if o.clean:
         cleaned = _native.preprocess.clean_mesh(V, T)
         V, T = cleaned.vertices, cleaned.triangles
         if C is not None:
             C = _colours_kept(C, scan.vertices * f, V, np.asarray(cleaned.kept_vertex))
         report["cleaning"] = {step.name: int(step.count) for step in cleaned.steps}
-    lap("units_and_cleaning")
+    return _WorkingScan(V, T, C), f
 
-    tV = template.mesh.vertices
-    tT = template.triangles()
-    # 3. Initial pose.
-    if len(lm_idx) >= REGISTRATION_MIN_LANDMARKS:
-        p = _native.register.procrustes(tV[lm_idx], lm_pts, o.with_scale)
-        pose = p.transform
+
+def _initial_pose(tV: np.ndarray, scan: _WorkingScan, lm: _Landmarks, o, where: str, report: Dict):
+    """Step 3: Procrustes on the landmarks, or the landmark-free search."""
+    if len(lm.idx) >= REGISTRATION_MIN_LANDMARKS:
+        p = _native.register.procrustes(tV[lm.idx], lm.pts, o.with_scale)
         report["initial_pose"] = {"method": "landmark procrustes", "landmark_rms_mm": float(p.rms * MM_PER_CM)}
-    else:
-        pose, tried, counts = _landmark_free_pose(tV, V, _native.register.vertex_normals(V, T), o)
-        report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {counts['survived']} of "
-                                            f"{counts['ran']} orientations ({counts['accepted']} accepted)",
-                                  **{k: counts[k] for k in ("ran", "survived", "accepted")},
-                                  "failed": counts["failed"],
-                                  "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
-                                             for c in tried]}
-        if counts["accepted"] < FEW_STARTS and not (o.start_rotation is not None and counts["ran"] == 1):
-            warn = (f"{where}: only {counts['accepted']} of {counts['ran']} landmark-free starts survived and were "
-                    f"accepted ({counts['survived']} ran to the end); the initial pose may be wrong: give landmarks")
-            report.setdefault("warnings", []).append(warn)
-            warnings.warn(warn, stacklevel=3)
-    lap("initial_pose")
+        return p.transform
+    pose, tried, counts = _landmark_free_pose(tV, scan.V, _native.register.vertex_normals(scan.V, scan.T), o)
+    report["initial_pose"] = {"method": f"landmark-free: best of rigid ICP from {counts['survived']} of "
+                                        f"{counts['ran']} orientations ({counts['accepted']} accepted)",
+                              **{k: counts[k] for k in ("ran", "survived", "accepted")},
+                              "failed": counts["failed"],
+                              "starts": [{"rms_mm": c["rms"] * MM_PER_CM, "inliers": c["inlier_fraction"]}
+                                         for c in tried]}
+    if counts["accepted"] < FEW_STARTS and not (o.start_rotation is not None and counts["ran"] == 1):
+        warn = (f"{where}: only {counts['accepted']} of {counts['ran']} landmark-free starts survived and were "
+                f"accepted ({counts['survived']} ran to the end); the initial pose may be wrong: give landmarks")
+        report.setdefault("warnings", []).append(warn)
+        warnings.warn(warn, stacklevel=4)  # the caller of register_scan
+    return pose
 
-    # 4. Crop around the posed template's nose tip, or around the landmarks.
+
+def _crop(scan: _WorkingScan, template, pose, lm: _Landmarks, o, where: str, report: Dict) -> _WorkingScan:
+    """Step 4: the scan within the crop radius of the posed template's nose tip, or of the landmarks."""
+    tV = template.mesh.vertices
+    V, T, C = scan.V, scan.T, scan.C
     radius = o.crop_radius
     if o.crop_around == "landmarks":
-        if len(lm_idx) < REGISTRATION_MIN_LANDMARKS:
+        if len(lm.idx) < REGISTRATION_MIN_LANDMARKS:
             raise InputError(f"{where}: crop_around='landmarks' needs landmarks", path=where)
-        centre = lm_pts.mean(0)
+        centre = lm.pts.mean(0)
         if radius is None:
-            radius = o.crop_margin * float(np.linalg.norm(lm_pts - centre, axis=1).max()) / pose.s
+            radius = o.crop_margin * float(np.linalg.norm(lm.pts - centre, axis=1).max()) / pose.s
     else:
         centre = pose.apply(tV[template.nose_tip][None])[0]
         if radius is None:
@@ -355,83 +416,104 @@ def _register(scan, template, scan_landmarks, o, landmark_set, where, template_c
         report["crop"] = {"around": o.crop_around, "radius_cm": radius, "removed_vertices": int((~keep).sum())}
     if len(T) == 0:
         raise InputError(f"{where}: no scan triangle is left after cleaning and cropping", path=where)
-    surf = _native.register.Surface(V, T)  # once, on the cropped scan
-    lap("crop")
+    return _WorkingScan(V, T, C)
 
-    # 5. Rigid ICP.
-    rigid = _native.register.rigid_icp(tV, V, surf.normals, _native.register.vertex_normals(tV, tT), pose,
-                                       _rigid_options(o, o.rigid_iterations))
-    pose = rigid.transform
+
+def _rigid_icp(tV, tT, scan: _WorkingScan, surf, pose, o, report: Dict):
+    """Step 5: rigid point-to-plane ICP (with scale) from ``pose``."""
+    rigid = _native.register.rigid_icp(tV, scan.V, surf.normals, _native.register.vertex_normals(tV, tT), pose,
+                                       o.rigid_icp_native(o.rigid_iterations))
     report["rigid_icp"] = {"iterations": int(rigid.iterations), "rms_mm": float(rigid.final_rms * MM_PER_CM),
-                           "inlier_fraction": float(rigid.n_inliers / len(tV)), "scale": float(pose.s)}
-    lap("rigid_icp")
+                           "inlier_fraction": float(rigid.n_inliers / len(tV)), "scale": float(rigid.transform.s)}
+    return rigid.transform
 
-    # 6. Model-based ICP.
-    start = pose.apply(tV)
-    lmv = lm_idx if len(lm_idx) else None
-    lmp = lm_pts if len(lm_idx) else None
-    fitted = o.morphable_model_fit and template.basis is not None
-    if fitted:
-        mo = _native.register.MorphableModelFitOptions()
-        mo.iterations = o.morphable_model_iterations
-        mo.landmark_weight = o.landmark_weight
-        mo.with_scale = o.with_scale
-        mo.rules.reject_factor = o.reject_factor
-        mo.rules.reject_angle_degrees = o.reject_angle_degrees
-        mo.rules.threads = o.threads
-        fit = _native.register.fit_morphable_model(tV, template.basis, template.sd, tT, surf, lmv, lmp, pose, mo)
-        pose = fit.pose
-        start = fit.vertices
-        report["morphable_model_fit"] = {"iterations": int(fit.iterations), "rms_mm": float(fit.rms[-1] * MM_PER_CM),
-                                         "shapes": int(template.basis.shape[0])}
-    lap("morphable_model_fit")
 
-    # 7. Non-rigid ICP.
+def _model_fit(template, tT, surf, lm: _Landmarks, pose, o, report: Dict):
+    """Step 6: (pose, start vertices, fitted): the model-based ICP when the template has a model."""
+    tV = template.mesh.vertices
+    if not (o.morphable_model_fit and template.basis is not None):
+        return pose, pose.apply(tV), False
+    lmv, lmp = (lm.idx, lm.pts) if len(lm.idx) else (None, None)
+    fit = _native.register.fit_morphable_model(tV, template.basis, template.sd, tT, surf, lmv, lmp, pose,
+                                               o.morphable_model_fit_native())
+    report["morphable_model_fit"] = {"iterations": int(fit.iterations), "rms_mm": float(fit.rms[-1] * MM_PER_CM),
+                                     "shapes": int(template.basis.shape[0])}
+    return fit.pose, fit.vertices, True
+
+
+def _nonrigid_icp(start, tT, surf, scan: _WorkingScan, lm: _Landmarks, fitted: bool, o, template_colours,
+                  report: Dict):
+    """Step 7: optimal-step non-rigid ICP from ``start``, with the landmark and colour terms."""
     stages = o.stages if o.stages is not None else (STAGES_AFTER_MODEL_FIT if fitted else None)
-    no = _native.register.NonrigidIcpOptions()
-    if stages is not None:
-        no.stages = [_native.register.NonrigidStage(*s) for s in stages]
-    no.rules.reject_angle_degrees = o.reject_angle_degrees
-    no.rules.threads = o.threads
-    no.tangential_weight = o.tangential_weight
-    if C is not None:
+    no = o.nonrigid_icp_native(stages)
+    if scan.C is not None:
         no.colour_weight = o.colour_weight
         no.template_colours = template_colours
-        no.scan_colours = C
+        no.scan_colours = scan.C
+    lmv, lmp = (lm.idx, lm.pts) if len(lm.idx) else (None, None)
     nr = _native.register.nonrigid_icp(start, tT, surf, lmv, lmp, no)
-    lap("nonrigid_icp")
-    X = nr.vertices
-    inlier_mask = nr.inlier_mask
     report["nonrigid_icp"] = {"iterations": int(nr.iterations), "factorisations": int(nr.factorisations),
                               "stages": [{"stiffness": s.stiffness, "landmark_weight": s.landmark_weight,
                                           "iterations": s.iterations, "rms_mm": s.rms * MM_PER_CM,
                                           "n_inliers": s.n_inliers} for s in nr.stages]}
+    return nr
+
+
+def _report_fit(report: Dict, nr, surf, scan: _WorkingScan, template, landmark_set: str, lm: _Landmarks,
+                fitted: bool, o) -> None:
+    """The cues that placed the correspondence and the fit's distances (mm) to the scan."""
+    X, inlier_mask = nr.vertices, nr.inlier_mask
     # Observed: the closest scan point is inside the scan; filled: it is on the scan's border, so the
     # vertex lies beyond the scan and the model (and the stiffness) put it there.
-    beyond = np.asarray(surf.boundary)[T[np.asarray(surf.closest_points(X, threads=o.threads).triangles)]].any(1)
-    # Which cues placed the correspondence.
+    beyond = np.asarray(surf.boundary)[scan.T[np.asarray(surf.closest_points(X, threads=o.threads).triangles)]].any(1)
     report["cues"] = (["geometry: closest points and normals"]
-                      + (_landmark_cues(template, landmark_set, present) if len(lm_idx) else [])
+                      + (_landmark_cues(template, landmark_set, lm.present) if len(lm.idx) else [])
                       + (["morphable-model fit"] if fitted else [])
                       + ([f"tangential prior {o.tangential_weight:g}"] if o.tangential_weight > 0 else [])
                       + ([f"colour: joint position + colour search, {o.colour_weight:g} cm per unit colour"]
-                         if C is not None else []))
+                         if scan.C is not None else []))
     report["surface_distance_mm"] = {"inliers": _mm_summary(nr.residuals[inlier_mask]),
                                      "all": _mm_summary(nr.residuals),
                                      "observed": _mm_summary(nr.residuals[~beyond]),
                                      "filled_beyond_scan": _mm_summary(nr.residuals[beyond])}
     report["filled_beyond_scan_fraction"] = float(beyond.mean())
     report["inlier_fraction"] = float(inlier_mask.mean())
-    if len(lm_idx):
-        report["landmark_error_mm"] = _mm_summary(np.linalg.norm(X[lm_idx] - lm_pts, axis=1))
+    if len(lm.idx):
+        report["landmark_error_mm"] = _mm_summary(np.linalg.norm(X[lm.idx] - lm.pts, axis=1))
+
+
+def _register(scan, template, scan_landmarks, o, landmark_set, where, template_colours=None) -> Registration:
+    lap = _Laps()
+    _check_scan(scan, where)
+    report: Dict[str, object] = {"scan": where, "template": template.name,
+                                 "scan_vertices": scan.n_vertices, "scan_faces": scan.n_faces}
+    # The colour cue: the template's colours against the scan's, carried through cleaning and cropping.
+    template_colours, C = _colour_cue(scan, template, o, template_colours, where)
+    lm = _scan_landmarks(template, scan_landmarks, landmark_set, where, report)
+    work, f = _units_and_cleaning(scan, o, lm, landmark_set, C, where, report)
+    lap("units_and_cleaning")
+    tV, tT = template.mesh.vertices, template.triangles()
+    pose = _initial_pose(tV, work, lm, o, where, report)
+    lap("initial_pose")
+    work = _crop(work, template, pose, lm, o, where, report)
+    surf = _native.register.Surface(work.V, work.T)  # once, on the cropped scan
+    lap("crop")
+    pose = _rigid_icp(tV, tT, work, surf, pose, o, report)
+    lap("rigid_icp")
+    pose, start, fitted = _model_fit(template, tT, surf, lm, pose, o, report)
+    lap("morphable_model_fit")
+    nr = _nonrigid_icp(start, tT, surf, work, lm, fitted, o, template_colours, report)
+    lap("nonrigid_icp")
+    _report_fit(report, nr, surf, work, template, landmark_set, lm, fitted, o)
 
     # Back to the scan's units, and into the template's frame (with the scale only if normalise_scale).
+    X = nr.vertices
     R, t, s = np.array(pose.R), np.array(pose.t), float(pose.s)
     to_template = _native.core.Similarity(R, t, s if o.normalise_scale else 1.0).inverse()
     normalised = to_template.apply(X)
     report["pose"] = {"scale": s, "rotation": R.tolist(), "translation_cm": t.tolist(),
                       "normalise_scale": o.normalise_scale}
-    report["seconds"] = times
-    report["seconds_total"] = round(sum(times.values()), 4)
+    report["seconds"] = lap.times
+    report["seconds_total"] = round(sum(lap.times.values()), 4)
     return Registration(vertices=X / f, normalised=normalised, residuals_mm=nr.residuals * MM_PER_CM,
-                        inlier_mask=inlier_mask, rotation=R, translation=t, scale=s, report=report)
+                        inlier_mask=nr.inlier_mask, rotation=R, translation=t, scale=s, report=report)
