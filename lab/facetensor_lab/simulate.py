@@ -174,9 +174,11 @@ def simulate(ict: ICTModel, n_subjects: int = 100, seed: int = 0,
     Per subject: neutral (level 0), then each of ``expressions`` (BU-3DFE
     order) at each of ``levels``.  ``crop`` ``"face"`` keeps vertices 0-9408,
     ``"narrow"`` 0-6705, None the full head (2,500 full heads are 800 MB of
-    float32; the face area 280 MB).  The same ``seed`` gives bit-identical
+    float32; the face area 280 MB).  The same call gives bit-identical
     faces, and subject k's faces do not depend on ``n_subjects``,
-    ``expressions`` or ``levels``.
+    ``expressions`` or ``levels`` (its weights are bit-identical; its vertices
+    are float32 matrix products whose shape follows the set, so BLAS may round
+    them differently in the last bits, about 1e-6 cm).
     """
     return _simulate(ict, range(int(n_subjects)), int(seed), expressions, levels, crop)
 

@@ -143,10 +143,18 @@ def test_reproducible_by_seed(model):
     assert not np.allclose(a.identity_weights, c.identity_weights)
 
 
+# Faces composed in sets of another size or design are float32 BLAS products of another shape
+# (ICTModel.compose), and BLAS picks its kernel and blocking by the shape and the CPU: the same face
+# can differ in its last bits (1.9e-6 cm on 7% of the coordinates, seen on another CPU). Within this
+# (0.1 micrometre, a few float32 ulps at a head's coordinates) it is the same face; another subject,
+# expression or level differs by millimetres. Repeating one call with the same shapes stays bit-equal.
+SAME_FACE_CM = 1e-5
+
+
 def test_subject_invariant_to_set_size_and_design(model):
     three = sim.simulate(model, n_subjects=3, seed=5, crop="face")
     five = sim.simulate(model, n_subjects=5, seed=5, crop="face")
-    np.testing.assert_array_equal(five.vertices[:75], three.vertices)
+    np.testing.assert_allclose(five.vertices[:75], three.vertices, atol=SAME_FACE_CM, rtol=0)
     np.testing.assert_array_equal(five.identity_weights[:3], three.identity_weights)
     # a subject's happy faces do not depend on which other emotions or levels are simulated
     only = sim.simulate(model, n_subjects=3, seed=5, expressions=("HA",), levels=(2, 4), crop="face")
@@ -154,7 +162,7 @@ def test_subject_invariant_to_set_size_and_design(model):
         for lv in (2, 4):
             i = three.select(expression="HA", level=lv, subjects=s)
             j = only.select(expression="HA", level=lv, subjects=s)
-            np.testing.assert_array_equal(three.vertices[i], only.vertices[j])
+            np.testing.assert_allclose(three.vertices[i], only.vertices[j], atol=SAME_FACE_CM, rtol=0)
     # the full head agrees with the crop on the face area
     head = sim.simulate(model, n_subjects=1, seed=5, expressions=("SU",), levels=(4,))
     assert head.vertices.shape[1] == 26719 and head.mesh.uvs is not None
@@ -287,7 +295,7 @@ def test_chunked_writer_matches_in_memory(tmp_path, model):
     assert (json.loads((tmp_path / "a/simulation.json").read_text())
             == json.loads((tmp_path / "b/simulation.json").read_text()))
     a, b = read_face_set(tmp_path / "a"), read_face_set(tmp_path / "b")
-    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_allclose(a.vertices, b.vertices, atol=SAME_FACE_CM, rtol=0)  # chunks: other shapes
     np.testing.assert_array_equal(a.au_weights, b.au_weights)
     np.testing.assert_array_equal(a.style["log_gain"], b.style["log_gain"])
 
