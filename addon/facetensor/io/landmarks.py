@@ -178,8 +178,12 @@ def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
     if points.ndim != 2 or points.shape[1] not in (2, 3):
         raise InputError(f"{path}: points must all be 2D or all 3D", path)
     _check_missing(path, points, "point", 0)
+    return Landmarks(points, _ljson_labels(path, data.get("labels", []), len(points)), path)
+
+
+def _ljson_labels(path: str, raw_labels, n_points: int) -> dict:
+    """An .ljson file's labels: name -> point indices, each checked against the ``n_points``."""
     labels = {}
-    raw_labels = data.get("labels", [])
     if not isinstance(raw_labels, list):
         raise InputError(f"{path}: labels must be a list of {{\"label\": name, \"mask\": [point indices]}}, "
                          f"not {str(raw_labels)[:60]}", path)
@@ -189,11 +193,11 @@ def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
         if None in indices:
             raise InputError(f"{path}: a label is not {{\"label\": name, \"mask\": [point indices]}}: "
                              f"{str(lab)[:60]}", path)
-        if any(i >= len(points) for i in indices):
+        if any(i >= n_points for i in indices):
             raise InputError(f"{path}: label {str(lab.get('label'))[:60]!r} refers to a point the file does "
                              "not have", path)
         labels[str(lab.get("label"))] = indices
-    return Landmarks(points, labels, path)
+    return labels
 
 
 @_file_errors

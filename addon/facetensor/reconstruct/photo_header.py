@@ -38,20 +38,7 @@ def read_photo_header(path: str | os.PathLike) -> PhotoHeader:
     except OSError as e:
         raise FileError(f"{path}: cannot be read ({e.strerror or e})", path) from None
     try:
-        if head.startswith(b"\x89PNG\r\n\x1a\n"):
-            w, h = struct.unpack(">II", head[16:24])
-            header = PhotoHeader(w, h, "png")
-        elif head.startswith(b"\xff\xd8"):
-            header = _jpeg(head)
-        elif head[:2] in (b"P2", b"P3", b"P5", b"P6"):
-            fields = []
-            for line in head.split(b"\n", 8)[:8]:
-                fields += line.split(b"#", 1)[0].split()
-                if len(fields) >= 3:
-                    break
-            header = PhotoHeader(int(fields[1]), int(fields[2]), "ppm")
-        else:
-            raise InputError(f"{path}: not a PNG, JPEG or PPM image (unknown file signature)", path)
+        header = _parse_header(path, head)
     except (struct.error, ValueError, IndexError) as e:
         if isinstance(e, InputError):
             raise
@@ -59,6 +46,24 @@ def read_photo_header(path: str | os.PathLike) -> PhotoHeader:
     if not (0 < header.width <= MAX_SIDE and 0 < header.height <= MAX_SIDE):
         raise InputError(f"{path}: image size {header.width} x {header.height} is not a usable size", path)
     return header
+
+
+def _parse_header(path: str, head: bytes) -> PhotoHeader:
+    """The header of the file's first bytes, by its signature; ValueError, struct.error or IndexError
+    for a damaged one (``read_photo_header`` names it), InputError for an unknown signature."""
+    if head.startswith(b"\x89PNG\r\n\x1a\n"):
+        w, h = struct.unpack(">II", head[16:24])
+        return PhotoHeader(w, h, "png")
+    if head.startswith(b"\xff\xd8"):
+        return _jpeg(head)
+    if head[:2] in (b"P2", b"P3", b"P5", b"P6"):
+        fields = []
+        for line in head.split(b"\n", 8)[:8]:
+            fields += line.split(b"#", 1)[0].split()
+            if len(fields) >= 3:
+                break
+        return PhotoHeader(int(fields[1]), int(fields[2]), "ppm")
+    raise InputError(f"{path}: not a PNG, JPEG or PPM image (unknown file signature)", path)
 
 
 def _jpeg(data: bytes) -> PhotoHeader:
