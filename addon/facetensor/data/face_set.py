@@ -22,6 +22,7 @@ from typing import List, Optional, Union
 
 import numpy as np
 
+from ..errors import InputError
 from ..io.dataset import read_dataset
 from . import facs
 
@@ -155,6 +156,7 @@ class FaceSet:
 # --- writing ---------------------------------------------------------------------
 
 def prepare_folder(folder, overwrite: bool) -> Path:
+    """The folder to write a set into, made if needed; FileExistsError when it holds a set and not ``overwrite``."""
     folder = Path(os.fspath(folder))
     if (folder / MANIFEST).exists() and not overwrite:
         raise FileExistsError(f"{folder / MANIFEST} exists; pass overwrite=True (--overwrite) "
@@ -168,9 +170,9 @@ def write_meshes(faces: FaceSet, folder: Path, format: str) -> List[tuple]:
     from ..io.mesh import write_mesh  # needs the native core
 
     if format not in ("ply", "obj"):
-        raise ValueError(f"format must be 'ply' or 'obj', not {format!r}")
+        raise InputError(f"format must be 'ply' or 'obj', not {format!r}")
     if faces.vertices is None:
-        raise ValueError("this set has no vertices to write")
+        raise InputError("this set has no vertices to write")
     units = faces.params.get("units", "")
     rows = []
     for i, name in enumerate(faces.names()):
@@ -216,36 +218,12 @@ def read_face_set(folder: Union[str, os.PathLike]) -> FaceSet:
     weights come from ``weights.npz`` when it is present and matches the
     manifest.
     """
-    from ..io.mesh import read_mesh  # needs the native core
-
     folder = Path(os.fspath(folder))
     manifest = folder / MANIFEST
     if not manifest.is_file():
         raise FileNotFoundError(f"{manifest} not found: not a folder of a written face set")
     records = read_dataset(folder, manifest=MANIFEST)
-    template = None
-    vertices = None
-    for i, record in enumerate(records):
-        try:
-            m = read_mesh(record.path)
-        except Exception as e:
-            raise ValueError(f"{record.path} (listed in {manifest}): cannot read mesh: {e}") from e
-        if template is None:
-            template = m
-            vertices = np.empty((len(records), m.n_vertices, 3), np.float32)
-        elif m.n_vertices != template.n_vertices:
-            raise ValueError(f"{record.path} (listed in {manifest}) has {m.n_vertices} vertices, "
-                             f"{records[0].path} has {template.n_vertices}")
-        vertices[i] = m.vertices
-
-    params = {}
-    if (folder / PARAMS_JSON).is_file():
-        with open(folder / PARAMS_JSON, encoding="utf-8") as f:
-            try:
-                params = json.load(f)
-            except json.JSONDecodeError as e:
-                raise ValueError(f"{folder / PARAMS_JSON}: not valid JSON ({e})") from None
-
+    template, vertices = _read_meshes(records, manifest)
     subject = np.array([r.subject for r in records])
     subjects = list(dict.fromkeys(subject.tolist()))
     index = {s: i for i, s in enumerate(subjects)}
@@ -253,24 +231,59 @@ def read_face_set(folder: Union[str, os.PathLike]) -> FaceSet:
         vertices=vertices, subject=subject, expression=np.array([r.expression for r in records]),
         level=np.array([r.level for r in records], np.int64), subjects=subjects,
         subject_index=np.array([index[s] for s in subject.tolist()], np.int64),
-        mesh=template, params=params)
-
-    wpath = folder / WEIGHTS_NPZ
-    if wpath.is_file():
-        with np.load(wpath, allow_pickle=False) as z:
-            w = {k: z[k] for k in z.files}
-        if [str(s) for s in w.get("subjects", [])] != subjects:
-            raise ValueError(f"{wpath}: its subjects do not match {manifest}")
-        for k in ("au_weights", "shape_weights"):
-            if k in w and w[k].shape[0] != len(records):
-                raise ValueError(f"{wpath}: {k} has {w[k].shape[0]} rows, {manifest} lists "
-                                 f"{len(records)} faces")
-        faces.identity_weights = w.get("identity_weights")
-        faces.au_weights = w.get("au_weights")
-        faces.shape_weights = w.get("shape_weights")
-        if "au_names" in w:
-            faces.au_names = [str(s) for s in w["au_names"]]
-        if "shape_names" in w:
-            faces.shape_names = [str(s) for s in w["shape_names"]]
-        faces.style = {k[len("style_"):]: v for k, v in w.items() if k.startswith("style_")}
+        mesh=template, params=_read_params(folder))
+    if (folder / WEIGHTS_NPZ).is_file():
+        _read_weights(faces, folder / WEIGHTS_NPZ, manifest)
     return faces
+
+
+def _read_meshes(records, manifest: Path):
+    """(the first mesh, float32 (n_faces, n_vertices, 3)): every listed mesh, all of one vertex count."""
+    from ..io.mesh import read_mesh  # needs the native core
+
+    template = None
+    vertices = None
+    for i, record in enumerate(records):
+        try:
+            m = read_mesh(record.path)
+        except Exception as e:
+            raise InputError(f"{record.path} (listed in {manifest}): cannot read mesh: {e}", path=record.path) from e
+        if template is None:
+            template = m
+            vertices = np.empty((len(records), m.n_vertices, 3), np.float32)
+        elif m.n_vertices != template.n_vertices:
+            raise InputError(f"{record.path} (listed in {manifest}) has {m.n_vertices} vertices, "
+                             f"{records[0].path} has {template.n_vertices}", path=record.path)
+        vertices[i] = m.vertices
+    return template, vertices
+
+
+def _read_params(folder: Path) -> dict:
+    """``simulation.json``, or {} without one."""
+    if not (folder / PARAMS_JSON).is_file():
+        return {}
+    with open(folder / PARAMS_JSON, encoding="utf-8") as f:
+        try:
+            return json.load(f)
+        except json.JSONDecodeError as e:
+            raise InputError(f"{folder / PARAMS_JSON}: not valid JSON ({e})", path=folder / PARAMS_JSON) from None
+
+
+def _read_weights(faces: FaceSet, wpath: Path, manifest: Path) -> None:
+    """The simulation's weights from ``weights.npz`` into ``faces``, checked against the manifest."""
+    with np.load(wpath, allow_pickle=False) as z:
+        w = {k: z[k] for k in z.files}
+    if [str(s) for s in w.get("subjects", [])] != faces.subjects:
+        raise InputError(f"{wpath}: its subjects do not match {manifest}", path=wpath)
+    for k in ("au_weights", "shape_weights"):
+        if k in w and w[k].shape[0] != len(faces.subject):
+            raise InputError(f"{wpath}: {k} has {w[k].shape[0]} rows, {manifest} lists "
+                             f"{len(faces.subject)} faces", path=wpath)
+    faces.identity_weights = w.get("identity_weights")
+    faces.au_weights = w.get("au_weights")
+    faces.shape_weights = w.get("shape_weights")
+    if "au_names" in w:
+        faces.au_names = [str(s) for s in w["au_names"]]
+    if "shape_names" in w:
+        faces.shape_names = [str(s) for s in w["shape_names"]]
+    faces.style = {k[len("style_"):]: v for k, v in w.items() if k.startswith("style_")}

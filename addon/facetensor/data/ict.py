@@ -33,6 +33,8 @@ from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ..errors import InputError
+
 ENV_VAR = "FACETENSOR_ICT"
 REPO_URL = "https://github.com/ICT-VGL/ICT-FaceKit"
 
@@ -98,10 +100,10 @@ class ICTModel:
         for what, arr, names in (("identity", identity_deltas, identity_names),
                                  ("expression", expression_deltas, expression_names)):
             if arr.ndim != 3 or arr.shape[1:] != (n, 3):
-                raise ValueError(f"{what} deltas have shape {arr.shape}, the neutral mesh "
+                raise InputError(f"{what} deltas have shape {arr.shape}, the neutral mesh "
                                  f"needs (k, {n}, 3)")
             if len(names) != arr.shape[0]:
-                raise ValueError(f"{len(names)} {what} names for {arr.shape[0]} shapes")
+                raise InputError(f"{len(names)} {what} names for {arr.shape[0]} shapes")
         self.neutral = neutral
         self.identity_deltas = identity_deltas
         self.identity_names = [str(s) for s in identity_names]
@@ -169,32 +171,13 @@ class ICTModel:
         """
         n = self.n_vertices if n_vertices is None else int(n_vertices)
         if not 0 < n <= self.n_vertices:
-            raise ValueError(f"n_vertices={n_vertices} outside 1..{self.n_vertices}")
+            raise InputError(f"n_vertices={n_vertices} outside 1..{self.n_vertices}")
         wi = None if identity_weights is None else np.asarray(identity_weights, dtype=np.float32)
         we = None if expression_weights is None else np.asarray(expression_weights, dtype=np.float32)
-        batch = None
-        for what, w, k in (("identity", wi, self.n_identity), ("expression", we, self.n_expression)):
-            if w is None:
-                continue
-            if w.ndim not in (1, 2) or w.shape[-1] > k:
-                raise ValueError(f"{what} weights have shape {w.shape}; expected (<= {k},) "
-                                 f"or (B, <= {k})")
-            if w.ndim == 2:
-                if batch is not None and w.shape[0] != batch:
-                    raise ValueError(f"identity and expression batches differ: "
-                                     f"{batch} vs {w.shape[0]}")
-                batch = w.shape[0]
+        batch = self._weights_batch(wi, we)
         B = 1 if batch is None else batch
         shape = (n, 3) if batch is None else (B, n, 3)
-        if out is not None:
-            if out.shape != shape or out.dtype not in (np.float32, np.float64) \
-                    or not out.flags.c_contiguous:
-                raise ValueError(f"out is {out.dtype} {out.shape}; need a C-contiguous "
-                                 f"float32/float64 array of shape {shape}")
-            dtype = out.dtype
-        dtype = np.dtype(dtype)
-        if dtype not in (np.float32, np.float64):
-            raise ValueError(f"dtype must be float32 or float64, not {dtype}")
+        dtype = _result_dtype(out, shape, dtype)
 
         sums = None  # (B, 3n) float32
         for w, deltas in ((wi, self.identity_deltas), (we, self.expression_deltas)):
@@ -214,6 +197,22 @@ class ICTModel:
             flat += sums
         return out
 
+    def _weights_batch(self, wi: Optional[np.ndarray], we: Optional[np.ndarray]) -> Optional[int]:
+        """The batch size B of (B, k) weights (None: single faces), or InputError for bad shapes."""
+        batch = None
+        for what, w, k in (("identity", wi, self.n_identity), ("expression", we, self.n_expression)):
+            if w is None:
+                continue
+            if w.ndim not in (1, 2) or w.shape[-1] > k:
+                raise InputError(f"{what} weights have shape {w.shape}; expected (<= {k},) "
+                                 f"or (B, <= {k})")
+            if w.ndim == 2:
+                if batch is not None and w.shape[0] != batch:
+                    raise InputError(f"identity and expression batches differ: "
+                                     f"{batch} vs {w.shape[0]}")
+                batch = w.shape[0]
+        return batch
+
     def crop(self, region: Union[str, int]) -> "ICTModel":
         """The model restricted to ``"face"`` (0-9408), ``"narrow"`` (0-6705)
         or the first ``n`` vertices (views of this model's arrays)."""
@@ -225,6 +224,20 @@ class ICTModel:
                         self.expression_names, lm, f"{self.source} [vertices 0-{n - 1}]")
 
 
+def _result_dtype(out: Optional[np.ndarray], shape: tuple, dtype) -> np.dtype:
+    """compose's result dtype: ``out``'s (checked against ``shape``), else ``dtype``; float32 or float64."""
+    if out is not None:
+        if out.shape != shape or out.dtype not in (np.float32, np.float64) \
+                or not out.flags.c_contiguous:
+            raise InputError(f"out is {out.dtype} {out.shape}; need a C-contiguous "
+                             f"float32/float64 array of shape {shape}")
+        dtype = out.dtype
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float32, np.float64):
+        raise InputError(f"dtype must be float32 or float64, not {dtype}")
+    return dtype
+
+
 def _region_size(region: Union[str, int, None]) -> Optional[int]:
     if region is None:
         return None
@@ -232,7 +245,7 @@ def _region_size(region: Union[str, int, None]) -> Optional[int]:
         try:
             return REGIONS[region]
         except KeyError:
-            raise ValueError(f"unknown region {region!r}; use one of {', '.join(REGIONS)} "
+            raise InputError(f"unknown region {region!r}; use one of {', '.join(REGIONS)} "
                              f"or a vertex count") from None
     return int(region)
 
@@ -315,7 +328,7 @@ def _read_index(root: Path) -> Optional[dict]:
         try:
             return json.load(f)
         except json.JSONDecodeError as e:
-            raise ValueError(f"{p}: not valid JSON ({e})") from None
+            raise InputError(f"{p}: not valid JSON ({e})", path=p) from None
 
 
 def _landmarks(index: Optional[dict], root: Path) -> np.ndarray:
@@ -323,8 +336,8 @@ def _landmarks(index: Optional[dict], root: Path) -> np.ndarray:
         return np.array(LANDMARKS68, np.int64)
     lm = np.asarray(index["idx_to_landmark_verts"], dtype=np.int64)
     if lm.shape != (68,):
-        raise ValueError(f"{root / INDEX_JSON}: idx_to_landmark_verts has {lm.size} entries, "
-                         f"expected 68")
+        raise InputError(f"{root / INDEX_JSON}: idx_to_landmark_verts has {lm.size} entries, "
+                         f"expected 68", path=root / INDEX_JSON)
     return lm
 
 
@@ -342,19 +355,19 @@ def _load_packed(root: Path, neutral) -> Tuple[np.ndarray, List[str], np.ndarray
     try:
         z = np.load(p, allow_pickle=False)
     except Exception as e:  # zipfile / ValueError: name the file
-        raise ValueError(f"{p}: cannot read ({e})") from None
+        raise InputError(f"{p}: cannot read ({e})", path=p) from None
     with z:
         missing = [k for k in ("identity", "identity_names", "expression", "expression_names")
                    if k not in z.files]
         if missing:
-            raise ValueError(f"{p}: missing arrays {missing}; has {z.files}")
+            raise InputError(f"{p}: missing arrays {missing}; has {z.files}", path=p)
         arrays = {k: z[k] for k in ("identity", "identity_names", "expression", "expression_names")}
     n = neutral.n_vertices
     for k in ("identity", "expression"):
         a = arrays[k]
         if a.ndim != 3 or a.shape[1:] != (n, 3):
-            raise ValueError(f"{p}: {k!r} has shape {a.shape}, but {root / NEUTRAL_OBJ} has "
-                             f"{n} vertices (expected (k, {n}, 3))")
+            raise InputError(f"{p}: {k!r} has shape {a.shape}, but {root / NEUTRAL_OBJ} has "
+                             f"{n} vertices (expected (k, {n}, 3))", path=p)
     nv = neutral.vertices
     return (_deltas(arrays["identity"], nv), [str(s) for s in arrays["identity_names"]],
             _deltas(arrays["expression"], nv), [str(s) for s in arrays["expression_names"]])
@@ -372,8 +385,8 @@ def _load_original(root: Path, neutral, index: dict, read_obj):
                                     + _how_to_get())
         V = read_obj(p).vertices
         if V.shape[0] != n:
-            raise ValueError(f"{p} has {V.shape[0]} vertices, {root / NEUTRAL_OBJ} has {n}; "
-                             f"the shapes must share the neutral mesh's topology")
+            raise InputError(f"{p} has {V.shape[0]} vertices, {root / NEUTRAL_OBJ} has {n}; "
+                             f"the shapes must share the neutral mesh's topology", path=p)
         return V
 
     # identity000.obj, identity001.obj, ... without gaps
@@ -388,7 +401,7 @@ def _load_original(root: Path, neutral, index: dict, read_obj):
 
     listed = index.get("expressions")
     if not isinstance(listed, list) or not all(isinstance(s, str) for s in listed):
-        raise ValueError(f"{root / INDEX_JSON}: 'expressions' must be a list of shape names")
+        raise InputError(f"{root / INDEX_JSON}: 'expressions' must be a list of shape names", path=root / INDEX_JSON)
     expression_names = sorted(set(listed) | {e for e in EXTRA_EXPRESSIONS
                                              if (fx / f"{e}.obj").is_file()})
     nv = neutral.vertices
