@@ -18,10 +18,12 @@ __version__ = "0.1.0"
 
 
 def register():
+    """Blender's add-on entry: register the classes, properties and handlers of ``facetensor.blender``."""
     from . import blender
     blender.register()
 
 
 def unregister():
+    """Blender's add-on exit: undo ``register``."""
     from . import blender
     blender.unregister()

@@ -10,6 +10,8 @@ from typing import Dict
 
 import numpy as np
 
+from .errors import InputError
+
 UNITS = ("mm", "cm", "m")
 MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 CM_PER = {"mm": 0.1, "cm": 1.0, "m": 100.0}
@@ -18,7 +20,7 @@ CM_PER = {"mm": 0.1, "cm": 1.0, "m": 100.0}
 def check_units(units: str, what: str = "units") -> str:
     """``units`` if it is one of ``UNITS``; ValueError naming ``what`` otherwise."""
     if units not in UNITS:
-        raise ValueError(f"{what}={units!r}: use one of {', '.join(UNITS)}")
+        raise InputError(f"{what}={units!r}: use one of {', '.join(UNITS)}")
     return units
 
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from ..errors import InputError
+
 
 class Landmark(NamedTuple):
     name: str
@@ -89,5 +91,5 @@ RIM_ANCHORS = (1348, 1393, 1883, 4083, 6574, 6616, 8165, 8172, 8278, 8347,
 def landmark_indices(name: str) -> list[int]:
     """Vertex indices of a named set ("33" or "43")."""
     if name not in LANDMARK_SETS:
-        raise ValueError(f"unknown landmark set {name!r}; known: {', '.join(LANDMARK_SETS)}")
+        raise InputError(f"unknown landmark set {name!r}; known: {', '.join(LANDMARK_SETS)}")
     return [lm.vertex for lm in LANDMARK_SETS[name]]

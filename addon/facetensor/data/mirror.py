@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
+
 FLIP_X = np.array([-1.0, 1.0, 1.0])
 
 
@@ -36,7 +38,7 @@ def mirror_map(vertices: np.ndarray) -> MirrorMap:
     from .. import _native
     V = np.asarray(vertices, np.float64)
     if V.ndim != 2 or V.shape[1] != 3 or len(V) == 0:
-        raise ValueError(f"mirror_map needs (n, 3) vertices, got shape {V.shape}")
+        raise InputError(f"mirror_map needs (n, 3) vertices, got shape {V.shape}")
     # A kd-tree over the vertices: the native surface's nearest-vertex query needs triangles;
     # a point cloud's degenerate triangles (i, i, i) carry none of the geometry that matters.
     tri = np.repeat(np.arange(len(V), dtype=np.int32)[:, None], 3, axis=1)
@@ -58,7 +60,7 @@ def mirror_field(displacement: np.ndarray, mirror: MirrorMap) -> np.ndarray:
     """The mirror image of a displacement field (..., n, 3)."""
     d = np.asarray(displacement, np.float64)
     if d.shape[-2:] != (mirror.n_vertices, 3):
-        raise ValueError(f"displacement of shape {d.shape} does not fit a mirror map of "
+        raise InputError(f"displacement of shape {d.shape} does not fit a mirror map of "
                          f"{mirror.n_vertices} vertices")
     return d[..., mirror.partner, :] * FLIP_X
 
@@ -80,7 +82,7 @@ def with_mirror_images(faces: np.ndarray, subjects, mirror: MirrorMap, *labels, 
     symmetric on a symmetric template, and keeps the spread of asymmetry."""
     V = np.asarray(faces)
     if V.ndim != 3 or V.shape[1:] != (mirror.n_vertices, 3):
-        raise ValueError(f"faces of shape {V.shape} do not fit a mirror map of {mirror.n_vertices} vertices")
+        raise InputError(f"faces of shape {V.shape} do not fit a mirror map of {mirror.n_vertices} vertices")
     flipped = (V[:, mirror.partner, :] * FLIP_X).astype(V.dtype)
     s = np.asarray(subjects).astype(str)
     out = [np.concatenate([V, flipped]), np.concatenate([s, np.char.add(s, suffix)])]

@@ -10,6 +10,8 @@ import os
 import re
 from typing import NamedTuple, Tuple
 
+from ..errors import InputError
+
 # BU-3DFE expression codes, in BU-3DFE order (neutral, then the six emotions
 # alphabetically by code, as in the data set's file names F0001_AN01...).
 EXPRESSIONS: dict = {
@@ -33,7 +35,7 @@ def expression_code(text: str) -> str:
     text = str(text).strip()
     code = _CODE_OF_NAME.get(text.lower(), text.upper())
     if code not in EXPRESSIONS:
-        raise ValueError(f"unknown expression {text!r}; use one of {', '.join(EXPRESSIONS)} "
+        raise InputError(f"unknown expression {text!r}; use one of {', '.join(EXPRESSIONS)} "
                          f"or {', '.join(EXPRESSIONS.values())}")
     return code
 
@@ -57,10 +59,10 @@ def parse_face_name(path: str | os.PathLike) -> FaceName:
     stem = os.path.basename(os.fspath(path)).split(".", 1)[0]
     m = _NAME.match(stem)
     if not m:
-        raise ValueError(f"{path}: not a BU-3DFE-style name (like F0001_AN01WH_F3D.wrl or S0001_HA04.ply)")
+        raise InputError(f"{path}: not a BU-3DFE-style name (like F0001_AN01WH_F3D.wrl or S0001_HA04.ply)", path=path)
     code, level = m["expression"], int(m["level"])
     if code not in EXPRESSIONS:
-        raise ValueError(f"{path}: unknown expression code {code!r} (known: {', '.join(EXPRESSIONS)})")
+        raise InputError(f"{path}: unknown expression code {code!r} (known: {', '.join(EXPRESSIONS)})", path=path)
     if (code == NEUTRAL) != (level == 0) or level > 4:
-        raise ValueError(f"{path}: {code} cannot be at level {level} (neutral is 00, the others 01-04)")
+        raise InputError(f"{path}: {code} cannot be at level {level} (neutral is 00, the others 01-04)", path=path)
     return FaceName(m["subject"], code, level)

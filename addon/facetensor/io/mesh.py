@@ -51,7 +51,7 @@ class Mesh:
         """The same topology and UVs with other vertex positions."""
         vertices = np.ascontiguousarray(vertices, dtype=np.float64)
         if vertices.shape != self.vertices.shape:
-            raise ValueError(
+            raise InputError(
                 f"vertex array has shape {vertices.shape}, mesh "
                 f"{self.source or '(in memory)'} needs {self.vertices.shape}")
         return replace(self, vertices=vertices, source=source)
@@ -63,7 +63,7 @@ class Mesh:
         so a prefix crop needs no re-indexing.
         """
         if not 0 < n_vertices <= self.n_vertices:
-            raise ValueError(f"cannot crop {self.n_vertices} vertices to {n_vertices}")
+            raise InputError(f"cannot crop {self.n_vertices} vertices to {n_vertices}")
         sizes = self.face_sizes()
         face_of_corner = np.repeat(np.arange(self.n_faces), sizes)
         bad = np.zeros(self.n_faces, bool)
@@ -146,4 +146,4 @@ def write_mesh(path: str | os.PathLike, mesh: Mesh) -> None:
     elif ext == ".ply":
         _native.io.write_ply(path, mesh.vertices, mesh.face_indices, mesh.face_offsets)
     else:
-        raise ValueError(f"{path}: unknown mesh format {ext!r} (use .obj or .ply)")
+        raise InputError(f"{path}: unknown mesh format {ext!r} (use .obj or .ply)", path=path)

@@ -7,6 +7,8 @@
 - ``model_file``: the versioned .npz format they share.
 """
 
+from ..errors import InputError
+
 
 def load_model(path):
     """Load any facetensor model file, whatever its kind."""
@@ -15,5 +17,5 @@ def load_model(path):
     kinds = {two_class.KIND: two_class.TwoClassModel, tensor.KIND: tensor.TensorModel, asm.KIND: asm.ShapeModel}
     kind = model_file.peek_kind(path)
     if kind not in kinds:
-        raise ValueError(f"{path}: unknown model kind {kind!r} (known: {', '.join(kinds)})")
+        raise InputError(f"{path}: unknown model kind {kind!r} (known: {', '.join(kinds)})", path=path)
     return kinds[kind].load(path)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _native
+from ..errors import InputError
 from . import model_file
 from .inputs import faces_array, sample_matrix
 from .limits import LIMIT_SD
@@ -40,7 +41,7 @@ class PCA:
 
     def require_fits(self, faces: np.ndarray, what: str) -> None:
         if tuple(np.shape(faces)) != self.shape:
-            raise ValueError(f"{what}: the given PCA is of faces of shape {self.shape}, not of these "
+            raise InputError(f"{what}: the given PCA is of faces of shape {self.shape}, not of these "
                              f"{tuple(np.shape(faces))}; it must be the PCA of exactly these faces, in order")
 
 
@@ -50,7 +51,7 @@ def fit_pca(faces: np.ndarray, component_energy: float = 1.0) -> PCA:
     to share it with ``fit_tensor``."""
     faces = faces_array(faces)
     if not 0 <= component_energy <= 1:
-        raise ValueError(f"component_energy must be in [0, 1], got {component_energy}")
+        raise InputError(f"component_energy must be in [0, 1], got {component_energy}")
     gram = faces.shape[0] <= 3 * faces.shape[1]
     return PCA(native=_pca(sample_matrix(faces), -1, component_energy, float_components=gram),
                component_energy=float(component_energy), shape=tuple(faces.shape))
@@ -91,16 +92,16 @@ class ShapeModel:
         """mean + sum_i b_i mode_i, each b_i clipped to ±3 sqrt(lambda_i). b: up to k coefficients."""
         b = np.asarray(b, np.float64).ravel()
         if b.size > self.modes.shape[0]:
-            raise ValueError(f"{b.size} coefficients for a model of {self.modes.shape[0]} modes")
+            raise InputError(f"{b.size} coefficients for a model of {self.modes.shape[0]} modes")
         if not np.isfinite(b).all():
-            raise ValueError("shape coefficients must be finite")
+            raise InputError("shape coefficients must be finite")
         b = np.clip(b, -self.limits[:b.size], self.limits[:b.size])
         return self.mean + np.tensordot(b, self.modes[:b.size], axes=1)
 
     def mode_walk(self, mode: int, sds=(-LIMIT_SD, -LIMIT_SD / 2, 0, LIMIT_SD / 2, LIMIT_SD)) -> np.ndarray:
         """(len(sds), n, 3): the mean moved along one mode by the given multiples of sqrt(lambda)."""
         if not 0 <= mode < self.modes.shape[0]:
-            raise ValueError(f"mode {mode} is outside the model's {self.modes.shape[0]} modes")
+            raise InputError(f"mode {mode} is outside the model's {self.modes.shape[0]} modes")
         return np.stack([self.synthesise(np.eye(mode + 1)[mode] * s * np.sqrt(self.variances[mode]))
                          for s in sds])
 
@@ -108,7 +109,7 @@ class ShapeModel:
         """Least-squares coefficients of a face (n, 3) in the model (unclipped)."""
         face = np.asarray(face, np.float64)
         if face.shape != self.mean.shape:
-            raise ValueError(f"face has shape {face.shape}, the model needs {self.mean.shape}")
+            raise InputError(f"face has shape {face.shape}, the model needs {self.mean.shape}")
         return self.modes.reshape(self.modes.shape[0], -1) @ (face - self.mean).ravel()
 
     def save(self, path) -> None:
@@ -132,9 +133,9 @@ def fit_asm(faces: np.ndarray, energy: float = 0.98, max_modes: int = -1, units:
     """PCA of (N, n, 3) faces keeping the leading modes that explain ``energy`` of the variance."""
     faces = faces_array(faces)
     if faces.shape[0] < 2:
-        raise ValueError(f"a shape model needs at least 2 faces, got {faces.shape[0]}")
+        raise InputError(f"a shape model needs at least 2 faces, got {faces.shape[0]}")
     if not 0 < energy <= 1:
-        raise ValueError(f"energy must be in (0, 1], got {energy}")
+        raise InputError(f"energy must be in (0, 1], got {energy}")
     r = _pca(sample_matrix(faces), max_modes, energy, float_components=True)
     k = r.components.shape[0]
     n = faces.shape[1]

@@ -8,6 +8,7 @@ from typing import Sequence
 import numpy as np
 
 from .. import _native
+from ..errors import InputError
 from .asm import PCA
 from .inputs import faces_array, labels_array, sample_matrix
 
@@ -44,14 +45,14 @@ def fit_discriminant(faces: np.ndarray, labels: Sequence, classes: Sequence[str]
     labels = labels_array(labels, faces.shape[0])
     classes = list(dict.fromkeys(labels)) if classes is None else list(classes)
     if len(classes) < 2:
-        raise ValueError("discriminant directions need at least 2 classes")
+        raise InputError("discriminant directions need at least 2 classes")
     unknown = sorted(set(labels) - set(classes))
     if unknown:
-        raise ValueError(f"labels {unknown} are not among the classes {classes}")
+        raise InputError(f"labels {unknown} are not among the classes {classes}")
     counts = {c: int(np.sum(labels == c)) for c in classes}
     few = {c: k for c, k in counts.items() if k < 2}
     if few:
-        raise ValueError(f"classes need at least 2 faces each: {few}")
+        raise InputError(f"classes need at least 2 faces each: {few}")
     if pca is not None:
         pca.require_fits(faces, "fit_discriminant")
     X = sample_matrix(faces)

@@ -20,6 +20,7 @@ FORMAT_VERSION = 1
 
 
 def save(path: str | os.PathLike, kind: str, fields: dict[str, np.ndarray]) -> None:
+    """Write ``fields`` as a model file of ``kind`` (a compressed, versioned .npz with the format header)."""
     path = os.fspath(path)
     if not path.endswith(".npz"):
         raise InputError(f"{path}: model files end in .npz", path)
@@ -76,6 +77,7 @@ def peek_kind(path: str | os.PathLike) -> str:
 
 
 def load(path: str | os.PathLike, kind: str) -> ModelFields:
+    """The fields of the model file at ``path``, checked to be a facetensor model of ``kind`` (InputError naming it)."""
     path = os.fspath(path)
     data = _arrays(path)
     found = _header(path, data)

@@ -44,6 +44,7 @@ import numpy as np
 
 from .. import _native
 from ..data.facs import NEUTRAL
+from ..errors import InputError
 from . import model_file
 from .asm import PCA, _pca
 from .inputs import faces_array, labels_array, sample_matrix
@@ -113,7 +114,7 @@ class TensorModel:
         try:
             return self.classes.index(name)
         except ValueError:
-            raise ValueError(f"class {name!r} is not in the model ({', '.join(self.classes)})") from None
+            raise InputError(f"class {name!r} is not in the model ({', '.join(self.classes)})") from None
 
     def to_vertices(self, w: np.ndarray) -> np.ndarray:
         """A PCA-basis vector (or (k, r) rows) as (…, n, 3) vertex displacements."""
@@ -128,7 +129,7 @@ class TensorModel:
             return self.pairs[(ia, ib)], 1.0
         if (ib, ia) in self.pairs:
             return self.pairs[(ib, ia)], -1.0
-        raise ValueError(f"the model has no direction between {a!r} and {b!r}")
+        raise InputError(f"the model has no direction between {a!r} and {b!r}")
 
     @functools.cached_property
     def unit_directions(self) -> Dict[Tuple[int, int], np.ndarray]:
@@ -183,9 +184,9 @@ class TensorModel:
         """
         neutral = np.asarray(neutral, np.float64)
         if neutral.shape != self.mean.shape:
-            raise ValueError(f"neutral face has shape {neutral.shape}, the model needs {self.mean.shape}")
+            raise InputError(f"neutral face has shape {neutral.shape}, the model needs {self.mean.shape}")
         if not np.isfinite(neutral).all():
-            raise ValueError("the neutral face has NaN or infinite coordinates")
+            raise InputError("the neutral face has NaN or infinite coordinates")
         y = _basis_coordinates(self.components, (neutral - self.mean).ravel())
         B = self._cell_basis(0, self.level_factor.mean(0))
         w = map_coefficients(B, y, self.subject_factor, self.neutral_noise)
@@ -232,7 +233,7 @@ class TensorModel:
         ps = f.array("pair_stats", np.float64, shape=(P, 4))
         pn = f.array("pair_counts", np.int64, shape=(P, 4))
         if P and (pc.min() < 0 or pc.max() >= len(classes)):
-            raise ValueError(f"{path}: field 'pair_classes' refers to classes the model does not have")
+            raise InputError(f"{path}: field 'pair_classes' refers to classes the model does not have", path=path)
         return cls(
             classes=classes, levels=levels, subjects=subjects, mean=mean, components=components,
             variances=f.array("variances", np.float64, shape=(r,)),
@@ -412,7 +413,7 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     levels = labels_array(levels, N, "levels").astype(np.int64)
     if o.mirror is not None:
         if pca is not None:
-            raise ValueError("fit_tensor: a shared pca cannot be used with mirror (the mirror images join the faces)")
+            raise InputError("fit_tensor: a shared pca cannot be used with mirror (the mirror images join the faces)")
         from ..data.mirror import with_mirror_images
         faces, subjects, expressions, levels = with_mirror_images(faces, subjects, o.mirror, expressions, levels)
     classes, use_levels = _chosen_classes_and_levels(expressions, levels, o)
@@ -458,19 +459,19 @@ def _chosen_classes_and_levels(expressions: np.ndarray, levels: np.ndarray, o: T
     neutral = o.neutral
     present = list(dict.fromkeys(expressions))
     if neutral not in present:
-        raise ValueError(f"no {neutral!r} (neutral) faces: the tensor model needs each subject's neutral")
+        raise InputError(f"no {neutral!r} (neutral) faces: the tensor model needs each subject's neutral")
     classes = [neutral] + [c for c in present if c != neutral] if o.classes is None else list(o.classes)
     if classes[0] != neutral:
-        raise ValueError(f"the first class must be the neutral {neutral!r}, got {classes[0]!r}")
+        raise InputError(f"the first class must be the neutral {neutral!r}, got {classes[0]!r}")
     unknown = [c for c in classes if c not in present]
     if unknown:
-        raise ValueError(f"classes {unknown} have no faces")
+        raise InputError(f"classes {unknown} have no faces")
     if len(classes) < 2:
-        raise ValueError("the tensor model needs the neutral and at least one expression")
+        raise InputError("the tensor model needs the neutral and at least one expression")
     use_levels = sorted({int(l) for l in levels[expressions != neutral]}) if o.use_levels is None else \
         [int(l) for l in o.use_levels]
     if not use_levels or min(use_levels) < 1:
-        raise ValueError(f"levels must be 1 or more (neutral is level 0), got {use_levels}")
+        raise InputError(f"levels must be 1 or more (neutral is level 0), got {use_levels}")
     return classes, use_levels
 
 
@@ -489,7 +490,7 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
         index[key] = i
     if duplicates:
         s, e, l = duplicates[0]
-        raise ValueError(f"{len(duplicates)} cells have more than one face, e.g. subject {s} {e} level {l}")
+        raise InputError(f"{len(duplicates)} cells have more than one face, e.g. subject {s} {e} level {l}")
     needed = [(e, 0) if e == neutral else (e, l) for e in classes for l in ([0] if e == neutral else use_levels)]
     all_subjects = list(dict.fromkeys(subjects))
     missing = {s: [f"{e}{l}" for e, l in needed if (s, e, l) not in index] for s in all_subjects}
@@ -497,11 +498,11 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
     if incomplete and not o.drop_incomplete:
         examples = "; ".join(f"{s} lacks {', '.join(m[:4])}{'…' if len(m) > 4 else ''}"
                              for s, m in list(incomplete.items())[:3])
-        raise ValueError(f"{len(incomplete)} subject(s) lack cells of the tensor ({examples}); pass "
+        raise InputError(f"{len(incomplete)} subject(s) lack cells of the tensor ({examples}); pass "
                          "drop_incomplete=True to leave them out, or choose classes/levels they all have")
     keep = [s for s in all_subjects if s not in incomplete]
     if len(keep) < 2:
-        raise ValueError(f"the tensor model needs at least 2 complete subjects, got {len(keep)}")
+        raise InputError(f"the tensor model needs at least 2 complete subjects, got {len(keep)}")
     faces, cells = [], [[], [], []]
     for si, s in enumerate(keep):
         for ei, e in enumerate(classes):
@@ -524,14 +525,14 @@ def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: Opti
     else:
         pca.require_fits(faces, "fit_tensor")
         if not every_face:
-            raise ValueError(f"fit_tensor: the tensor uses {len(rows)} of the {N} faces, so a PCA of "
+            raise InputError(f"fit_tensor: the tensor uses {len(rows)} of the {N} faces, so a PCA of "
                              "all of them cannot be shared; leave pca out")
         if pca.component_energy != points_energy:
-            raise ValueError(f"fit_tensor: the given PCA formed components for energy {pca.component_energy}, "
+            raise InputError(f"fit_tensor: the given PCA formed components for energy {pca.component_energy}, "
                              f"the tensor's points_energy is {points_energy}")
         components = pca.components.astype(np.float32, copy=False)
     if components.shape[0] < 1:
-        raise ValueError("the faces do not vary: no PCA mode to build the tensor on")
+        raise InputError("the faces do not vary: no PCA mode to build the tensor on")
     return pca.mean, components, pca.variances, pca.scores
 
 

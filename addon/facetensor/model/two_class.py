@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from .. import _native
+from ..errors import InputError
 from . import model_file
 from .inputs import faces_array, labels_array, sample_matrix
 from .limits import LIMIT_SD
@@ -68,7 +69,7 @@ class TwoClassModel:
         """``base + t * delta`` for a scalar t, (n, 3), or for a sequence of t, (k, n, 3)."""
         base = np.asarray(base)
         if base.shape != self.mean.shape:
-            raise ValueError(f"base face has shape {base.shape}, the model needs {self.mean.shape}")
+            raise InputError(f"base face has shape {base.shape}, the model needs {self.mean.shape}")
         ts = np.atleast_1d(np.asarray(t, np.float64))
         out = _native.synthesise.walk(base.reshape(-1).astype(np.float32), self.delta.reshape(-1), ts)
         out = out.reshape(ts.size, self.vertex_count, 3)
@@ -103,7 +104,7 @@ class TwoClassModel:
 
     def checked(self, where: str = "model") -> "TwoClassModel":
         if not self.separation > 0:
-            raise ValueError(f"{where}: the class means coincide along the direction; nothing to walk")
+            raise InputError(f"{where}: the class means coincide along the direction; nothing to walk")
         return self
 
 
@@ -118,14 +119,14 @@ def fit_two_class(faces: np.ndarray, labels: Sequence, classes: tuple[str, str],
     labels = labels_array(labels, faces.shape[0])
     a, b = (str(c) for c in classes)
     if a == b:
-        raise ValueError(f"the two classes must differ, got {a!r} twice")
+        raise InputError(f"the two classes must differ, got {a!r} twice")
     unknown = sorted(set(labels) - {a, b})
     if unknown:
-        raise ValueError(f"labels {unknown} are neither {a!r} nor {b!r}")
+        raise InputError(f"labels {unknown} are neither {a!r} nor {b!r}")
     for name in (a, b):
         count = int(np.sum(labels == name))
         if count < 2:
-            raise ValueError(f"class {name!r} has {count} face(s); at least 2 per class are needed "
+            raise InputError(f"class {name!r} has {count} face(s); at least 2 per class are needed "
                              "to estimate its spread")
     X = sample_matrix(faces)
     r = _native.model.two_class_direction(X, (labels == b).astype(np.int32), max_modes)

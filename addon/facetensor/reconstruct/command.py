@@ -18,6 +18,7 @@ from .pipeline import reconstruct_photo, texture_layout_of
 
 
 def reconstruct_parser() -> argparse.ArgumentParser:
+    """The ``reconstruct`` command's arguments, with the photo fit's defaults."""
     d = PhotoFitOptions()
     ap = argparse.ArgumentParser(prog="python -m facetensor reconstruct",
                                  description="A textured face on the ICT topology from one photo and its 68 iBUG "

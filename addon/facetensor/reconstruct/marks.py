@@ -27,6 +27,7 @@ MEAN_FACE_WIDTH = 0.6   # ... or of its width, whichever is smaller
 
 
 def landmark_group(index: int) -> str:
+    """The iBUG group ("jaw", "nose", ...) of landmark ``index`` (0-67)."""
     return LANDMARK_GROUPS[index]
 
 

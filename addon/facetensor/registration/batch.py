@@ -327,7 +327,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     one identity and one scale per person, from their neutral); False: every scan on its own."""
     records = list(records)
     if not records:
-        raise ValueError("register_dataset: the data set is empty")
+        raise InputError("register_dataset: the data set is empty")
     template = template if template is not None else ict_template()  # here, so a missing model fails once
     total = len(records)
     results: List[Optional[dict]] = [None] * total
@@ -349,7 +349,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
     tasks = list(groups.values())
     n = _native.core.available_threads() if workers is None else int(workers)
     if n < 1:
-        raise ValueError(f"register_dataset: workers={workers} must be >= 1")
+        raise InputError(f"register_dataset: workers={workers} must be >= 1")
     try:
         _run(records, tasks, template, options, n, scheduler, client, finished, results)
     except KeyboardInterrupt:
@@ -425,7 +425,7 @@ def _collect(records, results, template, seconds, partial: bool = False) -> Opti
     if not ok:
         if partial:
             return None
-        raise ValueError("register_dataset: no scan registered; first failure: " + failed[0][1])
+        raise InputError("register_dataset: no scan registered; first failure: " + failed[0][1])
     faces = np.stack([results[i]["normalised"] for i in ok])
     residual = np.stack([results[i]["residual_mm"] for i in ok])
     reports = [dict(results[i]["report"], file=records[i].path) for i in ok]

@@ -30,6 +30,7 @@ from typing import Callable, List, Optional, Sequence
 import numpy as np
 
 from .. import _native
+from ..errors import InputError
 from ..io.mesh import Mesh
 from . import colour
 from .scan_registration import Registration, RegistrationOptions, register_scan
@@ -71,12 +72,12 @@ def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
     Raises what ``register_scan`` raises, naming the scan."""
     scans = list(scans)
     if not scans:
-        raise ValueError("register_subject: no scans")
+        raise InputError("register_subject: no scans")
     if not 0 <= neutral < len(scans):
-        raise ValueError(f"register_subject: neutral={neutral} outside 0..{len(scans) - 1}")
+        raise InputError(f"register_subject: neutral={neutral} outside 0..{len(scans) - 1}")
     lms = list(landmarks) if landmarks is not None else [None] * len(scans)
     if len(lms) != len(scans):
-        raise ValueError(f"register_subject: {len(lms)} landmark entries for {len(scans)} scans")
+        raise InputError(f"register_subject: {len(lms)} landmark entries for {len(scans)} scans")
     o = (options or RegistrationOptions()).validate()
     first = register_neutral(scans[neutral], template, lms[neutral], o, landmark_set)
     person = subject_template(template, first)

@@ -8,6 +8,7 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from ..errors import InputError
 from ..io.mesh import Mesh
 
 
@@ -32,24 +33,24 @@ class RegistrationTemplate:
     def __post_init__(self):
         n = self.mesh.n_vertices
         if n == 0 or self.mesh.n_faces == 0:
-            raise ValueError(f"{self.name}: the template mesh is empty")
+            raise InputError(f"{self.name}: the template mesh is empty")
         for key, idx in self.landmarks.items():
             idx = np.asarray(idx)
             if idx.ndim != 1 or (idx.size and (idx.min() < 0 or idx.max() >= n)):
-                raise ValueError(f"{self.name}: landmark set {key!r} has indices outside 0..{n - 1}")
+                raise InputError(f"{self.name}: landmark set {key!r} has indices outside 0..{n - 1}")
         if not 0 <= self.nose_tip < n:
-            raise ValueError(f"{self.name}: nose_tip {self.nose_tip} outside 0..{n - 1}")
+            raise InputError(f"{self.name}: nose_tip {self.nose_tip} outside 0..{n - 1}")
         if (self.basis is None) != (self.sd is None):
-            raise ValueError(f"{self.name}: give both basis and sd, or neither")
+            raise InputError(f"{self.name}: give both basis and sd, or neither")
         if self.basis is not None:
             if self.basis.ndim != 2 or self.basis.shape[1] != 3 * n or self.basis.dtype != np.float32:
-                raise ValueError(f"{self.name}: basis must be float32 (k, {3 * n}), got "
+                raise InputError(f"{self.name}: basis must be float32 (k, {3 * n}), got "
                                  f"{self.basis.dtype} {self.basis.shape}")
             if self.sd.shape != (self.basis.shape[0],) or not (self.sd > 0).all():
-                raise ValueError(f"{self.name}: sd must be ({self.basis.shape[0]},) and > 0")
+                raise InputError(f"{self.name}: sd must be ({self.basis.shape[0]},) and > 0")
         k = 0 if self.basis is None else self.basis.shape[0]
         if not 0 <= self.n_identity <= k:
-            raise ValueError(f"{self.name}: n_identity={self.n_identity} outside 0..{k} (the shapes)")
+            raise InputError(f"{self.name}: n_identity={self.n_identity} outside 0..{k} (the shapes)")
 
     @property
     def n_vertices(self) -> int:

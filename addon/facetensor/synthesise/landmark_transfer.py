@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import _native
 from ..data.landmark_sets import LANDMARK_SETS, RIM_ANCHORS, landmark_indices
+from ..errors import InputError
 from ..io.landmarks import read_landmarks
 
 ALIGNMENTS = ("similarity", "rigid", "local", "none")
@@ -32,9 +33,9 @@ LOCAL_NEIGHBOURS = 6  # landmarks that shape each landmark's local frame
 def _points(name: str, a, n_cols: int = 3) -> np.ndarray:
     a = np.asarray(a, np.float64)
     if a.ndim != 2 or a.shape[1] != n_cols:
-        raise ValueError(f"{name} must be an (n, {n_cols}) array, got shape {a.shape}")
+        raise InputError(f"{name} must be an (n, {n_cols}) array, got shape {a.shape}")
     if not np.isfinite(a).all():
-        raise ValueError(f"{name} has NaN or infinite coordinates")
+        raise InputError(f"{name} has NaN or infinite coordinates")
     return np.ascontiguousarray(a)
 
 
@@ -42,7 +43,7 @@ def _alignment(src: np.ndarray, dst: np.ndarray, align: str) -> np.ndarray:
     """The linear map (3 x 3, or (L, 3, 3) per landmark for "local") taking source
     displacement vectors into the target's frame."""
     if align not in ALIGNMENTS:
-        raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {align!r}")
+        raise InputError(f"alignment must be one of {ALIGNMENTS}, got {align!r}")
     if align == "none":
         return np.eye(3)
     pose = _native.register.procrustes(src, dst, align != "rigid").transform
@@ -96,14 +97,14 @@ class LandmarkTransfer:
         lm = np.asarray(landmarks)
         if lm.ndim == 1:
             if lm.dtype.kind not in "iu":
-                raise ValueError(f"landmark indices must be integers, got {lm.dtype}")
+                raise InputError(f"landmark indices must be integers, got {lm.dtype}")
             outside = np.flatnonzero((lm < 0) | (lm >= n))
             if outside.size:
-                raise ValueError(f"landmark {outside[0]} is vertex {lm[outside[0]]}, outside the mesh "
+                raise InputError(f"landmark {outside[0]} is vertex {lm[outside[0]]}, outside the mesh "
                                  f"of {n} vertices")
             uniq, counts = np.unique(lm, return_counts=True)
             if (counts > 1).any():
-                raise ValueError(f"vertex {uniq[counts > 1][0]} is used by more than one landmark")
+                raise InputError(f"vertex {uniq[counts > 1][0]} is used by more than one landmark")
             self.indices = lm.astype(np.int64)
             points = self.target[self.indices]
         else:
@@ -113,16 +114,16 @@ class LandmarkTransfer:
             far = np.flatnonzero(d[np.arange(len(points)), nearest] > max_distance)
             if far.size:
                 i = far[0]
-                raise ValueError(f"landmark {i} is {d[i, nearest[i]]:.3g} from the nearest vertex of the "
+                raise InputError(f"landmark {i} is {d[i, nearest[i]]:.3g} from the nearest vertex of the "
                                  f"target (more than {max_distance}): it is outside the mesh")
             self.indices = nearest
         self.landmarks = points
         anchors = np.asarray(RIM_ANCHORS if isinstance(anchors, str) and anchors == "rim" else
                              ([] if anchors is None else anchors), np.int64)
         if anchors.size and (anchors.min() < 0 or anchors.max() >= n):
-            raise ValueError(f"anchor vertex {anchors.max()} is outside the mesh of {n} vertices")
+            raise InputError(f"anchor vertex {anchors.max()} is outside the mesh of {n} vertices")
         if np.intersect1d(anchors, self.indices).size:
-            raise ValueError("a vertex cannot be both a landmark and an anchor")
+            raise InputError("a vertex cannot be both a landmark and an anchor")
         self.anchors = anchors
         controls = np.vstack([points, self.target[anchors]])
         self._tps = _native.synthesise.ThinPlateSpline(controls, self.target, float(regularisation))
@@ -137,7 +138,7 @@ class LandmarkTransfer:
         sn = _points("the source neutral landmarks", source_neutral)
         se = _points("the source expression landmarks", source_expression)
         if sn.shape != (self.n_landmarks, 3) or se.shape != sn.shape:
-            raise ValueError(f"the source landmarks have shapes {sn.shape} and {se.shape}; this transfer "
+            raise InputError(f"the source landmarks have shapes {sn.shape} and {se.shape}; this transfer "
                              f"has {self.n_landmarks} landmarks")
         A = _alignment(sn, self.landmarks, align)
         d = se - sn
@@ -168,11 +169,11 @@ def dense_transfer_field(source_neutral: np.ndarray, source_expression: np.ndarr
     se = _points("the source expression", source_expression)
     tg = _points("the target", target)
     if not (sn.shape == se.shape == tg.shape):
-        raise ValueError(f"dense transfer needs faces in correspondence; got shapes {sn.shape}, {se.shape} "
+        raise InputError(f"dense transfer needs faces in correspondence; got shapes {sn.shape}, {se.shape} "
                          f"and {tg.shape}")
     idx = slice(None) if align_vertices is None else np.asarray(align_vertices)
     if align == "local":
-        raise ValueError("dense transfer aligns the whole face: use 'similarity', 'rigid' or 'none'")
+        raise InputError("dense transfer aligns the whole face: use 'similarity', 'rigid' or 'none'")
     A = _alignment(sn[idx], tg[idx], align)
     return ((se - sn) @ A.T).astype(np.float32)
 
@@ -191,7 +192,7 @@ class DeformationTransfer:
         self.target = _points("the target face", target)
         tri = np.asarray(triangles)
         if tri.ndim != 2 or tri.shape[1] != 3:
-            raise ValueError(f"triangles must be an (m, 3) array, got shape {tri.shape}")
+            raise InputError(f"triangles must be an (m, 3) array, got shape {tri.shape}")
         self._dt = _native.synthesise.DeformationTransfer(self.target, np.ascontiguousarray(tri, np.int32))
 
     def field(self, source_neutral: np.ndarray, source_expression: np.ndarray,
