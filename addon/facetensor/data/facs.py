@@ -65,6 +65,7 @@ AU26_JAW_GAIN = 0.4
 
 @dataclass(frozen=True)
 class ActionUnit:
+    """A FACS action unit and the ICT expression shapes (with gains) that realise it."""
     code: str  # "AU12"
     name: str  # "Lip corner puller"
     shapes: Tuple[Tuple[str, float], ...]  # (ICT shape name, weight per unit AU)

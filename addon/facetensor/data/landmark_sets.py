@@ -19,6 +19,7 @@ from ..errors import InputError
 
 
 class Landmark(NamedTuple):
+    """One landmark of a named set: its name, its ICT vertex and why that vertex."""
     name: str
     vertex: int     # index into the ICT topology (face area, 0-9408)
     reason: str

@@ -49,6 +49,7 @@ _NAME = re.compile(r"^(?P<subject>[FMS]\d{4})_(?P<expression>[A-Z]{2})(?P<level>
 
 
 class FaceName(NamedTuple):
+    """What a BU-3DFE-style file name says: subject, expression code and level."""
     subject: str
     expression: str  # BU-3DFE code: NE AN DI FE HA SA SU
     level: int       # 0 for neutral, 1-4

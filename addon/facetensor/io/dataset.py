@@ -31,6 +31,7 @@ COLUMNS = ("file", "subject", "expression", "level", "landmarks", "units")
 
 @dataclass(frozen=True)
 class ScanRecord:
+    """One scan of a data set: its mesh file, labels, landmark file and units."""
     path: str                              # the mesh file
     subject: str
     expression: str                        # BU-3DFE code: NE AN DI FE HA SA SU

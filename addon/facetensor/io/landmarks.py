@@ -50,6 +50,7 @@ BND_POINTS = 83
 
 @dataclass(frozen=True)
 class Landmarks:
+    """The points of a landmark file, its labels (name -> point indices) and the file they came from."""
     points: np.ndarray                            # (L, 2) or (L, 3) float64; NaN where missing
     labels: dict = field(default_factory=dict)   # label -> point indices
     source: str = ""

@@ -20,6 +20,7 @@ from ..errors import InputError
 
 @dataclass(frozen=True)
 class Mesh:
+    """A polygon mesh as flat arrays (any face sizes), with optional per-corner UVs and vertex colours."""
     vertices: np.ndarray  # (n, 3) float64
     face_indices: np.ndarray  # (k,) int32, vertex index of every face corner
     face_offsets: np.ndarray  # (m + 1,) int32, face f is corners [off[f], off[f+1])

@@ -67,6 +67,7 @@ def _pca(X: np.ndarray, max_modes: int, component_energy: float, float_component
 
 @dataclass(frozen=True)
 class ShapeModel:
+    """The active shape model: the mean face and its PCA modes with their variances."""
     mean: np.ndarray        # (n, 3) float32
     modes: np.ndarray       # (k, n, 3) float32, orthonormal as 3n vectors, by decreasing variance
     variances: np.ndarray   # (k,) eigenvalues lambda_i

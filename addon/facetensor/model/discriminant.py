@@ -15,6 +15,7 @@ from .inputs import faces_array, labels_array, sample_matrix
 
 @dataclass(frozen=True)
 class DiscriminantModel:
+    """Multi-class PCA + mLDA: the mean face, the discriminant directions and each class's spread along them."""
     classes: tuple
     mean: np.ndarray         # (n, 3)
     directions: np.ndarray   # (k, n, 3), unit as 3n vectors, most discriminant first

@@ -29,6 +29,7 @@ def save(path: str | os.PathLike, kind: str, fields: dict[str, np.ndarray]) -> N
 
 
 class ModelFields:
+    """A model file's arrays, read by name with their dtype and shape checked (InputError naming the file)."""
     def __init__(self, path: str, data: dict[str, np.ndarray]):
         self.path, self.data = path, data
 

@@ -74,6 +74,7 @@ def _basis_coordinates(components: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PairStats:
+    """One pair of classes: the direction between them in the PCA basis and each class's spread along it."""
     w: np.ndarray          # (r,) unit direction in the PCA basis, from class a towards b
     means: tuple           # class a, class b: mean identity-normalised feature along w
     sds: tuple
@@ -84,6 +85,7 @@ class PairStats:
 
 @dataclass(frozen=True)
 class TensorModel:
+    """The HOSVD tensor model: subject, expression and level factors on a PCA basis, with pairwise directions."""
     classes: tuple         # expression class names, mode 1; classes[0] is the neutral
     levels: tuple          # intensity levels, mode 2
     subjects: tuple        # training subjects, mode 0

@@ -28,6 +28,7 @@ KIND = "two_class_direction"
 
 @dataclass(frozen=True)
 class TwoClassModel:
+    """PCA + mLDA between two classes: the mean face, the unit direction and each class's spread along it."""
     classes: tuple[str, str]     # (from, to), e.g. ("neutral", "happiness")
     mean: np.ndarray             # (n, 3) float32, mean of all training faces
     direction: np.ndarray        # (n, 3) float32, unit length as one 3n vector

@@ -47,6 +47,7 @@ def reconstruct_parser() -> argparse.ArgumentParser:
 
 @dataclass
 class Outputs:
+    """What a reconstruction wrote: the fit, the files by kind, the time and the lighting fit's R^2."""
     fit: PhotoFit
     files: Dict[str, str] = field(default_factory=dict)   # kind -> path written
     seconds: float = 0.0

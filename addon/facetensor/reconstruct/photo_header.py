@@ -20,6 +20,7 @@ MAX_SIDE = 1 << 16  # stb_image's own limit on a side
 
 @dataclass(frozen=True)
 class PhotoHeader:
+    """An image's size and format (and EXIF 35 mm focal length), from its header alone."""
     width: int
     height: int
     format: str                           # "png", "jpeg" or "ppm"

@@ -23,6 +23,7 @@ _RMS_RADIUS_CM = 8.0   # face scans: 5-10 cm; whole heads about 10-12
 
 
 class Units(NamedTuple):
+    """A scan's units, cm per unit, and whether (and why) they were detected rather than given."""
     name: str        # "mm", "cm" or "m"
     cm_per_unit: float
     detected: bool   # False when given
