@@ -9,13 +9,12 @@ The C++ core's ``InputError`` and ``FileError`` arrive as these same classes.
 from __future__ import annotations
 
 import os
-from typing import Optional
 
 
 class FacetensorError(Exception):
     """Base of facetensor's errors; ``path`` names the file at fault, if any."""
 
-    def __init__(self, message: str, path: Optional[str | os.PathLike] = None):
+    def __init__(self, message: str, path: str | os.PathLike | None = None):
         super().__init__(message)
         self.path = None if path is None else os.fspath(path)
 
@@ -27,7 +26,7 @@ class InputError(FacetensorError, ValueError):
 class FileError(FacetensorError, OSError):
     """A file that cannot be opened, read or written."""
 
-    def __init__(self, message: str, path: Optional[str | os.PathLike] = None):
+    def __init__(self, message: str, path: str | os.PathLike | None = None):
         FacetensorError.__init__(self, message, path)
 
     def __str__(self) -> str:  # OSError's own __str__ would print its errno fields

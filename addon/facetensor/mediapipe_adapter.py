@@ -9,7 +9,6 @@ on renders of a scan).
 from __future__ import annotations
 
 import os
-from typing import Optional
 
 import numpy as np
 
@@ -48,13 +47,13 @@ class FaceMesh:
         mp = import_mediapipe(needed_by, otherwise)
         self._mesh = mp.solutions.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1)
 
-    def __enter__(self) -> "FaceMesh":
+    def __enter__(self) -> FaceMesh:
         return self
 
     def __exit__(self, *exc) -> None:
         self._mesh.close()
 
-    def points(self, pixels: np.ndarray) -> Optional[np.ndarray]:
+    def points(self, pixels: np.ndarray) -> np.ndarray | None:
         """(468, 2) float64 pixels (x right, y down) on the RGB ``pixels`` (h, w, 3), or None: no face."""
         pixels = np.ascontiguousarray(pixels)
         h, w = pixels.shape[:2]

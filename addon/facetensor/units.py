@@ -6,7 +6,6 @@ every error the project reports is in mm. bpy-free, numpy only.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict
 
 import numpy as np
 
@@ -29,7 +28,7 @@ def to_mm(values, units: str) -> np.ndarray:
     return np.asarray(values, np.float64) * MM_PER[check_units(units)]
 
 
-def mm_summary(errors_mm) -> Dict[str, float]:
+def mm_summary(errors_mm) -> dict[str, float]:
     """Mean, median, 95th percentile, max and count of errors in mm (``{"n": 0}`` when empty)."""
     e = np.asarray(errors_mm, np.float64)
     if e.size == 0:
@@ -47,7 +46,7 @@ class ErrorStats:
     n_vertices: int
 
     @classmethod
-    def of(cls, errors_mm) -> "ErrorStats":
+    def of(cls, errors_mm) -> ErrorStats:
         """From per-vertex errors in mm, (faces, vertices) or (vertices,) for one face."""
         e = np.atleast_2d(np.asarray(errors_mm, np.float64))
         return cls(float(e.mean()), float(np.percentile(e, 95)), e.shape[0], e.shape[1])

@@ -16,7 +16,7 @@ Every command but ``simulate`` is the add-on's (``python -m facetensor``), with 
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 from facetensor import cli
 from facetensor.data import facs
@@ -53,5 +53,5 @@ def simulate(argv: Sequence[str]) -> int:
 COMMANDS = {**cli.COMMANDS, "simulate": simulate, "train-two-class": train_two_class}
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     return cli.main(argv, COMMANDS, __doc__)

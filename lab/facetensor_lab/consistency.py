@@ -38,8 +38,8 @@ These simulated subjects are made from a model; they are not real people.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -85,12 +85,12 @@ class SimulatedSubject:
     """neutral : (n, 3) the true neutral face (ICT face-area topology, cm);
     expressions : name -> (n, 3) the true expression faces (same topology)."""
     neutral: np.ndarray
-    expressions: Dict[str, np.ndarray]
+    expressions: dict[str, np.ndarray]
     seed: int
 
 
 def simulated_subject(model, triangles: np.ndarray, n_vertices: int, seed: int,
-                      expressions: Optional[Sequence[str]] = None) -> SimulatedSubject:
+                      expressions: Sequence[str] | None = None) -> SimulatedSubject:
     """One subject outside the model's span (see the module note). Same seed, same subject."""
     rng = np.random.default_rng([seed, 11])
     identity = np.zeros(model.n_identity)
@@ -125,7 +125,7 @@ def simulated_subject(model, triangles: np.ndarray, n_vertices: int, seed: int,
 
 
 def simulated_scans(subject: SimulatedSubject, template: Mesh, seed: int,
-                    params: ScanParams = SCAN_PARAMS) -> Dict[str, SimulatedScan]:
+                    params: ScanParams = SCAN_PARAMS) -> dict[str, SimulatedScan]:
     """The neutral ("NE") and each expression, each scanned on its own (own tessellation, pose, holes)."""
     faces = {"NE": subject.neutral, **subject.expressions}
     return {name: simulate_scan(template.with_vertices(V), params, seed=1000 * seed + k)
@@ -155,7 +155,7 @@ def skin_albedo(points: np.ndarray, anchors: np.ndarray, seed: int) -> np.ndarra
     return np.clip(out, 0, 1)
 
 
-def with_skin_colour(scans: Dict[str, SimulatedScan], subject: SimulatedSubject) -> Dict[str, SimulatedScan]:
+def with_skin_colour(scans: dict[str, SimulatedScan], subject: SimulatedSubject) -> dict[str, SimulatedScan]:
     """The scans with vertex colours from ``skin_albedo`` at each vertex's true material point (its source
     triangle and barycentric coordinates on the true neutral), plus camera noise: the texture moves
     exactly with the skin."""
@@ -238,7 +238,7 @@ def carried_drift_mm(points_neutral: np.ndarray, points_expression: np.ndarray,
     return drift, motion, idx
 
 
-def summary(values: np.ndarray) -> Dict[str, float]:
+def summary(values: np.ndarray) -> dict[str, float]:
     v = np.asarray(values, np.float64)
     return {"mean": float(v.mean()), "p95": float(np.percentile(v, 95)), "n": int(v.size)} if v.size else \
         {"mean": float("nan"), "p95": float("nan"), "n": 0}
@@ -278,7 +278,7 @@ def nose_non_rigidity_mm(vertices: np.ndarray, radius: float = 2.0, mm_per_unit:
     return np.asarray(out)
 
 
-RegisterSubject = Callable[[List[Mesh], List[Optional[np.ndarray]]], List[np.ndarray]]
+RegisterSubject = Callable[[list[Mesh], list[np.ndarray | None]], list[np.ndarray]]
 
 
 # --- the dense-landmark cue ------------------------------------------------------------------
@@ -286,9 +286,9 @@ RegisterSubject = Callable[[List[Mesh], List[Optional[np.ndarray]]], List[np.nda
 DENSE_CACHE_VERSION = 1
 
 
-def dense_points(meshes: Sequence[Mesh], cm_per_unit: float, cache: Optional[str] = None,
+def dense_points(meshes: Sequence[Mesh], cm_per_unit: float, cache: str | None = None,
                  yaws: Sequence[float] = (0.0,), size: int = 512, progress=None,
-                 fronts: Optional[Sequence[np.ndarray]] = None) -> List[np.ndarray]:
+                 fronts: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
     """mediapipe's 468 points lifted onto each mesh (``facetensor.registration.dense_landmarks``):
     (468, 3) each, NaN where missing. ``fronts``: each mesh's camera rows (right, down, forward) for a
     front view; default ``FRONT``, a face towards +z with +y up, as the face-poses person and the ICT.

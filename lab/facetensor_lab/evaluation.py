@@ -6,7 +6,6 @@ the error is the per-vertex Euclidean distance to the subject's true face.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -81,10 +80,10 @@ class LabelledFaces:
     subject: np.ndarray     # (N,) str
     expression: np.ndarray  # (N,) str, BU-3DFE codes (NE AN DI FE HA SA SU)
     level: np.ndarray       # (N,) int, 0 for neutral
-    triangles: Optional[np.ndarray] = None  # (t, 3) the faces' topology, when known
+    triangles: np.ndarray | None = None  # (t, 3) the faces' topology, when known
 
     @classmethod
-    def of(cls, data) -> "LabelledFaces":
+    def of(cls, data) -> LabelledFaces:
         """From anything with ``vertices``, ``subject``, ``expression`` and ``level`` (a FaceSet)."""
         if isinstance(data, cls):
             return data
@@ -728,7 +727,7 @@ def pooled_label(code: str) -> str:
     return f"all {facs.expression_name(code)} poses"
 
 
-def evaluate_real(data, train_subjects, poses, methods=None, level: Optional[int] = None,
+def evaluate_real(data, train_subjects, poses, methods=None, level: int | None = None,
                   units: str = "cm", progress=None) -> RealEvaluation:
     """Train each method on ``train_subjects`` of the simulated ``data`` (a FaceSet of the
     ICT face area) and predict each of ``poses``' (a ``face_poses.FacePoses``) mapped

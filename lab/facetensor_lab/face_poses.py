@@ -34,7 +34,6 @@ import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -60,7 +59,7 @@ def data_root() -> Path:
     return Path(env) if env else (REPO_ROOT.parent / "shared" / "data")
 
 
-def find_face_poses(root: Optional[os.PathLike] = None) -> Optional[Path]:
+def find_face_poses(root: os.PathLike | None = None) -> Path | None:
     """The face-poses folder, or None when it is not there."""
     base = Path(root) if root is not None else data_root()
     folder = base / FOLDER if (base / FOLDER).is_dir() else base
@@ -122,7 +121,7 @@ def align_rigidly(face: np.ndarray, neutral: np.ndarray, covered: np.ndarray, st
     return face
 
 
-def register_face_poses(ict, folder: os.PathLike, cache: Optional[os.PathLike] = None,
+def register_face_poses(ict, folder: os.PathLike, cache: os.PathLike | None = None,
                         progress=None) -> FacePoses:
     """Register the reference once, carry the template through the poses (module doc).
     ``cache``: an .npz to read when it matches the data and the template, else to write."""

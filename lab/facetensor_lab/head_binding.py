@@ -21,8 +21,8 @@ SIMULATED heads made from the ICT model, not real scans.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Dict, Sequence
 
 import numpy as np
 
@@ -56,7 +56,7 @@ class BindingMeasurement:
     lips_mm: ErrorStats
     face_mm_nearest_vertex: ErrorStats
     lips_mm_nearest_vertex: ErrorStats
-    report: Dict[str, object]
+    report: dict[str, object]
 
 
 def simulated_head(model, template, target_vertices: int = 20000, seed: int = 0, identity_sd: float = 0.7,

@@ -10,7 +10,6 @@ after a similarity alignment, the measure of docs/photo.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -63,8 +62,8 @@ def silhouette_vertices(model: PhotoModel, vertices: np.ndarray, R: np.ndarray) 
 
 def synthetic_photo(model: PhotoModel, rng: np.random.Generator, *, yaw: float = 0.0, pitch: float = 0.0,
                     roll: float = 0.0, noise_px: float = 0.0, identity_sd: float = 1.0,
-                    expression: Optional[np.ndarray] = None, image_size=(800, 800), face_px: float = 300.0,
-                    focal: Optional[float] = None) -> SyntheticPhoto:
+                    expression: np.ndarray | None = None, image_size=(800, 800), face_px: float = 300.0,
+                    focal: float | None = None) -> SyntheticPhoto:
     """A face with N(0, identity_sd²) identity weights and the given expression weights (default
     neutral), its landmarks projected to fill ``face_px`` pixels across the eyes' outer corners'
     distance x 2.5 (a face about that wide) in the image's centre."""

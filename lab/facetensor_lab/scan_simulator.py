@@ -29,8 +29,8 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -81,21 +81,21 @@ class ScanParams:
     subdivision: int = 0
     max_rotation_deg: float = 30.0
     max_translation: float = 10.0
-    scale_range: Tuple[float, float] = (1.0, 1.0)
+    scale_range: tuple[float, float] = (1.0, 1.0)
     eye_holes: bool = False
     eye_hole_scale: float = 1.2
     nostril_holes: bool = False
     nostril_radius: float = 0.35
     n_patches: int = 0
     patch_radius: float = 1.0
-    crop_radius: Optional[float] = None
+    crop_radius: float | None = None
     n_spikes: int = 0
     spike_length: float = 2.0
     noise_normal_sd: float = 0.0
     noise_iso_sd: float = 0.0
-    truth_tolerance: Optional[float] = None
+    truth_tolerance: float | None = None
 
-    def validate(self) -> "ScanParams":
+    def validate(self) -> ScanParams:
         def bad(msg):
             raise ValueError(f"ScanParams: {msg}")
         if int(self.target_vertices) != self.target_vertices or self.target_vertices < 100:
@@ -126,7 +126,7 @@ class ScanParams:
         return self
 
     @classmethod
-    def scanner_like(cls, **overrides) -> "ScanParams":
+    def scanner_like(cls, **overrides) -> ScanParams:
         """A plausible raw scan: eye and nostril holes, two patches, a crop at 10 cm,
         three spikes, 0.02 cm normal noise, pose and scale within 5 %."""
         base = dict(eye_holes=True, nostril_holes=True, n_patches=2, patch_radius=0.8,
@@ -135,7 +135,7 @@ class ScanParams:
         return cls(**base)
 
 
-def corruption_presets(target_vertices: int = 30000) -> Dict[str, ScanParams]:
+def corruption_presets(target_vertices: int = 30000) -> dict[str, ScanParams]:
     """One ScanParams per kind of corruption, for reporting errors per kind.
 
     Every preset re-tessellates to ``target_vertices`` and applies a random pose
@@ -193,7 +193,7 @@ class SimulatedScan:
     scale: float
     params: ScanParams
     seed: int
-    removed_template: Dict[str, np.ndarray] = field(default_factory=dict)
+    removed_template: dict[str, np.ndarray] = field(default_factory=dict)
     spike_vertices: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
@@ -202,7 +202,7 @@ class SimulatedScan:
         return np.isfinite(self.template_truth[:, 0])
 
     @property
-    def pose(self) -> "_native.core.Similarity":
+    def pose(self) -> _native.core.Similarity:
         """Template frame -> scan frame."""
         return _native.core.Similarity(self.rotation, self.translation, self.scale)
 
@@ -398,8 +398,8 @@ def _region(V: np.ndarray, centres: np.ndarray, radii) -> np.ndarray:
 
 # --- the simulator ----------------------------------------------------------------------
 
-def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int = 0, *,
-                  landmarks68: Optional[Sequence[int]] = None, nose_tip: int = NOSE_TIP,
+def simulate_scan(template: Mesh, params: ScanParams | None = None, seed: int = 0, *,
+                  landmarks68: Sequence[int] | None = None, nose_tip: int = NOSE_TIP,
                   **overrides) -> SimulatedScan:
     """Make a simulated raw scan of ``template`` (a face on the ICT topology, in cm).
 
@@ -417,7 +417,7 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
 
     # 1. tessellation; 2. holes and crop, decided on the template
     tess = _retessellate(V, T, params, rngs["tessellation"])
-    removed: Dict[str, np.ndarray] = {}
+    removed: dict[str, np.ndarray] = {}
     drop = np.zeros(tess.vertices.shape[0], bool)
     for name, mask in (_landmark_holes(V, lms, params) + _patch_holes(V, params, rngs["patches"])):
         removed[name] = np.flatnonzero(mask)
@@ -461,7 +461,7 @@ def simulate_scan(template: Mesh, params: Optional[ScanParams] = None, seed: int
         scale=s, params=params, seed=seed, removed_template=removed, spike_vertices=spikes)
 
 
-def _checked_params(params: Optional[ScanParams], seed, overrides: dict) -> Tuple[ScanParams, int]:
+def _checked_params(params: ScanParams | None, seed, overrides: dict) -> tuple[ScanParams, int]:
     """``params`` (or the defaults) with the keyword overrides applied and validated, and the seed."""
     known = {f.name for f in fields(ScanParams)}
     unknown = sorted(set(overrides) - known)
@@ -576,7 +576,7 @@ def _template_homes(tess: _Tessellation) -> np.ndarray:
 
 
 def _template_truth(V: np.ndarray, tess: _Tessellation, new_index: np.ndarray, kept_faces: np.ndarray,
-                    tolerance: Optional[float]):
+                    tolerance: float | None):
     """Per template vertex, the closest point of the remaining (kept) scan surface among the
     triangles around its home scan vertex: (points (m, 3) in the template frame, kept triangle
     (m,), barycentric (m, 3)), NaN / -1 where its home vertex is gone or, with ``tolerance``,
@@ -621,7 +621,7 @@ def _template_truth(V: np.ndarray, tess: _Tessellation, new_index: np.ndarray, k
     return truth_t, truth_tri, truth_bary
 
 
-def _random_pose(params: ScanParams, rng) -> Tuple[np.ndarray, np.ndarray, float]:
+def _random_pose(params: ScanParams, rng) -> tuple[np.ndarray, np.ndarray, float]:
     """(rotation about a random axis, translation per axis, scale), drawn from ``rng`` in that order."""
     R = _random_rotation(rng, params.max_rotation_deg)
     t = rng.uniform(-params.max_translation, params.max_translation, 3)
@@ -685,8 +685,8 @@ def _params_json(params: ScanParams) -> str:
     return json.dumps(asdict(params), sort_keys=True)
 
 
-def write_scan(scan: SimulatedScan, mesh_path: Union[str, os.PathLike],
-               truth_path: Optional[Union[str, os.PathLike]] = None) -> None:
+def write_scan(scan: SimulatedScan, mesh_path: str | os.PathLike,
+               truth_path: str | os.PathLike | None = None) -> None:
     """Write the scan mesh (.ply or .obj, by its ending) and, if asked, its truth (.npz)."""
     from facetensor.io.mesh import write_mesh
     write_mesh(mesh_path, scan.mesh)
@@ -694,7 +694,7 @@ def write_scan(scan: SimulatedScan, mesh_path: Union[str, os.PathLike],
         write_truth(scan, truth_path)
 
 
-def write_truth(scan: SimulatedScan, path: Union[str, os.PathLike]) -> None:
+def write_truth(scan: SimulatedScan, path: str | os.PathLike) -> None:
     """The ground truth as a .npz of plain arrays (read with ``np.load(path)``, no pickle)."""
     removed = {f"removed_{k}": v.astype(np.int64) for k, v in scan.removed_template.items()}
     np.savez_compressed(
@@ -710,7 +710,7 @@ def write_truth(scan: SimulatedScan, path: Union[str, os.PathLike]) -> None:
         spike_vertices=scan.spike_vertices, **removed)
 
 
-def read_truth(path: Union[str, os.PathLike]) -> Dict[str, object]:
+def read_truth(path: str | os.PathLike) -> dict[str, object]:
     """A truth .npz back as a dict of arrays (``params`` parsed to a ScanParams)."""
     with np.load(os.fspath(path), allow_pickle=False) as z:
         if "format" not in z.files or str(z["format"]) != TRUTH_FORMAT:

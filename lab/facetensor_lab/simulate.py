@@ -31,9 +31,9 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Iterable, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -168,7 +168,7 @@ def _check_args(expressions, levels, crop, n_subjects, seed):
 def simulate(ict: ICTModel, n_subjects: int = 100, seed: int = 0,
              expressions: Sequence[str] = facs.EMOTIONS,
              levels: Sequence[int] = facs.LEVELS,
-             crop: Optional[str] = None) -> FaceSet:
+             crop: str | None = None) -> FaceSet:
     """The simulated BU-3DFE twin, in memory.
 
     Per subject: neutral (level 0), then each of ``expressions`` (BU-3DFE
@@ -184,7 +184,7 @@ def simulate(ict: ICTModel, n_subjects: int = 100, seed: int = 0,
 
 
 def _simulate(ict: ICTModel, ks: Iterable[int], seed: int, expressions, levels, crop,
-              n_subjects: Optional[int] = None) -> FaceSet:
+              n_subjects: int | None = None) -> FaceSet:
     ks = list(ks)
     n_total = len(ks) if n_subjects is None else n_subjects
     expressions, levels = _check_args(expressions, levels, crop, n_total, seed)
@@ -248,7 +248,7 @@ def _simulate(ict: ICTModel, ks: Iterable[int], seed: int, expressions, levels, 
 
 # --- writing ---------------------------------------------------------------------
 
-def _concat(parts: List[FaceSet]) -> FaceSet:
+def _concat(parts: list[FaceSet]) -> FaceSet:
     """The labels and weights of several sets of disjoint subjects (no vertices)."""
     first = parts[0]
     offsets = np.cumsum([0] + [len(p.subjects) for p in parts[:-1]])
@@ -268,9 +268,9 @@ def _concat(parts: List[FaceSet]) -> FaceSet:
     )
 
 
-def write_simulated(ict: ICTModel, folder: Union[str, os.PathLike], n_subjects: int = 100,
+def write_simulated(ict: ICTModel, folder: str | os.PathLike, n_subjects: int = 100,
                     seed: int = 0, expressions: Sequence[str] = facs.EMOTIONS,
-                    levels: Sequence[int] = facs.LEVELS, crop: Optional[str] = None,
+                    levels: Sequence[int] = facs.LEVELS, crop: str | None = None,
                     format: str = "ply", overwrite: bool = False,
                     subjects_per_chunk: int = 10) -> Path:
     """Simulate and write the set a few subjects at a time (bounded memory).
@@ -293,7 +293,7 @@ def write_simulated(ict: ICTModel, folder: Union[str, os.PathLike], n_subjects: 
 
 # --- command line --------------------------------------------------------------------
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m facetensor_lab.simulate",
         description="Write the simulated BU-3DFE twin (SIMULATED from the ICT Face Model "

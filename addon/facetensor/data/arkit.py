@@ -14,8 +14,6 @@ are left out. Apple's order (``ARFaceAnchor.BlendShapeLocation``) is kept in ``A
 """
 from __future__ import annotations
 
-from typing import Dict, Tuple
-
 # ARKit's 52 blendshape locations, as Apple spells them.
 ARKIT_NAMES = (
     "eyeBlinkLeft", "eyeLookDownLeft", "eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeSquintLeft",
@@ -32,7 +30,7 @@ NOT_IN_ICT = ("tongueOut",)
 SUMMED = {"browInnerUp": ("browInnerUp_L", "browInnerUp_R"), "cheekPuff": ("cheekPuff_L", "cheekPuff_R")}
 
 
-def ict_name(arkit: str) -> Tuple[str, ...]:
+def ict_name(arkit: str) -> tuple[str, ...]:
     """The ICT shape(s) of an ARKit name: ``eyeBlinkLeft`` -> ("eyeBlink_L",)."""
     if arkit in SUMMED:
         return SUMMED[arkit]
@@ -42,7 +40,7 @@ def ict_name(arkit: str) -> Tuple[str, ...]:
     return (arkit,)
 
 
-def arkit_shapes(expression_names) -> Dict[str, Tuple[str, ...]]:
+def arkit_shapes(expression_names) -> dict[str, tuple[str, ...]]:
     """Every ARKit name the model's expression shapes give, in Apple's order -> its ICT shape(s)."""
     have = set(expression_names)
     out = {}

@@ -18,7 +18,6 @@ import json
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import List, Optional, Union
 
 import numpy as np
 
@@ -49,18 +48,18 @@ class FaceSet:
     n_au), ``ramp_exponent``).  Other sets lack them (None, empty).
     """
 
-    vertices: Optional[np.ndarray]
+    vertices: np.ndarray | None
     subject: np.ndarray
     expression: np.ndarray
     level: np.ndarray
-    subjects: List[str]
+    subjects: list[str]
     subject_index: np.ndarray
     mesh: object
-    identity_weights: Optional[np.ndarray] = None
-    au_names: List[str] = field(default_factory=list)
-    au_weights: Optional[np.ndarray] = None
-    shape_names: List[str] = field(default_factory=list)
-    shape_weights: Optional[np.ndarray] = None
+    identity_weights: np.ndarray | None = None
+    au_names: list[str] = field(default_factory=list)
+    au_weights: np.ndarray | None = None
+    shape_names: list[str] = field(default_factory=list)
+    shape_weights: np.ndarray | None = None
     params: dict = field(default_factory=dict)
     style: dict = field(default_factory=dict)
 
@@ -80,7 +79,7 @@ class FaceSet:
         return (f"FaceSet({len(self)} faces, {len(self.subjects)} subjects, "
                 f"{self.n_vertices} vertices{kind})")
 
-    def names(self) -> List[str]:
+    def names(self) -> list[str]:
         """BU-3DFE-style names: ``S0001_HA04``, neutral ``S0001_NE00``."""
         return [f"{s}_{e}{int(l):02d}" for s, e, l in zip(self.subject, self.expression, self.level, strict=False)]
 
@@ -117,7 +116,7 @@ class FaceSet:
             keep &= np.isin(self.subject, ids)
         return np.flatnonzero(keep)
 
-    def subset(self, indices) -> "FaceSet":
+    def subset(self, indices) -> FaceSet:
         """The faces ``indices`` (e.g. from ``select``), as a new set."""
         idx = np.asarray(indices)
         if idx.dtype == bool:
@@ -140,7 +139,7 @@ class FaceSet:
             params=dict(self.params),
         )
 
-    def write(self, folder: Union[str, os.PathLike], format: str = "ply",
+    def write(self, folder: str | os.PathLike, format: str = "ply",
               overwrite: bool = False) -> Path:
         """Write one mesh per face, ``manifest.csv``, ``simulation.json`` and
         ``weights.npz`` into ``folder``; returns the manifest's path.
@@ -165,7 +164,7 @@ def prepare_folder(folder, overwrite: bool) -> Path:
     return folder
 
 
-def write_meshes(faces: FaceSet, folder: Path, format: str) -> List[tuple]:
+def write_meshes(faces: FaceSet, folder: Path, format: str) -> list[tuple]:
     """One mesh file per face; returns the manifest rows (``MANIFEST_COLUMNS``)."""
     from ..io.mesh import write_mesh  # needs the native core
 
@@ -209,7 +208,7 @@ def write_index(folder: Path, faces: FaceSet, rows, format: str) -> Path:
 
 # --- reading back ------------------------------------------------------------------
 
-def read_face_set(folder: Union[str, os.PathLike]) -> FaceSet:
+def read_face_set(folder: str | os.PathLike) -> FaceSet:
     """Read a written set (``FaceSet.write``, the lab's ``simulate`` command) back.
 
     The manifest is read by ``read_dataset`` (its errors name the manifest

@@ -50,8 +50,8 @@ left and right AU weights.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -68,7 +68,7 @@ class ActionUnit:
     """A FACS action unit and the ICT expression shapes (with gains) that realise it."""
     code: str  # "AU12"
     name: str  # "Lip corner puller"
-    shapes: Tuple[Tuple[str, float], ...]  # (ICT shape name, weight per unit AU)
+    shapes: tuple[tuple[str, float], ...]  # (ICT shape name, weight per unit AU)
     note: str = ""
 
 
@@ -124,7 +124,7 @@ EMOTION_PROTOTYPES: dict = {
 }
 
 # Every AU used by some emotion prototype, by AU number.
-EMOTION_AUS: Tuple[str, ...] = tuple(sorted(
+EMOTION_AUS: tuple[str, ...] = tuple(sorted(
     {au for proto in EMOTION_PROTOTYPES.values() for au, _ in proto}, key=lambda c: int(c[2:])))
 
 
@@ -153,7 +153,7 @@ def prototype_matrix(emotions: Sequence[str] = EMOTIONS,
 
 
 def side_matrices(aus: Sequence[str], expression_names: Sequence[str]
-                  ) -> Tuple[np.ndarray, np.ndarray]:
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Linear maps from left / right AU weights to ICT shape weights.
 
     Returns ``(ML, MR)``, each (len(aus), len(expression_names)), such that
@@ -183,7 +183,7 @@ def side_matrices(aus: Sequence[str], expression_names: Sequence[str]
     return ML, MR
 
 
-AUWeight = Union[float, Tuple[float, float]]
+AUWeight = float | tuple[float, float]
 
 
 def shape_weights(au_weights: Mapping[str, AUWeight],

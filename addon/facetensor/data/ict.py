@@ -28,8 +28,8 @@ from __future__ import annotations
 import json
 import os
 import re
+from collections.abc import Sequence
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -65,7 +65,7 @@ LANDMARKS68 = (
     6470, 5517, 5966,
 )
 
-PathLike = Union[str, os.PathLike]
+PathLike = str | os.PathLike
 
 
 class ICTModel:
@@ -151,8 +151,8 @@ class ICTModel:
 
     # -- composition ----------------------------------------------------------
     def compose(self, identity_weights=None, expression_weights=None, *,
-                n_vertices: Optional[int] = None, dtype=np.float64,
-                out: Optional[np.ndarray] = None) -> np.ndarray:
+                n_vertices: int | None = None, dtype=np.float64,
+                out: np.ndarray | None = None) -> np.ndarray:
         """Vertex positions ``N + sum w_i (I_i - N) + sum e_j (E_j - N)``.
 
         ``identity_weights`` (n_identity,) or (B, n_identity), ``expression_weights``
@@ -197,7 +197,7 @@ class ICTModel:
             flat += sums
         return out
 
-    def _weights_batch(self, wi: Optional[np.ndarray], we: Optional[np.ndarray]) -> Optional[int]:
+    def _weights_batch(self, wi: np.ndarray | None, we: np.ndarray | None) -> int | None:
         """The batch size B of (B, k) weights (None: single faces), or InputError for bad shapes."""
         batch = None
         for what, w, k in (("identity", wi, self.n_identity), ("expression", we, self.n_expression)):
@@ -213,7 +213,7 @@ class ICTModel:
                 batch = w.shape[0]
         return batch
 
-    def crop(self, region: Union[str, int]) -> "ICTModel":
+    def crop(self, region: str | int) -> ICTModel:
         """The model restricted to ``"face"`` (0-9408), ``"narrow"`` (0-6705)
         or the first ``n`` vertices (views of this model's arrays)."""
         n = _region_size(region)
@@ -224,7 +224,7 @@ class ICTModel:
                         self.expression_names, lm, f"{self.source} [vertices 0-{n - 1}]")
 
 
-def _result_dtype(out: Optional[np.ndarray], shape: tuple, dtype) -> np.dtype:
+def _result_dtype(out: np.ndarray | None, shape: tuple, dtype) -> np.dtype:
     """compose's result dtype: ``out``'s (checked against ``shape``), else ``dtype``; float32 or float64."""
     if out is not None:
         if out.shape != shape or out.dtype not in (np.float32, np.float64) \
@@ -238,7 +238,7 @@ def _result_dtype(out: Optional[np.ndarray], shape: tuple, dtype) -> np.dtype:
     return dtype
 
 
-def _region_size(region: Union[str, int, None]) -> Optional[int]:
+def _region_size(region: str | int | None) -> int | None:
     if region is None:
         return None
     if isinstance(region, str):
@@ -269,10 +269,10 @@ def _normalise_root(p: Path) -> Path:
     return p
 
 
-fallback_path: Optional[str] = None  # the Blender add-on's preference (blender/preferences.py) sets it
+fallback_path: str | None = None  # the Blender add-on's preference (blender/preferences.py) sets it
 
 
-def find_ict(path: Optional[PathLike] = None) -> Tuple[Path, str]:
+def find_ict(path: PathLike | None = None) -> tuple[Path, str]:
     """``(folder, layout)`` of the ICT data, layout ``"packed"`` or ``"original"``.
 
     Looks at ``path`` if given, else at ``$FACETENSOR_ICT``, else at ``fallback_path``
@@ -320,7 +320,7 @@ def find_ict(path: Optional[PathLike] = None) -> Tuple[Path, str]:
 
 # -- loading ------------------------------------------------------------------
 
-def _read_index(root: Path) -> Optional[dict]:
+def _read_index(root: Path) -> dict | None:
     p = root / INDEX_JSON
     if not p.is_file():
         return None
@@ -331,7 +331,7 @@ def _read_index(root: Path) -> Optional[dict]:
             raise InputError(f"{p}: not valid JSON ({e})", path=p) from None
 
 
-def _landmarks(index: Optional[dict], root: Path) -> np.ndarray:
+def _landmarks(index: dict | None, root: Path) -> np.ndarray:
     if index is None or "idx_to_landmark_verts" not in index:
         return np.array(LANDMARKS68, np.int64)
     lm = np.asarray(index["idx_to_landmark_verts"], dtype=np.int64)
@@ -350,7 +350,7 @@ def _deltas(positions: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     return out
 
 
-def _load_packed(root: Path, neutral) -> Tuple[np.ndarray, List[str], np.ndarray, List[str]]:
+def _load_packed(root: Path, neutral) -> tuple[np.ndarray, list[str], np.ndarray, list[str]]:
     p = root / PACKED
     try:
         z = np.load(p, allow_pickle=False)
@@ -414,7 +414,7 @@ def _load_original(root: Path, neutral, index: dict, read_obj):
     return identity, identity_names, expression, expression_names
 
 
-def load_ict(path: Optional[PathLike] = None) -> ICTModel:
+def load_ict(path: PathLike | None = None) -> ICTModel:
     """Read the ICT Face Model Light from ``path`` or ``$FACETENSOR_ICT``.
 
     Either layout (see the module docstring).  Raises FileNotFoundError when

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import re
-from typing import NamedTuple, Tuple
+from typing import NamedTuple
 
 from ..errors import InputError
 
@@ -24,8 +24,8 @@ EXPRESSIONS: dict = {
     "SU": "surprise",
 }
 NEUTRAL = "NE"
-EMOTIONS: Tuple[str, ...] = ("AN", "DI", "FE", "HA", "SA", "SU")
-LEVELS: Tuple[int, ...] = (1, 2, 3, 4)  # BU-3DFE intensity levels; neutral is level 0
+EMOTIONS: tuple[str, ...] = ("AN", "DI", "FE", "HA", "SA", "SU")
+LEVELS: tuple[int, ...] = (1, 2, 3, 4)  # BU-3DFE intensity levels; neutral is level 0
 _CODE_OF_NAME = {name: code for code, name in EXPRESSIONS.items()}
 
 

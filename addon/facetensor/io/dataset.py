@@ -12,8 +12,8 @@ import csv
 import fnmatch
 import json
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable, List, Optional
 
 from ..errors import InputError
 from ..units import UNITS
@@ -36,8 +36,8 @@ class ScanRecord:
     subject: str
     expression: str                        # BU-3DFE code: NE AN DI FE HA SA SU
     level: int                             # 0 for neutral, 1-4
-    landmarks_path: Optional[str] = None
-    units: Optional[str] = None            # "mm", "cm", "m", or None: detect later
+    landmarks_path: str | None = None
+    units: str | None = None            # "mm", "cm", "m", or None: detect later
     landmark_set: str = "auto"             # the landmark file's points: "ibug68", "ibug51", or "auto" by their count
 
 
@@ -47,7 +47,7 @@ class Dataset(list):
 
     def __init__(self, records: Iterable[ScanRecord] = (), skipped: Iterable[str] = (), source: str = ""):
         super().__init__(records)
-        self.skipped: List[str] = list(skipped)
+        self.skipped: list[str] = list(skipped)
         self.source = source
 
 
@@ -84,7 +84,7 @@ def read_dataset(path: str | os.PathLike, manifest: str | os.PathLike | None = N
 
 # --- without a manifest ----------------------------------------------------------
 
-def _mesh_files(folder: str) -> List[str]:
+def _mesh_files(folder: str) -> list[str]:
     out = []
     for root, dirs, files in os.walk(folder):
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
@@ -93,7 +93,7 @@ def _mesh_files(folder: str) -> List[str]:
     return sorted(out, key=lambda p: os.path.relpath(p, folder))
 
 
-def _from_folder(folder: str, pattern: Optional[str], strict: bool) -> Dataset:
+def _from_folder(folder: str, pattern: str | None, strict: bool) -> Dataset:
     records, skipped, seen = [], [], {}
     for file in _mesh_files(folder):
         if pattern and not fnmatch.fnmatch(os.path.basename(file), pattern):
@@ -118,7 +118,7 @@ def _from_folder(folder: str, pattern: Optional[str], strict: bool) -> Dataset:
     return Dataset(records, skipped, folder)
 
 
-def _landmarks_beside(file: str) -> Optional[str]:
+def _landmarks_beside(file: str) -> str | None:
     stem = os.path.splitext(file)[0]
     for ext in LANDMARK_EXTENSIONS:
         for candidate in (stem + ext, stem + ext.upper()):
@@ -146,7 +146,7 @@ class _RowFault:
         raise error(message, path=self.manifest) if error is InputError else error(message)
 
 
-def _from_manifest(folder: str, manifest: str, pattern: Optional[str]) -> Dataset:
+def _from_manifest(folder: str, manifest: str, pattern: str | None) -> Dataset:
     if manifest.lower().endswith(".json"):
         rows = _json_rows(manifest)
     elif manifest.lower().endswith(".csv"):
@@ -170,7 +170,7 @@ def _from_manifest(folder: str, manifest: str, pattern: Optional[str]) -> Datase
     return Dataset(records, (), manifest)
 
 
-def _manifest_record(folder: str, row: dict, pattern: Optional[str], fail: _RowFault) -> Optional[ScanRecord]:
+def _manifest_record(folder: str, row: dict, pattern: str | None, fail: _RowFault) -> ScanRecord | None:
     """The scan one manifest row lists, checked; None when its file does not match ``pattern``."""
     file = row.get("file")
     if not file:

@@ -38,7 +38,6 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -106,7 +105,7 @@ def _load_json(path: str):
         raise InputError(f"{path}: not valid JSON ({str(e)[:200]})", path) from None
 
 
-def _as_index(value) -> Optional[int]:
+def _as_index(value) -> int | None:
     """A JSON or text value as a point or vertex index (a whole number 0..MAX_INDEX), else None."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return None
@@ -115,7 +114,7 @@ def _as_index(value) -> Optional[int]:
     return int(value) if 0 <= value <= MAX_INDEX else None
 
 
-def _as_float(value) -> Optional[float]:
+def _as_float(value) -> float | None:
     """A JSON number as a float (None for booleans, non-numbers and integers beyond float's range)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return None
@@ -423,7 +422,7 @@ def as_ibug68(path: str, points: np.ndarray, landmark_set: str = "auto", purpose
     return points if name == "ibug68" else ibug51_to_68(points)
 
 
-def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndarray] = None,
+def read_scan_landmarks(path: str | os.PathLike, scan_vertices: np.ndarray | None = None,
                         landmark_set: str = "auto",
                         min_present: int = REGISTRATION_MIN_LANDMARKS) -> np.ndarray:
     """(68, 3) float64 iBUG landmark points from a file, in the scan's units, NaN rows where missing.
@@ -460,7 +459,7 @@ def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndar
 
 
 @_file_errors
-def _scan_points(path: str, scan_vertices: Optional[np.ndarray]) -> np.ndarray:
+def _scan_points(path: str, scan_vertices: np.ndarray | None) -> np.ndarray:
     """A CSV / text / JSON landmark file's (L, 3) points, vertex indices looked up in ``scan_vertices``
     (a missing index: a NaN row)."""
     _require_file(path, "landmark")

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, replace
-from typing import Dict, Optional, Tuple
 
 import numpy as np
 
@@ -24,9 +23,9 @@ class Mesh:
     vertices: np.ndarray  # (n, 3) float64
     face_indices: np.ndarray  # (k,) int32, vertex index of every face corner
     face_offsets: np.ndarray  # (m + 1,) int32, face f is corners [off[f], off[f+1])
-    uvs: Optional[np.ndarray] = None  # (k, 2) float32 per corner, or None
+    uvs: np.ndarray | None = None  # (k, 2) float32 per corner, or None
     source: str = ""  # the file it came from, for error messages
-    colors: Optional[np.ndarray] = None  # (n, 3) float32 per vertex (VRML files), or None
+    colors: np.ndarray | None = None  # (n, 3) float32 per vertex (VRML files), or None
 
     @property
     def n_vertices(self) -> int:
@@ -48,7 +47,7 @@ class Mesh:
         return np.stack([first, self.face_indices[starts + step + 1], self.face_indices[starts + step + 2]],
                         axis=1).astype(np.int32)
 
-    def with_vertices(self, vertices: np.ndarray, source: str = "") -> "Mesh":
+    def with_vertices(self, vertices: np.ndarray, source: str = "") -> Mesh:
         """The same topology and UVs with other vertex positions."""
         vertices = np.ascontiguousarray(vertices, dtype=np.float64)
         if vertices.shape != self.vertices.shape:
@@ -57,7 +56,7 @@ class Mesh:
                 f"{self.source or '(in memory)'} needs {self.vertices.shape}")
         return replace(self, vertices=vertices, source=source)
 
-    def crop_prefix(self, n_vertices: int) -> "Mesh":
+    def crop_prefix(self, n_vertices: int) -> Mesh:
         """Keep vertices [0, n_vertices) and the faces made only of them.
 
         The ICT regions are index ranges starting at 0 (face area 0-9408),
@@ -102,7 +101,7 @@ def read_mesh(path: str | os.PathLike, triangulate: bool = False) -> Mesh:
 read_obj = read_mesh
 
 
-def clean_faces(mesh: Mesh, relative_area: float = 1e-8) -> Tuple[Mesh, Dict[str, int]]:
+def clean_faces(mesh: Mesh, relative_area: float = 1e-8) -> tuple[Mesh, dict[str, int]]:
     """``mesh`` without the faces Blender refuses as invalid geometry or that bound no surface, and
     the counts of what was removed: ``degenerate_faces`` (a repeated vertex, or an area below
     ``relative_area`` x the mean edge length squared), ``duplicate_faces`` (the same vertices as an
@@ -126,7 +125,7 @@ def clean_faces(mesh: Mesh, relative_area: float = 1e-8) -> Tuple[Mesh, Dict[str
                 None if mesh.colors is None else np.array(c.colors)), removed
 
 
-def describe_cleaning(removed: Dict[str, int]) -> str:
+def describe_cleaning(removed: dict[str, int]) -> str:
     """'4 duplicate faces, 1 degenerate face and 2 unused vertices removed', or '' for nothing."""
     parts = [f"{n} {one if n == 1 else many}" for key, one, many in (
         ("duplicate_faces", "duplicate face", "duplicate faces"),

@@ -20,8 +20,9 @@ import math
 import os
 import secrets
 import zipfile
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from typing import BinaryIO, Iterable, Iterator, Optional
+from typing import BinaryIO
 
 import numpy as np
 
@@ -32,7 +33,7 @@ DEFLATE_MAX_RATIO = 1032  # deflate cannot expand a byte into more than this man
 CHUNK = 1 << 24
 
 
-def read_npz(path: str | os.PathLike, keys: Optional[Iterable[str]] = None, what: str = "model") -> dict:
+def read_npz(path: str | os.PathLike, keys: Iterable[str] | None = None, what: str = "model") -> dict:
     """The arrays of an .npz file, by name (only those in ``keys`` when given, the others are not
     read). ``what`` names the kind of file in messages."""
     path = os.fspath(path)

@@ -28,7 +28,7 @@ class PCA:
     float32, the leading modes holding component_energy (float64 and all m modes on the
     covariance route, N > 3n); sample_weights (N, m) on the Gram route (N <= 3n): mode j is
     Xc^T sample_weights[:, j]."""
-    native: "_native.model.PCA"
+    native: _native.model.PCA
     component_energy: float
     shape: tuple                # (N, n, 3) of the faces it was fitted to
 
@@ -57,7 +57,7 @@ def fit_pca(faces: np.ndarray, component_energy: float = 1.0) -> PCA:
                component_energy=float(component_energy), shape=tuple(faces.shape))
 
 
-def _pca(X: np.ndarray, max_modes: int, component_energy: float, float_components: bool) -> "_native.model.PCA":
+def _pca(X: np.ndarray, max_modes: int, component_energy: float, float_components: bool) -> _native.model.PCA:
     o = _native.model.PCAOptions()
     o.max_modes = int(max_modes)
     o.component_energy = float(component_energy)
@@ -119,7 +119,7 @@ class ShapeModel:
                                      "units": np.array(self.units), "source": np.array(self.source)})
 
     @classmethod
-    def load(cls, path) -> "ShapeModel":
+    def load(cls, path) -> ShapeModel:
         f = model_file.load(path, KIND)
         modes = f.array("modes", np.float32, ndim=3)
         k, n = modes.shape[:2]

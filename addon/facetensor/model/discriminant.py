@@ -2,8 +2,8 @@
 discriminant directions between g classes of faces, in vertex space."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

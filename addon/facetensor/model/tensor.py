@@ -36,9 +36,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
-from typing import TYPE_CHECKING, Dict, Iterable, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -134,7 +135,7 @@ class TensorModel:
         raise InputError(f"the model has no direction between {a!r} and {b!r}")
 
     @functools.cached_property
-    def unit_directions(self) -> Dict[Tuple[int, int], np.ndarray]:
+    def unit_directions(self) -> dict[tuple[int, int], np.ndarray]:
         """Stored pair key -> its unit vertex-space direction (n, 3) float32: derived from the
         fields (which never change) on first use, not part of the model."""
         out = {}
@@ -175,7 +176,7 @@ class TensorModel:
         """B (r_s, r): the score-space face of subject coefficients w is w @ B."""
         return np.einsum("j,k,sjkr->sr", self.class_factor[e], level_row, self.core)
 
-    def personalise(self, neutral: np.ndarray) -> "Personalised":
+    def personalise(self, neutral: np.ndarray) -> Personalised:
         """Estimate a new subject's coefficients from its neutral face ((n, 3), the model's topology).
 
         A maximum a posteriori fit: the training subjects' coefficients give the
@@ -215,7 +216,7 @@ class TensorModel:
         })
 
     @classmethod
-    def load(cls, path) -> "TensorModel":
+    def load(cls, path) -> TensorModel:
         f = model_file.load(path, KIND)
         classes = tuple(str(c) for c in f.array("classes", str, ndim=1))
         levels = tuple(int(v) for v in f.array("levels", np.int64, ndim=1))
@@ -275,7 +276,7 @@ class Personalised:
         return i, f, rows
 
     @functools.cached_property
-    def knots(self) -> Dict[int, np.ndarray]:
+    def knots(self) -> dict[int, np.ndarray]:
         """Class index e >= 1 -> (L + 1, n, 3): the displacement from the neutral at each knot of t
         (knot 0 is the neutral itself, the others class e at a level); derived from the fields
         (which never change) on first use."""
@@ -322,7 +323,7 @@ def _prior(prior_rows: np.ndarray):
     return mu, np.linalg.inv(C)
 
 
-def _choose_neutral_noise(model: "TensorModel", scores: np.ndarray) -> float:
+def _choose_neutral_noise(model: TensorModel, scores: np.ndarray) -> float:
     """Leave-one-subject-out: the noise that best predicts each training subject's
     expressions (all cells, in the PCA basis) from its neutral, with the prior of the others."""
     S, E, L = len(model.subjects), len(model.classes), len(model.levels)
@@ -372,18 +373,18 @@ class TensorFitOptions:
     sample's small average lean to one side into a one-sided control; docs/evaluation.md,
     "Symmetry of controls").
     """
-    classes: Optional[Sequence[str]] = None
-    use_levels: Optional[Sequence[int]] = None
+    classes: Sequence[str] | None = None
+    use_levels: Sequence[int] | None = None
     neutral: str = NEUTRAL
     ranks: Sequence[int] = (-1, -1, -1)
     energy: float = 1.0
     points_energy: float = 0.99999
     pairs: str | Iterable = "all"
     drop_incomplete: bool = False
-    class_names: Optional[dict] = None
+    class_names: dict | None = None
     units: str = "cm"
     source: str = ""
-    mirror: Optional["MirrorMap"] = None
+    mirror: MirrorMap | None = None
 
 
 @dataclass(frozen=True)
@@ -397,7 +398,7 @@ class _TensorCells:
 
 
 def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, levels: Sequence,
-               options: Optional[TensorFitOptions] = None, *, pca: Optional[PCA] = None,
+               options: TensorFitOptions | None = None, *, pca: PCA | None = None,
                **overrides) -> TensorModel:
     """Fit the tensor model to faces in correspondence.
 
@@ -444,7 +445,7 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     return model
 
 
-def _fit_options(options: Optional[TensorFitOptions], overrides: dict) -> TensorFitOptions:
+def _fit_options(options: TensorFitOptions | None, overrides: dict) -> TensorFitOptions:
     """``options`` (or the defaults) with the keyword arguments of ``fit_tensor`` applied."""
     if options is not None and not isinstance(options, TensorFitOptions):
         raise TypeError(f"fit_tensor: options must be a TensorFitOptions, not {type(options).__name__}")
@@ -514,7 +515,7 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
     return _TensorCells(keep, classes, use_levels, faces, cells)
 
 
-def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: Optional[PCA]):
+def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: PCA | None):
     """The points mode: the PCA of the faces in the tensor (``rows``, sorted), or the given
     ``pca`` of all the faces (which must then be those). Returns (mean, components (k, 3n)
     float32, variances, scores (one row per entry of ``rows``))."""

@@ -12,8 +12,8 @@ limits of the paper become ``control_range``.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -87,7 +87,7 @@ class TwoClassModel:
         })
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "TwoClassModel":
+    def load(cls, path: str | os.PathLike) -> TwoClassModel:
         f = model_file.load(path, KIND)
         n = f.array("mean", np.float32, ndim=2).shape[0]
         return cls(
@@ -103,7 +103,7 @@ class TwoClassModel:
             source=str(f.array("source", str, shape=())),
         ).checked(str(path))
 
-    def checked(self, where: str = "model") -> "TwoClassModel":
+    def checked(self, where: str = "model") -> TwoClassModel:
         if not self.separation > 0:
             raise InputError(f"{where}: the class means coincide along the direction; nothing to walk")
         return self

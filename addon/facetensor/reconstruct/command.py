@@ -8,7 +8,6 @@ import argparse
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Dict, Optional
 
 from ..errors import InputError
 from ..io.landmarks import LANDMARK_SET_CHOICES
@@ -49,9 +48,9 @@ def reconstruct_parser() -> argparse.ArgumentParser:
 class Outputs:
     """What a reconstruction wrote: the fit, the files by kind, the time and the lighting fit's R^2."""
     fit: PhotoFit
-    files: Dict[str, str] = field(default_factory=dict)   # kind -> path written
+    files: dict[str, str] = field(default_factory=dict)   # kind -> path written
     seconds: float = 0.0
-    lighting_r2: Optional[float] = None
+    lighting_r2: float | None = None
 
     def summary(self) -> str:
         r = self.fit.reprojection["all"]
@@ -64,7 +63,7 @@ class Outputs:
         return "\n".join(lines)
 
 
-def write_reconstruction(args: argparse.Namespace, model: Optional[PhotoModel] = None) -> Outputs:
+def write_reconstruction(args: argparse.Namespace, model: PhotoModel | None = None) -> Outputs:
     """Fit and texture the photo of ``args`` and write the face and the report; nothing is written
     on failure."""
     from ..data.ict import load_ict

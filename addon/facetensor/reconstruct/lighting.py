@@ -14,7 +14,6 @@ of the face), as shading per unit albedo: a texel's linear colour is
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -102,7 +101,7 @@ def remove_lighting(colours: np.ndarray, normals: np.ndarray, coefficients: np.n
                                              np.asarray(coefficients, np.float64), floor))
 
 
-def relight(albedo: np.ndarray, normals: np.ndarray, coefficients: Optional[np.ndarray] = None) -> np.ndarray:
+def relight(albedo: np.ndarray, normals: np.ndarray, coefficients: np.ndarray | None = None) -> np.ndarray:
     """sRGB albedo (k x 3) lit by SH ``coefficients`` (9 x 3), or by neutral light when None."""
     if coefficients is None:
         coefficients = _rc.neutral_lighting()

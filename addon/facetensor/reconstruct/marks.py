@@ -13,7 +13,6 @@ Saving them is ``io.landmarks.write_image_landmarks``, beside the readers.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Tuple
 
 import numpy as np
 
@@ -47,8 +46,8 @@ class ImagePlane:
     width: int
     height: int
     display_size: float = 1.0
-    offset: Tuple[float, float] = (-0.5, -0.5)
-    pixel_aspect: Tuple[float, float] = (1.0, 1.0)
+    offset: tuple[float, float] = (-0.5, -0.5)
+    pixel_aspect: tuple[float, float] = (1.0, 1.0)
 
     def __post_init__(self):
         if not (self.width > 0 and self.height > 0 and self.display_size > 0
@@ -77,7 +76,7 @@ class ImagePlane:
         return (fraction + np.asarray(self.offset, np.float64)) * extent
 
 
-def mean_face_landmarks(model, image_size: Tuple[int, int]) -> np.ndarray:
+def mean_face_landmarks(model, image_size: tuple[int, int]) -> np.ndarray:
     """(68, 2) pixels: ``model``'s (a ``PhotoModel``) mean-face landmark vertices seen from the
     front (the fit's frontal rotation diag(1, -1, -1)), centred in the ``(width, height)`` photo and
     scaled to span MEAN_FACE_HEIGHT of its height or MEAN_FACE_WIDTH of its width."""

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import struct
 from dataclasses import dataclass
-from typing import Optional
 
 from ..errors import FileError, InputError, MissingFileError
 
@@ -24,7 +23,7 @@ class PhotoHeader:
     width: int
     height: int
     format: str                           # "png", "jpeg" or "ppm"
-    focal_35mm: Optional[float] = None    # EXIF FocalLengthIn35mmFilm, mm, when the file has it
+    focal_35mm: float | None = None    # EXIF FocalLengthIn35mmFilm, mm, when the file has it
 
 
 def read_photo_header(path: str | os.PathLike) -> PhotoHeader:
@@ -86,7 +85,7 @@ def _jpeg(data: bytes) -> PhotoHeader:
     raise ValueError("no frame header")
 
 
-def _exif_focal_35mm(tiff: bytes) -> Optional[float]:
+def _exif_focal_35mm(tiff: bytes) -> float | None:
     """FocalLengthIn35mmFilm (tag 0xA405) of the EXIF sub-IFD, or None."""
     try:
         order = {b"II": "<", b"MM": ">"}[tiff[:2]]

@@ -14,8 +14,8 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from .template import RegistrationTemplate, ict_template
 SET_FORMAT = "facetensor-registered-set"
 SET_VERSION = 1
 
-Progress = Callable[[int, int, str, Optional[str]], None]  # done, total, file, error (None when it worked)
+Progress = Callable[[int, int, str, str | None], None]  # done, total, file, error (None when it worked)
 
 
 @dataclass
@@ -40,16 +40,16 @@ class RegisteredSet:
     reports : the per-scan reports (dicts). failed : (file, message) of scans that did not register.
     template : its description; template_vertices : n."""
     faces: np.ndarray
-    files: List[str]
-    subjects: List[str]
-    expressions: List[str]
-    levels: List[int]
+    files: list[str]
+    subjects: list[str]
+    expressions: list[str]
+    levels: list[int]
     residual_mm: np.ndarray
-    reports: List[dict] = field(default_factory=list)
-    failed: List[Tuple[str, str]] = field(default_factory=list)
+    reports: list[dict] = field(default_factory=list)
+    failed: list[tuple[str, str]] = field(default_factory=list)
     template: str = ""
     seconds: float = 0.0  # wall time of the batch
-    template_mesh: Optional[Mesh] = None  # the topology of the faces (saved with them)
+    template_mesh: Mesh | None = None  # the topology of the faces (saved with them)
 
     @property
     def template_vertices(self) -> int:
@@ -83,7 +83,7 @@ class RegisteredSet:
                 "template_face_offsets": self.template_mesh.face_offsets})), compressed=False)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "RegisteredSet":
+    def load(cls, path: str | os.PathLike) -> RegisteredSet:
         """A saved set, checked: every field present and of its type, one label of each kind per
         face, the faces matching the template's vertices. Any problem is an InputError (or a
         FileError: unreadable) naming ``path``."""
@@ -126,7 +126,7 @@ class _SetFields:
             raise self.bad(f"{a.shape[0]} {name} for {n} faces (one per face)")
         return a
 
-    def registered_set(self, cls) -> "RegisteredSet":
+    def registered_set(self, cls) -> RegisteredSet:
         version = self.field("version", "iu", 0)
         if int(version) > SET_VERSION:
             raise self.bad(f"registered-set version {int(version)} is newer than this facetensor reads "
@@ -159,7 +159,7 @@ class _SetFields:
                    residual_mm=residual, reports=reports, failed=[tuple(f) for f in failed],
                    template=str(self.field("template", "U", 0)), template_mesh=self.template_mesh(nv))
 
-    def template_mesh(self, n_vertices: int) -> Optional[Mesh]:
+    def template_mesh(self, n_vertices: int) -> Mesh | None:
         if "template_vertices" not in self.data:
             return None
         vertices = self.field("template_vertices", "fiu", 2)
@@ -180,16 +180,16 @@ class _SetFields:
 
 # --- the worker side ------------------------------------------------------------------
 
-_WORKER: Dict[str, object] = {}
+_WORKER: dict[str, object] = {}
 UNUSABLE_LANDMARKS = (".bnd", ".pts")  # found beside scans, but not 68 3D iBUG points
 
 
-def _init_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
+def _init_worker(template: RegistrationTemplate | None, blas_threads: int) -> None:
     _native.core.set_blas_threads(blas_threads)
     _WORKER["template"] = template
 
 
-def _init_pool_worker(template: Optional[RegistrationTemplate], blas_threads: int) -> None:
+def _init_pool_worker(template: RegistrationTemplate | None, blas_threads: int) -> None:
     # Ctrl-C reaches the whole process group: the parent alone handles it (keeps what finished, one
     # line), instead of every worker printing its own KeyboardInterrupt traceback.
     import signal
@@ -197,7 +197,7 @@ def _init_pool_worker(template: Optional[RegistrationTemplate], blas_threads: in
     _init_worker(template, blas_threads)
 
 
-def _worker_template(template: Optional[RegistrationTemplate]) -> RegistrationTemplate:
+def _worker_template(template: RegistrationTemplate | None) -> RegistrationTemplate:
     if template is not None:
         return template
     if _WORKER.get("template") is None:
@@ -205,7 +205,7 @@ def _worker_template(template: Optional[RegistrationTemplate]) -> RegistrationTe
     return _WORKER["template"]
 
 
-def _read_record(record, options: Optional[RegistrationOptions]):
+def _read_record(record, options: RegistrationOptions | None):
     """(scan mesh, landmarks or None, note on skipped landmarks or None, the record's options)."""
     from ..io.landmarks import read_scan_landmarks
     from ..io.mesh import read_mesh
@@ -223,7 +223,7 @@ def _read_record(record, options: Optional[RegistrationOptions]):
     return scan, lm, skipped, opts
 
 
-def _result(r, skipped: Optional[str]) -> dict:
+def _result(r, skipped: str | None) -> dict:
     if skipped:
         r.report["landmarks_skipped"] = skipped
     return {"normalised": r.normalised.astype(np.float32), "residual_mm": r.residuals_mm.astype(np.float32),
@@ -234,8 +234,8 @@ def _error(record, e: Exception) -> dict:  # the scan's own errors already name 
     return {"error": str(e) if getattr(e, "path", None) == record.path else f"{record.path}: {e}"}
 
 
-def register_record(record, template: Optional[RegistrationTemplate] = None,
-                    options: Optional[RegistrationOptions] = None) -> dict:
+def register_record(record, template: RegistrationTemplate | None = None,
+                    options: RegistrationOptions | None = None) -> dict:
     """Register one data-set record (a ScanRecord-like object with path, landmarks_path, units).
     Returns a dict with 'normalised' (n, 3) float32, 'residual_mm', 'report', or 'error' (message)."""
     try:
@@ -248,19 +248,19 @@ def register_record(record, template: Optional[RegistrationTemplate] = None,
         return {"error": _unexpected(record.path, e)}
 
 
-def _neutral_first(records) -> List[int]:
+def _neutral_first(records) -> list[int]:
     """The order in which a subject's scans are tried as the one fixing its identity: neutral ones first."""
     from ..data.facs import NEUTRAL
     return sorted(range(len(records)), key=lambda k: records[k].expression != NEUTRAL)
 
 
-def register_subject_records(records: Sequence, template: Optional[RegistrationTemplate] = None,
-                             options: Optional[RegistrationOptions] = None) -> List[dict]:
+def register_subject_records(records: Sequence, template: RegistrationTemplate | None = None,
+                             options: RegistrationOptions | None = None) -> list[dict]:
     """Register one subject's records consistently (``subject.register_subject``): the neutral
     (the first that registers, neutral expressions first) fixes the identity and scale, the others
     are registered with them held. One result dict per record, as ``register_record`` gives."""
     tmpl = _worker_template(template)
-    results: List[Optional[dict]] = [None] * len(records)
+    results: list[dict | None] = [None] * len(records)
     order = _neutral_first(records)
     first = person = None
     for k in order:
@@ -289,12 +289,12 @@ class BatchInterrupted(KeyboardInterrupt):
     so far (those in progress were let finish), or None when none registered; ``total``: the scans
     the batch had."""
 
-    def __init__(self, partial: Optional["RegisteredSet"], total: int):
+    def __init__(self, partial: RegisteredSet | None, total: int):
         super().__init__(f"interrupted after {0 if partial is None else len(partial.files)} of {total} scans")
         self.partial, self.total = partial, total
 
 
-def _outcome(future, records, task: List[int]) -> List[dict]:
+def _outcome(future, records, task: list[int]) -> list[dict]:
     """A finished future's results, one per scan of its task; a worker that died or raised is the
     failure of each of the task's scans."""
     try:
@@ -303,14 +303,14 @@ def _outcome(future, records, task: List[int]) -> List[dict]:
         return [{"error": _unexpected(records[i].path, e)} for i in task]
 
 
-def _print_progress(done: int, total: int, path: str, error: Optional[str]) -> None:
+def _print_progress(done: int, total: int, path: str, error: str | None) -> None:
     status = f"FAILED: {error}" if error else "ok"
     print(f"registered {done}/{total} {os.path.basename(path)} {status}", file=sys.stderr, flush=True)
 
 
-def register_dataset(records: Sequence, template: Optional[RegistrationTemplate] = None,
-                     options: Optional[RegistrationOptions] = None, workers: Optional[int] = None,
-                     scheduler: Optional[str] = None, progress: Optional[Progress] = _print_progress,
+def register_dataset(records: Sequence, template: RegistrationTemplate | None = None,
+                     options: RegistrationOptions | None = None, workers: int | None = None,
+                     scheduler: str | None = None, progress: Progress | None = _print_progress,
                      client=None, by_subject: bool = True) -> RegisteredSet:
     """Register every record (from ``facetensor.io.dataset.read_dataset``).
 
@@ -330,12 +330,12 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
         raise InputError("register_dataset: the data set is empty")
     template = template if template is not None else ict_template()  # here, so a missing model fails once
     total = len(records)
-    results: List[Optional[dict]] = [None] * total
+    results: list[dict | None] = [None] * total
     report = progress or (lambda *a: None)
     start = time.perf_counter()
     done = 0
 
-    def finished(indices: List[int], res: List[dict]) -> None:
+    def finished(indices: list[int], res: list[dict]) -> None:
         nonlocal done
         for i, r in zip(indices, res, strict=True):
             results[i] = r
@@ -343,7 +343,7 @@ def register_dataset(records: Sequence, template: Optional[RegistrationTemplate]
             report(done, total, records[i].path, r.get("error"))
 
     # The units of work: one subject's scans (registered together), or one scan.
-    groups: Dict[str, List[int]] = {}
+    groups: dict[str, list[int]] = {}
     for i, rec in enumerate(records):
         groups.setdefault(rec.subject if by_subject else str(i), []).append(i)
     tasks = list(groups.values())
@@ -387,8 +387,8 @@ def _run(records, tasks, template, options, n, scheduler, client, finished, resu
                 raise
 
 
-def _register_task(records: Sequence, template: Optional[RegistrationTemplate],
-                   options: Optional[RegistrationOptions]) -> List[dict]:
+def _register_task(records: Sequence, template: RegistrationTemplate | None,
+                   options: RegistrationOptions | None) -> list[dict]:
     """One unit of work: a single scan on its own, or one subject's scans together."""
     if len(records) == 1:
         return [register_record(records[0], template, options)]
@@ -417,7 +417,7 @@ def _run_dask(records, tasks, template, options, scheduler, client, finished) ->
             client.close()
 
 
-def _collect(records, results, template, seconds, partial: bool = False) -> Optional[RegisteredSet]:
+def _collect(records, results, template, seconds, partial: bool = False) -> RegisteredSet | None:
     """The registered set of the finished scans (``partial``: an interrupted batch's, None when none
     registered; results of unfinished scans are None)."""
     ok = [i for i, r in enumerate(results) if r is not None and "error" not in r]
@@ -438,8 +438,8 @@ def _collect(records, results, template, seconds, partial: bool = False) -> Opti
     return out
 
 
-def merge_sets(earlier: Optional[RegisteredSet], later: Optional[RegisteredSet],
-               records: Sequence = ()) -> Optional[RegisteredSet]:
+def merge_sets(earlier: RegisteredSet | None, later: RegisteredSet | None,
+               records: Sequence = ()) -> RegisteredSet | None:
     """One set of two runs over the same data set (``register --resume``): ``later``'s scans after
     ``earlier``'s, in ``records``' order; an earlier failure that ``later`` registered or failed
     again is dropped. Either may be None."""

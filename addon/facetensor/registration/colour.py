@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 from dataclasses import replace
-from typing import Optional, Tuple
 
 import numpy as np
 
@@ -21,7 +20,7 @@ from ..errors import InputError, MissingFileError
 from ..io.mesh import Mesh
 
 
-def texture_path(obj_path: str) -> Optional[str]:
+def texture_path(obj_path: str) -> str | None:
     """The diffuse texture (``map_Kd``) of an OBJ's first material library, or None when the OBJ names
     no library or the library no texture. Raises MissingFileError naming a library or image that the
     files name but that does not exist."""
@@ -73,7 +72,7 @@ def sample_texture(image: np.ndarray, uvs: np.ndarray) -> np.ndarray:
     return top * (1 - fy) + bottom * fy
 
 
-def vertex_colours(mesh: Mesh, texture: Optional[str] = None) -> Optional[np.ndarray]:
+def vertex_colours(mesh: Mesh, texture: str | None = None) -> np.ndarray | None:
     """(n, 3) float64 RGB in [0, 1] per vertex of ``mesh``: its vertex colours when it has them, else its
     texture (``texture``, default the OBJ's ``map_Kd``) sampled at its per-corner UVs and averaged per
     vertex (a vertex no UV'd face uses gets the mean colour). None when the mesh has neither."""
@@ -106,7 +105,7 @@ def corners_to_vertices(corner: np.ndarray, corner_vertex: np.ndarray, n_vertice
     return out
 
 
-def with_texture_colours(mesh: Mesh) -> Tuple[Mesh, str]:
+def with_texture_colours(mesh: Mesh) -> tuple[Mesh, str]:
     """(mesh, note): a mesh without vertex colours but with UVs and a texture (an OBJ's ``map_Kd``)
     gets the texture sampled per vertex as its colours (``vertex_colours``); ``note`` says why a
     texture that is named was not read (the mesh comes back without colours then)."""

@@ -19,10 +19,10 @@ found on a shaded render of the scan and lifted to 3D through the render's depth
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -36,11 +36,11 @@ SET_NAME = "mediapipe"     # the template's landmark set of the mapped points (`
 # Camera rows (right, down, forward) that look at a face whose front is +z and top +y (ICT's axes).
 FRONT = np.diag([1.0, -1.0, -1.0])
 
-Detector = Callable[[np.ndarray], Optional[np.ndarray]]
+Detector = Callable[[np.ndarray], np.ndarray | None]
 
 
 @lru_cache(maxsize=1)
-def mediapipe_map() -> Tuple[np.ndarray, np.ndarray]:
+def mediapipe_map() -> tuple[np.ndarray, np.ndarray]:
     """(mediapipe point ids (L,), ICT template vertices (L,)): the mapped points, in mediapipe's order."""
     try:
         data = json.loads(MAP_FILE.read_text())
@@ -83,7 +83,7 @@ class View:
 
 
 def render_view(vertices: np.ndarray, triangles: np.ndarray, front: np.ndarray = FRONT, yaw_degrees: float = 0.0,
-                size: int = 512, colours: Optional[np.ndarray] = None, frame: Optional[np.ndarray] = None) -> View:
+                size: int = 512, colours: np.ndarray | None = None, frame: np.ndarray | None = None) -> View:
     """The mesh shaded and z-buffered front on (``front``), turned by ``yaw_degrees``, framed on the
     vertices ``frame`` (indices; default all: a whole head is framed on its face)."""
     V = np.ascontiguousarray(vertices, np.float64)
@@ -95,7 +95,7 @@ def render_view(vertices: np.ndarray, triangles: np.ndarray, front: np.ndarray =
     return View(camera, render, float(yaw_degrees))
 
 
-def detect_face_mesh(image: np.ndarray) -> Optional[np.ndarray]:
+def detect_face_mesh(image: np.ndarray) -> np.ndarray | None:
     """mediapipe's 468 face-mesh points (468, 2) in pixels on an RGB uint8 image, or None when it finds
     no face. Raises MediapipeMissing (an ImportError), saying how to install it, when mediapipe is missing."""
     with FaceMesh("dense landmarks") as mesh:
@@ -116,9 +116,9 @@ class DenseLandmarks:
 
 
 def dense_landmarks(vertices: np.ndarray, triangles: np.ndarray, front: np.ndarray = FRONT,
-                    yaws: Sequence[float] = (0.0,), size: int = 512, colours: Optional[np.ndarray] = None,
-                    detector: Optional[Detector] = None, agree_cm: float = 0.3, cm_per_unit: float = 1.0,
-                    frame: Optional[np.ndarray] = None) -> DenseLandmarks:
+                    yaws: Sequence[float] = (0.0,), size: int = 512, colours: np.ndarray | None = None,
+                    detector: Detector | None = None, agree_cm: float = 0.3, cm_per_unit: float = 1.0,
+                    frame: np.ndarray | None = None) -> DenseLandmarks:
     """The 468 points on a mesh from renders at each yaw (degrees). The first view's points stand;
     a later view fills a point the first could not lift, and where both lifted it, their mean is kept
     when they lie within ``agree_cm`` of each other (else the first view's); ``cm_per_unit``: the
@@ -167,7 +167,7 @@ def with_dense_set(template: RegistrationTemplate) -> RegistrationTemplate:
 
 
 def registration_landmarks(template: RegistrationTemplate, dense: np.ndarray,
-                           landmarks68: Optional[np.ndarray] = None) -> Tuple[RegistrationTemplate, np.ndarray, str]:
+                           landmarks68: np.ndarray | None = None) -> tuple[RegistrationTemplate, np.ndarray, str]:
     """(template, points, landmark_set) for ``register_scan``: the dense points (468, 3, NaN where
     missing) on the mapped template vertices, after the 68 when given (set "ibug68+mediapipe")."""
     dense = np.asarray(dense, np.float64)

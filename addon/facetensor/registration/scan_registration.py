@@ -21,7 +21,6 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -56,9 +55,9 @@ class RegistrationOptions:
     person's other scans). ``colour_weight`` (cm per unit colour, colours in [0, 1]; 0: off): the
     non-rigid ICP searches partners by |x - y|^2 + w^2 |c_x - c_y|^2 where the template has colours
     (``register_subject`` gives its expressions the neutral's) and the scan has vertex colours or a texture."""
-    units: Optional[str] = None
+    units: str | None = None
     clean: bool = True
-    crop_radius: Optional[float] = None
+    crop_radius: float | None = None
     crop_around: str = "nose_tip"
     crop_margin: float = 1.6
     rigid_iterations: int = 40
@@ -67,16 +66,16 @@ class RegistrationOptions:
     morphable_model_fit: bool = True
     morphable_model_iterations: int = _MODEL_FIT.iterations
     landmark_weight: float = _MODEL_FIT.landmark_weight
-    stages: Optional[Tuple[Tuple[float, float, int], ...]] = None
+    stages: tuple[tuple[float, float, int], ...] | None = None
     normalise_scale: bool = True
     with_scale: bool = True   # the pose has a uniform scale (Procrustes, ICP, model fit); False: rigid
     threads: int = 1
     tangential_weight: float = 0.0
-    start_rotation: Optional[Tuple[Tuple[float, float, float], ...]] = None
-    start_rms_mm: Optional[float] = None
+    start_rotation: tuple[tuple[float, float, float], ...] | None = None
+    start_rms_mm: float | None = None
     colour_weight: float = 0.0
 
-    def validate(self) -> "RegistrationOptions":
+    def validate(self) -> RegistrationOptions:
         """These options, or InputError naming the first one out of its range."""
         self._check_steps()
         self._check_weights()
@@ -106,7 +105,7 @@ class RegistrationOptions:
         if not self.reject_factor > 1:
             raise InputError("reject_factor must be > 1")
 
-    def rigid_icp_native(self, iterations: int) -> "_native.register.RigidIcpOptions":
+    def rigid_icp_native(self, iterations: int) -> _native.register.RigidIcpOptions:
         """The rigid ICP's C++ options: these rejection rules, scale and threads, ``iterations`` steps."""
         r = _reg.RigidIcpOptions()
         r.max_iterations = iterations
@@ -116,7 +115,7 @@ class RegistrationOptions:
         r.threads = self.threads
         return r
 
-    def morphable_model_fit_native(self) -> "_native.register.MorphableModelFitOptions":
+    def morphable_model_fit_native(self) -> _native.register.MorphableModelFitOptions:
         """The model-based ICP's C++ options."""
         mo = _reg.MorphableModelFitOptions()
         mo.iterations = self.morphable_model_iterations
@@ -127,7 +126,7 @@ class RegistrationOptions:
         mo.rules.threads = self.threads
         return mo
 
-    def nonrigid_icp_native(self, stages) -> "_native.register.NonrigidIcpOptions":
+    def nonrigid_icp_native(self, stages) -> _native.register.NonrigidIcpOptions:
         """The non-rigid ICP's C++ options with ``stages`` ((stiffness, landmark weight, iterations)
         tuples; None: the C++ default schedule); the colour cue is the caller's (it needs the colours)."""
         no = _reg.NonrigidIcpOptions()
@@ -165,19 +164,19 @@ class Registration:
     rotation: np.ndarray
     translation: np.ndarray
     scale: float
-    report: Dict[str, object] = field(default_factory=dict)
+    report: dict[str, object] = field(default_factory=dict)
 
     @property
-    def pose(self) -> "_native.core.Similarity":
+    def pose(self) -> _native.core.Similarity:
         """Template frame (cm) -> scan frame (cm)."""
         return _native.core.Similarity(self.rotation, self.translation, self.scale)
 
 
-def _mm_summary(values_cm: np.ndarray) -> Dict[str, float]:
+def _mm_summary(values_cm: np.ndarray) -> dict[str, float]:
     return mm_summary(to_mm(values_cm, "cm"))
 
 
-def _landmark_free_pose(template_V, scan_V, scan_N, options) -> Tuple["_native.core.Similarity", List[Dict], Dict]:
+def _landmark_free_pose(template_V, scan_V, scan_N, options) -> tuple[_native.core.Similarity, list[dict], dict]:
     """The best rigid ICP (with scale) over starting orientations: the identity,
     +-30 degrees about each axis and the other 23 axis-aligned rotations, each with
     the template's centroid and RMS size moved
@@ -236,7 +235,7 @@ def _colours_kept(C: np.ndarray, before: np.ndarray, after: np.ndarray, kept: np
     return out
 
 
-def _landmark_cues(template, landmark_set: str, present: np.ndarray) -> List[str]:
+def _landmark_cues(template, landmark_set: str, present: np.ndarray) -> list[str]:
     """One cue per landmark set in ``landmark_set`` ("ibug68+mediapipe": the 68, then the dense points
     that ``dense_landmarks.registration_landmarks`` put after them), with how many were present."""
     parts = landmark_set.split("+")
@@ -252,9 +251,9 @@ def _landmark_cues(template, landmark_set: str, present: np.ndarray) -> List[str
     return cues
 
 
-def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: Optional[np.ndarray] = None,
-                  options: Optional[RegistrationOptions] = None, landmark_set: str = "ibug68",
-                  template_colours: Optional[np.ndarray] = None) -> Registration:
+def register_scan(scan: Mesh, template: RegistrationTemplate, scan_landmarks: np.ndarray | None = None,
+                  options: RegistrationOptions | None = None, landmark_set: str = "ibug68",
+                  template_colours: np.ndarray | None = None) -> Registration:
     """Register ``template`` onto ``scan`` (any units; see ``options.units``).
 
     ``template_colours``: (n, 3) RGB in [0, 1] per template vertex; with ``options.colour_weight`` > 0
@@ -280,7 +279,7 @@ class _Laps:
     """Seconds per step, each from the end of the one before (the report's ``seconds``)."""
 
     def __init__(self):
-        self.times: Dict[str, float] = {}
+        self.times: dict[str, float] = {}
         self._clock = time.perf_counter()
 
     def __call__(self, name: str) -> None:
@@ -296,8 +295,8 @@ class _Landmarks:
     the (L, 3) rows as given (scan units; None without landmarks)."""
     idx: np.ndarray
     pts: np.ndarray
-    present: Optional[np.ndarray] = None
-    given: Optional[np.ndarray] = None
+    present: np.ndarray | None = None
+    given: np.ndarray | None = None
 
 
 @dataclass
@@ -305,7 +304,7 @@ class _WorkingScan:
     """The scan as the steps change it: vertices V (cm), triangles T, colours C (or None)."""
     V: np.ndarray
     T: np.ndarray
-    C: Optional[np.ndarray]
+    C: np.ndarray | None
 
 
 def _check_scan(scan: Mesh, where: str) -> None:
@@ -326,7 +325,7 @@ def _colour_cue(scan: Mesh, template, o, template_colours, where: str):
     return template_colours, C
 
 
-def _scan_landmarks(template, scan_landmarks, landmark_set: str, where: str, report: Dict) -> _Landmarks:
+def _scan_landmarks(template, scan_landmarks, landmark_set: str, where: str, report: dict) -> _Landmarks:
     """Which template vertices the landmarks belong to, and which are present."""
     if scan_landmarks is None:
         return _Landmarks(np.zeros(0, np.int64), np.zeros((0, 3)))
@@ -348,7 +347,7 @@ def _scan_landmarks(template, scan_landmarks, landmark_set: str, where: str, rep
 
 
 def _units_and_cleaning(scan: Mesh, o, lm: _Landmarks, landmark_set: str, C, where: str,
-                        report: Dict) -> Tuple[_WorkingScan, float]:
+                        report: dict) -> tuple[_WorkingScan, float]:
     """Steps 1 and 2: the scan (and ``lm.pts``, in place) in cm, cleaned; and cm per scan unit."""
     eye_corners = lm.given if lm.given is not None and landmark_set.split("+")[0] == "ibug68" else None
     units = units_of(scan.vertices, o.units, eye_corners, where)
@@ -366,7 +365,7 @@ def _units_and_cleaning(scan: Mesh, o, lm: _Landmarks, landmark_set: str, C, whe
     return _WorkingScan(V, T, C), f
 
 
-def _initial_pose(tV: np.ndarray, scan: _WorkingScan, lm: _Landmarks, o, where: str, report: Dict):
+def _initial_pose(tV: np.ndarray, scan: _WorkingScan, lm: _Landmarks, o, where: str, report: dict):
     """Step 3: Procrustes on the landmarks, or the landmark-free search."""
     if len(lm.idx) >= REGISTRATION_MIN_LANDMARKS:
         p = _native.register.procrustes(tV[lm.idx], lm.pts, o.with_scale)
@@ -387,7 +386,7 @@ def _initial_pose(tV: np.ndarray, scan: _WorkingScan, lm: _Landmarks, o, where: 
     return pose
 
 
-def _crop(scan: _WorkingScan, template, pose, lm: _Landmarks, o, where: str, report: Dict) -> _WorkingScan:
+def _crop(scan: _WorkingScan, template, pose, lm: _Landmarks, o, where: str, report: dict) -> _WorkingScan:
     """Step 4: the scan within the crop radius of the posed template's nose tip, or of the landmarks."""
     tV = template.mesh.vertices
     V, T, C = scan.V, scan.T, scan.C
@@ -419,7 +418,7 @@ def _crop(scan: _WorkingScan, template, pose, lm: _Landmarks, o, where: str, rep
     return _WorkingScan(V, T, C)
 
 
-def _rigid_icp(tV, tT, scan: _WorkingScan, surf, pose, o, report: Dict):
+def _rigid_icp(tV, tT, scan: _WorkingScan, surf, pose, o, report: dict):
     """Step 5: rigid point-to-plane ICP (with scale) from ``pose``."""
     rigid = _native.register.rigid_icp(tV, scan.V, surf.normals, _native.register.vertex_normals(tV, tT), pose,
                                        o.rigid_icp_native(o.rigid_iterations))
@@ -428,7 +427,7 @@ def _rigid_icp(tV, tT, scan: _WorkingScan, surf, pose, o, report: Dict):
     return rigid.transform
 
 
-def _model_fit(template, tT, surf, lm: _Landmarks, pose, o, report: Dict):
+def _model_fit(template, tT, surf, lm: _Landmarks, pose, o, report: dict):
     """Step 6: (pose, start vertices, fitted): the model-based ICP when the template has a model."""
     tV = template.mesh.vertices
     if not (o.morphable_model_fit and template.basis is not None):
@@ -442,7 +441,7 @@ def _model_fit(template, tT, surf, lm: _Landmarks, pose, o, report: Dict):
 
 
 def _nonrigid_icp(start, tT, surf, scan: _WorkingScan, lm: _Landmarks, fitted: bool, o, template_colours,
-                  report: Dict):
+                  report: dict):
     """Step 7: optimal-step non-rigid ICP from ``start``, with the landmark and colour terms."""
     stages = o.stages if o.stages is not None else (STAGES_AFTER_MODEL_FIT if fitted else None)
     no = o.nonrigid_icp_native(stages)
@@ -459,7 +458,7 @@ def _nonrigid_icp(start, tT, surf, scan: _WorkingScan, lm: _Landmarks, fitted: b
     return nr
 
 
-def _report_fit(report: Dict, nr, surf, scan: _WorkingScan, template, landmark_set: str, lm: _Landmarks,
+def _report_fit(report: dict, nr, surf, scan: _WorkingScan, template, landmark_set: str, lm: _Landmarks,
                 fitted: bool, o) -> None:
     """The cues that placed the correspondence and the fit's distances (mm) to the scan."""
     X, inlier_mask = nr.vertices, nr.inlier_mask
@@ -485,7 +484,7 @@ def _report_fit(report: Dict, nr, surf, scan: _WorkingScan, template, landmark_s
 def _register(scan, template, scan_landmarks, o, landmark_set, where, template_colours=None) -> Registration:
     lap = _Laps()
     _check_scan(scan, where)
-    report: Dict[str, object] = {"scan": where, "template": template.name,
+    report: dict[str, object] = {"scan": where, "template": template.name,
                                  "scan_vertices": scan.n_vertices, "scan_faces": scan.n_faces}
     # The colour cue: the template's colours against the scan's, carried through cleaning and cropping.
     template_colours, C = _colour_cue(scan, template, o, template_colours, where)

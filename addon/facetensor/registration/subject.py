@@ -24,8 +24,8 @@ lets a vertex slide.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import Callable, List, Optional, Sequence
 
 import numpy as np
 
@@ -58,10 +58,10 @@ def subject_template(template: RegistrationTemplate, neutral: Registration) -> R
 
 
 def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
-                     landmarks: Optional[Sequence[Optional[np.ndarray]]] = None,
-                     options: Optional[RegistrationOptions] = None, neutral: int = 0,
+                     landmarks: Sequence[np.ndarray | None] | None = None,
+                     options: RegistrationOptions | None = None, neutral: int = 0,
                      landmark_set: str = "ibug68",
-                     progress: Optional[Callable[[int, int], None]] = None) -> List[Registration]:
+                     progress: Callable[[int, int], None] | None = None) -> list[Registration]:
     """Register one person's ``scans`` (the same person, any expressions) consistently.
 
     ``neutral``: the index of the scan whose registration fixes the person's identity and scale
@@ -85,7 +85,7 @@ def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
     if o.colour_weight > 0:
         first.report["subject"]["colour"] = ("sampled onto the template for the expressions" if colours is not None
                                              else "the neutral scan has no colour: the colour cue is not used")
-    out: List[Optional[Registration]] = [None] * len(scans)
+    out: list[Registration | None] = [None] * len(scans)
     out[neutral] = first
     done = 1
     if progress is not None:
@@ -99,7 +99,7 @@ def register_subject(scans: Sequence[Mesh], template: RegistrationTemplate,
     return out
 
 
-def neutral_colours(scan: Mesh, neutral: Registration, threads: int = 1) -> Optional[np.ndarray]:
+def neutral_colours(scan: Mesh, neutral: Registration, threads: int = 1) -> np.ndarray | None:
     """(n, 3) the neutral scan's colour at each registered template vertex (its closest point on the
     scan, both in the scan's units), or None when the scan has no vertex colours or texture."""
     C = colour.vertex_colours(scan)
@@ -108,7 +108,7 @@ def neutral_colours(scan: Mesh, neutral: Registration, threads: int = 1) -> Opti
     return colour.colours_at(neutral.vertices, scan.vertices, scan.triangles(), C, threads)
 
 
-def register_neutral(scan: Mesh, template: RegistrationTemplate, landmarks: Optional[np.ndarray],
+def register_neutral(scan: Mesh, template: RegistrationTemplate, landmarks: np.ndarray | None,
                      options: RegistrationOptions, landmark_set: str = "ibug68") -> Registration:
     """The scan that fixes a subject's identity and scale: registered as ``register_scan`` does."""
     r = register_scan(scan, template, landmarks, options, landmark_set)
@@ -117,8 +117,8 @@ def register_neutral(scan: Mesh, template: RegistrationTemplate, landmarks: Opti
 
 
 def register_expression(scan: Mesh, person: RegistrationTemplate, neutral: Registration,
-                        landmarks: Optional[np.ndarray], options: RegistrationOptions,
-                        landmark_set: str = "ibug68", colours: Optional[np.ndarray] = None) -> Registration:
+                        landmarks: np.ndarray | None, options: RegistrationOptions,
+                        landmark_set: str = "ibug68", colours: np.ndarray | None = None) -> Registration:
     """Another scan of the subject onto ``person`` (``subject_template``), the person's size held
     (a rigid pose), in the neutral's units unless ``options.units`` says otherwise. ``colours``:
     the person's per-vertex colour (``neutral_colours``) for the colour cue, or None."""
@@ -146,7 +146,7 @@ def register_expression(scan: Mesh, person: RegistrationTemplate, neutral: Regis
     return _held(r, neutral, options.normalise_scale)
 
 
-def _fit_rms(r: Registration) -> Optional[float]:
+def _fit_rms(r: Registration) -> float | None:
     return r.report.get("morphable_model_fit", {}).get("rms_mm")
 
 

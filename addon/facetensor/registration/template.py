@@ -4,7 +4,6 @@ standard deviations) that guides the fit before the non-rigid ICP."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, Optional
 
 import numpy as np
 
@@ -22,10 +21,10 @@ class RegistrationTemplate:
     shapes are identity (the person), the rest being expression (``register_subject`` holds the
     identity over a person's scans)."""
     mesh: Mesh
-    landmarks: Dict[str, np.ndarray] = field(default_factory=dict)
+    landmarks: dict[str, np.ndarray] = field(default_factory=dict)
     nose_tip: int = 0
-    basis: Optional[np.ndarray] = None
-    sd: Optional[np.ndarray] = None
+    basis: np.ndarray | None = None
+    sd: np.ndarray | None = None
     units: str = "cm"
     name: str = "template"
     n_identity: int = 0
@@ -60,8 +59,8 @@ class RegistrationTemplate:
         return self.mesh.triangles()
 
 
-def ict_template(model=None, n_vertices: Optional[int] = None, n_identity: Optional[int] = None,
-                 n_expression: Optional[int] = None, expression_sd: float = 0.5) -> RegistrationTemplate:
+def ict_template(model=None, n_vertices: int | None = None, n_identity: int | None = None,
+                 n_expression: int | None = None, expression_sd: float = 0.5) -> RegistrationTemplate:
     """The ICT face area (9,409 vertices by default) with its 68 landmarks and, as the
     morphable model, its identity shapes (sd 1: they are one-sd PCA modes) and expression
     blendshapes (sd ``expression_sd``: weights live in [0, 1]). ``model``: an

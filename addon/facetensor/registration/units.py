@@ -10,7 +10,7 @@ points too), else the RMS distance of the vertices from their centroid
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,7 +30,7 @@ class Units(NamedTuple):
     reason: str      # what the guess rests on (or "given")
 
 
-def units_of(points: np.ndarray, given: Optional[str] = None, landmarks: Optional[np.ndarray] = None,
+def units_of(points: np.ndarray, given: str | None = None, landmarks: np.ndarray | None = None,
              source: str = "the scan") -> Units:
     """The scan's units: ``given`` ("mm", "cm", "m") or detected (see the module note)."""
     if given is not None:

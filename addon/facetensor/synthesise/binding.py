@@ -29,7 +29,6 @@ piece of the user's mesh with less than half its vertices within ``near_cm`` sta
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, Optional
 
 import numpy as np
 
@@ -92,7 +91,7 @@ class BindingOptions:
     still_piece_fraction: float = _NATIVE_DEFAULTS.still_piece_fraction
     seams: bool = True
 
-    def native(self, cm_per_unit: float) -> "_native.synthesise.SurfaceBindingOptions":
+    def native(self, cm_per_unit: float) -> _native.synthesise.SurfaceBindingOptions:
         """The C++ options for a mesh of ``cm_per_unit`` (the distances converted to its units)."""
         if not 0 <= self.near_cm < self.far_cm:
             raise InputError(f"binding falloff: need 0 <= near_cm < far_cm, got {self.near_cm}, {self.far_cm}")
@@ -125,8 +124,8 @@ class HeadBinding:
     region: np.ndarray
     n_template: int
     to_mesh: np.ndarray
-    report: Dict[str, object] = field(default_factory=dict)
-    fitted: Optional[np.ndarray] = field(default=None, repr=False)
+    report: dict[str, object] = field(default_factory=dict)
+    fitted: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
@@ -152,7 +151,7 @@ class HeadBinding:
                 and np.isfinite(self.to_mesh).all()):
             raise InputError("a head binding has NaN or infinite values")
 
-    def transfer(self, displacements: np.ndarray, linear: Optional[np.ndarray] = None) -> np.ndarray:
+    def transfer(self, displacements: np.ndarray, linear: np.ndarray | None = None) -> np.ndarray:
         """(K, q, 3) float32: the user vertices' displacements for ``displacements`` of the template's
         vertices ((K, n, 3) or (n, 3), cm, template frame; n may be the face area's 9,409 or the
         full head's 26,719: a model covering fewer vertices than the template leaves the rest
@@ -175,8 +174,8 @@ class HeadBinding:
 
 
 def bind_to_fitted(mesh_vertices: np.ndarray, mesh_triangles: np.ndarray, fitted_vertices: np.ndarray,
-                   template_triangles: np.ndarray, regions: Optional[np.ndarray], cm_per_unit: float,
-                   options: Optional[BindingOptions] = None):
+                   template_triangles: np.ndarray, regions: np.ndarray | None, cm_per_unit: float,
+                   options: BindingOptions | None = None):
     """The native binding of a mesh's vertices to a fitted template surface (both in the mesh's
     frame and units). Returns the native SurfaceBinding."""
     o = options or BindingOptions()
@@ -188,8 +187,8 @@ def bind_to_fitted(mesh_vertices: np.ndarray, mesh_triangles: np.ndarray, fitted
                                              o.native(cm_per_unit))
 
 
-def bind_head(mesh: Mesh, template, landmarks: Optional[np.ndarray] = None, registration_options=None,
-              options: Optional[BindingOptions] = None) -> HeadBinding:
+def bind_head(mesh: Mesh, template, landmarks: np.ndarray | None = None, registration_options=None,
+              options: BindingOptions | None = None) -> HeadBinding:
     """Register ``template`` (a RegistrationTemplate with the ICT 68 landmarks) onto ``mesh`` (any
     topology and units, e.g. a Blender object's vertices in world space) and bind every vertex of
     ``mesh`` to the fitted surface. ``landmarks``: optional (68, 3) points on the mesh (its units),

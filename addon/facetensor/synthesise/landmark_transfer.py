@@ -17,7 +17,7 @@ vertex's displacement, after the same similarity computed on all vertices.
 from __future__ import annotations
 
 import os
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
