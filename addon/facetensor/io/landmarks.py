@@ -324,16 +324,7 @@ def _checked(path: str, rows, what: str = "line", dims: int = 3, missing_indices
         raise InputError(f"{path}: no landmarks in the file", path)
     widths = {len(r) for _, r in rows if r is not None} or {dims}
     if widths == {1} and dims == 3:
-        missing = [n for n, r in rows if r is None or math.isnan(r[0])]
-        bad = [n for n, r in rows if r is not None and not math.isnan(r[0]) and _as_index(r[0]) is None]
-        if bad:
-            raise InputError(f"{path}: {what} {bad[0]} is not a vertex index (a whole number from 0 to "
-                             f"{MAX_INDEX})", path)
-        if missing and not missing_indices:
-            raise InputError(f"{path}: {what} {missing[0]} is not a vertex index (it is missing: NaN, null or "
-                             "empty); only a file of points may leave a landmark out here", path)
-        indices = np.array([math.nan if r is None else r[0] for _, r in rows], np.float64)
-        return indices if missing_indices else indices.astype(np.int64)
+        return _checked_indices(path, rows, what, missing_indices)
     if widths == {dims}:
         points = np.array([[math.nan] * dims if r is None else r for _, r in rows], np.float64)
         _check_missing(path, points, what, 0, [n for n, _ in rows])
@@ -344,6 +335,20 @@ def _checked(path: str, rows, what: str = "line", dims: int = 3, missing_indices
     needs = "1 (a vertex index) or 3 (x y z)" if dims == 3 else "2 (x y)"
     raise InputError(f"{path}: {what} {n} has {len(r)} values; every landmark needs {needs}, like the first",
                      path)
+
+
+def _checked_indices(path: str, rows, what: str, missing_indices: bool) -> np.ndarray:
+    """``_checked``'s rows of one number each as vertex indices (see there)."""
+    missing = [n for n, r in rows if r is None or math.isnan(r[0])]
+    bad = [n for n, r in rows if r is not None and not math.isnan(r[0]) and _as_index(r[0]) is None]
+    if bad:
+        raise InputError(f"{path}: {what} {bad[0]} is not a vertex index (a whole number from 0 to "
+                         f"{MAX_INDEX})", path)
+    if missing and not missing_indices:
+        raise InputError(f"{path}: {what} {missing[0]} is not a vertex index (it is missing: NaN, null or "
+                         "empty); only a file of points may leave a landmark out here", path)
+    indices = np.array([math.nan if r is None else r[0] for _, r in rows], np.float64)
+    return indices if missing_indices else indices.astype(np.int64)
 
 
 IBUG68_POINTS = 68  # the iBUG / Multi-PIE points a registration template knows

@@ -482,7 +482,21 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
     """Which face fills each cell of the tensor: a cell with two faces is an error, and so is a
     subject missing a cell, unless ``drop_incomplete`` leaves such subjects out."""
     neutral = o.neutral
-    index = {}  # (subject, class, level; 0 for the neutral) -> face index
+    index = _cell_faces(subjects, expressions, levels, classes, use_levels, neutral)
+    keep = _complete_subjects(index, list(dict.fromkeys(subjects)), classes, use_levels, o)
+    faces, cells = [], [[], [], []]
+    for si, s in enumerate(keep):
+        for ei, e in enumerate(classes):
+            for li, l in enumerate(use_levels):
+                faces.append(index[(s, e, 0 if e == neutral else l)])
+                cells[0].append(si), cells[1].append(ei), cells[2].append(li)
+    return _TensorCells(keep, classes, use_levels, faces, cells)
+
+
+def _cell_faces(subjects, expressions, levels, classes, use_levels, neutral: str) -> dict:
+    """(subject, class, level; 0 for the neutral) -> face index, for the faces the tensor uses;
+    InputError when a cell has more than one face."""
+    index = {}
     duplicates = []
     for i, (s, e, l) in enumerate(zip(subjects, expressions, levels, strict=True)):
         if e not in classes or (e != neutral and l not in use_levels):
@@ -494,8 +508,13 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
     if duplicates:
         s, e, l = duplicates[0]
         raise InputError(f"{len(duplicates)} cells have more than one face, e.g. subject {s} {e} level {l}")
+    return index
+
+
+def _complete_subjects(index: dict, all_subjects: list, classes, use_levels, o: TensorFitOptions) -> list:
+    """The subjects with every cell (the others an error unless ``drop_incomplete``); at least 2."""
+    neutral = o.neutral
     needed = [(e, 0) if e == neutral else (e, l) for e in classes for l in ([0] if e == neutral else use_levels)]
-    all_subjects = list(dict.fromkeys(subjects))
     missing = {s: [f"{e}{l}" for e, l in needed if (s, e, l) not in index] for s in all_subjects}
     incomplete = {s: m for s, m in missing.items() if m}
     if incomplete and not o.drop_incomplete:
@@ -506,13 +525,7 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
     keep = [s for s in all_subjects if s not in incomplete]
     if len(keep) < 2:
         raise InputError(f"the tensor model needs at least 2 complete subjects, got {len(keep)}")
-    faces, cells = [], [[], [], []]
-    for si, s in enumerate(keep):
-        for ei, e in enumerate(classes):
-            for li, l in enumerate(use_levels):
-                faces.append(index[(s, e, 0 if e == neutral else l)])
-                cells[0].append(si), cells[1].append(ei), cells[2].append(li)
-    return _TensorCells(keep, classes, use_levels, faces, cells)
+    return keep
 
 
 def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: PCA | None):

@@ -127,10 +127,28 @@ class _SetFields:
         return a
 
     def registered_set(self, cls) -> RegisteredSet:
+        """The file's set as ``cls``, every field checked (InputError naming the file and field)."""
         version = self.field("version", "iu", 0)
         if int(version) > SET_VERSION:
             raise self.bad(f"registered-set version {int(version)} is newer than this facetensor reads "
                            f"({SET_VERSION})")
+        faces, residual = self.faces()
+        n, nv = faces.shape[:2]
+        levels = self.labels("levels", n, "iu")
+        if (levels < 0).any():
+            raise self.bad("levels should be 0 or more")
+        subjects = self.labels("subjects", n)
+        if any(not s for s in subjects):
+            raise self.bad("a face has an empty subject")
+        reports, failed = self.outcomes()
+        return cls(faces=faces, files=[str(s) for s in self.labels("files", n)],
+                   subjects=[str(s) for s in subjects],
+                   expressions=[str(s) for s in self.labels("expressions", n)], levels=[int(v) for v in levels],
+                   residual_mm=residual, reports=reports, failed=[tuple(f) for f in failed],
+                   template=str(self.field("template", "U", 0)), template_mesh=self.template_mesh(nv))
+
+    def faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """(faces (n, nv, 3), residual_mm (n, nv)), checked."""
         faces = self.field("faces", "fiu", 3)
         n, nv = faces.shape[:2]
         if n < 1 or nv < 1 or faces.shape[2] != 3:
@@ -140,12 +158,10 @@ class _SetFields:
         residual = self.field("residual_mm", "fiu", 2)
         if residual.shape != (n, nv):
             raise self.bad(f"residual_mm is {residual.shape}, the faces need ({n}, {nv})")
-        levels = self.labels("levels", n, "iu")
-        if (levels < 0).any():
-            raise self.bad("levels should be 0 or more")
-        subjects = self.labels("subjects", n)
-        if any(not s for s in subjects):
-            raise self.bad("a face has an empty subject")
+        return faces, residual
+
+    def outcomes(self) -> tuple[list, list]:
+        """(reports, failed): the registrations' reports and the [file, message] pairs that failed."""
         reports = self.json("reports")
         if not isinstance(reports, list) or not all(isinstance(r, dict) for r in reports):
             raise self.bad("reports should be a JSON list of objects")
@@ -153,11 +169,7 @@ class _SetFields:
         if not isinstance(failed, list) or not all(
                 isinstance(f, list) and len(f) == 2 and all(isinstance(x, str) for x in f) for f in failed):
             raise self.bad("failed should be a JSON list of [file, message] pairs")
-        return cls(faces=faces, files=[str(s) for s in self.labels("files", n)],
-                   subjects=[str(s) for s in subjects],
-                   expressions=[str(s) for s in self.labels("expressions", n)], levels=[int(v) for v in levels],
-                   residual_mm=residual, reports=reports, failed=[tuple(f) for f in failed],
-                   template=str(self.field("template", "U", 0)), template_mesh=self.template_mesh(nv))
+        return reports, failed
 
     def template_mesh(self, n_vertices: int) -> Mesh | None:
         if "template_vertices" not in self.data:
