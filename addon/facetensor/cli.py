@@ -23,8 +23,8 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -60,7 +60,7 @@ def check_out(path: str, what: str = "model") -> str:
     return path
 
 
-def train_two_class(argv: Sequence[str], held_out_report: Optional[Callable] = None) -> int:
+def train_two_class(argv: Sequence[str], held_out_report: Callable | None = None) -> int:
     """``held_out_report(model, data, train, test, faces)``, when given, reports on the
     held-out subjects (``faces(code, subjects)``: indices of those faces in ``data``)."""
     ap = argparse.ArgumentParser(prog="python -m facetensor train-two-class",
@@ -100,7 +100,7 @@ def train_two_class(argv: Sequence[str], held_out_report: Optional[Callable] = N
     return 0
 
 
-def _written_set(path: str, train_subjects: Optional[int], default_fraction: float = 1.0):
+def _written_set(path: str, train_subjects: int | None, default_fraction: float = 1.0):
     """A written data set (a folder from ``simulate``, or a registered set .npz from ``register``),
     its training subjects (the first N) and the held-out rest."""
     from .data.face_set import read_face_set
@@ -253,12 +253,12 @@ def reconstruct(argv: Sequence[str]) -> int:
     return 0
 
 
-COMMANDS: Dict[str, Callable[[Sequence[str]], int]] = {
+COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "train-two-class": train_two_class, "train-tensor": train_tensor, "train-asm": train_asm,
     "register": register, "info": info, "reconstruct": reconstruct}
 
 
-def main(argv: Optional[Sequence[str]] = None, commands: Optional[Dict[str, Callable]] = None,
+def main(argv: Sequence[str] | None = None, commands: dict[str, Callable] | None = None,
          usage: str = __doc__) -> int:
     """Run one of ``commands`` (default ``COMMANDS``; the lab passes more)."""
     argv = list(sys.argv[1:] if argv is None else argv)

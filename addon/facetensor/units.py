@@ -6,9 +6,10 @@ every error the project reports is in mm. bpy-free, numpy only.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict
 
 import numpy as np
+
+from .errors import InputError
 
 UNITS = ("mm", "cm", "m")
 MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
@@ -18,7 +19,7 @@ CM_PER = {"mm": 0.1, "cm": 1.0, "m": 100.0}
 def check_units(units: str, what: str = "units") -> str:
     """``units`` if it is one of ``UNITS``; ValueError naming ``what`` otherwise."""
     if units not in UNITS:
-        raise ValueError(f"{what}={units!r}: use one of {', '.join(UNITS)}")
+        raise InputError(f"{what}={units!r}: use one of {', '.join(UNITS)}")
     return units
 
 
@@ -27,7 +28,7 @@ def to_mm(values, units: str) -> np.ndarray:
     return np.asarray(values, np.float64) * MM_PER[check_units(units)]
 
 
-def mm_summary(errors_mm) -> Dict[str, float]:
+def mm_summary(errors_mm) -> dict[str, float]:
     """Mean, median, 95th percentile, max and count of errors in mm (``{"n": 0}`` when empty)."""
     e = np.asarray(errors_mm, np.float64)
     if e.size == 0:
@@ -45,7 +46,7 @@ class ErrorStats:
     n_vertices: int
 
     @classmethod
-    def of(cls, errors_mm) -> "ErrorStats":
+    def of(cls, errors_mm) -> ErrorStats:
         """From per-vertex errors in mm, (faces, vertices) or (vertices,) for one face."""
         e = np.atleast_2d(np.asarray(errors_mm, np.float64))
         return cls(float(e.mean()), float(np.percentile(e, 95)), e.shape[0], e.shape[1])

@@ -30,7 +30,6 @@ bounded properties, Python-free drivers and records. Nothing of the user's is ch
 from __future__ import annotations
 
 import json
-from typing import Optional
 
 import numpy as np
 
@@ -134,7 +133,7 @@ def _uniform_scale(M: np.ndarray) -> float:
     return float(abs(np.linalg.det(M[:3, :3]))) ** (1.0 / 3.0)
 
 
-def object_offset(world_offset: np.ndarray, world_normals: Optional[np.ndarray], M: np.ndarray) -> np.ndarray:
+def object_offset(world_offset: np.ndarray, world_normals: np.ndarray | None, M: np.ndarray) -> np.ndarray:
     """Signed distances to the fitted surface in object units, from world units: a world distance
     d along the bound triangle's unit normal n is d / |A^T n| in the object's frame (A: the 3x3 of
     ``matrix_world``), exact for any scale, uniform or not. Without normals (or for a degenerate
@@ -149,7 +148,7 @@ def object_offset(world_offset: np.ndarray, world_normals: Optional[np.ndarray],
     return np.asarray(world_offset, np.float64) / scale
 
 
-def _bound_triangle_normals(head: _binding.HeadBinding) -> Optional[np.ndarray]:
+def _bound_triangle_normals(head: _binding.HeadBinding) -> np.ndarray | None:
     """(q, 3) world normals (not unit) of each vertex's bound triangle on the fitted template, or None
     when the fitted vertices are not at hand."""
     if head.fitted is None:
@@ -219,7 +218,7 @@ def _write_binding(obj, columns, record: dict) -> None:
         _remove_attribute(me, KEPT + name)
 
 
-def _undo_write(obj, swapped: list[str], earlier: Optional[dict]) -> None:
+def _undo_write(obj, swapped: list[str], earlier: dict | None) -> None:
     """The earlier binding back after a failed ``_write_binding``: the new attributes (staged or
     already swapped in) removed, the kept ones named again, the earlier record restored."""
     me = obj.data
@@ -236,8 +235,8 @@ def _undo_write(obj, swapped: list[str], earlier: Optional[dict]) -> None:
         obj[RECORD] = earlier
 
 
-def bind_object(obj, region: str = "face", landmarks_path: Optional[str] = None, template=None,
-                options: Optional[_binding.BindingOptions] = None, registration_options=None,
+def bind_object(obj, region: str = "face", landmarks_path: str | None = None, template=None,
+                options: _binding.BindingOptions | None = None, registration_options=None,
                 progress=None, landmark_set: str = "auto") -> dict:
     """Bind ``obj`` (a mesh object of any topology, units and transform) to the ICT template;
     ``region``: "face" (the face area, 9,409 vertices) or "head" (face, head and neck, 11,248);

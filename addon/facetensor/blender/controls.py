@@ -27,8 +27,8 @@ the record included.
 from __future__ import annotations
 
 import keyword
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import bpy
 import numpy as np
@@ -93,7 +93,7 @@ class ExpressionControl:
 # --- reading: which properties are controls, of which family ------------------------------
 
 
-def _stored_record(obj) -> Optional[dict]:
+def _stored_record(obj) -> dict | None:
     """The record property as plain Python (None if absent)."""
     if obj is None or RECORD_PROPERTY not in obj.keys():
         return None
@@ -120,7 +120,7 @@ def _is_number(obj, prop: str) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def _family(obj, prop: str, records: dict) -> Optional[str]:
+def _family(obj, prop: str, records: dict) -> str | None:
     """The family from the record; without one (facetensor 0.1.0), from the tooltip; None: not ours."""
     if prop not in obj.keys() or not _is_number(obj, prop):
         return None
@@ -140,7 +140,7 @@ def controls_of(obj) -> list[str]:
     return [p for p in obj.keys() if p.startswith(PROPERTY_PREFIX) and _family(obj, p, records) is not None]
 
 
-def control_family(obj, prop: str) -> Optional[str]:
+def control_family(obj, prop: str) -> str | None:
     """The family of a facetensor control (``"expression"``, ``"transition"``, ``"asm_mode"``,
     ``"landmark"``), else None. Read from the object's record; a control without one (made by
     facetensor 0.1.0) is read from its tooltip, "facetensor: <family> ..."."""
@@ -179,8 +179,8 @@ def _driven_by(key, key_name: str, obj, prop: str) -> bool:
 # --- the model kinds (controls.model_kinds) -----------------------------------------------
 
 
-def add_model_controls(obj, model, request: Optional[ControlRequest] = None, replace: bool = False,
-                       source: Optional[ModelSource] = None) -> list[ExpressionControl]:
+def add_model_controls(obj, model, request: ControlRequest | None = None, replace: bool = False,
+                       source: ModelSource | None = None) -> list[ExpressionControl]:
     """Add (or update) the controls of any model kind (``controls.model_kinds``) on ``obj``: a head
     on the model's topology, or one bound to the template (``blender.placement``). ``source``: the
     model's record (``facetensor.controls.model_source(model, path)``; default: not from a file)."""
@@ -189,7 +189,7 @@ def add_model_controls(obj, model, request: Optional[ControlRequest] = None, rep
 
 
 def add_expression_control(obj, model: TwoClassModel, name: str | None = None, replace: bool = False,
-                           source: Optional[ModelSource] = None) -> ExpressionControl:
+                           source: ModelSource | None = None) -> ExpressionControl:
     """Add (or update) the control for a two-class ``model`` on mesh object ``obj``; see the module doc.
 
     A model from ``neutral`` is an expression control; one between two other
@@ -201,7 +201,7 @@ def add_expression_control(obj, model: TwoClassModel, name: str | None = None, r
 
 def add_tensor_controls(obj, model: TensorModel, expressions=True, transitions=(),
                         transition_style: str = "direction", replace: bool = False,
-                        source: Optional[ModelSource] = None) -> list[ExpressionControl]:
+                        source: ModelSource | None = None) -> list[ExpressionControl]:
     """Add (or update) the controls of a tensor model on ``obj`` in one step.
 
     ``expressions``: True for one control per expression (every class but the
@@ -221,7 +221,7 @@ def add_tensor_controls(obj, model: TensorModel, expressions=True, transitions=(
 
 
 def add_asm_controls(obj, model: ShapeModel, modes=None, name: str = "asm", replace: bool = False,
-                     source: Optional[ModelSource] = None) -> list[ExpressionControl]:
+                     source: ModelSource | None = None) -> list[ExpressionControl]:
     """Add (or update) ASM mode sliders: ``facetensor_<name>_mode_<m>`` for mode m = 1, 2, ...
 
     Mode 1 is ``model.modes[0]``, the largest. The property is in units of
@@ -247,7 +247,7 @@ def add_controls_from_file(obj, path, *, name: str | None = None, expressions=Tr
     return model, add_model_controls(obj, model, request, replace, model_source(model, path))
 
 
-def add_arkit_controls(obj, ict_model=None, names: Optional[Sequence[str]] = None,
+def add_arkit_controls(obj, ict_model=None, names: Sequence[str] | None = None,
                        replace: bool = False) -> list[ExpressionControl]:
     """The ARKit shapes (``controls.arkit``) as controls on ``obj``: on the ICT topology itself
     (its vertex count a prefix of the ICT head: 9,409 face area or 26,719 full head, its vertex
@@ -491,7 +491,7 @@ remove_control = remove_expression_control
 # --- managing the controls on an object ---------------------------------------------------
 
 
-def _chosen(obj, family: Optional[str]) -> list[str]:
+def _chosen(obj, family: str | None) -> list[str]:
     if family is None:
         return controls_of(obj)
     if family not in FAMILIES:
@@ -499,7 +499,7 @@ def _chosen(obj, family: Optional[str]) -> list[str]:
     return controls_by_family(obj).get(family, [])
 
 
-def reset_controls(obj, family: Optional[str] = None) -> list[str]:
+def reset_controls(obj, family: str | None = None) -> list[str]:
     """Every facetensor control of ``obj`` (or of one ``family``) back to 0, its rest shape;
     returns their property names. Keyframes are left alone (the next frame change reads them)."""
     props = _chosen(obj, family)
@@ -509,7 +509,7 @@ def reset_controls(obj, family: Optional[str] = None) -> list[str]:
     return props
 
 
-def key_controls(obj, frame: Optional[int] = None, family: Optional[str] = None) -> list[str]:
+def key_controls(obj, frame: int | None = None, family: str | None = None) -> list[str]:
     """Keyframe every facetensor control of ``obj`` (or of one ``family``) at ``frame`` (default: the
     scene's current frame) with its current value; returns their property names."""
     frame = bpy.context.scene.frame_current if frame is None else int(frame)
@@ -519,7 +519,7 @@ def key_controls(obj, frame: Optional[int] = None, family: Optional[str] = None)
     return props
 
 
-def remove_controls(obj, family: Optional[str] = None, names: Optional[Sequence[str]] = None) -> list[str]:
+def remove_controls(obj, family: str | None = None, names: Sequence[str] | None = None) -> list[str]:
     """Remove facetensor controls (property, driver, shape key, record entry): ``names`` (control
     names such as "happiness", or property names), else every one of ``family``, else all.
     Their keyframes go with the property. Returns the property names removed."""

@@ -11,8 +11,6 @@ the baked one. docs/export.md: the exporters' settings for Unity and Unreal.
 """
 from __future__ import annotations
 
-from typing import Optional
-
 import bpy
 import numpy as np
 
@@ -86,7 +84,7 @@ def _assign(anim, action, slot=None) -> None:
             anim.action_slot = action.slots[0]
 
 
-def _frames(start: Optional[int], end: Optional[int], step: int) -> list[int]:
+def _frames(start: int | None, end: int | None, step: int) -> list[int]:
     """The frames to sample: ``start..end`` (default: the scene's range) every ``step``, and the last."""
     scene = bpy.context.scene
     start = scene.frame_start if start is None else int(start)
@@ -115,8 +113,8 @@ def _record_bake(key, action, previous, previous_slot) -> None:
     key[PREVIOUS_SLOT] = previous_slot.identifier if previous is not None and previous_slot is not None else ""
 
 
-def bake_shape_keys(obj, frame_start: Optional[int] = None, frame_end: Optional[int] = None,
-                    step: int = 1, name: Optional[str] = None):
+def bake_shape_keys(obj, frame_start: int | None = None, frame_end: int | None = None,
+                    step: int = 1, name: str | None = None):
     """Bake ``obj``'s animated shape-key values over ``frame_start..frame_end`` (default: the
     scene's range) into a new action assigned to its Key: one F-curve per shape key,
     linear keys on every ``step``-th frame and the last. The drivers and the controls'

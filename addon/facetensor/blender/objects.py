@@ -2,14 +2,13 @@
 from __future__ import annotations
 
 import json
-from typing import Dict, Tuple
 
 import bpy
 import numpy as np
 
+from ..colour_space import srgb_to_linear
 from ..errors import InputError
 from ..io.mesh import Mesh, clean_faces
-from ..registration.colour import srgb_to_linear
 
 # JSON: what clean_faces removed before the mesh was built (a record, as _facetensor_controls: not a
 # control's facetensor_* property); set only when something was removed.
@@ -41,7 +40,7 @@ def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -
             me.attributes.new(SCAN_COLOUR_ATTRIBUTE, "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.ravel())
         me.update(calc_edges=True)
         if me.validate(verbose=False):
-            raise ValueError(f"{mesh.source or name}: Blender found invalid geometry in the mesh")
+            raise InputError(f"{mesh.source or name}: Blender found invalid geometry in the mesh", mesh.source or None)
         obj = bpy.data.objects.new(name, me)
     except Exception:
         bpy.data.meshes.remove(me)
@@ -52,7 +51,7 @@ def mesh_to_object(mesh: Mesh, name: str, collection=None, scale: float = 1.0) -
 
 
 def cleaned_mesh_object(mesh: Mesh, name: str, collection=None,
-                        scale: float = 1.0) -> Tuple[bpy.types.Object, Dict[str, int]]:
+                        scale: float = 1.0) -> tuple[bpy.types.Object, dict[str, int]]:
     """``mesh_to_object`` of ``mesh`` without the duplicate and degenerate faces and unused vertices
     Blender would refuse or that bound no surface (``io.mesh.clean_faces``), and what was removed,
     also kept as JSON in the object's ``_facetensor_import_cleaning`` property when anything was. A

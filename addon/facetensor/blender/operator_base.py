@@ -6,8 +6,8 @@ calls the API (which rolls back what it started) inside ``cancels_on_error``, an
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from contextlib import contextmanager
-from typing import Callable, Optional
 
 import bpy
 
@@ -17,7 +17,7 @@ import bpy
 USER_ERRORS = (OSError, ValueError)
 
 
-def cancels_on_error(execute=None, *, message: Optional[Callable] = None):
+def cancels_on_error(execute=None, *, message: Callable | None = None):
     """An operator's ``execute`` whose user errors (``USER_ERRORS``) become its ERROR report and
     CANCELLED, instead of a traceback. ``message(operator, context, error)``, if given, words the
     report (a prefix naming the object, a hint); by default it is the error's own text. Use as
@@ -65,7 +65,7 @@ def unit_items(whose: str, auto: str) -> list[tuple[str, str, str]]:
             ("m", "Metres", f"{whose} are metres (Blender's default)")]
 
 
-def chosen_unit(value: str) -> Optional[str]:
+def chosen_unit(value: str) -> str | None:
     """A unit menu's value for the API: None to detect."""
     return None if value == "AUTO" else value
 

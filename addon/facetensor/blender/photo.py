@@ -8,14 +8,14 @@ also takes any ``vertices`` (n x 3 on ICT's topology) and ``camera`` directly.
 from __future__ import annotations
 
 import os
-from typing import Any, Optional
+from typing import Any
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
 from .. import _native
-from ..reconstruct import lighting as _lighting
+from ..colour_space import srgb_to_linear
 from ..reconstruct import texture as _texture
 from ..reconstruct.pipeline import photo_model, reconstruct_photo, texture_layout_of
 from .controls import add_controls_from_file
@@ -24,10 +24,10 @@ from .objects import mesh_to_object, remove_made
 CAMERA_DISTANCE = 100.0  # model units (cm) in front of the nearest point, for the orthographic camera
 
 
-def face_from_photo(context, image_path: str, landmarks_path: Optional[str] = None, options=None, *,
-                    landmarks: Optional[np.ndarray] = None, landmarks_source: str = "",
-                    model_path: Optional[str] = None, name: Optional[str] = None, size: int = 1024,
-                    scale: float = 0.01, ict_path: Optional[str] = None, set_render_size: bool = True,
+def face_from_photo(context, image_path: str, landmarks_path: str | None = None, options=None, *,
+                    landmarks: np.ndarray | None = None, landmarks_source: str = "",
+                    model_path: str | None = None, name: str | None = None, size: int = 1024,
+                    scale: float = 0.01, ict_path: str | None = None, set_render_size: bool = True,
                     landmark_set: str = "auto"):
     """Face from Photo: ``reconstruct.reconstruct_photo`` (the fit and the bake, as the command
     line runs them; from the landmark file (``landmark_set``: its points, "ibug68", "ibug51" or
@@ -48,7 +48,7 @@ def face_from_photo(context, image_path: str, landmarks_path: Optional[str] = No
     return face, cam, fit, report
 
 
-def _image_datablock(name: str, pixels: np.ndarray) -> "bpy.types.Image":
+def _image_datablock(name: str, pixels: np.ndarray) -> bpy.types.Image:
     """A packed float image (Blender's rows run bottom-up; ours top-down)."""
     h, w = pixels.shape[:2]
     rgba = np.ones((h, w, 4), np.float32)
@@ -59,7 +59,7 @@ def _image_datablock(name: str, pixels: np.ndarray) -> "bpy.types.Image":
     return image
 
 
-def _material(name: str, image) -> "bpy.types.Material":
+def _material(name: str, image) -> bpy.types.Material:
     mat = bpy.data.materials.new(name)
     if bpy.app.version < (5, 0, 0):  # node trees are always on from 5.0
         mat.use_nodes = True
@@ -108,9 +108,9 @@ def _camera_object(name: str, camera, vertices: np.ndarray, width: int, height: 
 
 
 def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, camera: Any,
-                          model_path: Optional[str] = None, name: Optional[str] = None, size: int = 1024,
-                          scale: float = 0.01, ict_path: Optional[str] = None, set_render_size: bool = True,
-                          texture: Optional[_texture.FaceTexture] = None, mesh=None, layout=None):
+                          model_path: str | None = None, name: str | None = None, size: int = 1024,
+                          scale: float = 0.01, ict_path: str | None = None, set_render_size: bool = True,
+                          texture: _texture.FaceTexture | None = None, mesh=None, layout=None):
     """The textured face object, its camera (the photo as its background) and, with
     ``model_path``, its controls; returns (face, camera object, texture report). ``texture``
     (with its ``mesh`` and ``layout``): the bake already made, else it is baked here. Everything is
@@ -138,7 +138,7 @@ def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, cam
         rest_mat = _material(f"{name}_rest", None)
         made.append((bpy.data.materials, rest_mat))
         bsdf = next(n for n in rest_mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
-        rgb = _lighting.srgb_to_linear(result.fill_albedo)
+        rgb = srgb_to_linear(result.fill_albedo)
         bsdf.inputs["Base Color"].default_value = (*map(float, rgb), 1.0)
         obj = mesh_to_object(mesh.with_vertices(vertices), name, context.collection, scale)
         made.append((bpy.data.meshes, obj.data))

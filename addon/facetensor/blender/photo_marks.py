@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Dict, Optional, Tuple
 
 import bpy
 import numpy as np
 
 from .. import _native
-from ..errors import InputError
+from ..errors import InputError, MediapipeMissing, NoFaceFound
 from ..io.landmarks import IBUG68_POINTS, read_image_landmarks, write_image_landmarks
 from ..reconstruct.detect import detect_landmarks
 from ..reconstruct.fit import check_landmarks
@@ -42,7 +41,7 @@ START_MEAN_FACE = "MEAN_FACE"
 START_DETECT = "AUTO"                  # mediapipe when it is installed and finds the face, else the mean face
 
 
-def photo_of(obj) -> Optional["bpy.types.Object"]:
+def photo_of(obj) -> bpy.types.Object | None:
     """The photo's image empty that ``obj`` is, or whose marker it is; else None."""
     for candidate in (obj, getattr(obj, "parent", None)):
         if candidate is not None and candidate.type == "EMPTY" and PHOTO_KEY in candidate.keys():
@@ -50,7 +49,7 @@ def photo_of(obj) -> Optional["bpy.types.Object"]:
     return None
 
 
-def _require_photo(photo) -> "bpy.types.Object":
+def _require_photo(photo) -> bpy.types.Object:
     found = photo_of(photo)
     if found is None or found != photo:
         raise InputError(f"{getattr(photo, 'name', photo)!r} is not a photo with landmark markers: "
@@ -67,9 +66,9 @@ def image_plane(photo) -> ImagePlane:
                       tuple(photo.data.display_aspect))
 
 
-def markers(photo) -> Dict[int, "bpy.types.Object"]:
+def markers(photo) -> dict[int, bpy.types.Object]:
     """iBUG index -> marker, for the markers on ``photo`` (its children with an index)."""
-    found: Dict[int, "bpy.types.Object"] = {}
+    found: dict[int, bpy.types.Object] = {}
     for child in _require_photo(photo).children:
         index = child.get(INDEX_KEY)
         if not isinstance(index, int) or not 0 <= index < IBUG68_POINTS:
@@ -81,7 +80,7 @@ def markers(photo) -> Dict[int, "bpy.types.Object"]:
     return found
 
 
-def _local_xy(marker) -> Tuple[float, float]:
+def _local_xy(marker) -> tuple[float, float]:
     """The marker's position in its parent's (the photo's) frame; exact for a marker placed here."""
     local = (marker.matrix_parent_inverse @ marker.matrix_basis).translation
     return local.x, local.y
@@ -105,7 +104,7 @@ def read_marks(photo) -> np.ndarray:
     return points
 
 
-def _new_marker(photo, index: int, size: float, collection) -> "bpy.types.Object":
+def _new_marker(photo, index: int, size: float, collection) -> bpy.types.Object:
     marker = bpy.data.objects.new(f"{photo.name}_{marker_name(index)}", None)
     marker.empty_display_type = "PLAIN_AXES"
     marker.empty_display_size = size
@@ -189,7 +188,7 @@ def save_marks(photo, path: str) -> None:
     write_image_landmarks(bpy.path.abspath(path), read_marks(photo))
 
 
-def _start_points(image_path: str, size: Tuple[int, int], start, ict_path: Optional[str]) -> Tuple[np.ndarray, str]:
+def _start_points(image_path: str, size: tuple[int, int], start, ict_path: str | None) -> tuple[np.ndarray, str]:
     """(68, 2) pixels to start from and what they are: given points, mediapipe's, or the mean face."""
     if not isinstance(start, str):
         points = np.asarray(start, np.float64)
@@ -203,9 +202,9 @@ def _start_points(image_path: str, size: Tuple[int, int], start, ict_path: Optio
     if start == START_DETECT:
         try:
             return detect_landmarks(image_path), "mediapipe's detection"
-        except ImportError:
+        except MediapipeMissing:
             why = " (mediapipe is not installed)"
-        except InputError:
+        except NoFaceFound:
             why = " (mediapipe found no face)"
         except (RuntimeError, OSError) as e:  # mediapipe's own failures (its graph, its model files)
             why = f" (mediapipe failed: {str(e)[:80]})"
@@ -231,8 +230,8 @@ def _photo_image(image_path: str, pixels: np.ndarray, name: str):
     return _image_datablock(name, rgb[:, :, :3].astype(np.float32) / 255.0), True
 
 
-def add_photo_marks(context, image_path: str, start=START_DETECT, *, name: Optional[str] = None,
-                    ict_path: Optional[str] = None) -> Tuple["bpy.types.Object", str]:
+def add_photo_marks(context, image_path: str, start=START_DETECT, *, name: str | None = None,
+                    ict_path: str | None = None) -> tuple[bpy.types.Object, str]:
     """The photo at ``image_path`` as an image empty at the 3D cursor, upright and facing the front
     view, with the 68 markers on it started from ``start`` (START_DETECT, START_MEAN_FACE, or
     (68, 2) pixels, NaN rows left out). Returns (the image empty, what the markers started from).

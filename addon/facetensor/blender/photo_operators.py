@@ -8,6 +8,7 @@ import os
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
+from ..errors import MediapipeMissing, NoFaceFound
 from . import photo, photo_marks
 from .objects import select_only
 from .operator_base import PicksFile, cancels_on_error
@@ -49,7 +50,7 @@ class FACETENSOR_OT_face_from_photo(PicksFile, bpy.types.Operator):
 
 def _with_hand_hint(op, e) -> str:
     """A failed detection (mediapipe not installed, or no face found) points to placing them by hand."""
-    detecting = not op.landmarks_path and "mediapipe" in str(e)
+    detecting = not op.landmarks_path and isinstance(e, (MediapipeMissing, NoFaceFound))
     return f"{e}; or place them by hand: By Hand > Place Landmarks" if detecting else str(e)
 
 

@@ -7,7 +7,7 @@ order, in any rotation, scale and position (``controls.specs.check_correspondenc
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..controls.carry import carried_specs, check_carried
 from ..controls.specs import ControlSpec, in_frame

@@ -22,12 +22,13 @@ import os
 import subprocess
 import sys
 from dataclasses import replace
-from typing import Optional
 
 import bpy
 import numpy as np
 
 from .. import registration as _register
+from ..colour_space import linear_to_srgb
+from ..errors import InputError
 from ..io.landmarks import LANDMARK_FILE_SETS
 from ..io.landmarks import read_scan_landmarks as _read_scan_landmarks
 from ..io.mesh import Mesh
@@ -85,7 +86,7 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None, colours: bool = False) -> M
     try:
         nv, nf, nl = len(me.vertices), len(me.polygons), len(me.loops)
         if nv == 0 or nf == 0:
-            raise ValueError(f"{obj.name}: the mesh has {nv} vertices and {nf} faces; a scan needs faces")
+            raise InputError(f"{obj.name}: the mesh has {nv} vertices and {nf} faces; a scan needs faces")
         co = np.empty(nv * 3, np.float32)
         me.vertices.foreach_get("co", co)
         idx = np.empty(nl, np.int32)
@@ -108,7 +109,7 @@ def scan_mesh(obj: bpy.types.Object, depsgraph=None, colours: bool = False) -> M
                 source=obj.name, colors=rgb)
 
 
-def _colour_attribute(me, loop_vertex: np.ndarray) -> Optional[np.ndarray]:
+def _colour_attribute(me, loop_vertex: np.ndarray) -> np.ndarray | None:
     """(n, 3) float32 RGB per vertex of ``me``, sRGB-encoded as in the scan's file (the same for every
     scan however it came in): its ``SCAN_COLOUR_ATTRIBUTE``, else its active colour attribute (not the
     residual view ``COLOR_ATTRIBUTE``); point or face-corner colours, corners averaged per vertex.
@@ -125,18 +126,18 @@ def _colour_attribute(me, loop_vertex: np.ndarray) -> Optional[np.ndarray]:
         return None
     rgba = np.empty(len(attr.data) * 4, np.float32)
     attr.data.foreach_get("color", rgba)  # scene-linear for both kinds (a byte colour is stored sRGB)
-    rgb = _colour.linear_to_srgb(rgba.reshape(-1, 4)[:, :3])
+    rgb = linear_to_srgb(rgba.reshape(-1, 4)[:, :3])
     if attr.domain == "CORNER":
         rgb = _colour.corners_to_vertices(rgb, loop_vertex, len(me.vertices))
     return np.ascontiguousarray(rgb, np.float32)
 
 
-def scan_colours(obj: bpy.types.Object, depsgraph=None) -> Optional[np.ndarray]:
+def scan_colours(obj: bpy.types.Object, depsgraph=None) -> np.ndarray | None:
     """(n, 3) the scan object's per-vertex colours (see ``_colour_attribute``), or None."""
     return scan_mesh(obj, depsgraph, colours=True).colors
 
 
-def read_scan_landmarks(path: str, scan_vertices: Optional[np.ndarray] = None,
+def read_scan_landmarks(path: str, scan_vertices: np.ndarray | None = None,
                         landmark_set: str = "auto") -> np.ndarray:
     """``facetensor.io.landmarks.read_scan_landmarks`` with Blender's //relative paths."""
     path = bpy.path.abspath(path) if path.startswith("//") else path
@@ -209,8 +210,8 @@ def _add_attributes(me, residuals_mm: np.ndarray) -> None:
                 pass
 
 
-def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[str] = None,
-                         units: Optional[str] = None, template=None, name: Optional[str] = None,
+def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: str | None = None,
+                         units: str | None = None, template=None, name: str | None = None,
                          options=None, landmark_set: str = "auto") -> bpy.types.Object:
     """Register the template onto ``scan_obj``'s evaluated mesh; return the new object.
 
@@ -224,7 +225,7 @@ def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[st
     anything is created for bad input; on any failure later, what was created
     is removed before the exception propagates."""
     if units is not None and units not in UNITS:
-        raise ValueError(f"units={units!r}: use one of {', '.join(UNITS)}, or None to detect them")
+        raise InputError(f"units={units!r}: use one of {', '.join(UNITS)}, or None to detect them")
     mesh = scan_mesh(scan_obj)
     points = read_scan_landmarks(landmarks_path, mesh.vertices, landmark_set) if landmarks_path else None
     template = default_template() if template is None else template
@@ -235,7 +236,7 @@ def register_scan_object(scan_obj: bpy.types.Object, landmarks_path: Optional[st
     return _registered_object(scan_obj, template, result, name)
 
 
-def _registered_object(scan_obj, template, result, name: Optional[str] = None) -> bpy.types.Object:
+def _registered_object(scan_obj, template, result, name: str | None = None) -> bpy.types.Object:
     """A new object on the template's topology at ``result``'s vertices, placed and collected as
     ``scan_obj``, with the residual attributes and the short report; nothing is left on failure."""
     out_mesh = template.mesh.with_vertices(result.vertices, source=f"{scan_obj.name} (registered)")
@@ -260,7 +261,7 @@ def _made_by(obj) -> list:
     return [(bpy.data.objects, obj), (bpy.data.meshes, obj.data)]
 
 
-def register_subject_objects(scan_objs, neutral_obj: bpy.types.Object, units: Optional[str] = None,
+def register_subject_objects(scan_objs, neutral_obj: bpy.types.Object, units: str | None = None,
                              template=None, options=None, colour_weight: float = 0.0,
                              progress=None) -> list:
     """Register one person's scan objects consistently (``facetensor.registration.register_subject``:
@@ -275,19 +276,19 @@ def register_subject_objects(scan_objs, neutral_obj: bpy.types.Object, units: Op
     object it made is removed before the exception propagates."""
     scans = list(scan_objs)
     if len(scans) < 2:
-        raise ValueError(f"a person's scans: select at least two scan objects, got {len(scans)}")
+        raise InputError(f"a person's scans: select at least two scan objects, got {len(scans)}")
     if len({o.name for o in scans}) != len(scans):
-        raise ValueError("a person's scans: the same object is selected twice")
+        raise InputError("a person's scans: the same object is selected twice")
     if neutral_obj not in scans:
-        raise ValueError(f"the neutral scan {getattr(neutral_obj, 'name', neutral_obj)!r} is not among the scans")
+        raise InputError(f"the neutral scan {getattr(neutral_obj, 'name', neutral_obj)!r} is not among the scans")
     if units is not None and units not in UNITS:
-        raise ValueError(f"units={units!r}: use one of {', '.join(UNITS)}, or None to detect them")
+        raise InputError(f"units={units!r}: use one of {', '.join(UNITS)}, or None to detect them")
     depsgraph = bpy.context.evaluated_depsgraph_get()
     meshes = [scan_mesh(o, depsgraph, colours=colour_weight > 0) for o in scans]
     if colour_weight > 0:
         bare = [o.name for o, m in zip(scans, meshes, strict=True) if m.colors is None]
         if bare:
-            raise ValueError(f"the colour cue needs every scan's colours; {', '.join(bare)} "
+            raise InputError(f"the colour cue needs every scan's colours; {', '.join(bare)} "
                              f"{'has' if len(bare) == 1 else 'have'} no usable colour attribute (a point or "
                              f"face-corner colour: {SCAN_COLOUR_ATTRIBUTE!r}, else the active one)")
     template = default_template() if template is None else template
@@ -306,8 +307,8 @@ def register_subject_objects(scan_objs, neutral_obj: bpy.types.Object, units: Op
     return made
 
 
-def register_dataset_objects(data: str, out: str, workers: Optional[int] = None, scheduler: Optional[str] = None,
-                             units: Optional[str] = None, collection_name: str = "facetensor_registered",
+def register_dataset_objects(data: str, out: str, workers: int | None = None, scheduler: str | None = None,
+                             units: str | None = None, collection_name: str = "facetensor_registered",
                              log=print) -> list:
     """Register every scan of a data set (``facetensor.io.dataset`` layout) and add one object
     per registered face (template topology, the template's frame, laid out in a row) to a new

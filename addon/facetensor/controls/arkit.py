@@ -5,8 +5,8 @@ so that mocap retargets by name; ``data.arkit`` maps the names to ICT's shapes.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -30,7 +30,7 @@ class NamedKeySpec(ControlSpec):
         return self.key or super().shape_key_name
 
 
-def arkit_specs(ict_model, names: Optional[Sequence[str]] = None) -> list[NamedKeySpec]:
+def arkit_specs(ict_model, names: Sequence[str] | None = None) -> list[NamedKeySpec]:
     """One spec per ARKit blendshape the ICT model gives (``data.arkit``), on the ICT topology
     (cm): property ``facetensor_<arkitName>``, shape key ``<arkitName>``, range 0..1."""
     shapes = _arkit.arkit_shapes(ict_model.expression_names)

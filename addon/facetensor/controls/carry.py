@@ -7,8 +7,8 @@ in its local frame and units. Which heads go this way is decided in one place,
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Sequence
 
 import numpy as np
 

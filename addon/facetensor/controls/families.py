@@ -13,8 +13,6 @@ New families (ARKit blendshapes, a user's own head) add a name here.
 """
 from __future__ import annotations
 
-from typing import Optional
-
 from ..errors import InputError
 
 EXPRESSION, TRANSITION, ASM_MODE, LANDMARK, ARKIT = "expression", "transition", "asm_mode", "landmark", "arkit"
@@ -46,7 +44,7 @@ def family_from_legacy_text(text: str) -> str:
     return EXPRESSION
 
 
-def check_transition_style(style: Optional[str]) -> str:
+def check_transition_style(style: str | None) -> str:
     """``style`` if it is one of ``TRANSITION_STYLES``, else InputError."""
     if style not in TRANSITION_STYLES:
         raise InputError(f"transition_style must be one of {', '.join(TRANSITION_STYLES)}, got {style!r}")

@@ -10,8 +10,8 @@ builder. Everything that adds controls from a model, in Blender (*Add Controls f
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -31,7 +31,7 @@ class ControlRequest:
     ``name``: a two-class control's name, or the start of ASM sliders' names; ``expressions``,
     ``transitions``, ``transition_style``: a tensor model's (``controls.specs.tensor_control_specs``);
     ``asm_modes``: None for all, a count, or mode numbers."""
-    name: Optional[str] = None
+    name: str | None = None
     expressions: object = True
     transitions: object = ()
     transition_style: str = "direction"
@@ -89,7 +89,7 @@ def load_control_model(path):
     return model
 
 
-def model_specs(model, source: Optional[ModelSource] = None, request: Optional[ControlRequest] = None) \
+def model_specs(model, source: ModelSource | None = None, request: ControlRequest | None = None) \
         -> list[ControlSpec]:
     """The specs of any model kind, on the model's own topology; InputError if there are none."""
     specs = kind_of(model).specs(model, source or model_source(model), request or ControlRequest())

@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping, Optional, Union
 
 import numpy as np
 
@@ -38,7 +38,7 @@ FORMAT = "facetensor-controls"
 FORMAT_VERSION = 1
 
 
-def sha256_of_file(path: Union[str, os.PathLike]) -> str:
+def sha256_of_file(path: str | os.PathLike) -> str:
     """Hex sha256 of a file's bytes."""
     digest = hashlib.sha256()
     try:
@@ -69,7 +69,7 @@ class ModelSource:
     learnt_from: str = ""
 
     @classmethod
-    def of_file(cls, path, kind: str, learnt_from: str = "") -> "ModelSource":
+    def of_file(cls, path, kind: str, learnt_from: str = "") -> ModelSource:
         return cls(kind, os.path.basename(os.fspath(path)), sha256_of_file(path), learnt_from)
 
     def to_dict(self) -> dict:
@@ -77,7 +77,7 @@ class ModelSource:
                 "learnt_from": self.learnt_from}
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "ModelSource":
+    def from_dict(cls, d: Mapping) -> ModelSource:
         return cls(_text(d, "kind"), _text(d, "file"), _text(d, "sha256"), _text(d, "learnt_from"))
 
 
@@ -89,7 +89,7 @@ class SourceShape:
     sha256: str = ""
 
     @classmethod
-    def of_file(cls, path) -> "SourceShape":
+    def of_file(cls, path) -> SourceShape:
         return cls(file=os.path.basename(os.fspath(path)), sha256=sha256_of_file(path))
 
     @property
@@ -100,7 +100,7 @@ class SourceShape:
         return {"object": self.object, "file": self.file, "sha256": self.sha256}
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "SourceShape":
+    def from_dict(cls, d: Mapping) -> SourceShape:
         return cls(_text(d, "object"), _text(d, "file"), _text(d, "sha256"))
 
 
@@ -120,7 +120,7 @@ class TransferSource:
                 "n_landmarks": int(self.n_landmarks), "align": self.align, "anchors": self.anchors}
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "TransferSource":
+    def from_dict(cls, d: Mapping) -> TransferSource:
         n = d.get("n_landmarks")
         if not isinstance(n, (int, np.integer)) or isinstance(n, bool):
             raise InputError(f"record field 'n_landmarks' should be a count, got {n!r}")
@@ -128,7 +128,7 @@ class TransferSource:
                    _text(d, "landmarks"), int(n), _text(d, "align"), _text(d, "anchors"))
 
 
-Source = Union[ModelSource, TransferSource]
+Source = ModelSource | TransferSource
 _SOURCE_TYPES = {"model": ModelSource, "landmark_transfer": TransferSource}
 
 
@@ -160,7 +160,7 @@ class ControlRecord:
                 "range": [float(self.range[0]), float(self.range[1])], "source": self.source.to_dict()}
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "ControlRecord":
+    def from_dict(cls, d: Mapping) -> ControlRecord:
         if not isinstance(d, Mapping):
             raise InputError(f"a control's record should be a dictionary, got {d!r}")
         family = _text(d, "family")
@@ -178,7 +178,7 @@ def is_ours(value) -> bool:
     return isinstance(value, Mapping) and value.get("format") == FORMAT and isinstance(value.get("controls"), Mapping)
 
 
-def read_records(value: Optional[Mapping]) -> dict[str, ControlRecord]:
+def read_records(value: Mapping | None) -> dict[str, ControlRecord]:
     """The records in a stored record property (``None`` if the object has none), by property name.
     Entries that do not parse are left out, as is everything of an unknown format."""
     if not is_ours(value):

@@ -8,9 +8,9 @@ the specs of each model kind with it. ``blender/controls.py`` writes them.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from itertools import combinations
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -198,8 +198,8 @@ def _walk_text(a: str, b: str) -> str:
     return f"{a} (0) to {b} (1)"
 
 
-def two_class_spec(model, name: Optional[str] = None, source: Optional[Source] = None,
-                   family: Optional[str] = None, extra: str = "") -> ControlSpec:
+def two_class_spec(model, name: str | None = None, source: Source | None = None,
+                   family: str | None = None, extra: str = "") -> ControlSpec:
     """A two-class model's control: ``model.delta`` (0 the first class's mean face, 1 the
     second's) over its ±3 sd range. From the neutral it is an expression, between two other
     classes a transition (unless ``family`` says otherwise). ``extra`` ends the tooltip."""
@@ -285,7 +285,7 @@ def level_positions(model, pair, e: str) -> np.ndarray:
 
 
 def tensor_control_specs(model, expressions=True, transitions=(), transition_style: str = "direction",
-                         source: Optional[Source] = None) -> list[ControlSpec]:
+                         source: Source | None = None) -> list[ControlSpec]:
     """The controls of a tensor model: one expression control per class (``expressions`` True,
     False or a list of names; ``strongest_level_spec``: 1 is the strongest training level),
     then the ``transitions`` (see ``transition_pairs``), each ``model.pair(from, to).delta``
@@ -321,7 +321,7 @@ def tensor_control_specs(model, expressions=True, transitions=(), transition_sty
     return specs
 
 
-def asm_control_specs(model, modes=None, name: str = "asm", source: Optional[Source] = None) -> list[ControlSpec]:
+def asm_control_specs(model, modes=None, name: str = "asm", source: Source | None = None) -> list[ControlSpec]:
     """ASM mode sliders ``<name>_mode_<m>`` (m from 1, the largest): the key holds √λ_m · mode_m,
     the range is ±3 (the paper's ±3√λ). ``modes``: None for all, a count, or mode numbers."""
     k = model.modes.shape[0]

@@ -50,42 +50,13 @@ left and right AU weights.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence, Tuple, Union
 
 import numpy as np
 
-# BU-3DFE expression codes, in BU-3DFE order (neutral, then the six emotions
-# alphabetically by code, as in the data set's file names F0001_AN01...).
-EXPRESSIONS: dict = {
-    "NE": "neutral",
-    "AN": "anger",
-    "DI": "disgust",
-    "FE": "fear",
-    "HA": "happiness",
-    "SA": "sadness",
-    "SU": "surprise",
-}
-NEUTRAL = "NE"
-EMOTIONS: Tuple[str, ...] = ("AN", "DI", "FE", "HA", "SA", "SU")
-LEVELS: Tuple[int, ...] = (1, 2, 3, 4)  # BU-3DFE intensity levels; neutral is level 0
-_CODE_OF_NAME = {name: code for code, name in EXPRESSIONS.items()}
-
-
-def expression_code(text: str) -> str:
-    """The BU-3DFE code of an expression given as a code (any case) or a name:
-    ``"HA"``, ``"ha"`` and ``"happiness"`` are ``"HA"``; ValueError otherwise."""
-    text = str(text).strip()
-    code = _CODE_OF_NAME.get(text.lower(), text.upper())
-    if code not in EXPRESSIONS:
-        raise ValueError(f"unknown expression {text!r}; use one of {', '.join(EXPRESSIONS)} "
-                         f"or {', '.join(EXPRESSIONS.values())}")
-    return code
-
-
-def expression_name(code: str) -> str:
-    """``"happiness"`` for ``"HA"`` (a BU-3DFE code)."""
-    return EXPRESSIONS[code]
+# The BU-3DFE codes live with the data set's file names (io/bu3dfe.py); facs re-exports them.
+from ..io.bu3dfe import EMOTIONS, EXPRESSIONS, LEVELS, NEUTRAL, expression_code, expression_name  # noqa: F401
 
 # AU26 jaw drop is realised as jawOpen (AU27 mouth stretch in the ICT table)
 # at this reduced gain.
@@ -94,9 +65,10 @@ AU26_JAW_GAIN = 0.4
 
 @dataclass(frozen=True)
 class ActionUnit:
+    """A FACS action unit and the ICT expression shapes (with gains) that realise it."""
     code: str  # "AU12"
     name: str  # "Lip corner puller"
-    shapes: Tuple[Tuple[str, float], ...]  # (ICT shape name, weight per unit AU)
+    shapes: tuple[tuple[str, float], ...]  # (ICT shape name, weight per unit AU)
     note: str = ""
 
 
@@ -152,7 +124,7 @@ EMOTION_PROTOTYPES: dict = {
 }
 
 # Every AU used by some emotion prototype, by AU number.
-EMOTION_AUS: Tuple[str, ...] = tuple(sorted(
+EMOTION_AUS: tuple[str, ...] = tuple(sorted(
     {au for proto in EMOTION_PROTOTYPES.values() for au, _ in proto}, key=lambda c: int(c[2:])))
 
 
@@ -181,7 +153,7 @@ def prototype_matrix(emotions: Sequence[str] = EMOTIONS,
 
 
 def side_matrices(aus: Sequence[str], expression_names: Sequence[str]
-                  ) -> Tuple[np.ndarray, np.ndarray]:
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Linear maps from left / right AU weights to ICT shape weights.
 
     Returns ``(ML, MR)``, each (len(aus), len(expression_names)), such that
@@ -211,7 +183,7 @@ def side_matrices(aus: Sequence[str], expression_names: Sequence[str]
     return ML, MR
 
 
-AUWeight = Union[float, Tuple[float, float]]
+AUWeight = float | tuple[float, float]
 
 
 def shape_weights(au_weights: Mapping[str, AUWeight],

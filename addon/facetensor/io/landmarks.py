@@ -38,7 +38,6 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -50,6 +49,7 @@ BND_POINTS = 83
 
 @dataclass(frozen=True)
 class Landmarks:
+    """The points of a landmark file, its labels (name -> point indices) and the file they came from."""
     points: np.ndarray                            # (L, 2) or (L, 3) float64; NaN where missing
     labels: dict = field(default_factory=dict)   # label -> point indices
     source: str = ""
@@ -105,7 +105,7 @@ def _load_json(path: str):
         raise InputError(f"{path}: not valid JSON ({str(e)[:200]})", path) from None
 
 
-def _as_index(value) -> Optional[int]:
+def _as_index(value) -> int | None:
     """A JSON or text value as a point or vertex index (a whole number 0..MAX_INDEX), else None."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return None
@@ -114,7 +114,7 @@ def _as_index(value) -> Optional[int]:
     return int(value) if 0 <= value <= MAX_INDEX else None
 
 
-def _as_float(value) -> Optional[float]:
+def _as_float(value) -> float | None:
     """A JSON number as a float (None for booleans, non-numbers and integers beyond float's range)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return None
@@ -178,8 +178,12 @@ def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
     if points.ndim != 2 or points.shape[1] not in (2, 3):
         raise InputError(f"{path}: points must all be 2D or all 3D", path)
     _check_missing(path, points, "point", 0)
+    return Landmarks(points, _ljson_labels(path, data.get("labels", []), len(points)), path)
+
+
+def _ljson_labels(path: str, raw_labels, n_points: int) -> dict:
+    """An .ljson file's labels: name -> point indices, each checked against the ``n_points``."""
     labels = {}
-    raw_labels = data.get("labels", [])
     if not isinstance(raw_labels, list):
         raise InputError(f"{path}: labels must be a list of {{\"label\": name, \"mask\": [point indices]}}, "
                          f"not {str(raw_labels)[:60]}", path)
@@ -189,11 +193,11 @@ def read_ljson(path: str | os.PathLike, group: str | None = None) -> Landmarks:
         if None in indices:
             raise InputError(f"{path}: a label is not {{\"label\": name, \"mask\": [point indices]}}: "
                              f"{str(lab)[:60]}", path)
-        if any(i >= len(points) for i in indices):
+        if any(i >= n_points for i in indices):
             raise InputError(f"{path}: label {str(lab.get('label'))[:60]!r} refers to a point the file does "
                              "not have", path)
         labels[str(lab.get("label"))] = indices
-    return Landmarks(points, labels, path)
+    return labels
 
 
 @_file_errors
@@ -320,16 +324,7 @@ def _checked(path: str, rows, what: str = "line", dims: int = 3, missing_indices
         raise InputError(f"{path}: no landmarks in the file", path)
     widths = {len(r) for _, r in rows if r is not None} or {dims}
     if widths == {1} and dims == 3:
-        missing = [n for n, r in rows if r is None or math.isnan(r[0])]
-        bad = [n for n, r in rows if r is not None and not math.isnan(r[0]) and _as_index(r[0]) is None]
-        if bad:
-            raise InputError(f"{path}: {what} {bad[0]} is not a vertex index (a whole number from 0 to "
-                             f"{MAX_INDEX})", path)
-        if missing and not missing_indices:
-            raise InputError(f"{path}: {what} {missing[0]} is not a vertex index (it is missing: NaN, null or "
-                             "empty); only a file of points may leave a landmark out here", path)
-        indices = np.array([math.nan if r is None else r[0] for _, r in rows], np.float64)
-        return indices if missing_indices else indices.astype(np.int64)
+        return _checked_indices(path, rows, what, missing_indices)
     if widths == {dims}:
         points = np.array([[math.nan] * dims if r is None else r for _, r in rows], np.float64)
         _check_missing(path, points, what, 0, [n for n, _ in rows])
@@ -340,6 +335,20 @@ def _checked(path: str, rows, what: str = "line", dims: int = 3, missing_indices
     needs = "1 (a vertex index) or 3 (x y z)" if dims == 3 else "2 (x y)"
     raise InputError(f"{path}: {what} {n} has {len(r)} values; every landmark needs {needs}, like the first",
                      path)
+
+
+def _checked_indices(path: str, rows, what: str, missing_indices: bool) -> np.ndarray:
+    """``_checked``'s rows of one number each as vertex indices (see there)."""
+    missing = [n for n, r in rows if r is None or math.isnan(r[0])]
+    bad = [n for n, r in rows if r is not None and not math.isnan(r[0]) and _as_index(r[0]) is None]
+    if bad:
+        raise InputError(f"{path}: {what} {bad[0]} is not a vertex index (a whole number from 0 to "
+                         f"{MAX_INDEX})", path)
+    if missing and not missing_indices:
+        raise InputError(f"{path}: {what} {missing[0]} is not a vertex index (it is missing: NaN, null or "
+                         "empty); only a file of points may leave a landmark out here", path)
+    indices = np.array([math.nan if r is None else r[0] for _, r in rows], np.float64)
+    return indices if missing_indices else indices.astype(np.int64)
 
 
 IBUG68_POINTS = 68  # the iBUG / Multi-PIE points a registration template knows
@@ -418,7 +427,7 @@ def as_ibug68(path: str, points: np.ndarray, landmark_set: str = "auto", purpose
     return points if name == "ibug68" else ibug51_to_68(points)
 
 
-def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndarray] = None,
+def read_scan_landmarks(path: str | os.PathLike, scan_vertices: np.ndarray | None = None,
                         landmark_set: str = "auto",
                         min_present: int = REGISTRATION_MIN_LANDMARKS) -> np.ndarray:
     """(68, 3) float64 iBUG landmark points from a file, in the scan's units, NaN rows where missing.
@@ -455,7 +464,7 @@ def read_scan_landmarks(path: str | os.PathLike, scan_vertices: Optional[np.ndar
 
 
 @_file_errors
-def _scan_points(path: str, scan_vertices: Optional[np.ndarray]) -> np.ndarray:
+def _scan_points(path: str, scan_vertices: np.ndarray | None) -> np.ndarray:
     """A CSV / text / JSON landmark file's (L, 3) points, vertex indices looked up in ``scan_vertices``
     (a missing index: a NaN row)."""
     _require_file(path, "landmark")

@@ -36,14 +36,16 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
-from typing import TYPE_CHECKING, ClassVar, Dict, Iterable, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from .. import _native
 from ..data.facs import NEUTRAL
+from ..errors import InputError
 from . import model_file
 from .asm import PCA, _pca
 from .inputs import faces_array, labels_array, sample_matrix
@@ -73,6 +75,7 @@ def _basis_coordinates(components: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PairStats:
+    """One pair of classes: the direction between them in the PCA basis and each class's spread along it."""
     w: np.ndarray          # (r,) unit direction in the PCA basis, from class a towards b
     means: tuple           # class a, class b: mean identity-normalised feature along w
     sds: tuple
@@ -83,6 +86,7 @@ class PairStats:
 
 @dataclass(frozen=True)
 class TensorModel:
+    """The HOSVD tensor model: subject, expression and level factors on a PCA basis, with pairwise directions."""
     kind: ClassVar[str] = KIND  # the model file's kind (model/__init__.py: load_model)
     classes: tuple         # expression class names, mode 1; classes[0] is the neutral
     levels: tuple          # intensity levels, mode 2
@@ -114,7 +118,7 @@ class TensorModel:
         try:
             return self.classes.index(name)
         except ValueError:
-            raise ValueError(f"class {name!r} is not in the model ({', '.join(self.classes)})") from None
+            raise InputError(f"class {name!r} is not in the model ({', '.join(self.classes)})") from None
 
     def to_vertices(self, w: np.ndarray) -> np.ndarray:
         """A PCA-basis vector (or (k, r) rows) as (…, n, 3) vertex displacements."""
@@ -129,10 +133,10 @@ class TensorModel:
             return self.pairs[(ia, ib)], 1.0
         if (ib, ia) in self.pairs:
             return self.pairs[(ib, ia)], -1.0
-        raise ValueError(f"the model has no direction between {a!r} and {b!r}")
+        raise InputError(f"the model has no direction between {a!r} and {b!r}")
 
     @functools.cached_property
-    def unit_directions(self) -> Dict[Tuple[int, int], np.ndarray]:
+    def unit_directions(self) -> dict[tuple[int, int], np.ndarray]:
         """Stored pair key -> its unit vertex-space direction (n, 3) float32: derived from the
         fields (which never change) on first use, not part of the model."""
         out = {}
@@ -173,7 +177,7 @@ class TensorModel:
         """B (r_s, r): the score-space face of subject coefficients w is w @ B."""
         return np.einsum("j,k,sjkr->sr", self.class_factor[e], level_row, self.core)
 
-    def personalise(self, neutral: np.ndarray) -> "Personalised":
+    def personalise(self, neutral: np.ndarray) -> Personalised:
         """Estimate a new subject's coefficients from its neutral face ((n, 3), the model's topology).
 
         A maximum a posteriori fit: the training subjects' coefficients give the
@@ -184,9 +188,9 @@ class TensorModel:
         """
         neutral = np.asarray(neutral, np.float64)
         if neutral.shape != self.mean.shape:
-            raise ValueError(f"neutral face has shape {neutral.shape}, the model needs {self.mean.shape}")
+            raise InputError(f"neutral face has shape {neutral.shape}, the model needs {self.mean.shape}")
         if not np.isfinite(neutral).all():
-            raise ValueError("the neutral face has NaN or infinite coordinates")
+            raise InputError("the neutral face has NaN or infinite coordinates")
         y = _basis_coordinates(self.components, (neutral - self.mean).ravel())
         B = self._cell_basis(0, self.level_factor.mean(0))
         w = map_coefficients(B, y, self.subject_factor, self.neutral_noise)
@@ -213,7 +217,7 @@ class TensorModel:
         })
 
     @classmethod
-    def load(cls, path) -> "TensorModel":
+    def load(cls, path) -> TensorModel:
         f = model_file.load(path, KIND)
         classes = tuple(str(c) for c in f.array("classes", str, ndim=1))
         levels = tuple(int(v) for v in f.array("levels", np.int64, ndim=1))
@@ -233,7 +237,7 @@ class TensorModel:
         ps = f.array("pair_stats", np.float64, shape=(P, 4))
         pn = f.array("pair_counts", np.int64, shape=(P, 4))
         if P and (pc.min() < 0 or pc.max() >= len(classes)):
-            raise ValueError(f"{path}: field 'pair_classes' refers to classes the model does not have")
+            raise InputError(f"{path}: field 'pair_classes' refers to classes the model does not have", path=path)
         return cls(
             classes=classes, levels=levels, subjects=subjects, mean=mean, components=components,
             variances=f.array("variances", np.float64, shape=(r,)),
@@ -273,7 +277,7 @@ class Personalised:
         return i, f, rows
 
     @functools.cached_property
-    def knots(self) -> Dict[int, np.ndarray]:
+    def knots(self) -> dict[int, np.ndarray]:
         """Class index e >= 1 -> (L + 1, n, 3): the displacement from the neutral at each knot of t
         (knot 0 is the neutral itself, the others class e at a level); derived from the fields
         (which never change) on first use."""
@@ -320,7 +324,7 @@ def _prior(prior_rows: np.ndarray):
     return mu, np.linalg.inv(C)
 
 
-def _choose_neutral_noise(model: "TensorModel", scores: np.ndarray) -> float:
+def _choose_neutral_noise(model: TensorModel, scores: np.ndarray) -> float:
     """Leave-one-subject-out: the noise that best predicts each training subject's
     expressions (all cells, in the PCA basis) from its neutral, with the prior of the others."""
     S, E, L = len(model.subjects), len(model.classes), len(model.levels)
@@ -370,18 +374,18 @@ class TensorFitOptions:
     sample's small average lean to one side into a one-sided control; docs/evaluation.md,
     "Symmetry of controls").
     """
-    classes: Optional[Sequence[str]] = None
-    use_levels: Optional[Sequence[int]] = None
+    classes: Sequence[str] | None = None
+    use_levels: Sequence[int] | None = None
     neutral: str = NEUTRAL
     ranks: Sequence[int] = (-1, -1, -1)
     energy: float = 1.0
     points_energy: float = 0.99999
     pairs: str | Iterable = "all"
     drop_incomplete: bool = False
-    class_names: Optional[dict] = None
+    class_names: dict | None = None
     units: str = "cm"
     source: str = ""
-    mirror: Optional["MirrorMap"] = None
+    mirror: MirrorMap | None = None
 
 
 @dataclass(frozen=True)
@@ -395,7 +399,7 @@ class _TensorCells:
 
 
 def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, levels: Sequence,
-               options: Optional[TensorFitOptions] = None, *, pca: Optional[PCA] = None,
+               options: TensorFitOptions | None = None, *, pca: PCA | None = None,
                **overrides) -> TensorModel:
     """Fit the tensor model to faces in correspondence.
 
@@ -413,7 +417,7 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     levels = labels_array(levels, N, "levels").astype(np.int64)
     if o.mirror is not None:
         if pca is not None:
-            raise ValueError("fit_tensor: a shared pca cannot be used with mirror (the mirror images join the faces)")
+            raise InputError("fit_tensor: a shared pca cannot be used with mirror (the mirror images join the faces)")
         from ..data.mirror import with_mirror_images
         faces, subjects, expressions, levels = with_mirror_images(faces, subjects, o.mirror, expressions, levels)
     classes, use_levels = _chosen_classes_and_levels(expressions, levels, o)
@@ -442,7 +446,7 @@ def fit_tensor(faces: np.ndarray, subjects: Sequence, expressions: Sequence, lev
     return model
 
 
-def _fit_options(options: Optional[TensorFitOptions], overrides: dict) -> TensorFitOptions:
+def _fit_options(options: TensorFitOptions | None, overrides: dict) -> TensorFitOptions:
     """``options`` (or the defaults) with the keyword arguments of ``fit_tensor`` applied."""
     if options is not None and not isinstance(options, TensorFitOptions):
         raise TypeError(f"fit_tensor: options must be a TensorFitOptions, not {type(options).__name__}")
@@ -459,19 +463,19 @@ def _chosen_classes_and_levels(expressions: np.ndarray, levels: np.ndarray, o: T
     neutral = o.neutral
     present = list(dict.fromkeys(expressions))
     if neutral not in present:
-        raise ValueError(f"no {neutral!r} (neutral) faces: the tensor model needs each subject's neutral")
+        raise InputError(f"no {neutral!r} (neutral) faces: the tensor model needs each subject's neutral")
     classes = [neutral] + [c for c in present if c != neutral] if o.classes is None else list(o.classes)
     if classes[0] != neutral:
-        raise ValueError(f"the first class must be the neutral {neutral!r}, got {classes[0]!r}")
+        raise InputError(f"the first class must be the neutral {neutral!r}, got {classes[0]!r}")
     unknown = [c for c in classes if c not in present]
     if unknown:
-        raise ValueError(f"classes {unknown} have no faces")
+        raise InputError(f"classes {unknown} have no faces")
     if len(classes) < 2:
-        raise ValueError("the tensor model needs the neutral and at least one expression")
+        raise InputError("the tensor model needs the neutral and at least one expression")
     use_levels = sorted({int(l) for l in levels[expressions != neutral]}) if o.use_levels is None else \
         [int(l) for l in o.use_levels]
     if not use_levels or min(use_levels) < 1:
-        raise ValueError(f"levels must be 1 or more (neutral is level 0), got {use_levels}")
+        raise InputError(f"levels must be 1 or more (neutral is level 0), got {use_levels}")
     return classes, use_levels
 
 
@@ -479,7 +483,21 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
     """Which face fills each cell of the tensor: a cell with two faces is an error, and so is a
     subject missing a cell, unless ``drop_incomplete`` leaves such subjects out."""
     neutral = o.neutral
-    index = {}  # (subject, class, level; 0 for the neutral) -> face index
+    index = _cell_faces(subjects, expressions, levels, classes, use_levels, neutral)
+    keep = _complete_subjects(index, list(dict.fromkeys(subjects)), classes, use_levels, o)
+    faces, cells = [], [[], [], []]
+    for si, s in enumerate(keep):
+        for ei, e in enumerate(classes):
+            for li, l in enumerate(use_levels):
+                faces.append(index[(s, e, 0 if e == neutral else l)])
+                cells[0].append(si), cells[1].append(ei), cells[2].append(li)
+    return _TensorCells(keep, classes, use_levels, faces, cells)
+
+
+def _cell_faces(subjects, expressions, levels, classes, use_levels, neutral: str) -> dict:
+    """(subject, class, level; 0 for the neutral) -> face index, for the faces the tensor uses;
+    InputError when a cell has more than one face."""
+    index = {}
     duplicates = []
     for i, (s, e, l) in enumerate(zip(subjects, expressions, levels, strict=True)):
         if e not in classes or (e != neutral and l not in use_levels):
@@ -490,29 +508,28 @@ def _tensor_cells(subjects, expressions, levels, classes, use_levels, o: TensorF
         index[key] = i
     if duplicates:
         s, e, l = duplicates[0]
-        raise ValueError(f"{len(duplicates)} cells have more than one face, e.g. subject {s} {e} level {l}")
+        raise InputError(f"{len(duplicates)} cells have more than one face, e.g. subject {s} {e} level {l}")
+    return index
+
+
+def _complete_subjects(index: dict, all_subjects: list, classes, use_levels, o: TensorFitOptions) -> list:
+    """The subjects with every cell (the others an error unless ``drop_incomplete``); at least 2."""
+    neutral = o.neutral
     needed = [(e, 0) if e == neutral else (e, l) for e in classes for l in ([0] if e == neutral else use_levels)]
-    all_subjects = list(dict.fromkeys(subjects))
     missing = {s: [f"{e}{l}" for e, l in needed if (s, e, l) not in index] for s in all_subjects}
     incomplete = {s: m for s, m in missing.items() if m}
     if incomplete and not o.drop_incomplete:
         examples = "; ".join(f"{s} lacks {', '.join(m[:4])}{'…' if len(m) > 4 else ''}"
                              for s, m in list(incomplete.items())[:3])
-        raise ValueError(f"{len(incomplete)} subject(s) lack cells of the tensor ({examples}); pass "
+        raise InputError(f"{len(incomplete)} subject(s) lack cells of the tensor ({examples}); pass "
                          "drop_incomplete=True to leave them out, or choose classes/levels they all have")
     keep = [s for s in all_subjects if s not in incomplete]
     if len(keep) < 2:
-        raise ValueError(f"the tensor model needs at least 2 complete subjects, got {len(keep)}")
-    faces, cells = [], [[], [], []]
-    for si, s in enumerate(keep):
-        for ei, e in enumerate(classes):
-            for li, l in enumerate(use_levels):
-                faces.append(index[(s, e, 0 if e == neutral else l)])
-                cells[0].append(si), cells[1].append(ei), cells[2].append(li)
-    return _TensorCells(keep, classes, use_levels, faces, cells)
+        raise InputError(f"the tensor model needs at least 2 complete subjects, got {len(keep)}")
+    return keep
 
 
-def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: Optional[PCA]):
+def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: PCA | None):
     """The points mode: the PCA of the faces in the tensor (``rows``, sorted), or the given
     ``pca`` of all the faces (which must then be those). Returns (mean, components (k, 3n)
     float32, variances, scores (one row per entry of ``rows``))."""
@@ -525,14 +542,14 @@ def _points_basis(faces: np.ndarray, rows: list, points_energy: float, pca: Opti
     else:
         pca.require_fits(faces, "fit_tensor")
         if not every_face:
-            raise ValueError(f"fit_tensor: the tensor uses {len(rows)} of the {N} faces, so a PCA of "
+            raise InputError(f"fit_tensor: the tensor uses {len(rows)} of the {N} faces, so a PCA of "
                              "all of them cannot be shared; leave pca out")
         if pca.component_energy != points_energy:
-            raise ValueError(f"fit_tensor: the given PCA formed components for energy {pca.component_energy}, "
+            raise InputError(f"fit_tensor: the given PCA formed components for energy {pca.component_energy}, "
                              f"the tensor's points_energy is {points_energy}")
         components = pca.components.astype(np.float32, copy=False)
     if components.shape[0] < 1:
-        raise ValueError("the faces do not vary: no PCA mode to build the tensor on")
+        raise InputError("the faces do not vary: no PCA mode to build the tensor on")
     return pca.mean, components, pca.variances, pca.scores
 
 

@@ -12,12 +12,14 @@ limits of the paper become ``control_range``.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar, Sequence
+from typing import ClassVar
 
 import numpy as np
 
 from .. import _native
+from ..errors import InputError
 from . import model_file
 from .inputs import faces_array, labels_array, sample_matrix
 from .limits import LIMIT_SD
@@ -27,6 +29,7 @@ KIND = "two_class_direction"
 
 @dataclass(frozen=True)
 class TwoClassModel:
+    """PCA + mLDA between two classes: the mean face, the unit direction and each class's spread along it."""
     kind: ClassVar[str] = KIND  # the model file's kind (model/__init__.py: load_model)
     classes: tuple[str, str]     # (from, to), e.g. ("neutral", "happiness")
     mean: np.ndarray             # (n, 3) float32, mean of all training faces
@@ -69,7 +72,7 @@ class TwoClassModel:
         """``base + t * delta`` for a scalar t, (n, 3), or for a sequence of t, (k, n, 3)."""
         base = np.asarray(base)
         if base.shape != self.mean.shape:
-            raise ValueError(f"base face has shape {base.shape}, the model needs {self.mean.shape}")
+            raise InputError(f"base face has shape {base.shape}, the model needs {self.mean.shape}")
         ts = np.atleast_1d(np.asarray(t, np.float64))
         out = _native.synthesise.walk(base.reshape(-1).astype(np.float32), self.delta.reshape(-1), ts)
         out = out.reshape(ts.size, self.vertex_count, 3)
@@ -86,7 +89,7 @@ class TwoClassModel:
         })
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "TwoClassModel":
+    def load(cls, path: str | os.PathLike) -> TwoClassModel:
         f = model_file.load(path, KIND)
         n = f.array("mean", np.float32, ndim=2).shape[0]
         return cls(
@@ -102,9 +105,9 @@ class TwoClassModel:
             source=str(f.array("source", str, shape=())),
         ).checked(str(path))
 
-    def checked(self, where: str = "model") -> "TwoClassModel":
+    def checked(self, where: str = "model") -> TwoClassModel:
         if not self.separation > 0:
-            raise ValueError(f"{where}: the class means coincide along the direction; nothing to walk")
+            raise InputError(f"{where}: the class means coincide along the direction; nothing to walk")
         return self
 
 
@@ -119,14 +122,14 @@ def fit_two_class(faces: np.ndarray, labels: Sequence, classes: tuple[str, str],
     labels = labels_array(labels, faces.shape[0])
     a, b = (str(c) for c in classes)
     if a == b:
-        raise ValueError(f"the two classes must differ, got {a!r} twice")
+        raise InputError(f"the two classes must differ, got {a!r} twice")
     unknown = sorted(set(labels) - {a, b})
     if unknown:
-        raise ValueError(f"labels {unknown} are neither {a!r} nor {b!r}")
+        raise InputError(f"labels {unknown} are neither {a!r} nor {b!r}")
     for name in (a, b):
         count = int(np.sum(labels == name))
         if count < 2:
-            raise ValueError(f"class {name!r} has {count} face(s); at least 2 per class are needed "
+            raise InputError(f"class {name!r} has {count} face(s); at least 2 per class are needed "
                              "to estimate its spread")
     X = sample_matrix(faces)
     r = _native.model.two_class_direction(X, (labels == b).astype(np.int32), max_modes)

@@ -11,16 +11,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import replace
-from typing import Optional, Tuple
 
 import numpy as np
 
 from .. import _native
+from ..colour_space import linear_to_srgb, srgb_to_linear  # noqa: F401 (blender/objects.py, registration.py import them here)
 from ..errors import InputError, MissingFileError
 from ..io.mesh import Mesh
 
 
-def texture_path(obj_path: str) -> Optional[str]:
+def texture_path(obj_path: str) -> str | None:
     """The diffuse texture (``map_Kd``) of an OBJ's first material library, or None when the OBJ names
     no library or the library no texture. Raises MissingFileError naming a library or image that the
     files name but that does not exist."""
@@ -72,7 +72,7 @@ def sample_texture(image: np.ndarray, uvs: np.ndarray) -> np.ndarray:
     return top * (1 - fy) + bottom * fy
 
 
-def vertex_colours(mesh: Mesh, texture: Optional[str] = None) -> Optional[np.ndarray]:
+def vertex_colours(mesh: Mesh, texture: str | None = None) -> np.ndarray | None:
     """(n, 3) float64 RGB in [0, 1] per vertex of ``mesh``: its vertex colours when it has them, else its
     texture (``texture``, default the OBJ's ``map_Kd``) sampled at its per-corner UVs and averaged per
     vertex (a vertex no UV'd face uses gets the mean colour). None when the mesh has neither."""
@@ -105,7 +105,7 @@ def corners_to_vertices(corner: np.ndarray, corner_vertex: np.ndarray, n_vertice
     return out
 
 
-def with_texture_colours(mesh: Mesh) -> Tuple[Mesh, str]:
+def with_texture_colours(mesh: Mesh) -> tuple[Mesh, str]:
     """(mesh, note): a mesh without vertex colours but with UVs and a texture (an OBJ's ``map_Kd``)
     gets the texture sampled per vertex as its colours (``vertex_colours``); ``note`` says why a
     texture that is named was not read (the mesh comes back without colours then)."""
@@ -116,19 +116,6 @@ def with_texture_colours(mesh: Mesh) -> Tuple[Mesh, str]:
     except (OSError, ValueError) as e:
         return mesh, f"its texture was not read, so it has no scan colours: {e}"
     return (mesh if rgb is None else replace(mesh, colors=rgb.astype(np.float32))), ""
-
-
-def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    """sRGB-encoded values in [0, 1] (image bytes / 255, a file's vertex colours) to scene-linear, as
-    Blender stores a float colour attribute (IEC 61966-2-1)."""
-    c = np.asarray(c, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(c: np.ndarray) -> np.ndarray:
-    """The inverse of ``srgb_to_linear``: what a scan's colours were in its file or image."""
-    c = np.clip(np.asarray(c, np.float64), 0.0, None)
-    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
 
 
 def check_colours(colours, n: int, what: str) -> np.ndarray:

@@ -10,7 +10,7 @@ points too), else the RMS distance of the vertices from their centroid
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,13 +23,14 @@ _RMS_RADIUS_CM = 8.0   # face scans: 5-10 cm; whole heads about 10-12
 
 
 class Units(NamedTuple):
+    """A scan's units, cm per unit, and whether (and why) they were detected rather than given."""
     name: str        # "mm", "cm" or "m"
     cm_per_unit: float
     detected: bool   # False when given
     reason: str      # what the guess rests on (or "given")
 
 
-def units_of(points: np.ndarray, given: Optional[str] = None, landmarks: Optional[np.ndarray] = None,
+def units_of(points: np.ndarray, given: str | None = None, landmarks: np.ndarray | None = None,
              source: str = "the scan") -> Units:
     """The scan's units: ``given`` ("mm", "cm", "m") or detected (see the module note)."""
     if given is not None:

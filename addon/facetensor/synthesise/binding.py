@@ -29,11 +29,11 @@ piece of the user's mesh with less than half its vertices within ``near_cm`` sta
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, Optional
 
 import numpy as np
 
 from .. import _native
+from ..data.ict import FACE_AREA, HEAD_SKIN
 from ..errors import InputError
 from ..io.landmarks import IBUG68_POINTS
 from ..io.mesh import Mesh
@@ -68,6 +68,9 @@ def template_regions(vertices: np.ndarray, triangles: np.ndarray, landmarks68: n
                                            _CORNER_MARGIN)
 
 
+_NATIVE_DEFAULTS = _native.synthesise.SurfaceBindingOptions()
+
+
 @dataclass(frozen=True)
 class BindingOptions:
     """``near_cm``/``far_cm``: the falloff from the fitted surface (centimetres, the template's
@@ -75,18 +78,21 @@ class BindingOptions:
     ``contact_cm``, ``side_reach_cm`` (0: the pressed-lips rule off): how each vertex chooses its
     triangle and side (native ``SurfaceBindingOptions``); ``still_piece_fraction``: a piece of
     the mesh with fewer of its vertices within ``near_cm`` stays still (0: off)."""
+    # The falloff is this module's choice (C++'s own default, 1 to 2 units, is for any data); the rest
+    # are the C++ defaults, whose distances are in the template's units, cm.
     near_cm: float = 0.5
     far_cm: float = 1.5
-    max_normal_angle_degrees: float = 80.0
-    neighbours: int = 8
-    region_rings: int = 2
-    trust_cm: float = 0.05
-    contact_cm: float = 0.05
-    side_reach_cm: float = 1.0
-    still_piece_fraction: float = 0.5
+    max_normal_angle_degrees: float = _NATIVE_DEFAULTS.max_normal_angle_degrees
+    neighbours: int = _NATIVE_DEFAULTS.neighbours
+    region_rings: int = _NATIVE_DEFAULTS.region_rings
+    trust_cm: float = _NATIVE_DEFAULTS.trust_distance
+    contact_cm: float = _NATIVE_DEFAULTS.contact_distance
+    side_reach_cm: float = _NATIVE_DEFAULTS.side_reach
+    still_piece_fraction: float = _NATIVE_DEFAULTS.still_piece_fraction
     seams: bool = True
 
-    def native(self, cm_per_unit: float) -> "_native.synthesise.SurfaceBindingOptions":
+    def native(self, cm_per_unit: float) -> _native.synthesise.SurfaceBindingOptions:
+        """The C++ options for a mesh of ``cm_per_unit`` (the distances converted to its units)."""
         if not 0 <= self.near_cm < self.far_cm:
             raise InputError(f"binding falloff: need 0 <= near_cm < far_cm, got {self.near_cm}, {self.far_cm}")
         o = _native.synthesise.SurfaceBindingOptions()
@@ -118,8 +124,8 @@ class HeadBinding:
     region: np.ndarray
     n_template: int
     to_mesh: np.ndarray
-    report: Dict[str, object] = field(default_factory=dict)
-    fitted: Optional[np.ndarray] = field(default=None, repr=False)
+    report: dict[str, object] = field(default_factory=dict)
+    fitted: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
@@ -145,7 +151,7 @@ class HeadBinding:
                 and np.isfinite(self.to_mesh).all()):
             raise InputError("a head binding has NaN or infinite values")
 
-    def transfer(self, displacements: np.ndarray, linear: Optional[np.ndarray] = None) -> np.ndarray:
+    def transfer(self, displacements: np.ndarray, linear: np.ndarray | None = None) -> np.ndarray:
         """(K, q, 3) float32: the user vertices' displacements for ``displacements`` of the template's
         vertices ((K, n, 3) or (n, 3), cm, template frame; n may be the face area's 9,409 or the
         full head's 26,719: a model covering fewer vertices than the template leaves the rest
@@ -168,8 +174,8 @@ class HeadBinding:
 
 
 def bind_to_fitted(mesh_vertices: np.ndarray, mesh_triangles: np.ndarray, fitted_vertices: np.ndarray,
-                   template_triangles: np.ndarray, regions: Optional[np.ndarray], cm_per_unit: float,
-                   options: Optional[BindingOptions] = None):
+                   template_triangles: np.ndarray, regions: np.ndarray | None, cm_per_unit: float,
+                   options: BindingOptions | None = None):
     """The native binding of a mesh's vertices to a fitted template surface (both in the mesh's
     frame and units). Returns the native SurfaceBinding."""
     o = options or BindingOptions()
@@ -181,8 +187,8 @@ def bind_to_fitted(mesh_vertices: np.ndarray, mesh_triangles: np.ndarray, fitted
                                              o.native(cm_per_unit))
 
 
-def bind_head(mesh: Mesh, template, landmarks: Optional[np.ndarray] = None, registration_options=None,
-              options: Optional[BindingOptions] = None) -> HeadBinding:
+def bind_head(mesh: Mesh, template, landmarks: np.ndarray | None = None, registration_options=None,
+              options: BindingOptions | None = None) -> HeadBinding:
     """Register ``template`` (a RegistrationTemplate with the ICT 68 landmarks) onto ``mesh`` (any
     topology and units, e.g. a Blender object's vertices in world space) and bind every vertex of
     ``mesh`` to the fitted surface. ``landmarks``: optional (68, 3) points on the mesh (its units),
@@ -227,7 +233,7 @@ def head_template(region: str = "face", model=None):
     ``"head"`` the face with the head and neck (11,248: the skin of the full head, without the
     mouth and eye sockets, teeth or eyeballs)."""
     from ..registration import ict_template
-    sizes = {"face": 9409, "head": 11248}
+    sizes = {"face": FACE_AREA, "head": HEAD_SKIN}
     if region not in sizes:
         raise InputError(f"template region {region!r}: use one of {', '.join(sizes)}")
     return ict_template(model, n_vertices=sizes[region])
