@@ -100,3 +100,26 @@ def test_the_check_finds_a_circle_hidden_in_a_function(tmp_path):
     assert imports_of(f"{PACKAGE}.c", str(pkg / "c.py"), modules) == {f"(missing) {PACKAGE}.gone": 1}
     assert find_cycle(graph) in ([f"{PACKAGE}.a", f"{PACKAGE}.b", f"{PACKAGE}.a"],
                                  [f"{PACKAGE}.b", f"{PACKAGE}.a", f"{PACKAGE}.b"])
+
+
+def stage_of(name: str, modules: dict) -> str:
+    """A module's stage: its sub-package of the add-on (``io``, ``model``, ``blender``, ...), or
+    the top-level module itself (``errors``, ``units``, ``cli``)."""
+    parts = name.split(".")
+    if len(parts) > 2 or modules.get(name, "").endswith("__init__.py") and len(parts) == 2:
+        return parts[1]
+    return name.split(".", 1)[1] if "." in name else "(package)"
+
+
+def test_the_stages_import_one_way():
+    """No two stages import each other, through any chain of modules (``io`` and ``data`` did)."""
+    modules = module_names()
+    stages = {}
+    for n, p in modules.items():
+        for m in imports_of(n, p, modules):
+            a, b = stage_of(n, modules), stage_of(m, modules)
+            if a != b and not m.startswith("(missing)") and a != "(package)":
+                stages.setdefault(a, {}).setdefault(b, f"{n} imports {m}")
+    cycle = find_cycle(stages)
+    assert not cycle, "stages import each other: " + "; ".join(stages[a][b] for a, b in
+                                                                 zip(cycle, cycle[1:], strict=False))
