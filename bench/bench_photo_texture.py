@@ -35,7 +35,7 @@ def main():
     h, w = photo.shape[:2]
     a = np.radians(20)
     yaw = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-    camera = {"s": 28.0, "R": np.diag([1.0, -1.0, -1.0]) @ yaw, "t": [w / 2, h / 2 - 40]}
+    camera = _native.reconstruct.Camera(np.diag([1.0, -1.0, -1.0]) @ yaw, 28.0, [w / 2, h / 2 - 40])
     print(f"photo {w} x {h}; ICT {mesh.n_vertices} vertices, {len(layout.triangles)} baked triangles")
 
     ours = {}
@@ -68,7 +68,7 @@ def main():
                              texcoords=[np.array([u, 1 - v], np.float32) for u, v in uv])
     rng = np.random.default_rng(0)
     pick = rng.choice(used, 2000, replace=False)
-    pixels, _ = texture.as_camera(camera).project(mesh.vertices[pick])
+    pixels = camera.project(mesh.vertices[pick])
     ortho = eos.fitting.estimate_orthographic_projection_linear(
         [p.astype(np.float32) for p in pixels], [np.r_[mesh.vertices[i], 1].astype(np.float32) for i in pick],
         True, h)

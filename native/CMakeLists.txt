@@ -32,7 +32,6 @@ add_library(facetensor_core STATIC
   src/reconstruct/image.cpp
   src/reconstruct/camera.cpp
   src/reconstruct/fit_face.cpp
-  src/reconstruct/photo_camera.cpp
   src/reconstruct/texture_bake.cpp
   src/reconstruct/lighting.cpp
   src/reconstruct/depth_render.cpp

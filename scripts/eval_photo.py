@@ -104,7 +104,7 @@ def james(model, eos_model):
     to_model = _native.register.procrustes(lms, model.mean[model.landmarks68], False).transform
     lms_m, V_m = to_model.apply(lms), to_model.apply(V)
     s, size = 20.0, (800, 800)
-    cam = _native.reconstruct.ScaledOrthographicCamera(FRONTAL, s, np.array([400.0, 400.0]) - s * (FRONTAL[:2] @ lms_m.mean(0)))
+    cam = _native.reconstruct.Camera(FRONTAL, s, np.array([400.0, 400.0]) - s * (FRONTAL[:2] @ lms_m.mean(0)))
     points = cam.project(lms_m)
     faces = {"mean": model.mean, "ours": fit_photo(size, points, model).vertices}
     if eos_model is not None:

@@ -58,10 +58,10 @@ def skin_albedo(size: int) -> np.ndarray:
     return np.clip(rgb, 0, 1).astype(np.float32)
 
 
-def camera_for(yaw: float) -> dict:
+def camera_for(yaw: float):
     a = math.radians(yaw)
     Ry = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
-    return {"s": 13.0, "R": np.diag([1.0, -1.0, -1.0]) @ Ry, "t": [W / 2, H / 2 - 25]}
+    return _native.reconstruct.Camera(np.diag([1.0, -1.0, -1.0]) @ Ry, 13.0, [W / 2, H / 2 - 25])
 
 
 def render_case(mesh, albedo_png, yaw, sun_direction, samples, path):
@@ -98,7 +98,7 @@ def render_case(mesh, albedo_png, yaw, sun_direction, samples, path):
     m[:3, :3] = np.column_stack([x, np.cross(d, x), d])  # the sun shines along its local -Z
     sun.matrix_world = Matrix(m.tolist())
     scene.collection.objects.link(sun)
-    cam = blender_photo._camera_object("camera", texture.as_camera(camera_for(yaw)), mesh.vertices, W, H, SCALE)
+    cam = blender_photo._camera_object("camera", camera_for(yaw), mesh.vertices, W, H, SCALE)
     scene.collection.objects.link(cam)
     scene.camera = cam
     scene.render.engine = "CYCLES"

@@ -1309,43 +1309,14 @@ class reconstruct:
     """
     From a photo's landmarks to a textured face: cameras, shape fit, texture, lighting
     """
-    class ScaledOrthographicCamera:
+    class Camera:
         """
-        (u, v) = s R[:2] X + t; R's rows: the camera's right, down, forward axes.
+        The reconstruction's camera (camera.h); x right, y down, R's rows: the camera's right, down, forward axes.
+        scaled orthographic: (u, v) = s R[:2] X + t[:2];
+        perspective: (u, v) = focal (R X + t)[:2] / (R X + t)[2] + principal_point.
         """
-        def __init__(self, R: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"] = ..., s: typing.SupportsFloat | typing.SupportsIndex = 1.0, t: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ...) -> None:
-            ...
-        def project(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
-            """
-            n x 3 model points -> n x 2 pixels
-            """
-        @property
-        def R(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
-            ...
-        @R.setter
-        def R(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"]) -> None:
-            ...
-        @property
-        def s(self) -> float:
-            """
-            pixels per model unit
-            """
-        @s.setter
-        def s(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-            ...
-        @property
-        def t(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]:
-            """
-            pixels
-            """
-        @t.setter
-        def t(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"]) -> None:
-            ...
-    class PerspectiveCamera:
-        """
-        (u, v) = focal (R X + t)_xy / (R X + t)_z + principal_point.
-        """
-        def __init__(self, R: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"] = ..., t: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., focal: typing.SupportsFloat | typing.SupportsIndex = 1.0, principal_point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ...) -> None:
+        perspective: bool
+        def __init__(self, R: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"] = ..., s: typing.SupportsFloat | typing.SupportsIndex = 1.0, t: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"] = ..., perspective: bool = False, focal: typing.SupportsFloat | typing.SupportsIndex = 0.0, principal_point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ...) -> None:
             ...
         def project(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
             """
@@ -1360,7 +1331,7 @@ class reconstruct:
         @property
         def focal(self) -> float:
             """
-            pixels
+            perspective: pixels
             """
         @focal.setter
         def focal(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
@@ -1368,18 +1339,26 @@ class reconstruct:
         @property
         def principal_point(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]:
             """
-            pixels
+            perspective: pixels
             """
         @principal_point.setter
         def principal_point(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"]) -> None:
             ...
         @property
-        def t(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        def s(self) -> float:
             """
-            model units
+            scaled orthographic: pixels per model unit
+            """
+        @s.setter
+        def s(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+            ...
+        @property
+        def t(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+            """
+            scaled orthographic: 2 entries, pixels; perspective: 3, model units
             """
         @t.setter
-        def t(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+        def t(self, arg1: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
             ...
     class PerspectiveRefinementOptions:
         def __init__(self) -> None:
@@ -1533,15 +1512,17 @@ class reconstruct:
         fit_face's result.
         """
         @property
+        def camera(self) -> Camera:
+            """
+            the fit's: perspective when options.perspective
+            """
+        @property
         def expression(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
             """
             in [0, 1]
             """
         @property
         def identity(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-            ...
-        @property
-        def is_perspective(self) -> bool:
             ...
         @property
         def iterations(self) -> int:
@@ -1557,11 +1538,10 @@ class reconstruct:
             after sliding
             """
         @property
-        def orthographic(self) -> ScaledOrthographicCamera:
-            ...
-        @property
-        def perspective(self) -> PerspectiveCamera:
-            ...
+        def orthographic(self) -> Camera:
+            """
+            the scaled-orthographic camera (the perspective one's start)
+            """
         @property
         def projected(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
             """
@@ -1582,36 +1562,6 @@ class reconstruct:
             """
             n x 3, model frame
             """
-    class Camera:
-        """
-        How model points land on pixels (x right, y down; the camera looks along its +z).
-        scaled orthographic: p = scale * (R X)[:2] + translation[:2];
-        perspective: Xc = R X + translation, p = focal * Xc[:2] / Xc[2] + principal.
-        """
-        def __init__(self, rotation: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], translation: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, perspective: bool = False, focal: typing.SupportsFloat | typing.SupportsIndex = 0.0, principal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64] = [0.0, 0.0]) -> None:
-            ...
-        def project(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
-            """
-            (pixels n x 2, camera depths n) of model points n x 3.
-            """
-        @property
-        def focal(self) -> float:
-            ...
-        @property
-        def perspective(self) -> bool:
-            ...
-        @property
-        def principal(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]:
-            ...
-        @property
-        def rotation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
-            ...
-        @property
-        def scale(self) -> float:
-            ...
-        @property
-        def translation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
-            ...
     class TextureBakeOptions:
         def __init__(self) -> None:
             ...
@@ -1928,7 +1878,7 @@ class reconstruct:
         Camera, identity and expression coefficients from L x 2 landmark pixels (see fit_face.h). identity and expression: k x n x 3 (or k x 3n) float32 displacements, read in place.
         """
     @staticmethod
-    def fit_scaled_orthographic(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], model: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> ScaledOrthographicCamera:
+    def fit_scaled_orthographic(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], model: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> Camera:
         """
         The scaled-orthographic camera of L >= 4 pairs (L x 2 pixels, L x 3 model points): linear least squares, projected to the nearest scaled rotation.
         """
@@ -1953,7 +1903,7 @@ class reconstruct:
         The candidate rows of the sliding landmarks (the jaw outline) on the mean shape.
         """
     @staticmethod
-    def lift_points(render: DepthRender, vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], camera: ScaledOrthographicCamera, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], options: LiftOptions = ...) -> numpy.typing.NDArray[numpy.float64]:
+    def lift_points(render: DepthRender, vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], camera: Camera, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], options: LiftOptions = ...) -> numpy.typing.NDArray[numpy.float64]:
         """
         Image points (k x 2 pixels) onto the rendered mesh: k x 3, NaN rows off the mesh or at depth discontinuities.
         """
@@ -1968,9 +1918,9 @@ class reconstruct:
         A JPEG, PNG or PPM/PGM file as H x W x C uint8 (C = 1, 2, 3 or 4, as stored).
         """
     @staticmethod
-    def refine_perspective(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], model: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], initial: ScaledOrthographicCamera, focal: typing.SupportsFloat | typing.SupportsIndex, principal_point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"], options: PerspectiveRefinementOptions = ...) -> tuple[PerspectiveCamera, float]:
+    def refine_perspective(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], model: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], initial: Camera, focal: typing.SupportsFloat | typing.SupportsIndex, principal_point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"], options: PerspectiveRefinementOptions = ...) -> tuple[Camera, float]:
         """
-        (PerspectiveCamera, rms pixels): Gauss-Newton on rotation and translation from a scaled-orthographic start.
+        (perspective Camera, rms pixels): Gauss-Newton on rotation and translation from a scaled-orthographic start.
         """
     @staticmethod
     def remove_shading(colours: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], normals: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], coefficients: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], floor: typing.SupportsFloat | typing.SupportsIndex = 0.2) -> numpy.typing.NDArray[numpy.float32]:
@@ -1978,7 +1928,7 @@ class reconstruct:
         colour / shading: the albedo (k x 3).
         """
     @staticmethod
-    def render_depth(vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], camera: ScaledOrthographicCamera, vertex_colours: typing.Any = None, options: DepthRenderOptions = ...) -> DepthRender:
+    def render_depth(vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], camera: Camera, vertex_colours: typing.Any = None, options: DepthRenderOptions = ...) -> DepthRender:
         """
         The mesh z-buffered and shaded through a scaled-orthographic camera (vertex colours n x 3 in [0, 1], or None).
         """

@@ -26,7 +26,7 @@ FRONTAL = np.diag([1.0, -1.0, -1.0])  # model +z towards the camera, +y up; imag
 class SyntheticPhoto:
     points: np.ndarray          # (68, 2) pixels, noisy
     clean: np.ndarray           # (68, 2) without noise
-    camera: object              # _native.reconstruct.ScaledOrthographicCamera or PerspectiveCamera
+    camera: object              # _native.reconstruct.Camera
     vertices: np.ndarray        # (n, 3) the true face, model frame
     identity: np.ndarray
     expression: np.ndarray
@@ -79,10 +79,11 @@ def synthetic_photo(model: PhotoModel, rng: np.random.Generator, *, yaw: float =
     s = face_px / width_cm
     centre = np.array(image_size, np.float64) / 2
     if focal is None:
-        camera = _R.ScaledOrthographicCamera(R, s, centre - s * (R[:2] @ X.mean(0)))
+        camera = _R.Camera(R, s, centre - s * (R[:2] @ X.mean(0)))
     else:
         depth = focal / s
-        camera = _R.PerspectiveCamera(R, np.array([0, 0, depth]) - R @ X.mean(0), focal, centre)
+        camera = _R.Camera(R, t=np.array([0, 0, depth]) - R @ X.mean(0), perspective=True, focal=focal,
+                           principal_point=centre)
     clean = camera.project(X)
     points = clean + rng.normal(0.0, noise_px, clean.shape) if noise_px > 0 else clean.copy()
     return SyntheticPhoto(points, clean, camera, V, c, e, tuple(image_size))

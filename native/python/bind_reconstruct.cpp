@@ -24,30 +24,46 @@ Eigen::Map<const RowMatrixXf> basis_view(const Array<float>& a, const char* what
 }  // namespace
 
 void bind_reconstruct(py::module_& m) {
-  py::class_<ScaledOrthographicCamera>(m, "ScaledOrthographicCamera",
-                                       "(u, v) = s R[:2] X + t; R's rows: the camera's right, down, forward axes.")
-      .def(py::init([](const Eigen::Matrix3d& R, double s, const Eigen::Vector2d& t) {
-             return ScaledOrthographicCamera{R, s, t};
+  py::class_<Camera>(m, "Camera",
+                     "The reconstruction's camera (camera.h); x right, y down, R's rows: the camera's right, down, "
+                     "forward axes.\n"
+                     "scaled orthographic: (u, v) = s R[:2] X + t[:2];\n"
+                     "perspective: (u, v) = focal (R X + t)[:2] / (R X + t)[2] + principal_point.")
+      .def(py::init([](const Eigen::Matrix3d& R, double s, const Eigen::VectorXd& t, bool perspective, double focal,
+                       const Eigen::Vector2d& principal_point) {
+             if (t.size() != 2 && t.size() != 3)
+               throw InputError("Camera: t must have 2 (scaled orthographic) or 3 entries");
+             Camera c;
+             c.perspective = perspective;
+             c.R = R;
+             c.s = s;
+             c.t.head(t.size()) = t;
+             c.focal = focal;
+             c.principal_point = principal_point;
+             check_camera(c);
+             return c;
            }),
-           py::arg("R") = Eigen::Matrix3d::Identity(), py::arg("s") = 1.0, py::arg("t") = Eigen::Vector2d::Zero())
-      .def_readwrite("R", &ScaledOrthographicCamera::R)
-      .def_readwrite("s", &ScaledOrthographicCamera::s, "pixels per model unit")
-      .def_readwrite("t", &ScaledOrthographicCamera::t, "pixels")
-      .def("project", [](const ScaledOrthographicCamera& c, const Array<double>& X) {
-        return give(project(c, vertex_view(X, "points")));
-      }, py::arg("points"), "n x 3 model points -> n x 2 pixels");
-
-  py::class_<PerspectiveCamera>(m, "PerspectiveCamera", "(u, v) = focal (R X + t)_xy / (R X + t)_z + principal_point.")
-      .def(py::init([](const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double focal, const Eigen::Vector2d& c) {
-             return PerspectiveCamera{R, t, focal, c};
-           }),
-           py::arg("R") = Eigen::Matrix3d::Identity(), py::arg("t") = Eigen::Vector3d::Zero(), py::arg("focal") = 1.0,
-           py::arg("principal_point") = Eigen::Vector2d::Zero())
-      .def_readwrite("R", &PerspectiveCamera::R)
-      .def_readwrite("t", &PerspectiveCamera::t, "model units")
-      .def_readwrite("focal", &PerspectiveCamera::focal, "pixels")
-      .def_readwrite("principal_point", &PerspectiveCamera::principal_point, "pixels")
-      .def("project", [](const PerspectiveCamera& c, const Array<double>& X) {
+           py::arg("R") = Eigen::Matrix3d::Identity(), py::arg("s") = 1.0,
+           py::arg("t") = Eigen::VectorXd(Eigen::VectorXd::Zero(3)), py::arg("perspective") = false,
+           py::arg("focal") = 0.0, py::arg("principal_point") = Eigen::Vector2d::Zero())
+      .def_readwrite("perspective", &Camera::perspective)
+      .def_readwrite("R", &Camera::R)
+      .def_readwrite("s", &Camera::s, "scaled orthographic: pixels per model unit")
+      .def_property(
+          "t",
+          [](const Camera& c) -> Eigen::VectorXd {
+            if (c.perspective) return c.t;
+            return c.t.head<2>();
+          },
+          [](Camera& c, const Eigen::VectorXd& t) {
+            if (t.size() != 2 && t.size() != 3) throw InputError("Camera: t must have 2 (scaled orthographic) or 3 entries");
+            c.t.setZero();
+            c.t.head(t.size()) = t;
+          },
+          "scaled orthographic: 2 entries, pixels; perspective: 3, model units")
+      .def_readwrite("focal", &Camera::focal, "perspective: pixels")
+      .def_readwrite("principal_point", &Camera::principal_point, "perspective: pixels")
+      .def("project", [](const Camera& c, const Array<double>& X) {
         return give(project(c, vertex_view(X, "points")));
       }, py::arg("points"), "n x 3 model points -> n x 2 pixels");
 
@@ -61,15 +77,15 @@ void bind_reconstruct(py::module_& m) {
       .def_readwrite("iterations", &PerspectiveRefinementOptions::iterations)
       .def_readwrite("tolerance", &PerspectiveRefinementOptions::tolerance);
   m.def("refine_perspective", [](const Array<double>& points, const Array<double>& model,
-                                 const ScaledOrthographicCamera& initial, double focal, const Eigen::Vector2d& c,
+                                 const Camera& initial, double focal, const Eigen::Vector2d& c,
                                  const PerspectiveRefinementOptions& options) {
     double rms = 0;
-    PerspectiveCamera cam = refine_perspective(matrix_view(points, "points"), matrix_view(model, "model"), initial,
+    Camera cam = refine_perspective(matrix_view(points, "points"), matrix_view(model, "model"), initial,
                                                focal, c, options, &rms);
     return py::make_tuple(cam, rms);
   }, py::arg("points"), py::arg("model"), py::arg("initial"), py::arg("focal"), py::arg("principal_point"),
         py::arg_v("options", PerspectiveRefinementOptions(), "PerspectiveRefinementOptions()"),
-        "(PerspectiveCamera, rms pixels): Gauss-Newton on rotation and translation from a scaled-orthographic start.");
+        "(perspective Camera, rms pixels): Gauss-Newton on rotation and translation from a scaled-orthographic start.");
   m.def("default_focal_length", &default_focal_length, py::arg("width"), py::arg("height"),
         "Pixels: a 50 mm lens on a 36 mm film side along the image's longer side.");
   m.def("focal_length_from_35mm", &focal_length_from_35mm, py::arg("focal_35mm"), py::arg("width"), py::arg("height"),
@@ -116,9 +132,8 @@ void bind_reconstruct(py::module_& m) {
   py::class_<FaceFit>(m, "FaceFit", "fit_face's result.")
       .def_readonly("identity", &FaceFit::identity)
       .def_readonly("expression", &FaceFit::expression, "in [0, 1]")
-      .def_readonly("orthographic", &FaceFit::orthographic)
-      .def_readonly("perspective", &FaceFit::perspective)
-      .def_readonly("is_perspective", &FaceFit::is_perspective)
+      .def_readonly("camera", &FaceFit::camera, "the fit's: perspective when options.perspective")
+      .def_readonly("orthographic", &FaceFit::orthographic, "the scaled-orthographic camera (the perspective one's start)")
       .def_property_readonly("landmark_vertices", vector_property(&FaceFit::landmark_vertices), "after sliding")
       .def_readonly("landmark_model_points", &FaceFit::landmark_model_points, "L x 3, model frame")
       .def_readonly("projected", &FaceFit::projected, "L x 2 pixels")

@@ -31,7 +31,7 @@ void bind_reconstruct_render(py::module_& m) {
       }, "height x width x 3 uint8 RGB");
   m.def(
       "render_depth",
-      [](const Array<double>& vertices, const Array<int>& triangles, const ScaledOrthographicCamera& camera,
+      [](const Array<double>& vertices, const Array<int>& triangles, const Camera& camera,
          const py::object& vertex_colours, const DepthRenderOptions& options) {
         const auto v = vertex_view(vertices);
         const auto t = triangle_view(triangles);
@@ -50,7 +50,7 @@ void bind_reconstruct_render(py::module_& m) {
   m.def(
       "lift_points",
       [](const DepthRender& render, const Array<double>& vertices, const Array<int>& triangles,
-         const ScaledOrthographicCamera& camera, const Array<double>& points, const LiftOptions& options) {
+         const Camera& camera, const Array<double>& points, const LiftOptions& options) {
         const auto v = vertex_view(vertices);
         const auto t = triangle_view(triangles);
         const auto p = matrix_view(points, "points");

@@ -1,6 +1,6 @@
-// reconstruct (texture part): images, the photo's camera, texture baking and SH lighting.
+// reconstruct (texture part): images, texture baking and SH lighting (the camera: bind_reconstruct.cpp).
 #include "arrays.h"
-#include "facetensor/reconstruct/photo_camera.h"
+#include "facetensor/reconstruct/camera.h"
 #include "facetensor/reconstruct/image.h"
 #include "facetensor/reconstruct/lighting.h"
 #include "facetensor/reconstruct/texture_bake.h"
@@ -73,45 +73,6 @@ void bind_reconstruct_texture(py::module_& m) {
         write_png(path, im.pixels.data(), im.width, im.height, im.channels);
       },
       py::arg("path"), py::arg("pixels"), "Writes H x W (x C) uint8 pixels as a PNG, atomically.");
-
-  py::class_<Camera>(m, "Camera",
-                     "How model points land on pixels (x right, y down; the camera looks along its +z).\n"
-                     "scaled orthographic: p = scale * (R X)[:2] + translation[:2];\n"
-                     "perspective: Xc = R X + translation, p = focal * Xc[:2] / Xc[2] + principal.")
-      .def(py::init([](const Array<double>& rotation, const Array<double>& translation, double scale, bool perspective,
-                       double focal, const Array<double>& principal) {
-             Camera c;
-             if (rotation.size() != 9) throw InputError("Camera: rotation must be 3 x 3");
-             if (translation.size() != 2 && translation.size() != 3)
-               throw InputError("Camera: translation must have 2 (orthographic) or 3 entries");
-             if (principal.size() != 2) throw InputError("Camera: principal must have 2 entries");
-             for (int i = 0; i < 3; ++i)
-               for (int j = 0; j < 3; ++j) c.rotation(i, j) = rotation.data()[3 * i + j];
-             for (py::ssize_t i = 0; i < translation.size(); ++i) c.translation[i] = translation.data()[i];
-             c.principal = {principal.data()[0], principal.data()[1]};
-             c.scale = scale;
-             c.perspective = perspective;
-             c.focal = focal;
-             check_camera(c);
-             return c;
-           }),
-           py::arg("rotation"), py::arg("translation"), py::arg("scale") = 1.0, py::arg("perspective") = false,
-           py::arg("focal") = 0.0, py::arg("principal") = std::vector<double>{0.0, 0.0})
-      .def_readonly("perspective", &Camera::perspective)
-      .def_readonly("scale", &Camera::scale)
-      .def_readonly("rotation", &Camera::rotation)
-      .def_readonly("translation", &Camera::translation)
-      .def_readonly("focal", &Camera::focal)
-      .def_readonly("principal", &Camera::principal)
-      .def(
-          "project",
-          [](const Camera& c, const Array<double>& points) {
-            RowMatrixXd pixels;
-            Eigen::VectorXd depths;
-            project(c, vertex_view(points, "project: the points"), pixels, depths);
-            return py::make_tuple(give(std::move(pixels)), py::array_t<double>(depths.size(), depths.data()));
-          },
-          py::arg("points"), "(pixels n x 2, camera depths n) of model points n x 3.");
 
   py::class_<TextureBakeOptions>(m, "TextureBakeOptions")
       .def(py::init<>())

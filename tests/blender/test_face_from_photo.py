@@ -34,7 +34,7 @@ def fit(mods, ict_path, tmp_path_factory):
     mods.native.reconstruct.write_png(str(path), photo)
     a = np.radians(20)  # turned, so that rows and columns of the camera's matrix differ
     yaw = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-    camera = {"s": 9.0, "R": np.diag([1.0, -1.0, -1.0]) @ yaw, "t": [W / 2 + 7, H / 2 - 20]}
+    camera = mods.native.reconstruct.Camera(np.diag([1.0, -1.0, -1.0]) @ yaw, 9.0, [W / 2 + 7, H / 2 - 20])
     return model.neutral.vertices[: mods.ict.FACE_AREA], camera, str(path), folder, ict_path
 
 
@@ -58,7 +58,7 @@ def test_builds_mesh_material_and_camera(mods, fit, empty_scene):
     local = cam.matrix_world.inverted() @ nose
     px = W / 2 + local.x / cam.data.ortho_scale * max(W, H)
     py = H / 2 - local.y / cam.data.ortho_scale * max(W, H)
-    want = camera["s"] * (np.asarray(camera["R"]) @ vertices[4275])[:2] + camera["t"]
+    want = camera.s * (np.asarray(camera.R) @ vertices[4275])[:2] + np.asarray(camera.t)
     assert abs(px - want[0]) < 0.5 and abs(py - want[1]) < 0.5 and local.z < 0
     assert report["observed"] > 0 and report["lighting"]["r2"] > 0
 

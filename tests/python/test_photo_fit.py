@@ -45,7 +45,7 @@ def test_box_quadratic_is_the_constrained_optimum():
 def test_scaled_orthographic_camera_is_recovered_exactly():
     rng = np.random.default_rng(1)
     X = rng.normal(size=(30, 3)) * [7, 9, 4]
-    truth = R_.ScaledOrthographicCamera(random_rotation(rng), 23.5, np.array([310.0, 255.0]))
+    truth = R_.Camera(random_rotation(rng), 23.5, np.array([310.0, 255.0]))
     cam = R_.fit_scaled_orthographic(truth.project(X), X)
     assert np.allclose(cam.R, truth.R, atol=1e-9) and cam.s == pytest.approx(23.5, rel=1e-10)
     assert np.allclose(cam.t, truth.t, atol=1e-7)
@@ -55,7 +55,8 @@ def test_scaled_orthographic_camera_is_recovered_exactly():
 def test_perspective_refinement_recovers_a_near_camera():
     rng = np.random.default_rng(2)
     X = rng.normal(size=(40, 3)) * [7, 9, 4]
-    truth = R_.PerspectiveCamera(random_rotation(rng), np.array([1.5, -2.0, 45.0]), 900.0, np.array([400.0, 300.0]))
+    truth = R_.Camera(random_rotation(rng), t=np.array([1.5, -2.0, 45.0]), perspective=True, focal=900.0,
+                      principal_point=np.array([400.0, 300.0]))
     points = truth.project(X)
     ortho = R_.fit_scaled_orthographic(points, X)
     ortho_rms = np.sqrt(np.mean(np.sum((ortho.project(X) - points) ** 2, 1)))

@@ -25,7 +25,7 @@ def ict(ict_path):
 def yaw_camera(degrees, scale=11.0):
     a = np.radians(degrees)
     yaw = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-    return {"s": scale, "R": np.diag([1.0, -1.0, -1.0]) @ yaw, "t": [W / 2, H / 2 - 20]}
+    return rc.Camera(np.diag([1.0, -1.0, -1.0]) @ yaw, scale, [W / 2, H / 2 - 20])
 
 
 def smooth_photo():
@@ -70,7 +70,7 @@ def test_bake_reads_the_photo_at_each_visible_texel(ict):
     row, col, vertex = vertex_texels(layout)
     seen = np.asarray(baked.observed)[row, col] >= 0.999
     assert seen.sum() > 5000
-    pixels, _ = texture.as_camera(camera).project(mesh.vertices[vertex[seen]])
+    pixels = camera.project(mesh.vertices[vertex[seen]])
     want = expected_colour(field, pixels)
     got = np.asarray(baked.colour)[row[seen], col[seen]]
     # a texel centre is within half a texel (a fraction of a pixel here) of the corner's UV
@@ -86,7 +86,7 @@ def test_the_z_buffer_hides_what_the_nose_covers(ict):
     _, mesh, layout = ict
     photo, _ = smooth_photo()
     camera = yaw_camera(30)
-    R = np.asarray(camera["R"])
+    R = np.asarray(camera.R)
 
     def facing_but_unseen(tolerance):
         options = rc.TextureBakeOptions()
@@ -134,9 +134,11 @@ def test_bake_refuses_bad_input(ict):
     with pytest.raises(InputError, match="vertices must be"):
         texture.texture_face(mesh.vertices[:100], layout, yaw_camera(0), photo, size=SIZE)
     with pytest.raises(InputError, match="rotation"):
-        texture.texture_face(mesh.vertices, layout, {"s": 1.0, "R": np.ones((3, 3)), "t": [0, 0]}, photo)
+        rc.Camera(np.ones((3, 3)), 1.0, [0, 0])
     with pytest.raises(InputError, match="shows none"):  # the face is off the image
-        texture.texture_face(mesh.vertices, layout, {**yaw_camera(0), "t": [1e5, 1e5]}, photo, size=SIZE,
+        far = yaw_camera(0)
+        far.t = [1e5, 1e5]
+        texture.texture_face(mesh.vertices, layout, far, photo, size=SIZE,
                              lighting=False)
 
 

@@ -75,7 +75,7 @@ def _material(name: str, image) -> "bpy.types.Material":
 
 def _camera_object(name: str, camera, vertices: np.ndarray, width: int, height: int, scale: float):
     """A Blender camera matching the fit's (scaled-orthographic or perspective) camera."""
-    R = np.asarray(camera.rotation, float)
+    R = np.asarray(camera.R, float)
     data = bpy.data.cameras.new(name)
     obj = bpy.data.objects.new(name, data)
     # Blender's camera looks down its local -Z with +Y up; the fit's camera axes are x right,
@@ -83,16 +83,16 @@ def _camera_object(name: str, camera, vertices: np.ndarray, width: int, height: 
     basis = np.column_stack([R[0], -R[1], -R[2]])
     big = max(width, height)
     if camera.perspective:
-        centre = -R.T @ np.asarray(camera.translation, float)
+        centre = -R.T @ np.asarray(camera.t, float)
         data.type = "PERSP"
         data.sensor_fit = "HORIZONTAL" if width >= height else "VERTICAL"
         data.sensor_width = data.sensor_height = 36.0
         data.lens = float(camera.focal) / big * 36.0
-        data.shift_x = -(float(camera.principal[0]) - width / 2) / big
-        data.shift_y = (float(camera.principal[1]) - height / 2) / big
+        data.shift_x = -(float(camera.principal_point[0]) - width / 2) / big
+        data.shift_y = (float(camera.principal_point[1]) - height / 2) / big
     else:
-        s = float(camera.scale)
-        t = np.asarray(camera.translation, float)[:2]
+        s = float(camera.s)
+        t = np.asarray(camera.t, float)[:2]
         depth = (vertices @ R.T)[:, 2].min() - CAMERA_DISTANCE
         centre = R.T @ np.array([(width / 2 - t[0]) / s, (height / 2 - t[1]) / s, depth])
         data.type = "ORTHO"
@@ -115,7 +115,6 @@ def build_face_from_photo(context, image_path: str, *, vertices: np.ndarray, cam
     (with its ``mesh`` and ``layout``): the bake already made, else it is baked here. Everything is
     checked and computed before the scene is touched, and removed again if a later step fails."""
     image_path = bpy.path.abspath(image_path)
-    camera = _texture.as_camera(camera)
     vertices = np.asarray(vertices, np.float64)
     if mesh is None or layout is None:
         mesh, layout = _texture.ict_mesh_and_layout(len(vertices), ict_path)

@@ -58,8 +58,8 @@ class PhotoFitOptions:
 
 @dataclass
 class PhotoFit:
-    camera: object                      # _native.reconstruct.ScaledOrthographicCamera or PerspectiveCamera
-    orthographic: object                # the scaled-orthographic camera (always fitted first)
+    camera: object                      # _native.reconstruct.Camera: perspective when options.perspective
+    orthographic: object                # the scaled-orthographic Camera (always fitted first)
     identity: np.ndarray                # (n_identity,) N(0, 1) weights
     expression: np.ndarray              # (n_expression,) in [0, 1]
     expression_names: List[str]
@@ -196,7 +196,7 @@ def fit_photo(image_size: Optional[Tuple[int, int]], landmarks: np.ndarray, mode
             rms = float(np.sqrt(np.mean(e ** 2)))
             reprojection[name] = {"rms_px": rms, "max_px": float(e.max()), "n": int(e.size),
                                   "rms_iod": rms / iod if math.isfinite(iod) and iod > 0 else float("nan")}
-    camera = fit.perspective if fit.is_perspective else fit.orthographic
+    camera = fit.camera
     yaw, pitch, roll = (float(a) for a in _R.head_angles(np.asarray(camera.R)))
     warns = []
     if abs(yaw) > YAW_WARNING_DEGREES:
@@ -211,4 +211,4 @@ def fit_photo(image_size: Optional[Tuple[int, int]], landmarks: np.ndarray, mode
                     vertices=vertices, landmarks=pts, projected=projected,
                     landmark_vertices=vertices68, reprojection=reprojection, inter_ocular_px=iod,
                     angles={"yaw": yaw, "pitch": pitch, "roll": roll}, timings=timings, warnings=warns,
-                    focal=float(native.focal) if fit.is_perspective else None, source=source)
+                    focal=float(native.focal) if camera.perspective else None, source=source)

@@ -1,8 +1,8 @@
 """The whole 2D -> 3D reconstruction of one photo, as the command line and Blender's *Face from
 Photo* both run it: read the photo (``_native.reconstruct.read_image``; the EXIF focal length from
 its header), check and fit the landmarks (fit.py), then bake the photo into ICT's UV layout and
-divide its lighting out (texture.py), with the fit's camera handed to the bake as it is
-(``texture.as_camera``, the one conversion)."""
+divide its lighting out (texture.py), with the fit's camera (``_native.reconstruct.Camera``, the
+one camera type) handed to the bake as it is."""
 from __future__ import annotations
 
 import os

@@ -4,10 +4,10 @@
     result = texture_face(vertices, layout, camera, image)  # bake + lighting
     files = write_textured_face(out, "einstein", vertices, mesh, result)
 
-``camera`` is the photo fit's: a ``_native.reconstruct.Camera``, or a mapping
-(or object) with ``s``, ``R`` and ``t`` (scaled orthographic:
-``p = s * (R @ X)[:2] + t``, image y down) or ``f``, ``principal``, ``R``,
-``t`` (perspective: ``Xc = R @ X + t``, ``p = f * Xc[:2] / Xc[2] + principal``).
+``camera`` is the photo fit's ``_native.reconstruct.Camera`` (``PhotoFit.camera``),
+or one made as ``Camera(R, s, t)`` (scaled orthographic: ``p = s * (R @ X)[:2] + t``,
+image y down) or ``Camera(R, t=t, perspective=True, focal=f, principal_point=c)``
+(``Xc = R @ X + t``, ``p = f * Xc[:2] / Xc[2] + c``).
 
 The baking, visibility, mirror fill and the SH fit are the C++ core's
 (``_native.reconstruct``); this module picks ICT's triangles and skin, and
@@ -122,40 +122,6 @@ def mirror_uv_error(mesh: Mesh, layout: TextureLayout) -> np.ndarray:
     return error
 
 
-def as_camera(camera: Any) -> "_rc.Camera":
-    """A ``_native.reconstruct.Camera`` from the photo fit's camera (see the module docstring)."""
-    if isinstance(camera, _rc.Camera):
-        return camera
-    # the fit's own cameras (camera.h): the same axes and projections, so a field-by-field copy
-    if isinstance(camera, _rc.ScaledOrthographicCamera):
-        return _rc.Camera(np.asarray(camera.R, float), np.asarray(camera.t, float), scale=float(camera.s))
-    if isinstance(camera, _rc.PerspectiveCamera):
-        return _rc.Camera(np.asarray(camera.R, float), np.asarray(camera.t, float), perspective=True,
-                          focal=float(camera.focal), principal=np.asarray(camera.principal_point, float))
-
-    def get(*names):
-        for n in names:
-            if isinstance(camera, dict) and n in camera:
-                return camera[n]
-            if not isinstance(camera, dict) and hasattr(camera, n):
-                return getattr(camera, n)
-        return None
-
-    R = get("R", "rotation")
-    t = get("t", "translation")
-    if R is None or t is None:
-        raise InputError("camera: needs a rotation R and a translation t (and s, or f and principal)")
-    f = get("f", "focal", "focal_length")
-    given = get("perspective")
-    perspective = bool(given) if given is not None else f is not None and get("s", "scale") is None
-    if perspective:
-        principal = get("principal", "c", "principal_point")
-        return _rc.Camera(np.asarray(R, float), np.asarray(t, float).reshape(-1), perspective=True, focal=float(f),
-                          principal=np.asarray(principal, float).reshape(-1))
-    s = get("s", "scale")
-    return _rc.Camera(np.asarray(R, float), np.asarray(t, float).reshape(-1), scale=float(s))
-
-
 @dataclass
 class FaceTexture:
     """texture_face's result: sRGB float textures (size x size x 3, row 0 at v = 1)."""
@@ -181,7 +147,7 @@ class FaceTexture:
         }
 
 
-def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: Any, image: np.ndarray, *,
+def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: "_rc.Camera", image: np.ndarray, *,
                  size: int = DEFAULT_SIZE, lighting: bool = True, mirror: bool = True,
                  options: Optional["_rc.TextureBakeOptions"] = None, threads: int = 0) -> FaceTexture:
     """Bake ``image`` (H x W x C uint8) onto ``vertices`` (n x 3, the layout's topology) seen by
@@ -196,7 +162,7 @@ def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: Any, image
         opts.threads = int(threads)
     seconds = {}
     start = time.perf_counter()
-    baked = _rc.bake_texture(vertices, layout.triangles, layout.triangle_uvs, layout.occluders, as_camera(camera),
+    baked = _rc.bake_texture(vertices, layout.triangles, layout.triangle_uvs, layout.occluders, camera,
                              np.ascontiguousarray(image, dtype=np.uint8), opts)
     seconds["bake"] = time.perf_counter() - start
     colour = np.asarray(baked.colour)
@@ -304,7 +270,7 @@ def ict_mesh_and_layout(n_vertices: int, ict_path: Optional[str] = None) -> tupl
     return _ICT_CACHE[key]
 
 
-def texture_step(out: str | os.PathLike, name: str, vertices: np.ndarray, camera: Any, image: Any, *,
+def texture_step(out: str | os.PathLike, name: str, vertices: np.ndarray, camera: "_rc.Camera", image: Any, *,
                  size: int = DEFAULT_SIZE, lighting: bool = True, ict_path: Optional[str] = None,
                  mesh: Optional[Mesh] = None, layout: Optional[TextureLayout] = None) -> dict:
     """The texture step of ``python -m facetensor reconstruct``: bake, fit the lighting, write

@@ -72,7 +72,7 @@ def framing_camera(vertices: np.ndarray, rotation: np.ndarray, size: int, fill: 
     if not extent > 0:
         raise InputError("render: the mesh has no extent in the image plane")
     s = fill * size / extent
-    return _native.reconstruct.ScaledOrthographicCamera(rotation, s, size / 2 - s * (lo + hi) / 2)
+    return _native.reconstruct.Camera(rotation, s, size / 2 - s * (lo + hi) / 2)
 
 
 @dataclass

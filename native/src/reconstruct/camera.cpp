@@ -3,20 +3,60 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "facetensor/core/checks.h"
 
 namespace facetensor {
 
-RowMatrixXd project(const ScaledOrthographicCamera& camera, const Eigen::Ref<const RowMatrixXd>& X) {
+RowMatrixXd project(const Camera& camera, const Eigen::Ref<const RowMatrixXd>& X) {
   RowMatrixXd out(X.rows(), 2);
   for (Eigen::Index i = 0; i < X.rows(); ++i) out.row(i) = camera.project(X.row(i).transpose()).transpose();
   return out;
 }
 
-RowMatrixXd project(const PerspectiveCamera& camera, const Eigen::Ref<const RowMatrixXd>& X) {
-  RowMatrixXd out(X.rows(), 2);
-  for (Eigen::Index i = 0; i < X.rows(); ++i) out.row(i) = camera.project(X.row(i).transpose()).transpose();
+void check_camera(const Camera& c) {
+  if (!c.R.allFinite() || !c.t.allFinite() || !std::isfinite(c.s) || !std::isfinite(c.focal) ||
+      !c.principal_point.allFinite())
+    throw InputError("camera: its numbers must be finite");
+  const double orthogonality = (c.R * c.R.transpose() - Eigen::Matrix3d::Identity()).norm();
+  if (orthogonality > 1e-6 || c.R.determinant() < 0)
+    throw InputError("camera: R is not a rotation (|R R^T - I| = " + std::to_string(orthogonality) +
+                     ", det = " + std::to_string(c.R.determinant()) + ")");
+  if (c.perspective && !(c.focal > 0)) throw InputError("camera: a perspective camera needs a focal length > 0");
+  if (!c.perspective && !(c.s > 0)) throw InputError("camera: a scaled-orthographic camera needs a scale s > 0");
+}
+
+void project(const Camera& c, const Eigen::Ref<const RowMatrixXd>& points, RowMatrixXd& pixels,
+             Eigen::VectorXd& depths) {
+  check_camera(c);
+  const Eigen::Index n = points.rows();
+  pixels.resize(n, 2);
+  depths.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d x = c.R * points.row(i).transpose();
+    if (c.perspective) {
+      const Eigen::Vector3d xc = x + c.t;
+      if (!(xc.z() > 0)) throw InputError("camera: point " + std::to_string(i) + " is behind the perspective camera");
+      pixels.row(i) = (c.focal * xc.head<2>() / xc.z() + c.principal_point).transpose();
+      depths[i] = xc.z();
+    } else {
+      pixels.row(i) = (c.s * x.head<2>() + c.t.head<2>()).transpose();
+      depths[i] = x.z();
+    }
+  }
+}
+
+RowMatrixXd directions_to_camera(const Camera& c, const Eigen::Ref<const RowMatrixXd>& points) {
+  RowMatrixXd out(points.rows(), 3);
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    if (c.perspective) {
+      const Eigen::Vector3d xc = c.R * points.row(i).transpose() + c.t;
+      out.row(i) = (-xc.normalized()).transpose();
+    } else {
+      out.row(i) << 0, 0, -1;
+    }
+  }
   return out;
 }
 
@@ -32,8 +72,7 @@ void nearest_scaled_rotation(const Eigen::Matrix<double, 2, 3>& A, Eigen::Matrix
   s = sv.mean();
 }
 
-ScaledOrthographicCamera fit_scaled_orthographic(const Eigen::Ref<const RowMatrixXd>& points,
-                                                 const Eigen::Ref<const RowMatrixXd>& model) {
+Camera fit_scaled_orthographic(const Eigen::Ref<const RowMatrixXd>& points, const Eigen::Ref<const RowMatrixXd>& model) {
   const Eigen::Index L = points.rows();
   if (points.cols() != 2 || model.cols() != 3 || model.rows() != L)
     throw InputError("fit_scaled_orthographic: points must be L x 2 and model L x 3, the same L");
@@ -56,9 +95,9 @@ ScaledOrthographicCamera fit_scaled_orthographic(const Eigen::Ref<const RowMatri
   // component; a tiny ridge keeps the solve defined and the rotation projection fills in the rest.
   const Eigen::Matrix3d reg = XtX + 1e-12 * XtX.trace() * Eigen::Matrix3d::Identity();
   const Eigen::Matrix<double, 2, 3> A = reg.ldlt().solve(Xtx).transpose();
-  ScaledOrthographicCamera cam;
+  Camera cam;
   nearest_scaled_rotation(A, cam.R, cam.s);
-  cam.t = pc.transpose() - cam.s * (cam.R.topRows<2>() * mc.transpose());
+  cam.t.head<2>() = pc.transpose() - cam.s * (cam.R.topRows<2>() * mc.transpose());
   return cam;
 }
 
@@ -83,7 +122,7 @@ Eigen::Matrix3d exp_rotation(const Eigen::Vector3d& w) {
   return Eigen::Matrix3d::Identity() + std::sin(a) * K + (1 - std::cos(a)) * K * K;
 }
 
-double squared_error(const PerspectiveCamera& cam, const Eigen::Ref<const RowMatrixXd>& points,
+double squared_error(const Camera& cam, const Eigen::Ref<const RowMatrixXd>& points,
                      const Eigen::Ref<const RowMatrixXd>& model) {
   double e = 0;
   for (Eigen::Index i = 0; i < points.rows(); ++i)
@@ -93,18 +132,18 @@ double squared_error(const PerspectiveCamera& cam, const Eigen::Ref<const RowMat
 
 }  // namespace
 
-PerspectiveCamera refine_perspective(const Eigen::Ref<const RowMatrixXd>& points,
-                                     const Eigen::Ref<const RowMatrixXd>& model,
-                                     const ScaledOrthographicCamera& initial, double focal,
-                                     const Eigen::Vector2d& principal_point,
-                                     const PerspectiveRefinementOptions& options, double* rms) {
+Camera refine_perspective(const Eigen::Ref<const RowMatrixXd>& points, const Eigen::Ref<const RowMatrixXd>& model,
+                          const Camera& initial, double focal, const Eigen::Vector2d& principal_point,
+                          const PerspectiveRefinementOptions& options, double* rms) {
   const Eigen::Index L = points.rows();
   if (points.cols() != 2 || model.cols() != 3 || model.rows() != L || L < 4)
     throw InputError("refine_perspective: points must be L x 2 and model L x 3, L >= 4");
   if (!(focal > 0) || !std::isfinite(focal)) throw InputError("refine_perspective: the focal length must be > 0");
   require_finite(points, "the image points");
   require_finite(model, "the model points");
-  PerspectiveCamera cam;
+  if (initial.perspective) throw InputError("refine_perspective: the initial camera must be scaled orthographic");
+  Camera cam;
+  cam.perspective = true;
   cam.R = initial.R;
   cam.focal = focal;
   cam.principal_point = principal_point;
@@ -134,7 +173,7 @@ PerspectiveCamera refine_perspective(const Eigen::Ref<const RowMatrixXd>& points
       Jtr += J.transpose() * r;
     }
     const Eigen::Matrix<double, 6, 1> step = -(JtJ + 1e-9 * JtJ.trace() * Eigen::Matrix<double, 6, 6>::Identity()).ldlt().solve(Jtr);
-    PerspectiveCamera next = cam;
+    Camera next = cam;
     next.R = exp_rotation(step.head<3>()) * cam.R;
     next.t = cam.t + step.tail<3>();
     const double next_error = squared_error(next, points, model);

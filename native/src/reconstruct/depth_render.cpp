@@ -19,7 +19,7 @@ std::uint8_t to_byte(double x) { return std::uint8_t(std::lround(std::clamp(x, 0
 }  // namespace
 
 DepthRender render_depth(const Eigen::Ref<const RowMatrixXd>& vertices, const Eigen::Ref<const TriangleIndices>& triangles,
-                         const ScaledOrthographicCamera& camera, const Eigen::Ref<const RowMatrixXd>& vertex_colours,
+                         const Camera& camera, const Eigen::Ref<const RowMatrixXd>& vertex_colours,
                          const DepthRenderOptions& options) {
   validate_triangle_mesh(vertices, triangles, "render_depth");
   const int w = options.width, h = options.height;
@@ -31,6 +31,7 @@ DepthRender render_depth(const Eigen::Ref<const RowMatrixXd>& vertices, const Ei
     throw InputError("render_depth: vertex_colours must be n x 3 (n = " + std::to_string(vertices.rows()) +
                      ") or empty, got " + std::to_string(vertex_colours.rows()) + " x " +
                      std::to_string(vertex_colours.cols()));
+  if (camera.perspective) throw InputError("render_depth: the camera must be scaled orthographic");
   if (!(camera.s > 0) || !std::isfinite(camera.s)) throw InputError("render_depth: the camera scale must be > 0");
 
   const RowMatrixXd pixels = project(camera, vertices);
@@ -69,13 +70,14 @@ DepthRender render_depth(const Eigen::Ref<const RowMatrixXd>& vertices, const Ei
 }
 
 RowMatrixXd lift_points(const DepthRender& render, const Eigen::Ref<const RowMatrixXd>& vertices,
-                        const Eigen::Ref<const TriangleIndices>& triangles, const ScaledOrthographicCamera& camera,
+                        const Eigen::Ref<const TriangleIndices>& triangles, const Camera& camera,
                         const Eigen::Ref<const RowMatrixXd>& points, const LiftOptions& options) {
   const int w = render.width, h = render.height;
   if (render.depth.size() != size_t(w) * size_t(h) || render.triangle.size() != render.depth.size())
     throw InputError("lift_points: the render is empty or inconsistent");
   validate_triangle_mesh(vertices, triangles, "lift_points");
   if (points.cols() != 2) throw InputError("lift_points: points must be k x 2 pixels");
+  if (camera.perspective) throw InputError("lift_points: the camera must be scaled orthographic");
   if (options.radius < 0 || !(options.max_slope > 0)) throw InputError("lift_points: radius >= 0 and max_slope > 0");
   const double nan = std::numeric_limits<double>::quiet_NaN();
   RowMatrixXd out = RowMatrixXd::Constant(points.rows(), 3, nan);

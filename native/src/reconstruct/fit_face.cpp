@@ -270,18 +270,17 @@ void slide(const LandmarkContour& contour, const LocalModel& local, const Eigen:
 void fit_camera(const Eigen::Ref<const RowMatrixXd>& points, const RowMatrixXd& model_points,
                 const FaceFitOptions& options, FaceFit& fit) {
   fit.orthographic = fit_scaled_orthographic(points, model_points);
-  if (options.perspective) {
-    fit.perspective = refine_perspective(points, model_points, fit.orthographic, options.focal, options.principal_point);
-    fit.is_perspective = true;
-  }
+  fit.camera = options.perspective
+                   ? refine_perspective(points, model_points, fit.orthographic, options.focal, options.principal_point)
+                   : fit.orthographic;
 }
 
 const Eigen::Matrix3d& camera_rotation(const FaceFit& fit) {
-  return fit.is_perspective ? fit.perspective.R : fit.orthographic.R;
+  return fit.camera.R;
 }
 
 RowMatrixXd project_landmarks(const FaceFit& fit, const RowMatrixXd& model_points) {
-  return fit.is_perspective ? project(fit.perspective, model_points) : project(fit.orthographic, model_points);
+  return project(fit.camera, model_points);
 }
 
 void coefficient_system(const Eigen::Ref<const RowMatrixXd>& points, const RowMatrixXd& model_points,
@@ -296,12 +295,13 @@ void coefficient_system(const Eigen::Ref<const RowMatrixXd>& points, const RowMa
     const Eigen::Matrix<double, 2, 3> PR = R.topRows<2>();
     J.middleRows<2>(2 * l).noalias() = PR.lazyProduct(local.basis.middleRows<3>(3 * s));  // lazy: no BLAS call per landmark
     Eigen::Vector2d bl;
-    if (fit.is_perspective) {
-      const Eigen::Vector3d c = fit.perspective.R * model_points.row(l).transpose() + fit.perspective.t;
+    const Camera& cam = fit.camera;
+    if (cam.perspective) {
+      const Eigen::Vector3d c = cam.R * model_points.row(l).transpose() + cam.t;
       const double scale = focal / c.z();
-      bl = (points.row(l).transpose() - fit.perspective.principal_point) / scale - fit.perspective.t.head<2>();
+      bl = (points.row(l).transpose() - cam.principal_point) / scale - cam.t.head<2>();
     } else {
-      bl = (points.row(l).transpose() - fit.orthographic.t) / fit.orthographic.s;
+      bl = (points.row(l).transpose() - cam.t.head<2>()) / cam.s;
     }
     b.segment<2>(2 * l) = bl - PR * local.mean.segment<3>(3 * s);
     w.segment<2>(2 * l).setConstant(weight(l));

@@ -163,7 +163,7 @@ BakedTexture bake_texture(const Eigen::Ref<const RowMatrixXd>& vertices, const E
       if (normal.norm() == 0) continue;
       normal.normalize();
       for (int c = 0; c < 3; ++c) t.normal[3 * k + c] = float(normal[c]);
-      const double cosine = (camera.rotation * normal).dot(towards.normalized());
+      const double cosine = (camera.R * normal).dot(towards.normalized());
       const double weight = smoothstep(o.grazing_cos, o.full_cos, cosine);
       if (weight <= 0 || p.x() < 0 || p.y() < 0 || p.x() >= image.width || p.y() >= image.height) continue;
       if (depth > zbuffer[size_t(p.y()) * image.width + size_t(p.x())] + slack) continue;

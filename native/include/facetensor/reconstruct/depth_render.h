@@ -40,7 +40,7 @@ struct DepthRender {
 // vertices n x 3, triangles m x 3; vertex_colours: n x 3 RGB in [0, 1], or 0 rows for the options'
 // albedo. Throws InputError for a bad mesh, colours of the wrong shape, or a size outside 1..8192.
 DepthRender render_depth(const Eigen::Ref<const RowMatrixXd>& vertices, const Eigen::Ref<const TriangleIndices>& triangles,
-                         const ScaledOrthographicCamera& camera, const Eigen::Ref<const RowMatrixXd>& vertex_colours,
+                         const Camera& camera, const Eigen::Ref<const RowMatrixXd>& vertex_colours,
                          const DepthRenderOptions& options = {});
 
 struct LiftOptions {
@@ -56,7 +56,7 @@ struct LiftOptions {
 // rows of NaN where a point is off the image, off the mesh or at a depth discontinuity, or not finite.
 // `vertices`, `triangles` and `camera` must be those of the render.
 RowMatrixXd lift_points(const DepthRender& render, const Eigen::Ref<const RowMatrixXd>& vertices,
-                        const Eigen::Ref<const TriangleIndices>& triangles, const ScaledOrthographicCamera& camera,
+                        const Eigen::Ref<const TriangleIndices>& triangles, const Camera& camera,
                         const Eigen::Ref<const RowMatrixXd>& points, const LiftOptions& options = {});
 
 }  // namespace facetensor

@@ -69,9 +69,8 @@ struct FaceFitOptions {
 struct FaceFit {
   Eigen::VectorXd identity;                  // k (zeros past n_identity)
   Eigen::VectorXd expression;                // m, in [0, 1]
-  ScaledOrthographicCamera orthographic;
-  PerspectiveCamera perspective;             // when options.perspective
-  bool is_perspective = false;
+  Camera camera;                             // the fit's: perspective when options.perspective
+  Camera orthographic;                       // the scaled-orthographic one (the perspective one's start)
   std::vector<int64_t> landmark_vertices;    // L: the vertex each landmark ended on (after sliding)
   RowMatrixXd landmark_model_points;         // L x 3: those vertices of the fitted shape, model frame
   RowMatrixXd projected;                     // L x 2: their projections, pixels

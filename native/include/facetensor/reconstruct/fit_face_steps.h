@@ -52,7 +52,8 @@ int64_t outline_vertex(const LandmarkContour& contour, Eigen::Index l, const Loc
 void slide(const LandmarkContour& contour, const LocalModel& local, const Eigen::VectorXd& x, const Eigen::Matrix3d& R,
            std::vector<int64_t>& landmark_vertices);
 
-// Step 2: fit's orthographic camera from the pairs (and its perspective one when options.perspective).
+// Step 2: fit's cameras from the pairs: orthographic, and camera (refined to a perspective one when
+// options.perspective, else the orthographic one).
 void fit_camera(const Eigen::Ref<const RowMatrixXd>& points, const RowMatrixXd& model_points,
                 const FaceFitOptions& options, FaceFit& fit);
 

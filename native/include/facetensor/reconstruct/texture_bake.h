@@ -14,7 +14,7 @@
 #include <Eigen/Core>
 
 #include "facetensor/core/types.h"
-#include "facetensor/reconstruct/photo_camera.h"
+#include "facetensor/reconstruct/camera.h"
 #include "facetensor/reconstruct/image.h"
 #include "facetensor/register/rigid_icp.h"  // TriangleIndices
 
