@@ -7,6 +7,8 @@ add_executable(facetensor_tests EXCLUDE_FROM_ALL
   test_register.cpp
   test_binding.cpp
   test_rasterise.cpp
+  test_reconstruct.cpp
+  test_model.cpp
 )
 target_link_libraries(facetensor_tests PRIVATE facetensor_core doctest::doctest)
 target_compile_options(facetensor_tests PRIVATE -Wall -Wextra)
