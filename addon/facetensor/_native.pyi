@@ -97,8 +97,10 @@ class io:
         Read an OBJ, PLY, OFF, STL or VRML 2.0 (.wrl) file: (vertices n x 3 float64, face corner indices int32, face offsets int32, per-corner UVs k x 2 float32 or 0 x 2, per-vertex colours n x 3 float32 or 0 x 3), in file order.
         """
     @staticmethod
-    def write_obj(path: str, vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], face_indices: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], face_offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], uvs: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> None:
-        ...
+    def write_obj(path: str, vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], face_indices: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], face_offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], uvs: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], mtllib: str = '', materials: collections.abc.Sequence[str] = [], face_materials: typing.Annotated[numpy.typing.ArrayLike, numpy.int32] = []) -> None:
+        """
+        An OBJ (atomically); with `mtllib` its `mtllib` line, with `face_materials` (per face, an index into `materials`) the faces material by material, each after its `usemtl` line.
+        """
     @staticmethod
     def write_ply(path: str, vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], face_indices: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], face_offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int32]) -> None:
         ...

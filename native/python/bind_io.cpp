@@ -52,12 +52,19 @@ void bind_io(py::module_& m) {
   m.def(
       "write_obj",
       [](const std::string& path, const Array<double>& V, const Array<int32_t>& idx, const Array<int32_t>& off,
-         const Array<float>& uvs) {
+         const Array<float>& uvs, const std::string& mtllib, const std::vector<std::string>& materials,
+         const Array<int32_t>& face_materials) {
         const MeshArrays mesh = mesh_from_arrays(V, idx, off, uvs.data(), uvs.size());
+        const ObjMaterials m{mtllib, materials,
+                             std::vector<int32_t>(face_materials.data(), face_materials.data() + face_materials.size())};
         py::gil_scoped_release nogil;
-        write_obj(path, mesh);
+        write_obj(path, mesh, m);
       },
-      py::arg("path"), py::arg("vertices"), py::arg("face_indices"), py::arg("face_offsets"), py::arg("uvs"));
+      py::arg("path"), py::arg("vertices"), py::arg("face_indices"), py::arg("face_offsets"), py::arg("uvs"),
+      py::arg("mtllib") = std::string(), py::arg("materials") = std::vector<std::string>(),
+      py::arg_v("face_materials", py::array_t<int32_t>(0), "[]"),
+      "An OBJ (atomically); with `mtllib` its `mtllib` line, with `face_materials` (per face, an index into "
+      "`materials`) the faces material by material, each after its `usemtl` line.");
   m.def(
       "write_ply",
       [](const std::string& path, const Array<double>& V, const Array<int32_t>& idx, const Array<int32_t>& off) {

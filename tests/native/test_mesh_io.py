@@ -119,3 +119,30 @@ def test_writer_refuses_bad_meshes(tmp_path):
     with pytest.raises(OSError, match="cannot open"):
         write_mesh(tmp_path / "no" / "such" / "dir.obj", good)
     assert not list(tmp_path.glob("*.ply")) and not list(tmp_path.glob("*.obj"))
+
+
+def test_obj_materials_group_the_faces_and_read_back_the_same(neutral_path, tmp_path):
+    from facetensor import _native
+    mesh = read_mesh(neutral_path)
+    material = (np.arange(mesh.n_faces) % 3 == 0).astype(np.int32)  # interleaved: the writer regroups
+    path = tmp_path / "face.obj"
+    _native.io.write_obj(str(path), mesh.vertices, mesh.face_indices, mesh.face_offsets, mesh.uvs,
+                         mtllib="face.mtl", materials=["a", "b"], face_materials=material)
+    lines = path.read_text().splitlines()
+    assert "mtllib face.mtl" in lines[:3]
+    starts = [i for i, line in enumerate(lines) if line.startswith("usemtl ")]
+    assert [lines[i] for i in starts] == ["usemtl a", "usemtl b"]
+    assert sum(line.startswith("f ") for line in lines[starts[0]:starts[1]]) == int((material == 0).sum())
+    assert not list(tmp_path.glob("*.tmp"))  # written atomically
+    back = read_mesh(path)
+    order = np.r_[np.flatnonzero(material == 0), np.flatnonzero(material == 1)]
+    corners = np.concatenate([np.arange(mesh.face_offsets[f], mesh.face_offsets[f + 1]) for f in order])
+    np.testing.assert_array_equal(back.face_indices, mesh.face_indices[corners])
+    np.testing.assert_array_equal(back.uvs, mesh.uvs[corners])
+    np.testing.assert_array_equal(back.vertices, mesh.vertices.astype(np.float32))
+    with pytest.raises(ValueError, match="face material 2"):
+        _native.io.write_obj(str(path), mesh.vertices, mesh.face_indices, mesh.face_offsets, mesh.uvs,
+                             materials=["a", "b"], face_materials=material * 2)
+    with pytest.raises(ValueError, match="face materials for"):
+        _native.io.write_obj(str(path), mesh.vertices, mesh.face_indices, mesh.face_offsets, mesh.uvs,
+                             materials=["a"], face_materials=material[:5])

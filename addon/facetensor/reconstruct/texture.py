@@ -212,7 +212,8 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
 def write_textured_obj(path: str | os.PathLike, vertices: np.ndarray, mesh: Mesh, textured_faces: np.ndarray,
                        texture_file: str, rest_colour: np.ndarray) -> Path:
     """An OBJ (with its MTL beside it) whose textured faces use ``texture_file`` (material
-    ``face``) and the rest a plain colour (material ``rest``)."""
+    ``face``) and the rest a plain colour (material ``rest``). The OBJ is the C++ core's
+    ``write_obj``; the MTL is written here."""
     path = Path(path)
     mtl = path.with_suffix(".mtl")
     vertices = np.asarray(vertices, np.float64)
@@ -221,25 +222,10 @@ def write_textured_obj(path: str | os.PathLike, vertices: np.ndarray, mesh: Mesh
         fh.write((f"# facetensor: a face textured from a photo\nnewmtl face\nKa 0 0 0\nKd 1 1 1\nKs 0 0 0\nillum 1\n"
                   f"map_Kd {texture_file}\n\nnewmtl rest\nKa 0 0 0\nKd {rest[0]:.4f} {rest[1]:.4f} {rest[2]:.4f}\n"
                   f"Ks 0 0 0\nillum 1\n").encode())
-    sizes = mesh.face_sizes()
-    corner = np.arange(mesh.face_indices.size)
-    polygons = np.split(np.c_[mesh.face_indices + 1, corner + 1], mesh.face_offsets[1:-1])
-    lines = [f"# facetensor: {mesh.n_vertices} vertices, model units\nmtllib {mtl.name}\n"]
-    lines.append("".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in vertices))
-    if mesh.uvs is not None:
-        lines.append("".join(f"vt {u:.6f} {v:.6f}\n" for u, v in mesh.uvs))
-    for material, want in (("face", True), ("rest", False)):
-        chosen = np.flatnonzero(textured_faces == want)
-        if not chosen.size:
-            continue
-        lines.append(f"usemtl {material}\n")
-        if mesh.uvs is not None:
-            lines.append("".join("f " + " ".join(f"{v}/{t}" for v, t in polygons[f]) + "\n" for f in chosen))
-        else:
-            lines.append("".join("f " + " ".join(str(v) for v, _ in polygons[f]) + "\n" for f in chosen))
-    del sizes
-    with atomic_file(path) as fh:
-        fh.write("".join(lines).encode())
+    uvs = mesh.uvs if mesh.uvs is not None else np.zeros((0, 2), np.float32)
+    _native.io.write_obj(os.fspath(path), vertices, mesh.face_indices, mesh.face_offsets, uvs, mtllib=mtl.name,
+                         materials=["face", "rest"],
+                         face_materials=np.where(np.asarray(textured_faces, bool), 0, 1).astype(np.int32))
     return path
 
 

@@ -11,12 +11,16 @@
 namespace facetensor {
 namespace {
 
+// Written to a temporary beside the target and renamed into place on close, so that a reader never
+// sees half a file (and a failed write leaves the old one).
 struct File {
-  explicit File(const std::string& path) : path(path), f(std::fopen(path.c_str(), "wb")) {
+  explicit File(const std::string& path) : path(path), temp(path + ".tmp"), f(std::fopen(temp.c_str(), "wb")) {
     if (!f) throw FileError(path, std::string("cannot open for writing: ") + std::strerror(errno));
   }
   ~File() {
-    if (f) std::fclose(f);
+    if (!f) return;
+    std::fclose(f);
+    std::remove(temp.c_str());
   }
   void write(const void* data, size_t bytes) {
     if (bytes && std::fwrite(data, 1, bytes, f) != bytes)
@@ -25,9 +29,13 @@ struct File {
   void close() {
     const int rc = std::fclose(f);
     f = nullptr;
-    if (rc != 0) throw FileError(path, std::string("write failed: ") + std::strerror(errno));
+    if (rc != 0 || std::rename(temp.c_str(), path.c_str()) != 0) {
+      const std::string why = std::strerror(errno);
+      std::remove(temp.c_str());
+      throw FileError(path, "write failed: " + why);
+    }
   }
-  std::string path;
+  std::string path, temp;
   std::FILE* f;
 };
 
@@ -49,11 +57,25 @@ struct Text {
 
 }  // namespace
 
-void write_obj(const std::string& path, const MeshArrays& mesh) {
-  validate_mesh(mesh, path);
-  Text t;
-  t.s.reserve(size_t(mesh.V.rows()) * 32 + mesh.face_indices.size() * 16);
-  t.put("# written by facetensor\n");
+namespace {
+
+bool one_line(const std::string& s) { return s.find_first_of("\r\n") == std::string::npos; }
+
+void check_materials(const std::string& path, const MeshArrays& mesh, const ObjMaterials& materials) {
+  if (!one_line(materials.mtllib)) throw InputError(path + ": the mtllib name must be one line");
+  for (const auto& name : materials.names)
+    if (name.empty() || !one_line(name)) throw InputError(path + ": material names must be one line, not empty");
+  if (materials.face_material.empty()) return;
+  if (int64_t(materials.face_material.size()) != mesh.n_faces())
+    throw InputError(path + ": " + std::to_string(materials.face_material.size()) + " face materials for " +
+                     std::to_string(mesh.n_faces()) + " faces");
+  for (int32_t m : materials.face_material)
+    if (m < 0 || size_t(m) >= materials.names.size())
+      throw InputError(path + ": face material " + std::to_string(m) + " is not one of the " +
+                       std::to_string(materials.names.size()) + " material names");
+}
+
+void put_vertices(Text& t, const MeshArrays& mesh) {
   for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {
     t.put("v ");
     t.put(float(mesh.V(i, 0)));
@@ -63,37 +85,77 @@ void write_obj(const std::string& path, const MeshArrays& mesh) {
     t.put(float(mesh.V(i, 2)));
     t.put("\n");
   }
-  // One `vt` per distinct UV pair (corners on the same vertex mostly share one).
+}
+
+// One `vt` per distinct UV pair (corners on the same vertex mostly share one); returns each
+// corner's 1-based `vt` index (empty without UVs).
+std::vector<int64_t> put_uvs(Text& t, const MeshArrays& mesh) {
   std::vector<int64_t> uv_index;
-  if (!mesh.uvs.empty()) {
-    std::unordered_map<uint64_t, int64_t> seen;
-    uv_index.resize(mesh.face_indices.size());
-    for (size_t k = 0; k < mesh.face_indices.size(); ++k) {
-      uint32_t a, b;
-      std::memcpy(&a, &mesh.uvs[2 * k], 4);
-      std::memcpy(&b, &mesh.uvs[2 * k + 1], 4);
-      auto [it, fresh] = seen.emplace((uint64_t(a) << 32) | b, int64_t(seen.size()) + 1);
-      if (fresh) {
-        t.put("vt ");
-        t.put(mesh.uvs[2 * k]);
-        t.put(" ");
-        t.put(mesh.uvs[2 * k + 1]);
-        t.put("\n");
-      }
-      uv_index[k] = it->second;
+  if (mesh.uvs.empty()) return uv_index;
+  std::unordered_map<uint64_t, int64_t> seen;
+  uv_index.resize(mesh.face_indices.size());
+  for (size_t k = 0; k < mesh.face_indices.size(); ++k) {
+    uint32_t a, b;
+    std::memcpy(&a, &mesh.uvs[2 * k], 4);
+    std::memcpy(&b, &mesh.uvs[2 * k + 1], 4);
+    auto [it, fresh] = seen.emplace((uint64_t(a) << 32) | b, int64_t(seen.size()) + 1);
+    if (fresh) {
+      t.put("vt ");
+      t.put(mesh.uvs[2 * k]);
+      t.put(" ");
+      t.put(mesh.uvs[2 * k + 1]);
+      t.put("\n");
+    }
+    uv_index[k] = it->second;
+  }
+  return uv_index;
+}
+
+void put_face(Text& t, const MeshArrays& mesh, const std::vector<int64_t>& uv_index, int64_t f) {
+  t.put("f");
+  for (int32_t k = mesh.face_offsets[f]; k < mesh.face_offsets[f + 1]; ++k) {
+    t.put(" ");
+    t.put(int64_t(mesh.face_indices[k]) + 1);
+    if (!uv_index.empty()) {
+      t.put("/");
+      t.put(uv_index[k]);
     }
   }
-  for (int64_t f = 0; f < mesh.n_faces(); ++f) {
-    t.put("f");
-    for (int32_t k = mesh.face_offsets[f]; k < mesh.face_offsets[f + 1]; ++k) {
-      t.put(" ");
-      t.put(int64_t(mesh.face_indices[k]) + 1);
-      if (!uv_index.empty()) {
-        t.put("/");
-        t.put(uv_index[k]);
+  t.put("\n");
+}
+
+}  // namespace
+
+void write_obj(const std::string& path, const MeshArrays& mesh, const ObjMaterials& materials) {
+  validate_mesh(mesh, path);
+  check_materials(path, mesh, materials);
+  Text t;
+  t.s.reserve(size_t(mesh.V.rows()) * 32 + mesh.face_indices.size() * 16);
+  t.put("# written by facetensor\n");
+  if (!materials.mtllib.empty()) {
+    t.put("mtllib ");
+    t.put(materials.mtllib.c_str());
+    t.put("\n");
+  }
+  put_vertices(t, mesh);
+  const std::vector<int64_t> uv_index = put_uvs(t, mesh);
+  if (materials.face_material.empty()) {
+    for (int64_t f = 0; f < mesh.n_faces(); ++f) put_face(t, mesh, uv_index, f);
+  } else {
+    // Material by material, in the order of their names, each face once, in mesh order within one.
+    for (size_t m = 0; m < materials.names.size(); ++m) {
+      bool named = false;
+      for (int64_t f = 0; f < mesh.n_faces(); ++f) {
+        if (materials.face_material[size_t(f)] != int32_t(m)) continue;
+        if (!named) {
+          t.put("usemtl ");
+          t.put(materials.names[m].c_str());
+          t.put("\n");
+          named = true;
+        }
+        put_face(t, mesh, uv_index, f);
       }
     }
-    t.put("\n");
   }
   File file(path);
   file.write(t.s.data(), t.s.size());
