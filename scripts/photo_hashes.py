@@ -10,10 +10,12 @@ import tempfile
 
 import numpy as np
 
+from facetensor import _native
 from facetensor.io.mesh import read_mesh
 from facetensor.reconstruct import fit as _fit
 from facetensor.reconstruct import pipeline, texture
 
+_rc = _native.reconstruct
 D = os.path.join(os.environ.get("FACETENSOR_SHARED", "/work/shared/data"), "photos")
 def h(a):
     a = np.ascontiguousarray(np.asarray(a))
@@ -46,3 +48,13 @@ for name, ext in (("einstein", "jpg"), ("breakingbad", "jpg"), ("takeo", "ppm"))
                          face_offsets=back.face_offsets)
             for k, v in (("vertices", back.vertices), ("corners", corners), ("face_offsets", back.face_offsets)):
                 print(f"{name} read {k:18s} {h(v)}")
+
+# The depth render and the lift of image points back onto it (registration's dense-landmark cue).
+mesh, _ = texture.ict_mesh_and_layout(26719)
+R = np.diag([1.0, -1.0, -1.0])
+cam = _rc.Camera(R, 14.0, [256.0, 256.0 - 14.0 * 2])
+render = _rc.render_depth(mesh.vertices, mesh.triangles(), cam)
+grid = np.stack(np.meshgrid(np.arange(8, 512, 23.5), np.arange(8, 512, 23.5)), -1).reshape(-1, 2)
+lifted = _rc.lift_points(render, mesh.vertices, mesh.triangles(), cam, grid)
+for k, v in (("depth", render.depth), ("triangle", render.triangle), ("image", render.image), ("lifted", lifted)):
+    print(f"render {k:18s} {h(v)}")
