@@ -32,6 +32,10 @@ for name, ext in (("einstein", "jpg"), ("breakingbad", "jpg"), ("takeo", "ppm"))
                 "landmark_vertices": f.landmark_vertices, "R": np.asarray(cam.R), "t": t_cam,
                 "albedo": t.albedo, "colour": t.colour, "alpha": t.alpha,
                 "lighting": t.lighting.coefficients if t.lighting is not None else np.zeros(1)}
+        if t.lighting is not None:  # the rest of the SH fit's result
+            L = t.lighting
+            rows["lighting_fit"] = np.r_[L.albedo, L.r2, L.r2_channel, L.r2_all, L.n_samples, L.n_used, L.direction,
+                                         L.directional_ratio].astype(np.float64)
         for k, v in rows.items():
             print(f"{name} persp={int(persp)} {k:18s} {h(v)}")
         if not persp:
