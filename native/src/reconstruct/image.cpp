@@ -76,9 +76,8 @@ void write_to_vector(void* context, void* data, int size) {
   out->insert(out->end(), static_cast<unsigned char*>(data), static_cast<unsigned char*>(data) + size);
 }
 
-}  // namespace
-
-Image read_image(const std::string& path) {
+// The file's bytes; FileError when it is missing, a folder or unreadable.
+std::vector<unsigned char> read_bytes(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw FileError(path, "no such image file", true);
   if (std::filesystem::is_directory(path, ec)) throw FileError(path, "is a folder, not an image file");
@@ -86,13 +85,17 @@ Image read_image(const std::string& path) {
   if (!in) throw FileError(path, "cannot be opened");
   std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw FileError(path, "cannot read the image file");
+  return bytes;
+}
+
+// Throws InputError unless the bytes are a complete JPEG, PNG or PPM/PGM of 8 bits a channel within
+// the size limit; w, h, c: its header's size and channels.
+void check_image_bytes(const std::string& path, const std::vector<unsigned char>& bytes, int& w, int& h, int& c) {
   if (bytes.empty()) throw InputError(path + ": the image file is empty", path);
   const Format format = sniff(bytes);
   if (format == Format::unknown)
     throw InputError(path + ": not a JPEG, PNG or binary PPM/PGM image", path);
   if (bytes.size() > size_t(1) << 31) throw InputError(path + ": the image file is larger than 2 GB", path);
-
-  int w = 0, h = 0, c = 0;
   if (!stbi_info_from_memory(bytes.data(), int(bytes.size()), &w, &h, &c))
     throw InputError(path + ": unreadable image header (" + stbi_failure_reason() + ")", path);
   if (w <= 0 || h <= 0 || (long long)w * h > kMaxImagePixels)
@@ -107,7 +110,14 @@ Image read_image(const std::string& path) {
     throw InputError(path + ": the PPM/PGM file is truncated (" + std::to_string(bytes.size()) + " bytes for " +
                          std::to_string(w) + " x " + std::to_string(h) + " x " + std::to_string(c) + ")",
                      path);
+}
 
+}  // namespace
+
+Image read_image(const std::string& path) {
+  const std::vector<unsigned char> bytes = read_bytes(path);
+  int w = 0, h = 0, c = 0;
+  check_image_bytes(path, bytes, w, h, c);
   stbi_uc* decoded = stbi_load_from_memory(bytes.data(), int(bytes.size()), &w, &h, &c, 0);
   if (!decoded) throw InputError(path + ": cannot decode the image (" + stbi_failure_reason() + ")", path);
   Image image;
