@@ -11,8 +11,8 @@
 
 namespace facetensor {
 
-// The one camera of the reconstruction stage: the fits return it, the shape fit, the depth render,
-// the texture bake and the lighting take it.
+// The one camera of the reconstruction stage: the fits return it; the shape fit, the depth render
+// and the texture bake take it.
 struct Camera {
   bool perspective = false;
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
