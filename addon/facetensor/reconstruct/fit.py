@@ -12,7 +12,6 @@ import math
 import time
 import warnings as _warnings
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -39,9 +38,9 @@ class PhotoFitOptions:
     contour: bool = True                 # the jaw outline slides; False: fixed landmark vertices
     contour_weight: float = _R.FaceFitOptions().contour_weight
     perspective: bool = False            # refine to a pinhole camera
-    focal: Optional[float] = None        # pixels; None: EXIF's, else default_focal_length (50 mm equivalent)
+    focal: float | None = None        # pixels; None: EXIF's, else default_focal_length (50 mm equivalent)
 
-    def native(self, image_size: Tuple[int, int], focal: Optional[float]) -> "_R.FaceFitOptions":
+    def native(self, image_size: tuple[int, int], focal: float | None) -> _R.FaceFitOptions:
         o = _R.FaceFitOptions()
         o.identity_regularisation = float(self.identity_regularisation)
         o.expression_regularisation = float(self.expression_regularisation)
@@ -58,21 +57,22 @@ class PhotoFitOptions:
 
 @dataclass
 class PhotoFit:
+    """A face fitted to one photo: its cameras, identity and expression weights, vertices and errors."""
     camera: object                      # _native.reconstruct.Camera: perspective when options.perspective
     orthographic: object                # the scaled-orthographic Camera (always fitted first)
     identity: np.ndarray                # (n_identity,) N(0, 1) weights
     expression: np.ndarray              # (n_expression,) in [0, 1]
-    expression_names: List[str]
+    expression_names: list[str]
     vertices: np.ndarray                # (n, 3) ICT topology, model frame (cm)
     landmarks: np.ndarray               # (68, 2) the input, NaN where missing
     projected: np.ndarray               # (68, 2) the fitted landmark vertices' projections, NaN where missing
     landmark_vertices: np.ndarray       # (68,) the vertex each landmark ended on (-1: missing)
-    reprojection: Dict[str, Dict[str, float]]  # group -> {"rms_px", "max_px", "rms_iod", "n"}
+    reprojection: dict[str, dict[str, float]]  # group -> {"rms_px", "max_px", "rms_iod", "n"}
     inter_ocular_px: float
-    angles: Dict[str, float]            # yaw, pitch, roll in degrees
-    timings: Dict[str, float]           # seconds per step
-    warnings: List[str] = field(default_factory=list)
-    focal: Optional[float] = None
+    angles: dict[str, float]            # yaw, pitch, roll in degrees
+    timings: dict[str, float]           # seconds per step
+    warnings: list[str] = field(default_factory=list)
+    focal: float | None = None
     source: str = ""
 
     def report(self) -> dict:
@@ -95,7 +95,7 @@ class PhotoModel:
     """The ICT model prepared for photo fits: the arrays the fit reads in place, the triangles, and
     the jaw outline's candidate rows (built once per set of present landmarks)."""
 
-    def __init__(self, ict, contour_options: Optional["_R.ContourOptions"] = None):
+    def __init__(self, ict, contour_options: _R.ContourOptions | None = None):
         self.ict = ict
         self.mean = np.ascontiguousarray(ict.neutral.vertices, np.float64)
         self.identity = np.ascontiguousarray(ict.identity_deltas, np.float32)
@@ -106,7 +106,7 @@ class PhotoModel:
             raise InputError(f"{ict.source}: the model has {len(self.landmarks68)} landmark vertices, not the "
                              f"{IBUG68_POINTS} iBUG ones", ict.source)
         self.contour_options = contour_options or _R.ContourOptions()
-        self._contours: Dict[bytes, object] = {}
+        self._contours: dict[bytes, object] = {}
 
     def contour(self, present: np.ndarray):
         key = present.tobytes()
@@ -117,7 +117,7 @@ class PhotoModel:
         return self._contours[key]
 
 
-def check_landmarks(landmarks: np.ndarray, image_size: Optional[Tuple[int, int]], source: str = "") -> np.ndarray:
+def check_landmarks(landmarks: np.ndarray, image_size: tuple[int, int] | None, source: str = "") -> np.ndarray:
     """The (68, 2) landmarks as float64, or InputError naming ``source``: wrong shape, infinite values,
     outside the image, fewer than MIN_LANDMARKS present, or present points (near) collinear."""
     where = source or "the landmarks"
@@ -148,9 +148,9 @@ def check_landmarks(landmarks: np.ndarray, image_size: Optional[Tuple[int, int]]
     return pts
 
 
-def fit_photo(image_size: Optional[Tuple[int, int]], landmarks: np.ndarray, model: PhotoModel,
-              options: Optional[PhotoFitOptions] = None, *, source: str = "",
-              focal_35mm: Optional[float] = None) -> PhotoFit:
+def fit_photo(image_size: tuple[int, int] | None, landmarks: np.ndarray, model: PhotoModel,
+              options: PhotoFitOptions | None = None, *, source: str = "",
+              focal_35mm: float | None = None) -> PhotoFit:
     """Fit ``model`` to (68, 2) landmark pixels (NaN rows: missing) of an image of ``image_size``
     (width, height; None skips the inside-the-image check and needs ``options.focal`` for a
     perspective fit). ``source`` names the landmark file in errors; ``focal_35mm`` (EXIF) sets the

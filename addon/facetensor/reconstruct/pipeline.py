@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import weakref
-from typing import Optional, Tuple
 
 import numpy as np
 
@@ -18,8 +17,8 @@ from .fit import PhotoFit, PhotoFitOptions, PhotoModel, fit_photo
 from .photo_header import read_photo_header
 
 
-def read_landmarks_or_detect(image_path: str, landmarks_path: Optional[str],
-                             landmark_set: str = "auto") -> Tuple[np.ndarray, str]:
+def read_landmarks_or_detect(image_path: str, landmarks_path: str | None,
+                             landmark_set: str = "auto") -> tuple[np.ndarray, str]:
     """(68 x 2 landmarks, their source): from the file (its points: ``landmark_set``, see
     ``io.landmarks.read_image_landmarks``), or found by mediapipe when it is None."""
     if landmarks_path:
@@ -32,7 +31,7 @@ def read_landmarks_or_detect(image_path: str, landmarks_path: Optional[str],
 _MODELS: dict = {}  # ICT folder -> PhotoModel, for callers that fit many photos (Blender, the evaluation)
 
 
-def photo_model(ict_path: Optional[str] = None) -> PhotoModel:
+def photo_model(ict_path: str | None = None) -> PhotoModel:
     """The ICT model prepared for photo fits, loaded once per folder (None: $FACETENSOR_ICT)."""
     key = os.fspath(ict_path) if ict_path else os.environ.get("FACETENSOR_ICT", "")
     if key not in _MODELS:
@@ -41,7 +40,7 @@ def photo_model(ict_path: Optional[str] = None) -> PhotoModel:
     return _MODELS[key]
 
 
-_LAYOUTS: "weakref.WeakKeyDictionary[PhotoModel, _texture.TextureLayout]" = weakref.WeakKeyDictionary()
+_LAYOUTS: weakref.WeakKeyDictionary[PhotoModel, _texture.TextureLayout] = weakref.WeakKeyDictionary()
 
 
 def texture_layout_of(model: PhotoModel) -> _texture.TextureLayout:
@@ -52,11 +51,11 @@ def texture_layout_of(model: PhotoModel) -> _texture.TextureLayout:
     return _LAYOUTS[model]
 
 
-def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: Optional[str | os.PathLike] = None,
-                      options: Optional[PhotoFitOptions] = None, *, landmarks: Optional[np.ndarray] = None,
-                      landmarks_source: str = "", model: Optional[PhotoModel] = None,
-                      ict_path: Optional[str] = None, texture_size: int = _texture.DEFAULT_SIZE,
-                      lighting: bool = True, landmark_set: str = "auto") -> Tuple[PhotoFit, _texture.FaceTexture]:
+def reconstruct_photo(image_path: str | os.PathLike, landmarks_path: str | os.PathLike | None = None,
+                      options: PhotoFitOptions | None = None, *, landmarks: np.ndarray | None = None,
+                      landmarks_source: str = "", model: PhotoModel | None = None,
+                      ict_path: str | None = None, texture_size: int = _texture.DEFAULT_SIZE,
+                      lighting: bool = True, landmark_set: str = "auto") -> tuple[PhotoFit, _texture.FaceTexture]:
     """Fit the photo at ``image_path`` from its landmark file (``landmark_set``: the file's points,
     "ibug68", "ibug51" or "auto" by their count), or from ``landmarks`` ((68, 2) pixels, NaN rows
     missing: markers placed by hand, named ``landmarks_source`` in errors), or else detected, and

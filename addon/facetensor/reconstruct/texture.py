@@ -23,7 +23,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -128,7 +128,7 @@ class FaceTexture:
     albedo: np.ndarray  # the lighting divided out (the photo's colours where no lighting fit)
     colour: np.ndarray  # the baked photo, as lit
     alpha: np.ndarray  # size x size confidence in [0, 1]
-    lighting: Optional[_lighting.LightingFit]
+    lighting: _lighting.LightingFit | None
     baked: Any  # _native.reconstruct.BakedTexture
     fill_albedo: np.ndarray
     seconds: dict = field(default_factory=dict)
@@ -147,9 +147,9 @@ class FaceTexture:
         }
 
 
-def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: "_rc.Camera", image: np.ndarray, *,
+def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: _rc.Camera, image: np.ndarray, *,
                  size: int = DEFAULT_SIZE, lighting: bool = True, mirror: bool = True,
-                 options: Optional["_rc.TextureBakeOptions"] = None, threads: int = 0) -> FaceTexture:
+                 options: _rc.TextureBakeOptions | None = None, threads: int = 0) -> FaceTexture:
     """Bake ``image`` (H x W x C uint8) onto ``vertices`` (n x 3, the layout's topology) seen by
     ``camera``; with ``lighting``, fit SH lighting on the skin and divide it out."""
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
@@ -191,7 +191,7 @@ def texture_face(vertices: np.ndarray, layout: TextureLayout, camera: "_rc.Camer
     return FaceTexture(albedo, colour, alpha, fit, baked, fill_albedo, seconds, (image.shape[1], image.shape[0]))
 
 
-def relit(texture: FaceTexture, coefficients: Optional[np.ndarray] = None) -> np.ndarray:
+def relit(texture: FaceTexture, coefficients: np.ndarray | None = None) -> np.ndarray:
     """The albedo re-lit by any SH lighting (9 x 3), or neutral light when None: size x size x 3."""
     n = texture.albedo.shape[0]
     normals = np.asarray(texture.baked.normal).reshape(-1, 3)
@@ -200,6 +200,7 @@ def relit(texture: FaceTexture, coefficients: Optional[np.ndarray] = None) -> np
 
 
 def to_bytes(image: np.ndarray) -> np.ndarray:
+    """A [0, 1] float image as 8-bit values, rounded to nearest."""
     return np.clip(np.rint(np.asarray(image, np.float32) * 255.0), 0, 255).astype(np.uint8)
 
 
@@ -245,7 +246,7 @@ def write_textured_face(out: str | os.PathLike, name: str, vertices: np.ndarray,
 _ICT_CACHE: dict = {}
 
 
-def ict_mesh_and_layout(n_vertices: int, ict_path: Optional[str] = None) -> tuple[Mesh, TextureLayout]:
+def ict_mesh_and_layout(n_vertices: int, ict_path: str | None = None) -> tuple[Mesh, TextureLayout]:
     """ICT's neutral mesh (cropped to ``n_vertices`` when fewer) and its layout, made once."""
     key = (n_vertices, ict_path)
     if key not in _ICT_CACHE:
@@ -256,9 +257,9 @@ def ict_mesh_and_layout(n_vertices: int, ict_path: Optional[str] = None) -> tupl
     return _ICT_CACHE[key]
 
 
-def texture_step(out: str | os.PathLike, name: str, vertices: np.ndarray, camera: "_rc.Camera", image: Any, *,
-                 size: int = DEFAULT_SIZE, lighting: bool = True, ict_path: Optional[str] = None,
-                 mesh: Optional[Mesh] = None, layout: Optional[TextureLayout] = None) -> dict:
+def texture_step(out: str | os.PathLike, name: str, vertices: np.ndarray, camera: _rc.Camera, image: Any, *,
+                 size: int = DEFAULT_SIZE, lighting: bool = True, ict_path: str | None = None,
+                 mesh: Mesh | None = None, layout: TextureLayout | None = None) -> dict:
     """The texture step of ``python -m facetensor reconstruct``: bake, fit the lighting, write
     ``<out>/<name>.obj/.mtl/.png/_alpha.png``; returns the report's ``texture`` and ``lighting``
     fields (and ``files``). ``image``: a path or H x W x C uint8 pixels."""
@@ -274,5 +275,6 @@ def texture_step(out: str | os.PathLike, name: str, vertices: np.ndarray, camera
 
 
 def write_report(path: str | os.PathLike, report: dict) -> None:
+    """``report`` as indented JSON at ``path``, written atomically."""
     with atomic_file(path) as fh:
         fh.write(json.dumps(report, indent=2).encode())
