@@ -97,6 +97,44 @@ CleanedMesh remove_degenerate_faces(const Eigen::Ref<const RowMatrixXd>& V, cons
   return out;
 }
 
+namespace {
+
+// Union-find over the triangles' vertices (each root the component's smallest index); used: the
+// vertices some triangle references.
+void join_components(const Eigen::Ref<const TriangleIndices>& T, std::vector<int64_t>& parent, std::vector<char>& used) {
+  for (Eigen::Index f = 0; f < T.rows(); ++f) {
+    for (int c = 0; c < 3; ++c) used[size_t(T(f, c))] = 1;
+    for (int c = 1; c < 3; ++c) {
+      const int64_t r0 = find_root(parent, T(f, 0)), r = find_root(parent, T(f, c));
+      if (r != r0) parent[size_t(std::max(r, r0))] = std::min(r, r0);
+    }
+  }
+}
+
+// Which roots (of the size per root) to keep: at least min_vertices and min_fraction of the largest.
+// Returns the number of components into components and the kept ones' count.
+int64_t keep_large_roots(const std::vector<int64_t>& size, int64_t min_vertices, double min_fraction,
+                         std::vector<char>& keep_root, int64_t& components) {
+  const size_t n = size.size();
+  int64_t largest = 0;
+  components = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (size[i] > 0) {
+      largest = std::max(largest, size[i]);
+      ++components;
+    }
+  keep_root.assign(n, 0);
+  int64_t kept_components = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (size[i] > 0 && size[i] >= min_vertices && double(size[i]) >= min_fraction * double(largest)) {
+      keep_root[i] = 1;
+      ++kept_components;
+    }
+  return kept_components;
+}
+
+}  // namespace
+
 CleanedMesh remove_small_components(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
                                     int64_t min_vertices, double min_fraction) {
   validate_triangle_mesh(V, T, "remove_small_components");
@@ -105,29 +143,13 @@ CleanedMesh remove_small_components(const Eigen::Ref<const RowMatrixXd>& V, cons
   std::vector<int64_t> parent(static_cast<size_t>(n));
   std::iota(parent.begin(), parent.end(), 0);
   std::vector<char> used(static_cast<size_t>(n), 0);
-  for (Eigen::Index f = 0; f < m; ++f) {
-    for (int c = 0; c < 3; ++c) used[size_t(T(f, c))] = 1;
-    for (int c = 1; c < 3; ++c) {
-      const int64_t r0 = find_root(parent, T(f, 0)), r = find_root(parent, T(f, c));
-      if (r != r0) parent[size_t(std::max(r, r0))] = std::min(r, r0);
-    }
-  }
+  join_components(T, parent, used);
   std::vector<int64_t> size(static_cast<size_t>(n), 0);
   for (Eigen::Index i = 0; i < n; ++i)
     if (used[size_t(i)]) ++size[size_t(find_root(parent, i))];
-  int64_t largest = 0, components = 0;
-  for (Eigen::Index i = 0; i < n; ++i)
-    if (size[size_t(i)] > 0) {
-      largest = std::max(largest, size[size_t(i)]);
-      ++components;
-    }
-  std::vector<char> keep_root(static_cast<size_t>(n), 0);
-  int64_t kept_components = 0;
-  for (Eigen::Index i = 0; i < n; ++i)
-    if (size[size_t(i)] > 0 && size[size_t(i)] >= min_vertices && double(size[size_t(i)]) >= min_fraction * double(largest)) {
-      keep_root[size_t(i)] = 1;
-      ++kept_components;
-    }
+  std::vector<char> keep_root;
+  int64_t components = 0;
+  const int64_t kept_components = keep_large_roots(size, min_vertices, min_fraction, keep_root, components);
   std::vector<char> keep(static_cast<size_t>(m));
   for (Eigen::Index f = 0; f < m; ++f) keep[size_t(f)] = keep_root[size_t(find_root(parent, T(f, 0)))];
   CleanedMesh out = keep_faces(V, T, keep, true);
@@ -135,24 +157,33 @@ CleanedMesh remove_small_components(const Eigen::Ref<const RowMatrixXd>& V, cons
   return out;
 }
 
-CleanedMesh remove_spikes(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
-                          double factor) {
-  validate_triangle_mesh(V, T, "remove_spikes");
-  if (!(factor > 0)) throw InputError("remove_spikes: factor must be > 0");
-  const Eigen::Index n = V.rows(), m = T.rows();
+namespace {
+
+// Each vertex's neighbours along the triangles' edges (self-edges skipped), sorted, without repeats.
+std::vector<std::vector<int32_t>> vertex_rings(const Eigen::Ref<const TriangleIndices>& T, Eigen::Index n) {
   std::vector<std::vector<int32_t>> ring(static_cast<size_t>(n));
-  for (Eigen::Index f = 0; f < m; ++f)
+  for (Eigen::Index f = 0; f < T.rows(); ++f)
     for (int c = 0; c < 3; ++c) {
       const int32_t a = T(f, c), b = T(f, (c + 1) % 3);
       if (a == b) continue;
       ring[size_t(a)].push_back(b);
       ring[size_t(b)].push_back(a);
     }
-  std::vector<double> d(static_cast<size_t>(n), 0), spacing;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    auto& r = ring[size_t(i)];
+  for (auto& r : ring) {
     std::sort(r.begin(), r.end());
     r.erase(std::unique(r.begin(), r.end()), r.end());
+  }
+  return ring;
+}
+
+// d: each vertex's distance to its ring's mean (0 without a ring); returns each ringed vertex's mean
+// distance to its ring, in vertex order.
+std::vector<double> ring_offsets(const Eigen::Ref<const RowMatrixXd>& V, const std::vector<std::vector<int32_t>>& ring,
+                                 std::vector<double>& d) {
+  std::vector<double> spacing;
+  d.assign(ring.size(), 0);
+  for (Eigen::Index i = 0; i < Eigen::Index(ring.size()); ++i) {
+    const auto& r = ring[size_t(i)];
     if (r.empty()) continue;
     Eigen::RowVector3d mean = Eigen::RowVector3d::Zero();
     double s = 0;
@@ -163,32 +194,53 @@ CleanedMesh remove_spikes(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::R
     d[size_t(i)] = (V.row(i) - mean / double(r.size())).norm();
     spacing.push_back(s / double(r.size()));
   }
-  std::vector<char> spike(static_cast<size_t>(n), 0);
+  return spacing;
+}
+
+// Marks the spikes in spike (threshold: factor x the median spacing) and returns their count.
+int64_t mark_spikes(const Eigen::Ref<const RowMatrixXd>& V, const std::vector<std::vector<int32_t>>& ring,
+                    const std::vector<double>& d, std::vector<double>& spacing, double factor,
+                    std::vector<char>& spike) {
+  if (spacing.empty()) return 0;
+  const Eigen::Index n = Eigen::Index(ring.size());
   int64_t spikes = 0;
-  if (!spacing.empty()) {
-    std::nth_element(spacing.begin(), spacing.begin() + spacing.size() / 2, spacing.end());
-    const double threshold = factor * spacing[spacing.size() / 2];
-    // Candidates, worst first; each is measured again against its neighbours that are not spikes, so a
-    // good vertex next to a spike (pulled up by it) is cleared once the spike is out.
-    std::vector<int64_t> candidates;
-    for (Eigen::Index i = 0; i < n; ++i)
-      if (d[size_t(i)] > threshold) candidates.push_back(i);
-    std::stable_sort(candidates.begin(), candidates.end(),
-                     [&](int64_t a, int64_t b) { return d[size_t(a)] > d[size_t(b)]; });
-    for (int64_t i : candidates) {
-      Eigen::RowVector3d mean = Eigen::RowVector3d::Zero();
-      int good = 0;
-      for (int32_t j : ring[size_t(i)])
-        if (!spike[size_t(j)]) {
-          mean += V.row(j);
-          ++good;
-        }
-      if (good == 0 || (V.row(i) - mean / good).norm() > threshold) {
-        spike[size_t(i)] = 1;
-        ++spikes;
+  std::nth_element(spacing.begin(), spacing.begin() + spacing.size() / 2, spacing.end());
+  const double threshold = factor * spacing[spacing.size() / 2];
+  // Candidates, worst first; each is measured again against its neighbours that are not spikes, so a
+  // good vertex next to a spike (pulled up by it) is cleared once the spike is out.
+  std::vector<int64_t> candidates;
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (d[size_t(i)] > threshold) candidates.push_back(i);
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [&](int64_t a, int64_t b) { return d[size_t(a)] > d[size_t(b)]; });
+  for (int64_t i : candidates) {
+    Eigen::RowVector3d mean = Eigen::RowVector3d::Zero();
+    int good = 0;
+    for (int32_t j : ring[size_t(i)])
+      if (!spike[size_t(j)]) {
+        mean += V.row(j);
+        ++good;
       }
+    if (good == 0 || (V.row(i) - mean / good).norm() > threshold) {
+      spike[size_t(i)] = 1;
+      ++spikes;
     }
   }
+  return spikes;
+}
+
+}  // namespace
+
+CleanedMesh remove_spikes(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
+                          double factor) {
+  validate_triangle_mesh(V, T, "remove_spikes");
+  if (!(factor > 0)) throw InputError("remove_spikes: factor must be > 0");
+  const Eigen::Index n = V.rows(), m = T.rows();
+  const std::vector<std::vector<int32_t>> ring = vertex_rings(T, n);
+  std::vector<double> d;
+  std::vector<double> spacing = ring_offsets(V, ring, d);
+  std::vector<char> spike(static_cast<size_t>(n), 0);
+  const int64_t spikes = mark_spikes(V, ring, d, spacing, factor, spike);
   std::vector<char> keep(static_cast<size_t>(m), 1);
   for (Eigen::Index f = 0; f < m; ++f)
     for (int c = 0; c < 3; ++c)
@@ -239,6 +291,47 @@ std::vector<std::vector<int32_t>> boundary_loops(const Eigen::Ref<const Triangle
   return loops;
 }
 
+namespace {
+
+// The mesh with the patches' new vertices and triangles appended; the maps send the new ones to -1.
+CleanedMesh append_patches(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
+                           const std::vector<Eigen::RowVector3d>& new_vertices,
+                           const std::vector<Eigen::RowVector3i>& new_triangles) {
+  const Eigen::Index n = V.rows(), m = T.rows();
+  CleanedMesh out;
+  out.vertices.resize(n + Eigen::Index(new_vertices.size()), 3);
+  out.vertices.topRows(n) = V;
+  for (size_t i = 0; i < new_vertices.size(); ++i) out.vertices.row(n + Eigen::Index(i)) = new_vertices[i];
+  out.triangles.resize(m + Eigen::Index(new_triangles.size()), 3);
+  out.triangles.topRows(m) = T;
+  for (size_t i = 0; i < new_triangles.size(); ++i) out.triangles.row(m + Eigen::Index(i)) = new_triangles[i];
+  out.kept_vertex.resize(size_t(out.vertices.rows()), -1);
+  std::iota(out.kept_vertex.begin(), out.kept_vertex.begin() + n, 0);
+  out.kept_face.resize(size_t(out.triangles.rows()), -1);
+  std::iota(out.kept_face.begin(), out.kept_face.begin() + m, 0);
+  return out;
+}
+
+// The patch of one closed loop of e edges: one triangle for e = 3, else a fan around the loop's
+// centroid (a new vertex, index n + its place in new_vertices).
+void add_patch(const Eigen::Ref<const RowMatrixXd>& V, const std::vector<int32_t>& loop,
+               std::vector<Eigen::RowVector3d>& new_vertices, std::vector<Eigen::RowVector3i>& new_triangles) {
+  const int e = int(loop.size());
+  const Eigen::Index n = V.rows();
+  // The loop runs the way its triangles use its edges, so the patch uses them backwards.
+  if (e == 3) {
+    new_triangles.emplace_back(loop[2], loop[1], loop[0]);
+    return;
+  }
+  Eigen::RowVector3d centroid = Eigen::RowVector3d::Zero();
+  for (int32_t v : loop) centroid += V.row(v);
+  const int c = int(n + Eigen::Index(new_vertices.size()));
+  new_vertices.push_back(centroid / e);
+  for (int i = 0; i < e; ++i) new_triangles.emplace_back(loop[size_t((i + 1) % e)], loop[size_t(i)], c);
+}
+
+}  // namespace
+
 CleanedMesh fill_small_holes(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref<const TriangleIndices>& T,
                              int max_edges) {
   validate_triangle_mesh(V, T, "fill_small_holes");
@@ -265,28 +358,9 @@ CleanedMesh fill_small_holes(const Eigen::Ref<const RowMatrixXd>& V, const Eigen
     for (int i = 0; i < e && closed; ++i) closed = is_boundary(loop[size_t(i)], loop[size_t((i + 1) % e)]);
     if (!closed) continue;
     ++filled;
-    // The loop runs the way its triangles use its edges, so the patch uses them backwards.
-    if (e == 3) {
-      new_triangles.emplace_back(loop[2], loop[1], loop[0]);
-      continue;
-    }
-    Eigen::RowVector3d centroid = Eigen::RowVector3d::Zero();
-    for (int32_t v : loop) centroid += V.row(v);
-    const int c = int(n + Eigen::Index(new_vertices.size()));
-    new_vertices.push_back(centroid / e);
-    for (int i = 0; i < e; ++i) new_triangles.emplace_back(loop[size_t((i + 1) % e)], loop[size_t(i)], c);
+    add_patch(V, loop, new_vertices, new_triangles);
   }
-  CleanedMesh out;
-  out.vertices.resize(n + Eigen::Index(new_vertices.size()), 3);
-  out.vertices.topRows(n) = V;
-  for (size_t i = 0; i < new_vertices.size(); ++i) out.vertices.row(n + Eigen::Index(i)) = new_vertices[i];
-  out.triangles.resize(m + Eigen::Index(new_triangles.size()), 3);
-  out.triangles.topRows(m) = T;
-  for (size_t i = 0; i < new_triangles.size(); ++i) out.triangles.row(m + Eigen::Index(i)) = new_triangles[i];
-  out.kept_vertex.resize(size_t(out.vertices.rows()), -1);
-  std::iota(out.kept_vertex.begin(), out.kept_vertex.begin() + n, 0);
-  out.kept_face.resize(size_t(out.triangles.rows()), -1);
-  std::iota(out.kept_face.begin(), out.kept_face.begin() + m, 0);
+  CleanedMesh out = append_patches(V, T, new_vertices, new_triangles);
   out.count = filled;
   return out;
 }
@@ -342,6 +416,105 @@ MeshCleaning clean_mesh(const Eigen::Ref<const RowMatrixXd>& V, const Eigen::Ref
   return out;
 }
 
+namespace {
+
+// Marks the degenerate faces in keep (a repeated vertex, or an area, half the norm of Newell's vector,
+// not above min_area) and returns their count; sorted: each face's vertex list, sorted.
+int64_t mark_degenerate_faces(const MeshArrays& mesh, double min_area, std::vector<char>& keep,
+                              std::vector<std::vector<int32_t>>& sorted) {
+  const int64_t m = mesh.n_faces();
+  const auto& idx = mesh.face_indices;
+  const auto& off = mesh.face_offsets;
+  int64_t degenerate = 0;
+  for (int64_t f = 0; f < m; ++f) {
+    auto& s = sorted[size_t(f)];
+    s.assign(idx.begin() + off[f], idx.begin() + off[f + 1]);
+    std::sort(s.begin(), s.end());
+    bool bad = std::adjacent_find(s.begin(), s.end()) != s.end();
+    if (!bad) {
+      Eigen::Vector3d area_vector = Eigen::Vector3d::Zero();
+      for (int32_t c = off[f]; c < off[f + 1]; ++c) {
+        const int32_t next = c + 1 < off[f + 1] ? c + 1 : off[f];
+        const Eigen::Vector3d a = mesh.V.row(idx[c]).transpose(), b = mesh.V.row(idx[next]).transpose();
+        area_vector += a.cross(b);
+      }
+      bad = !(0.5 * area_vector.norm() > min_area);
+    }
+    if (bad) {
+      keep[size_t(f)] = 0;
+      ++degenerate;
+    }
+  }
+  return degenerate;
+}
+
+// Duplicates: equal sorted vertex lists; the earliest kept face of each stays. Returns their count.
+int64_t mark_duplicate_faces(const std::vector<std::vector<int32_t>>& sorted, std::vector<char>& keep) {
+  const int64_t m = int64_t(sorted.size());
+  int64_t duplicates = 0;
+  std::vector<int64_t> order;
+  for (int64_t f = 0; f < m; ++f)
+    if (keep[size_t(f)]) order.push_back(f);
+  std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return sorted[size_t(a)] < sorted[size_t(b)]; });
+  for (size_t k = 1; k < order.size(); ++k)
+    if (sorted[size_t(order[k])] == sorted[size_t(order[k - 1])]) {
+      keep[size_t(order[k])] = 0;
+      ++duplicates;
+    }
+  return duplicates;
+}
+
+// The vertices kept, in order, into kept_vertex, and each vertex's new index (-1: dropped). Only
+// vertices that the removed faces alone used are dropped: a loose vertex of the file stays, so a clean
+// mesh keeps its vertex count.
+std::vector<int64_t> renumber_vertices(const MeshArrays& mesh, const std::vector<char>& keep, bool drop_unused_vertices,
+                                       std::vector<int64_t>& kept_vertex) {
+  const int64_t n = mesh.V.rows(), m = mesh.n_faces();
+  const auto& idx = mesh.face_indices;
+  const auto& off = mesh.face_offsets;
+  std::vector<int64_t> new_index(static_cast<size_t>(n), 0);
+  if (drop_unused_vertices) {
+    std::vector<char> used_by_removed(static_cast<size_t>(n), 0), used_by_kept(static_cast<size_t>(n), 0);
+    for (int64_t f = 0; f < m; ++f)
+      for (int32_t c = off[f]; c < off[f + 1]; ++c) (keep[size_t(f)] ? used_by_kept : used_by_removed)[size_t(idx[c])] = 1;
+    for (int64_t i = 0; i < n; ++i)
+      if (used_by_removed[size_t(i)] && !used_by_kept[size_t(i)]) new_index[size_t(i)] = -1;
+  }
+  for (int64_t i = 0; i < n; ++i)
+    if (new_index[size_t(i)] >= 0) {
+      new_index[size_t(i)] = int64_t(kept_vertex.size());
+      kept_vertex.push_back(i);
+    }
+  return new_index;
+}
+
+// The kept vertices (with their colours) and faces (renumbered, with their corners' uvs) into r; the
+// kept faces' input indices into kept_face.
+void copy_kept(const MeshArrays& mesh, const std::vector<char>& keep, const std::vector<int64_t>& new_index,
+               const std::vector<int64_t>& kept_vertex, MeshArrays& r, std::vector<int64_t>& kept_face) {
+  const int64_t m = mesh.n_faces();
+  const auto& idx = mesh.face_indices;
+  const auto& off = mesh.face_offsets;
+  r.V.resize(Eigen::Index(kept_vertex.size()), 3);
+  for (size_t j = 0; j < kept_vertex.size(); ++j) {
+    r.V.row(Eigen::Index(j)) = mesh.V.row(kept_vertex[j]);
+    if (!mesh.colors.empty())
+      r.colors.insert(r.colors.end(), mesh.colors.begin() + 3 * kept_vertex[j], mesh.colors.begin() + 3 * kept_vertex[j] + 3);
+  }
+  r.face_offsets.push_back(0);
+  for (int64_t f = 0; f < m; ++f) {
+    if (!keep[size_t(f)]) continue;
+    kept_face.push_back(f);
+    for (int32_t c = off[f]; c < off[f + 1]; ++c) {
+      r.face_indices.push_back(int32_t(new_index[size_t(idx[c])]));
+      if (!mesh.uvs.empty()) r.uvs.insert(r.uvs.end(), {mesh.uvs[2 * size_t(c)], mesh.uvs[2 * size_t(c) + 1]});
+    }
+    r.face_offsets.push_back(int32_t(r.face_indices.size()));
+  }
+}
+
+}  // namespace
+
 FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop_unused_vertices) {
   validate_mesh(mesh, "clean_faces");
   if (!(relative_area >= 0)) throw InputError("clean_faces: relative_area must be >= 0");
@@ -363,71 +536,15 @@ FaceCleaning clean_faces(const MeshArrays& mesh, double relative_area, bool drop
       [&](int64_t f, int c) { return idx[size_t(off[f] + c)]; }, relative_area);
   std::vector<char> keep(static_cast<size_t>(m), 1);
   std::vector<std::vector<int32_t>> sorted(static_cast<size_t>(m));
-  for (int64_t f = 0; f < m; ++f) {
-    auto& s = sorted[size_t(f)];
-    s.assign(idx.begin() + off[f], idx.begin() + off[f + 1]);
-    std::sort(s.begin(), s.end());
-    bool bad = std::adjacent_find(s.begin(), s.end()) != s.end();
-    if (!bad) {
-      Eigen::Vector3d area_vector = Eigen::Vector3d::Zero();
-      for (int32_t c = off[f]; c < off[f + 1]; ++c) {
-        const int32_t next = c + 1 < off[f + 1] ? c + 1 : off[f];
-        const Eigen::Vector3d a = mesh.V.row(idx[c]).transpose(), b = mesh.V.row(idx[next]).transpose();
-        area_vector += a.cross(b);
-      }
-      bad = !(0.5 * area_vector.norm() > min_area);
-    }
-    if (bad) {
-      keep[size_t(f)] = 0;
-      ++out.degenerate_faces;
-    }
-  }
-  // Duplicates: equal sorted vertex lists; the earliest face of each is kept.
-  std::vector<int64_t> order;
-  for (int64_t f = 0; f < m; ++f)
-    if (keep[size_t(f)]) order.push_back(f);
-  std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return sorted[size_t(a)] < sorted[size_t(b)]; });
-  for (size_t k = 1; k < order.size(); ++k)
-    if (sorted[size_t(order[k])] == sorted[size_t(order[k - 1])]) {
-      keep[size_t(order[k])] = 0;
-      ++out.duplicate_faces;
-    }
+  out.degenerate_faces = mark_degenerate_faces(mesh, min_area, keep, sorted);
+  out.duplicate_faces = mark_duplicate_faces(sorted, keep);
   if (out.degenerate_faces + out.duplicate_faces == m)
     throw InputError("clean_faces: no face is left: " + std::to_string(out.degenerate_faces) + " degenerate and " +
                      std::to_string(out.duplicate_faces) + " duplicate faces of " + std::to_string(m));
-  // The vertices kept, in order, and the faces renumbered onto them. Only vertices that the removed faces
-  // alone used are dropped: a loose vertex of the file stays, so a clean mesh keeps its vertex count.
-  std::vector<int64_t> new_index(static_cast<size_t>(n), 0);
-  if (drop_unused_vertices) {
-    std::vector<char> used_by_removed(static_cast<size_t>(n), 0), used_by_kept(static_cast<size_t>(n), 0);
-    for (int64_t f = 0; f < m; ++f)
-      for (int32_t c = off[f]; c < off[f + 1]; ++c) (keep[size_t(f)] ? used_by_kept : used_by_removed)[size_t(idx[c])] = 1;
-    for (int64_t i = 0; i < n; ++i)
-      if (used_by_removed[size_t(i)] && !used_by_kept[size_t(i)]) new_index[size_t(i)] = -1;
-  }
-  for (int64_t i = 0; i < n; ++i)
-    if (new_index[size_t(i)] >= 0) {
-      new_index[size_t(i)] = int64_t(out.kept_vertex.size());
-      out.kept_vertex.push_back(i);
-    }
+  // The vertices kept, in order, and the faces renumbered onto them.
+  const std::vector<int64_t> new_index = renumber_vertices(mesh, keep, drop_unused_vertices, out.kept_vertex);
   out.unused_vertices = n - int64_t(out.kept_vertex.size());
-  MeshArrays& r = out.mesh;
-  r.V.resize(Eigen::Index(out.kept_vertex.size()), 3);
-  for (size_t j = 0; j < out.kept_vertex.size(); ++j) {
-    r.V.row(Eigen::Index(j)) = mesh.V.row(out.kept_vertex[j]);
-    if (!mesh.colors.empty())
-      r.colors.insert(r.colors.end(), mesh.colors.begin() + 3 * out.kept_vertex[j], mesh.colors.begin() + 3 * out.kept_vertex[j] + 3);
-  }
-  r.face_offsets.push_back(0);
-  for (int64_t f = 0; f < m; ++f) {
-    if (!keep[size_t(f)]) continue;
-    out.kept_face.push_back(f);
-    for (int32_t c = off[f]; c < off[f + 1]; ++c) {
-      r.face_indices.push_back(int32_t(new_index[size_t(idx[c])]));
-      if (!mesh.uvs.empty()) r.uvs.insert(r.uvs.end(), {mesh.uvs[2 * size_t(c)], mesh.uvs[2 * size_t(c) + 1]});
-    }
-    r.face_offsets.push_back(int32_t(r.face_indices.size()));
-  }
+  copy_kept(mesh, keep, new_index, out.kept_vertex, out.mesh, out.kept_face);
   return out;
 }
 
