@@ -21,6 +21,92 @@ void centred_block(const Eigen::Ref<const RowMatrix<T>>& X, const Eigen::VectorX
     out.row(i) = X.row(i).segment(c, b).template cast<double>() - mean.segment(c, b).transpose();
 }
 
+// The scatter matrix of X's rows about mean into S (lower triangle): on the Gram route (gram) Xc Xc^T,
+// N x N, a block of columns at a time; else Xc^T Xc, d x d, with all of Xc kept in Xc. Returns the sum
+// of the squares of Xc.
+template <typename T>
+double scatter(const Eigen::Ref<const RowMatrix<T>>& X, const Eigen::VectorXd& mean, bool gram, RowMatrixXd& Xc,
+               Eigen::MatrixXd& S) {
+  const Eigen::Index N = X.rows(), d = X.cols();
+  RowMatrixXd block;
+  S = Eigen::MatrixXd::Zero(gram ? N : d, gram ? N : d);
+  double sum_squares = 0;
+  if (gram) {
+    for (Eigen::Index c = 0; c < d; c += kBlock) {
+      centred_block<T>(X, mean, c, std::min(kBlock, d - c), block);
+      sum_squares += block.squaredNorm();
+      if (N > 1) S.selfadjointView<Eigen::Lower>().rankUpdate(block);  // += block block^T
+    }
+  } else {
+    Xc = X.template cast<double>();
+    Xc.rowwise() -= mean.transpose();
+    sum_squares = Xc.squaredNorm();
+    S.selfadjointView<Eigen::Lower>().rankUpdate(Xc.transpose());  // Xc^T Xc
+  }
+  return sum_squares;
+}
+
+// The modes kept (m: variance above rel_tol x the largest, at most max_modes) and of those the
+// components to form (k: enough for component_energy; all of them on the covariance route).
+void mode_counts(const Eigen::VectorXd& lam, const PCAOptions& opt, bool gram, Eigen::Index& m, Eigen::Index& k) {
+  const Eigen::Index n = lam.size();
+  const double largest = std::max(lam(0), 0.0);
+  m = 0;
+  while (m < n && lam(m) > opt.rel_tol * largest && largest > 0) ++m;
+  if (opt.max_modes >= 0) m = std::min(m, opt.max_modes);
+  k = 0;  // components to form
+  for (double kept = 0; k < m && (opt.component_energy >= 1 || kept < opt.component_energy * lam.sum()); ++k)
+    kept += lam(k);
+  if (opt.component_energy <= 0) k = 0;
+  if (!gram) k = m;  // the covariance route has them all for free
+}
+
+// The Gram route: scores and sample weights from U (N x m), then the first k components W_k^T Xc, a
+// block of columns at a time.
+template <typename T>
+void gram_components(const Eigen::Ref<const RowMatrix<T>>& X, const Eigen::MatrixXd& U, const Eigen::VectorXd& lam,
+                     Eigen::Index m, Eigen::Index k, const PCAOptions& opt, PCA& pca) {
+  const Eigen::Index d = X.cols();
+  const Eigen::VectorXd sqrt_lam = lam.head(m).cwiseSqrt();
+  pca.scores = U * sqrt_lam.asDiagonal();
+  pca.sample_weights = U * sqrt_lam.cwiseInverse().asDiagonal();
+  if (k > 0) {  // components = W_k^T Xc, a block of columns at a time
+    const Eigen::MatrixXd Wt = pca.sample_weights.leftCols(k).transpose();
+    if (opt.float_components)
+      pca.components_float.resize(k, d);
+    else
+      pca.components.resize(k, d);
+    RowMatrixXd part, block;
+    for (Eigen::Index c = 0; c < d; c += kBlock) {
+      const Eigen::Index b = std::min(kBlock, d - c);
+      centred_block<T>(X, pca.mean, c, b, block);
+      if (opt.float_components) {
+        part.noalias() = Wt * block;
+        pca.components_float.middleCols(c, b) = part.cast<float>();
+      } else {
+        pca.components.middleCols(c, b).noalias() = Wt * block;
+      }
+    }
+  }
+}
+
+// The covariance route: components U's first k columns, scores Xc U, signs by the scores.
+void covariance_components(const RowMatrixXd& Xc, const Eigen::MatrixXd& U, Eigen::Index m, Eigen::Index k,
+                           const PCAOptions& opt, PCA& pca) {
+  const Eigen::Index d = Xc.cols();
+  pca.components = U.leftCols(k).transpose();
+  pca.scores.noalias() = Xc * U;
+  for (Eigen::Index j = 0; j < m; ++j)  // signs by the scores here too
+    if (pca.scores.col(j).array().cube().sum() < 0) {
+      pca.scores.col(j) *= -1;
+      if (j < k) pca.components.row(j) *= -1;
+    }
+  if (opt.float_components) {
+    pca.components_float = pca.components.cast<float>();
+    pca.components.resize(0, d);
+  }
+}
+
 }  // namespace
 
 template <typename T>
@@ -40,77 +126,26 @@ PCA fit_pca(const Eigen::Ref<const RowMatrix<T>>& X, const PCAOptions& opt) {
   pca.scores.resize(N, 0);
 
   const bool gram = N <= d;
-  RowMatrixXd Xc, block;  // the covariance route (d < N, small d) keeps all of Xc
-  Eigen::MatrixXd S = Eigen::MatrixXd::Zero(gram ? N : d, gram ? N : d);
-  double sum_squares = 0;
-  if (gram) {
-    for (Eigen::Index c = 0; c < d; c += kBlock) {
-      centred_block<T>(X, pca.mean, c, std::min(kBlock, d - c), block);
-      sum_squares += block.squaredNorm();
-      if (N > 1) S.selfadjointView<Eigen::Lower>().rankUpdate(block);  // += block block^T
-    }
-  } else {
-    Xc = X.template cast<double>();
-    Xc.rowwise() -= pca.mean.transpose();
-    sum_squares = Xc.squaredNorm();
-    S.selfadjointView<Eigen::Lower>().rankUpdate(Xc.transpose());  // Xc^T Xc
-  }
+  RowMatrixXd Xc;  // the covariance route (d < N, small d) keeps all of Xc
+  Eigen::MatrixXd S;
+  const double sum_squares = scatter<T>(X, pca.mean, gram, Xc, S);
   pca.total_variance = N > 1 ? sum_squares / double(N - 1) : 0.0;
   if (N == 1) return pca;
 
   const SymmetricEigen eig = symmetric_eigen(S);  // descending
   const Eigen::VectorXd& lam = eig.values;
-  const Eigen::Index n = lam.size();
-  const double largest = std::max(lam(0), 0.0);
-  Eigen::Index m = 0;
-  while (m < n && lam(m) > opt.rel_tol * largest && largest > 0) ++m;
-  if (opt.max_modes >= 0) m = std::min(m, opt.max_modes);
-  Eigen::Index k = 0;  // components to form
-  for (double kept = 0; k < m && (opt.component_energy >= 1 || kept < opt.component_energy * lam.sum()); ++k)
-    kept += lam(k);
-  if (opt.component_energy <= 0) k = 0;
-  if (!gram) k = m;  // the covariance route has them all for free
+  Eigen::Index m = 0, k = 0;
+  mode_counts(lam, opt, gram, m, k);
 
   // Fix each mode's sign so results are reproducible: the sum of its scores'
   // cubes positive (a property of the data, not of the solver).
   Eigen::MatrixXd U = eig.vectors.leftCols(m);
   for (Eigen::Index j = 0; j < m; ++j)
     if (U.col(j).array().cube().sum() < 0) U.col(j) *= -1;
-  if (gram) {
-    const Eigen::VectorXd sqrt_lam = lam.head(m).cwiseSqrt();
-    pca.scores = U * sqrt_lam.asDiagonal();
-    pca.sample_weights = U * sqrt_lam.cwiseInverse().asDiagonal();
-    if (k > 0) {  // components = W_k^T Xc, a block of columns at a time
-      const Eigen::MatrixXd Wt = pca.sample_weights.leftCols(k).transpose();
-      if (opt.float_components)
-        pca.components_float.resize(k, d);
-      else
-        pca.components.resize(k, d);
-      RowMatrixXd part;
-      for (Eigen::Index c = 0; c < d; c += kBlock) {
-        const Eigen::Index b = std::min(kBlock, d - c);
-        centred_block<T>(X, pca.mean, c, b, block);
-        if (opt.float_components) {
-          part.noalias() = Wt * block;
-          pca.components_float.middleCols(c, b) = part.cast<float>();
-        } else {
-          pca.components.middleCols(c, b).noalias() = Wt * block;
-        }
-      }
-    }
-  } else {
-    pca.components = U.leftCols(k).transpose();
-    pca.scores.noalias() = Xc * U;
-    for (Eigen::Index j = 0; j < m; ++j)  // signs by the scores here too
-      if (pca.scores.col(j).array().cube().sum() < 0) {
-        pca.scores.col(j) *= -1;
-        if (j < k) pca.components.row(j) *= -1;
-      }
-    if (opt.float_components) {
-      pca.components_float = pca.components.cast<float>();
-      pca.components.resize(0, d);
-    }
-  }
+  if (gram)
+    gram_components<T>(X, U, lam, m, k, opt, pca);
+  else
+    covariance_components(Xc, U, m, k, opt, pca);
   pca.variances = lam.head(m) / double(N - 1);
   return pca;
 }
