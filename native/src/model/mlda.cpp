@@ -22,16 +22,9 @@ void store_directions(const Eigen::MatrixXd& C, const Eigen::RowVectorXd& class0
   }
 }
 
-}  // namespace
-
-MLDA fit_mlda(const Eigen::Ref<const RowMatrixXd>& Y, const std::vector<int>& labels, int g) {
+// Class sizes and means into out; each label must be in [0, g) and each class hold at least 2 samples.
+void class_statistics(const Eigen::Ref<const RowMatrixXd>& Y, const std::vector<int>& labels, int g, MLDA& out) {
   const Eigen::Index N = Y.rows(), p = Y.cols();
-  if (g < 2) throw InputError("LDA needs at least 2 classes, got " + std::to_string(g));
-  if (Eigen::Index(labels.size()) != N)
-    throw InputError("got " + std::to_string(labels.size()) + " labels for " + std::to_string(N) + " samples");
-  require_finite(Y, "the feature matrix");
-
-  MLDA out;
   out.class_sizes.assign(size_t(g), 0);
   out.class_means = RowMatrixXd::Zero(g, p);
   for (Eigen::Index i = 0; i < N; ++i) {
@@ -48,6 +41,63 @@ MLDA fit_mlda(const Eigen::Ref<const RowMatrixXd>& Y, const std::vector<int>& la
                        " sample(s); mLDA needs at least 2 per class to estimate its spread");
     out.class_means.row(c) /= double(out.class_sizes[size_t(c)]);
   }
+}
+
+// Maximum-uncertainty regularisation of S_p: eigenvalues below their mean are raised to it (the floor),
+// so only the eigenvectors above the mean (kept of them) are computed. Fills out's within_eigenvalues,
+// mean_eigenvalue and n_raised.
+SymmetricEigen regularised_within(const Eigen::MatrixXd& Sp, const Eigen::MatrixXd& B, MLDA& out, double& floor,
+                                  Eigen::Index& kept) {
+  const Eigen::Index p = Sp.rows();
+  floor = 0;
+  kept = 0;
+  return symmetric_eigen_leading(Sp, [&](const Eigen::VectorXd& values) {
+    const Eigen::VectorXd lam = values.cwiseMax(0.0);  // descending
+    out.within_eigenvalues = lam;
+    out.mean_eigenvalue = lam.sum() / double(p);
+    // All classes collapsed to points: no spread to regularise with. Any positive
+    // floor then gives the same directions (those of S_b), so pick one from S_b.
+    floor = out.mean_eigenvalue;
+    if (!(floor > 0)) floor = std::max(B.squaredNorm() / double(p), 1.0) * 1e-12;
+    while (kept < p && !(lam(kept) < floor)) ++kept;
+    out.n_raised = p - kept;
+    return kept;
+  });
+}
+
+// Whether fewer than k discriminant directions exist: an eigenvalue of G (descending) not above
+// 1e-12 x the largest.
+bool too_few_directions(const Eigen::VectorXd& values, Eigen::Index k) {
+  const double top = std::max(values(0), 0.0);
+  bool degenerate = !(top > 0);
+  for (Eigen::Index j = 0; j < k; ++j) degenerate = degenerate || !(values(j) > 1e-12 * top);
+  return degenerate;
+}
+
+// Fewer than g - 1 discriminant directions exist (class means coincide or are
+// affinely dependent): complete them as the dense formulation does, with the
+// eigenvectors of the whitened S_b, some of eigenvalue 0.
+void complete_directions(const Eigen::MatrixXd& Sp, const Eigen::MatrixXd& B, double floor, Eigen::Index k, MLDA& out) {
+  const SymmetricEigen full = symmetric_eigen(Sp);
+  const Eigen::VectorXd lam = full.values.cwiseMax(0.0).cwiseMax(floor);
+  const Eigen::MatrixXd W = full.vectors * lam.cwiseInverse().cwiseSqrt().asDiagonal();
+  const Eigen::MatrixXd WB = B * W;  // S_b = B^T B, so W^T S_b W = (B W)^T (B W)
+  const SymmetricEigen em = symmetric_eigen(WB.transpose() * WB);
+  for (Eigen::Index j = 0; j < k; ++j) out.eigenvalues(j) = std::max(em.values(j), 0.0);
+  store_directions(W * em.vectors.leftCols(k), B.row(0), out);
+}
+
+}  // namespace
+
+MLDA fit_mlda(const Eigen::Ref<const RowMatrixXd>& Y, const std::vector<int>& labels, int g) {
+  const Eigen::Index N = Y.rows(), p = Y.cols();
+  if (g < 2) throw InputError("LDA needs at least 2 classes, got " + std::to_string(g));
+  if (Eigen::Index(labels.size()) != N)
+    throw InputError("got " + std::to_string(labels.size()) + " labels for " + std::to_string(N) + " samples");
+  require_finite(Y, "the feature matrix");
+
+  MLDA out;
+  class_statistics(Y, labels, g, out);
   if (p == 0) throw InputError("mLDA: the samples do not vary (no feature dimensions left)");
 
   // Pooled within-class covariance (lower triangle) and the between-class scatter
@@ -61,23 +111,10 @@ MLDA fit_mlda(const Eigen::Ref<const RowMatrixXd>& Y, const std::vector<int>& la
   for (int c = 0; c < g; ++c)
     B.row(c) = std::sqrt(double(out.class_sizes[size_t(c)])) * (out.class_means.row(c) - grand);
 
-  // Maximum-uncertainty regularisation of S_p: eigenvalues below their mean are
-  // raised to it, so only the eigenvectors above the mean are needed:
   // S_p*^-1 = I / floor + V_big (diag(1 / lambda_big) - I / floor) V_big^T.
   double floor = 0;
   Eigen::Index kept = 0;
-  const SymmetricEigen ew = symmetric_eigen_leading(Sp, [&](const Eigen::VectorXd& values) {
-    const Eigen::VectorXd lam = values.cwiseMax(0.0);  // descending
-    out.within_eigenvalues = lam;
-    out.mean_eigenvalue = lam.sum() / double(p);
-    // All classes collapsed to points: no spread to regularise with. Any positive
-    // floor then gives the same directions (those of S_b), so pick one from S_b.
-    floor = out.mean_eigenvalue;
-    if (!(floor > 0)) floor = std::max(B.squaredNorm() / double(p), 1.0) * 1e-12;
-    while (kept < p && !(lam(kept) < floor)) ++kept;
-    out.n_raised = p - kept;
-    return kept;
-  });
+  const SymmetricEigen ew = regularised_within(Sp, B, out, floor, kept);
   const Eigen::VectorXd lam_big = out.within_eigenvalues.head(kept);
   const Eigen::MatrixXd& V = ew.vectors;  // p x kept
   auto apply_inverse = [&](const Eigen::MatrixXd& R) -> Eigen::MatrixXd {  // S_p*^-1 R
@@ -95,25 +132,13 @@ MLDA fit_mlda(const Eigen::Ref<const RowMatrixXd>& Y, const std::vector<int>& la
   G = (0.5 * (G + G.transpose())).eval();
   const SymmetricEigen eb = symmetric_eigen(G);
   const Eigen::Index k = std::min<Eigen::Index>(g - 1, p);
-  const double top = std::max(eb.values(0), 0.0);
-  bool degenerate = !(top > 0);
-  for (Eigen::Index j = 0; j < k; ++j) degenerate = degenerate || !(eb.values(j) > 1e-12 * top);
   out.eigenvalues.resize(k);
-  if (!degenerate) {
+  if (!too_few_directions(eb.values, k)) {
     for (Eigen::Index j = 0; j < k; ++j) out.eigenvalues(j) = eb.values(j);
     store_directions(C * eb.vectors.leftCols(k), B.row(0), out);
     return out;
   }
-  // Fewer than g - 1 discriminant directions exist (class means coincide or are
-  // affinely dependent): complete them as the dense formulation does, with the
-  // eigenvectors of the whitened S_b, some of eigenvalue 0.
-  const SymmetricEigen full = symmetric_eigen(Sp);
-  const Eigen::VectorXd lam = full.values.cwiseMax(0.0).cwiseMax(floor);
-  const Eigen::MatrixXd W = full.vectors * lam.cwiseInverse().cwiseSqrt().asDiagonal();
-  const Eigen::MatrixXd WB = B * W;  // S_b = B^T B, so W^T S_b W = (B W)^T (B W)
-  const SymmetricEigen em = symmetric_eigen(WB.transpose() * WB);
-  for (Eigen::Index j = 0; j < k; ++j) out.eigenvalues(j) = std::max(em.values(j), 0.0);
-  store_directions(W * em.vectors.leftCols(k), B.row(0), out);
+  complete_directions(Sp, B, floor, k, out);
   return out;
 }
 
