@@ -2,6 +2,11 @@
 add_library(facetensor_core STATIC
   src/io/mesh_arrays.cpp
   src/io/read_mesh.cpp
+  src/io/read_common.cpp
+  src/io/read_obj.cpp
+  src/io/read_off.cpp
+  src/io/read_ply.cpp
+  src/io/read_stl.cpp
   src/io/read_vrml.cpp
   src/io/write_mesh.cpp
   src/core/symmetric_eigen.cpp

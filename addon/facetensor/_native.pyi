@@ -92,6 +92,11 @@ class io:
     Mesh files
     """
     @staticmethod
+    def mesh_extensions() -> tuple:
+        """
+        The extensions read_mesh reads, lower case with the dot ('.obj', ...): the one list of mesh formats.
+        """
+    @staticmethod
     def read_mesh(path: str, triangulate: bool = False) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.float32], numpy.typing.NDArray[numpy.float32]]:
         """
         Read an OBJ, PLY, OFF, STL or VRML 2.0 (.wrl) file: (vertices n x 3 float64, face corner indices int32, face offsets int32, per-corner UVs k x 2 float32 or 0 x 2, per-vertex colours n x 3 float32 or 0 x 3), in file order.

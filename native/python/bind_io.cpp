@@ -50,6 +50,15 @@ void bind_io(py::module_& m) {
       "face offsets int32, per-corner UVs k x 2 float32 or 0 x 2, per-vertex colours n x 3 float32 or 0 x 3), "
       "in file order.");
   m.def(
+      "mesh_extensions",
+      [] {
+        const std::vector<std::string> ext = mesh_extensions();
+        py::tuple out(ext.size());
+        for (size_t i = 0; i < ext.size(); ++i) out[i] = py::str(ext[i]);
+        return out;
+      },
+      "The extensions read_mesh reads, lower case with the dot ('.obj', ...): the one list of mesh formats.");
+  m.def(
       "write_obj",
       [](const std::string& path, const Array<double>& V, const Array<int32_t>& idx, const Array<int32_t>& off,
          const Array<float>& uvs) {

@@ -119,3 +119,18 @@ def test_writer_refuses_bad_meshes(tmp_path):
     with pytest.raises(OSError, match="cannot open"):
         write_mesh(tmp_path / "no" / "such" / "dir.obj", good)
     assert not list(tmp_path.glob("*.ply")) and not list(tmp_path.glob("*.obj"))
+
+
+def test_mesh_extensions_are_the_readers_one_list(tmp_path):
+    """MESH_EXTENSIONS is the native dispatch table's list (lower case, with the dot), the data set
+    finder uses the same, and the reader's refusal of another suffix lists exactly these."""
+    from facetensor import _native
+    from facetensor.io import dataset
+    from facetensor.io.mesh import MESH_EXTENSIONS
+    assert MESH_EXTENSIONS == _native.io.mesh_extensions() == (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")
+    assert all(e.startswith(".") and e == e.lower() for e in MESH_EXTENSIONS)
+    assert dataset.MESH_EXTENSIONS is MESH_EXTENSIONS
+    p = tmp_path / "a.xyz"
+    p.write_text("v 0 0 0\n")
+    with pytest.raises(ValueError, match=r"\(readable: " + r", ".join(e.replace(".", r"\.") for e in MESH_EXTENSIONS)):
+        read_mesh(p)

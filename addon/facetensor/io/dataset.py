@@ -18,8 +18,8 @@ from typing import Iterable, List, Optional
 from ..data import facs
 from ..data.bu3dfe_names import parse_face_name
 from ..units import UNITS
+from .mesh import MESH_EXTENSIONS  # what read_mesh reads
 
-MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")  # what read_mesh reads
 # Searched beside a scan, in this order: 3D point files the registration can use first, then
 # BU-3DFE's .bnd (83 points) and iBUG's 2D .pts, kept as the record's landmarks for other uses.
 LANDMARK_EXTENSIONS = (".ljson", ".csv", ".json", ".bnd", ".pts")

@@ -17,6 +17,9 @@ import numpy as np
 from .. import _native
 from ..errors import InputError
 
+# The suffixes read_mesh reads, lower case with the dot; the native reader's dispatch table is their one home.
+MESH_EXTENSIONS: Tuple[str, ...] = tuple(_native.io.mesh_extensions())
+
 
 @dataclass(frozen=True)
 class Mesh:

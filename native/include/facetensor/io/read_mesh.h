@@ -9,6 +9,7 @@
 // correspondence work needs the file's vertex order kept exactly, so the readers feed a
 // plain-array importer instead.
 #include <string>
+#include <vector>
 
 #include "facetensor/io/mesh_arrays.h"
 
@@ -17,5 +18,9 @@ namespace facetensor {
 // Throws FileError (missing, unreadable, or more than the memory there is) or InputError
 // (malformed content), both naming the file; nothing else.
 MeshArrays read_mesh(const std::string& path);
+
+// The extensions read_mesh reads, lower case with the dot (".obj", ...), in one order: the one list
+// of mesh formats (bound as _native.io.mesh_extensions(), facetensor.io.mesh.MESH_EXTENSIONS).
+std::vector<std::string> mesh_extensions();
 
 }  // namespace facetensor
