@@ -191,7 +191,7 @@ void joint_closest_points(const SurfaceIndex& scan, const RowMatrixXd& scan_colo
   }
 }
 
-void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>& stages) {
+void check_stages(const std::vector<NonrigidStage>& stages) {
   if (stages.empty()) throw InputError("nonrigid_icp: the stage list is empty");
   for (size_t k = 0; k < stages.size(); ++k) {
     const auto& st = stages[k];
@@ -203,6 +203,9 @@ void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>
     if (st.max_iterations < 1)
       throw InputError("nonrigid_icp: stage " + std::to_string(k) + " has max_iterations < 1");
   }
+}
+
+void check_options(const NonrigidIcpOptions& o) {
   if (!(o.gamma > 0) || !std::isfinite(o.gamma)) throw InputError("nonrigid_icp: gamma must be > 0");
   if (!(o.tolerance >= 0)) throw InputError("nonrigid_icp: the tolerance must be >= 0");
   if (!(o.refactor_fraction >= 0)) throw InputError("nonrigid_icp: refactor_fraction must be >= 0");
@@ -213,30 +216,245 @@ void check_options(const NonrigidIcpOptions& o, const std::vector<NonrigidStage>
   check_rules(o.rules, "nonrigid_icp");
 }
 
+// The colour cue's inputs, whenever it is asked for or either colour set is given.
+void check_colour_options(const NonrigidIcpOptions& o, Eigen::Index n, Eigen::Index n_scan) {
+  const bool colour = o.colour_weight > 0 || o.template_colours.size() > 0 || o.scan_colours.size() > 0;
+  if (!colour) return;
+  check_colours(o.template_colours, n, "the template's colours", "nonrigid_icp");
+  if (o.template_colours.cols() > kMaxColourChannels)
+    throw InputError("nonrigid_icp: the colours have " + std::to_string(o.template_colours.cols()) +
+                     " channels, at most " + std::to_string(kMaxColourChannels) + " are supported");
+  check_colours(o.scan_colours, n_scan, "the scan's colours", "nonrigid_icp");
+  if (o.template_colours.cols() != o.scan_colours.cols())
+    throw InputError("nonrigid_icp: the template's colours have " + std::to_string(o.template_colours.cols()) +
+                     " channels, the scan's " + std::to_string(o.scan_colours.cols()));
+}
+
+double mean_edge_length(const Eigen::Ref<const RowMatrixXd>& V, const std::vector<std::pair<int, int>>& edges) {
+  double edge_sum = 0;
+  for (const auto& [a, b] : edges) edge_sum += (V.row(a) - V.row(b)).norm();
+  return edge_sum / double(std::max<size_t>(1, edges.size()));
+}
+
+// The linear solve of each iteration, direct (CHOLMOD supernodal) or iterative (preconditioned CG),
+// with what it keeps between iterations: the symbolic factorisation, or the preconditioner and the
+// stiffness it was made for.
+class StepSolver {
+ public:
+  StepSolver(bool direct, const System& sys, Eigen::Index n, const std::vector<std::pair<int, int>>& edges)
+      : direct_(direct) {
+    if (direct_) {
+      solver_.cholmod().print = 0;  // failures become exceptions below, not messages on stdout
+      solver_.analyzePattern(sys.K);  // once: the pattern never changes
+    } else {
+      preconditioner_ = std::make_unique<ComponentPreconditioner>(n, edges);
+    }
+  }
+
+  bool direct() const { return direct_; }
+
+  // Factorise what needs it: the direct solver's matrix whenever it was rebuilt (refactor); the
+  // iterative solver's preconditioner at a stage's start, while the stiffness is within a factor 2.5
+  // of the one it was made for (the eigenvalues of M^-1 K stay within about that factor).
+  void factorise(const System& sys, double stiffness, bool refactor, bool stage_start, NonrigidIcp& out) {
+    const bool precondition = !direct_ && stage_start && !(stiffness * 2.5 > preconditioned_stiffness_);
+    if (precondition) preconditioned_stiffness_ = stiffness;
+    if (!(direct_ && refactor) && !precondition) return;
+    ++out.factorisations;
+    if (!direct_) return preconditioner_->factorise(sys);
+    solver_.factorize(sys.K);
+    if (solver_.info() != Eigen::Success)
+      throw InputError("nonrigid_icp: the system is singular at stiffness " + std::to_string(stiffness) +
+                       " (too few correspondences, or all on a plane)");
+  }
+
+  // K X = rhs, X updated (the iterative solver starts from X as given).
+  void solve(const System& sys, const RowMatrixXd& rhs, const NonrigidIcpOptions& o, RowMatrixXd& X, NonrigidIcp& out) {
+    if (direct_) {
+      X = solver_.solve(rhs);
+      return;
+    }
+    full_ = sys.K.selfadjointView<Eigen::Lower>();
+    out.cg_iterations += conjugate_gradients(full_, *preconditioner_, rhs, X, o.cg_tolerance, o.cg_max_iterations);
+  }
+
+ private:
+  bool direct_;
+  Eigen::CholmodSupernodalLLT<SparseMatrix, Eigen::Lower> solver_;
+  std::unique_ptr<ComponentPreconditioner> preconditioner_;
+  RowSparse full_;  // both triangles of K, for the products of the iterative solver
+  double preconditioned_stiffness_ = std::numeric_limits<double>::infinity();
+};
+
+// One registration's state between the steps of nonrigid_icp: the per-vertex affine transforms X
+// (4n x 3, acting on normalised template coordinates), the deformed template V (original units), the
+// correspondences of V and the system.
+class NonrigidRun {
+ public:
+  NonrigidRun(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::Ref<const TriangleIndices>& F,
+              const SurfaceIndex& scan, const std::vector<int64_t>& landmark_vertices,
+              const Eigen::Ref<const RowMatrixXd>& landmark_points, const NonrigidIcpOptions& o)
+      : V0_(V0), F_(F), scan_(scan), landmark_vertices_(landmark_vertices), landmark_points_(landmark_points), o_(o),
+        n_(V0.rows()), L_(landmark_vertices.size()), edges_(template_edges(F)), mean_edge_(mean_edge_length(V0, edges_)),
+        frame_(normalised_frame(V0)), Vn_((V0.rowwise() - frame_.centre) / frame_.radius),
+        sys_(build_system(n_, edges_, o.gamma)), solver_(o.solver == NonrigidSolver::Direct, sys_, n_, edges_),
+        X_(identity_transforms(n_)), V_(V0), rhs_(4 * n_, 3),
+        start_normals_(o.tangential_weight > 0 ? vertex_normals(V0, F) : RowMatrixXd()) {}
+
+  // A stage's iterations, until the vertices move less than tolerance x the mean edge; then its fit.
+  void run_stage(const NonrigidStage& stage) {
+    NonrigidStageReport report;
+    report.stiffness = stage.stiffness;
+    report.landmark_weight = L_ > 0 ? stage.landmark_weight : 0;
+    factored_.clear();  // the inlier set of the current factorisation
+    for (int it = 0; it < stage.max_iterations; ++it) {
+      ++report.iterations;
+      if (iterate(stage, report.landmark_weight)) break;
+    }
+    report.n_inliers = matched_ = correspondences();  // the stage's fit, at its final vertices
+    double sum = 0;
+    for (Eigen::Index i = 0; i < n_; ++i)
+      if (keep_[size_t(i)]) sum += cp_.distances(i) * cp_.distances(i);
+    report.rms = report.n_inliers > 0 ? std::sqrt(sum / double(report.n_inliers)) : 0;
+    out_.stages.push_back(report);
+  }
+
+  NonrigidIcp finish() {
+    out_.vertices = V_;
+    out_.residuals = cp_.distances;
+    out_.inlier_mask = keep_;
+    out_.closest = cp_.points;
+    if (L_ > 0) {
+      double sum = 0;
+      for (size_t l = 0; l < L_; ++l)
+        sum += (V_.row(landmark_vertices_[l]) - landmark_points_.row(Eigen::Index(l))).squaredNorm();
+      out_.landmark_rms = std::sqrt(sum / double(L_));
+    }
+    return std::move(out_);
+  }
+
+ private:
+  static RowMatrixXd identity_transforms(Eigen::Index n) {
+    RowMatrixXd X(4 * n, 3);
+    for (Eigen::Index i = 0; i < n; ++i) X.block<4, 3>(4 * i, 0) << Eigen::Matrix3d::Identity(), Eigen::RowVector3d::Zero();
+    return X;
+  }
+
+  // V's correspondences into cp and keep; with the colour cue, closest in position and colour together.
+  Eigen::Index correspondences() {
+    if (!(o_.colour_weight > 0))
+      return find_correspondences(scan_, V_, vertex_normals(V_, F_), o_.rules, cp_, keep_, scratch_);
+    joint_closest_points(scan_, o_.scan_colours, V_, o_.template_colours, o_.colour_weight, o_.rules.neighbours,
+                         o_.rules.threads, cp_);
+    return select_correspondences(scan_, vertex_normals(V_, F_), o_.rules, cp_, keep_, scratch_);
+  }
+
+  // The target of vertex i: its closest point, less the tangential_weight share of its sliding from the start.
+  Eigen::RowVector3d target_of(Eigen::Index i) const {
+    const Eigen::RowVector3d u = cp_.points.row(i);
+    if (o_.tangential_weight <= 0) return u;
+    const Eigen::RowVector3d offset = u - V0_.row(i), normal = start_normals_.row(i);
+    return u - o_.tangential_weight * (offset - offset.dot(normal) * normal);
+  }
+
+  Eigen::RowVector3d to_normalised(const Eigen::RowVector3d& p) const { return (p - frame_.centre) / frame_.radius; }
+
+  // Whether the matrix is rebuilt: the iterative solver always takes the exact matrix (building it is
+  // cheap); the direct one at a stage's start and when more than refactor_fraction of the pairs changed
+  // their inlier status, else it keeps the factorisation (and its weights) and only the targets move.
+  bool needs_refactor() const {
+    if (factored_.empty()) return true;
+    Eigen::Index changed = 0;
+    for (Eigen::Index i = 0; i < n_; ++i) changed += keep_[size_t(i)] != factored_[size_t(i)];
+    return !solver_.direct() || double(changed) > o_.refactor_fraction * double(n_);
+  }
+
+  // One pair's term: weight d d^T into vertex i's block (when the matrix is rebuilt), weight d target into rhs.
+  void add(Eigen::Index i, const Eigen::RowVector3d& target, double weight, bool refactor) {
+    double* values = sys_.K.valuePtr();
+    const double d[4] = {Vn_(i, 0), Vn_(i, 1), Vn_(i, 2), 1.0};
+    if (refactor) {
+      const auto& b = sys_.block[size_t(i)];
+      int k = 0;
+      for (int c = 0; c < 4; ++c)
+        for (int r = c; r < 4; ++r) values[b[size_t(k++)]] += weight * d[r] * d[c];
+    }
+    for (int r = 0; r < 4; ++r) rhs_.row(4 * i + r) += weight * d[r] * target;
+  }
+
+  // K = alpha^2 S + data blocks; rhs = sum w_i d_i u_i^T (+ landmarks), all in normalised units.
+  void assemble(double a2, double b2, bool refactor) {
+    double* values = sys_.K.valuePtr();
+    if (refactor)
+      for (Eigen::Index k = 0; k < sys_.K.nonZeros(); ++k) values[k] = a2 * sys_.stiffness_values[size_t(k)];
+    // A tiny pull towards the current transforms keeps K positive definite where data leave a direction
+    // free (a flat template says nothing about its normal column); it shrinks a step by about 1e-9 x alpha^2.
+    const double anchor = kAnchor * std::max(1.0, a2);
+    if (refactor)
+      for (Eigen::Index i = 0; i < n_; ++i)
+        for (int d = 0, k = 0; d < 4; k += 4 - d, ++d) values[sys_.block[size_t(i)][size_t(k)]] += anchor;
+    rhs_ = anchor * X_;
+    for (Eigen::Index i = 0; i < n_; ++i)
+      if (factored_[size_t(i)]) add(i, to_normalised(target_of(i)), 1.0, refactor);
+    if (b2 > 0)
+      for (size_t l = 0; l < L_; ++l)
+        add(landmark_vertices_[l], to_normalised(landmark_points_.row(Eigen::Index(l))), b2, refactor);
+  }
+
+  // One iteration: correspondences, the system, its solve, the deformed template. Returns whether
+  // the vertices moved less than tolerance x the mean template edge (the stage ends).
+  bool iterate(const NonrigidStage& stage, double landmark_weight) {
+    const double a2 = stage.stiffness * stage.stiffness, b2 = landmark_weight * landmark_weight;
+    // The correspondences of V: the previous stage's report found them already at a stage's start.
+    const Eigen::Index count = matched_ >= 0 ? matched_ : correspondences();
+    matched_ = -1;  // V moves below
+    const Eigen::Index need = 4;  // points in general position fix one affine map
+    if (count + Eigen::Index(b2 > 0 ? L_ : 0) < need)
+      throw InputError("nonrigid_icp: only " + std::to_string(count) + " correspondences survive the rejection at " +
+                       "stiffness " + std::to_string(stage.stiffness) +
+                       "; is the template rigidly aligned to the scan, and the rejection distance large enough?");
+    const bool stage_start = factored_.empty();
+    const bool refactor = needs_refactor();
+    if (refactor) factored_ = keep_;
+    assemble(a2, b2, refactor);
+    solver_.factorise(sys_, stage.stiffness, refactor, stage_start, out_);
+    solver_.solve(sys_, rhs_, o_, X_, out_);
+    RowMatrixXd next = deform_template(Vn_, X_, frame_);
+    require_finite(next, "nonrigid_icp: the deformed template");
+    const double move = std::sqrt((next - V_).rowwise().squaredNorm().mean());
+    V_ = std::move(next);
+    ++out_.iterations;
+    return move < o_.tolerance * mean_edge_;
+  }
+
+  const Eigen::Ref<const RowMatrixXd>& V0_;
+  const Eigen::Ref<const TriangleIndices>& F_;
+  const SurfaceIndex& scan_;
+  const std::vector<int64_t>& landmark_vertices_;
+  const Eigen::Ref<const RowMatrixXd>& landmark_points_;
+  const NonrigidIcpOptions& o_;
+  const Eigen::Index n_;
+  const size_t L_;
+  const std::vector<std::pair<int, int>> edges_;
+  const double mean_edge_;
+  const NormalisedFrame frame_;
+  const RowMatrixXd Vn_;  // normalised template coordinates (the transforms act on them)
+  System sys_;
+  StepSolver solver_;
+  RowMatrixXd X_;
+  RowMatrixXd V_;  // deformed, original units
+  RowMatrixXd rhs_;
+  const RowMatrixXd start_normals_;
+  NonrigidIcp out_;
+  ClosestPoints cp_;
+  std::vector<bool> keep_, factored_;
+  std::vector<double> scratch_;
+  Eigen::Index matched_ = -1;  // >= 0: cp and keep hold V's correspondences (that many kept)
+};
+
 }  // namespace
 
-NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::Ref<const TriangleIndices>& F,
-                         const SurfaceIndex& scan, const std::vector<int64_t>& landmark_vertices,
-                         const Eigen::Ref<const RowMatrixXd>& landmark_points, const NonrigidIcpOptions& o) {
-  validate_triangle_mesh(V0, F, "nonrigid_icp: the template");
-  const std::vector<NonrigidStage> stages = o.stages.empty() ? default_nonrigid_stages() : o.stages;
-  check_options(o, stages);
-  const Eigen::Index n = V0.rows();
-  check_landmarks(landmark_vertices, landmark_points, n, "nonrigid_icp");
-  const bool colour = o.colour_weight > 0 || o.template_colours.size() > 0 || o.scan_colours.size() > 0;
-  if (colour) {
-    check_colours(o.template_colours, n, "the template's colours", "nonrigid_icp");
-    if (o.template_colours.cols() > kMaxColourChannels)
-      throw InputError("nonrigid_icp: the colours have " + std::to_string(o.template_colours.cols()) +
-                       " channels, at most " + std::to_string(kMaxColourChannels) + " are supported");
-    check_colours(o.scan_colours, scan.vertices.rows(), "the scan's colours", "nonrigid_icp");
-    if (o.template_colours.cols() != o.scan_colours.cols())
-      throw InputError("nonrigid_icp: the template's colours have " + std::to_string(o.template_colours.cols()) +
-                       " channels, the scan's " + std::to_string(o.scan_colours.cols()));
-  }
-  const size_t L = landmark_vertices.size();
-
-  // Unique edges (a > b) of the template, and its mean edge length for the tolerance.
+std::vector<std::pair<int, int>> template_edges(const Eigen::Ref<const TriangleIndices>& F) {
   std::vector<std::pair<int, int>> edges;
   edges.reserve(size_t(3 * F.rows()));
   for (Eigen::Index f = 0; f < F.rows(); ++f)
@@ -246,156 +464,39 @@ NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::R
     }
   std::sort(edges.begin(), edges.end());
   edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-  double edge_sum = 0;
-  for (const auto& [a, b] : edges) edge_sum += (V0.row(a) - V0.row(b)).norm();
-  const double mean_edge = edge_sum / double(std::max<size_t>(1, edges.size()));
+  return edges;
+}
 
-  // Normalised template coordinates (the transforms act on them): centred, unit RMS radius.
-  const Eigen::RowVector3d centre = V0.colwise().mean();
-  const double radius = std::sqrt((V0.rowwise() - centre).rowwise().squaredNorm().mean());
-  if (!(radius > 0)) throw InputError("nonrigid_icp: the template's vertices all coincide");
-  const RowMatrixXd Vn = (V0.rowwise() - centre) / radius;
-  auto to_normalised = [&](const Eigen::RowVector3d& p) -> Eigen::RowVector3d { return (p - centre) / radius; };
+NormalisedFrame normalised_frame(const Eigen::Ref<const RowMatrixXd>& V) {
+  NormalisedFrame frame;
+  frame.centre = V.colwise().mean();
+  frame.radius = std::sqrt((V.rowwise() - frame.centre).rowwise().squaredNorm().mean());
+  if (!(frame.radius > 0)) throw InputError("nonrigid_icp: the template's vertices all coincide");
+  return frame;
+}
 
-  System sys = build_system(n, edges, o.gamma);
-  const bool direct = o.solver == NonrigidSolver::Direct;
-  Eigen::CholmodSupernodalLLT<SparseMatrix, Eigen::Lower> solver;
-  std::unique_ptr<ComponentPreconditioner> preconditioner;
-  RowSparse full;  // both triangles of K, for the products of the iterative solver
-  double preconditioned_stiffness = std::numeric_limits<double>::infinity();
-  if (direct) {
-    solver.cholmod().print = 0;  // failures become exceptions below, not messages on stdout
-    solver.analyzePattern(sys.K);  // once: the pattern never changes
-  } else {
-    preconditioner = std::make_unique<ComponentPreconditioner>(n, edges);
+RowMatrixXd deform_template(const RowMatrixXd& normalised, const RowMatrixXd& X, const NormalisedFrame& frame) {
+  const Eigen::Index n = normalised.rows();
+  RowMatrixXd next(n, 3);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::RowVector4d d(normalised(i, 0), normalised(i, 1), normalised(i, 2), 1.0);
+    next.row(i) = (d * X.block<4, 3>(4 * i, 0)) * frame.radius + frame.centre;
   }
+  return next;
+}
 
-  RowMatrixXd X(4 * n, 3);  // the identity transforms
-  for (Eigen::Index i = 0; i < n; ++i) X.block<4, 3>(4 * i, 0) << Eigen::Matrix3d::Identity(), Eigen::RowVector3d::Zero();
-  RowMatrixXd V = V0;  // deformed, original units
-  NonrigidIcp out;
-  ClosestPoints cp;
-  std::vector<bool> keep;
-  std::vector<double> scratch;
-  RowMatrixXd rhs(4 * n, 3);
-  const Eigen::Index need = 4;  // points in general position fix one affine map
-
-  const RowMatrixXd start_normals = o.tangential_weight > 0 ? vertex_normals(V0, F) : RowMatrixXd();
-  // The target of vertex i: its closest point, less the tangential_weight share of its sliding from the start.
-  auto target_of = [&](Eigen::Index i) -> Eigen::RowVector3d {
-    const Eigen::RowVector3d u = cp.points.row(i);
-    if (o.tangential_weight <= 0) return u;
-    const Eigen::RowVector3d offset = u - V0.row(i), normal = start_normals.row(i);
-    return u - o.tangential_weight * (offset - offset.dot(normal) * normal);
-  };
-
-  // V's correspondences into cp and keep; with the colour cue, closest in position and colour together.
-  auto correspondences = [&]() -> Eigen::Index {
-    if (!(o.colour_weight > 0)) return find_correspondences(scan, V, vertex_normals(V, F), o.rules, cp, keep, scratch);
-    joint_closest_points(scan, o.scan_colours, V, o.template_colours, o.colour_weight, o.rules.neighbours,
-                         o.rules.threads, cp);
-    return select_correspondences(scan, vertex_normals(V, F), o.rules, cp, keep, scratch);
-  };
-  Eigen::Index matched = -1;  // >= 0: cp and keep hold V's correspondences (that many kept)
-  for (const NonrigidStage& stage : stages) {
-    NonrigidStageReport report;
-    report.stiffness = stage.stiffness;
-    report.landmark_weight = L > 0 ? stage.landmark_weight : 0;
-    const double a2 = stage.stiffness * stage.stiffness, b2 = report.landmark_weight * report.landmark_weight;
-    std::vector<bool> factored;  // the inlier set of the current factorisation
-    for (int it = 0; it < stage.max_iterations; ++it) {
-      // The correspondences of V: the previous stage's report found them already at a stage's start.
-      const Eigen::Index count = matched >= 0 ? matched : correspondences();
-      matched = -1;  // V moves below
-      if (count + Eigen::Index(b2 > 0 ? L : 0) < need)
-        throw InputError("nonrigid_icp: only " + std::to_string(count) + " correspondences survive the rejection at " +
-                         "stiffness " + std::to_string(stage.stiffness) +
-                         "; is the template rigidly aligned to the scan, and the rejection distance large enough?");
-      // The matrix depends only on the weights: refactor when more than refactor_fraction of the pairs
-      // changed their inlier status, else keep the factorisation (and its weights), update the targets.
-      Eigen::Index changed = 0;
-      if (!factored.empty())
-        for (Eigen::Index i = 0; i < n; ++i) changed += keep[size_t(i)] != factored[size_t(i)];
-      // The iterative solver always takes the exact matrix (building it is cheap) and keeps the stage's
-      // preconditioner; the direct one refactors only when enough weights changed.
-      const bool stage_start = factored.empty();
-      const bool refactor = !direct || stage_start || double(changed) > o.refactor_fraction * double(n);
-      if (refactor) factored = keep;
-      // K = alpha^2 S + data blocks; rhs = sum w_i d_i u_i^T (+ landmarks), all in normalised units.
-      double* values = sys.K.valuePtr();
-      if (refactor)
-        for (Eigen::Index k = 0; k < sys.K.nonZeros(); ++k) values[k] = a2 * sys.stiffness_values[size_t(k)];
-      auto add = [&](Eigen::Index i, const Eigen::RowVector3d& target, double weight) {
-        const double d[4] = {Vn(i, 0), Vn(i, 1), Vn(i, 2), 1.0};
-        if (refactor) {
-          const auto& b = sys.block[size_t(i)];
-          int k = 0;
-          for (int c = 0; c < 4; ++c)
-            for (int r = c; r < 4; ++r) values[b[size_t(k++)]] += weight * d[r] * d[c];
-        }
-        for (int r = 0; r < 4; ++r) rhs.row(4 * i + r) += weight * d[r] * target;
-      };
-      // A tiny pull towards the current transforms keeps K positive definite where data leave a direction
-      // free (a flat template says nothing about its normal column); it shrinks a step by about 1e-9 x alpha^2.
-      const double anchor = kAnchor * std::max(1.0, a2);
-      if (refactor)
-        for (Eigen::Index i = 0; i < n; ++i)
-          for (int d = 0, k = 0; d < 4; k += 4 - d, ++d) values[sys.block[size_t(i)][size_t(k)]] += anchor;
-      rhs = anchor * X;
-      for (Eigen::Index i = 0; i < n; ++i)
-        if (factored[size_t(i)]) add(i, to_normalised(target_of(i)), 1.0);
-      if (b2 > 0)
-        for (size_t l = 0; l < L; ++l) add(landmark_vertices[l], to_normalised(landmark_points.row(Eigen::Index(l))), b2);
-      // The preconditioner stays good while the stiffness is within a factor 2.5 of the one it was made
-      // for (the eigenvalues of M^-1 K stay within about that factor): refactor it less often.
-      const bool precondition = !direct && stage_start && !(stage.stiffness * 2.5 > preconditioned_stiffness);
-      if (precondition) preconditioned_stiffness = stage.stiffness;
-      if ((direct && refactor) || precondition) {
-        ++out.factorisations;
-        if (direct) {
-          solver.factorize(sys.K);
-          if (solver.info() != Eigen::Success)
-            throw InputError("nonrigid_icp: the system is singular at stiffness " + std::to_string(stage.stiffness) +
-                             " (too few correspondences, or all on a plane)");
-        } else {
-          preconditioner->factorise(sys);
-        }
-      }
-      if (!direct) full = sys.K.selfadjointView<Eigen::Lower>();
-      if (direct)
-        X = solver.solve(rhs);
-      else
-        out.cg_iterations += conjugate_gradients(full, *preconditioner, rhs, X, o.cg_tolerance, o.cg_max_iterations);
-      RowMatrixXd next(n, 3);
-      for (Eigen::Index i = 0; i < n; ++i) {
-        const Eigen::RowVector4d d(Vn(i, 0), Vn(i, 1), Vn(i, 2), 1.0);
-        next.row(i) = (d * X.block<4, 3>(4 * i, 0)) * radius + centre;
-      }
-      require_finite(next, "nonrigid_icp: the deformed template");
-      const double move = std::sqrt((next - V).rowwise().squaredNorm().mean());
-      V = std::move(next);
-      ++report.iterations;
-      ++out.iterations;
-      if (move < o.tolerance * mean_edge) break;
-    }
-    // The stage's fit, at its final vertices.
-    report.n_inliers = matched = correspondences();
-    double sum = 0;
-    for (Eigen::Index i = 0; i < n; ++i)
-      if (keep[size_t(i)]) sum += cp.distances(i) * cp.distances(i);
-    report.rms = report.n_inliers > 0 ? std::sqrt(sum / double(report.n_inliers)) : 0;
-    out.stages.push_back(report);
-  }
-  out.vertices = V;
-  out.residuals = cp.distances;
-  out.inlier_mask = keep;
-  out.closest = cp.points;
-  if (L > 0) {
-    double sum = 0;
-    for (size_t l = 0; l < L; ++l) sum += (V.row(landmark_vertices[l]) - landmark_points.row(Eigen::Index(l))).squaredNorm();
-    out.landmark_rms = std::sqrt(sum / double(L));
-  }
-  return out;
+NonrigidIcp nonrigid_icp(const Eigen::Ref<const RowMatrixXd>& V0, const Eigen::Ref<const TriangleIndices>& F,
+                         const SurfaceIndex& scan, const std::vector<int64_t>& landmark_vertices,
+                         const Eigen::Ref<const RowMatrixXd>& landmark_points, const NonrigidIcpOptions& o) {
+  validate_triangle_mesh(V0, F, "nonrigid_icp: the template");
+  const std::vector<NonrigidStage> stages = o.stages.empty() ? default_nonrigid_stages() : o.stages;
+  check_stages(stages);
+  check_options(o);
+  check_landmarks(landmark_vertices, landmark_points, V0.rows(), "nonrigid_icp");
+  check_colour_options(o, V0.rows(), scan.vertices.rows());
+  NonrigidRun run(V0, F, scan, landmark_vertices, landmark_points, o);
+  for (const NonrigidStage& stage : stages) run.run_stage(stage);
+  return run.finish();
 }
 
 }  // namespace facetensor

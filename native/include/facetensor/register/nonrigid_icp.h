@@ -20,6 +20,7 @@
 // Coordinates are centred and scaled to unit RMS radius inside, so the
 // weights do not depend on the data's units.
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "facetensor/core/types.h"
@@ -88,6 +89,24 @@ struct NonrigidIcp {
   int cg_iterations = 0;         // conjugate-gradient steps in all (iterative solver)
   double landmark_rms = 0;       // of |deformed landmark - target landmark|, 0 without landmarks
 };
+
+// The steps of nonrigid_icp that stand alone.
+
+// The unique edges (a, b) with a > b of a triangle mesh, sorted: the stiffness term's graph.
+std::vector<std::pair<int, int>> template_edges(const Eigen::Ref<const TriangleIndices>& triangles);
+
+// The frame the transforms act in: the template's centroid and its RMS distance from it, so that
+// the normalised vertices (V - centre) / radius are centred with unit RMS radius. Throws InputError
+// when the vertices all coincide.
+struct NormalisedFrame {
+  Eigen::RowVector3d centre = Eigen::RowVector3d::Zero();
+  double radius = 1;
+};
+NormalisedFrame normalised_frame(const Eigen::Ref<const RowMatrixXd>& vertices);
+
+// The deformed template: each normalised vertex x_i (n x 3) moved by its affine transform
+// X[4i .. 4i + 3] (4n x 3, [x 1] X_i), back in the original frame: ([x_i 1] X_i) radius + centre.
+RowMatrixXd deform_template(const RowMatrixXd& normalised, const RowMatrixXd& transforms, const NormalisedFrame& frame);
 
 // template_vertices n x 3 (already rigidly aligned to the scan), template_triangles m x 3;
 // scan: a prepared SurfaceIndex; landmark_vertices: L template vertex indices with landmark_points
