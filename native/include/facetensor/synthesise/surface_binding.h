@@ -67,6 +67,41 @@ SurfaceBinding bind_to_surface(const SurfaceIndex& surface, const Eigen::Ref<con
                                const std::vector<int32_t>& vertex_region, const std::vector<int32_t>& opposite,
                                const SurfaceBindingOptions& options = {});
 
+// The steps of bind_to_surface that stand alone: its seam rules on the points' own mesh.
+
+// The vertex rings of a triangle mesh of n vertices, as compressed rows: vertex v's neighbours
+// (each once, ascending) are neighbours[offsets[v] .. offsets[v + 1]).
+struct MeshRings {
+  std::vector<int32_t> offsets;     // n + 1
+  std::vector<int32_t> neighbours;
+};
+MeshRings mesh_rings(const Eigen::Ref<const TriangleIndices>& triangles, Eigen::Index n);
+
+// How far along the mesh's edges (Dijkstra; lengths from points, q x 3) each point is from the
+// nearest point with source[r] != 0, up to reach (infinity beyond it, or with no source reached).
+std::vector<double> distance_along_mesh(const Eigen::Ref<const RowMatrixXd>& points, const MeshRings& rings,
+                                        const std::vector<char>& source, double reach);
+
+// The side rule for pressed lips: each ambiguous point (both sides about as near the surface; its
+// region > 0 with an opposite > 0) takes the opposite side when it has no edge to a clear
+// (non-ambiguous) point of its own region and the opposite side's clear points are more than 4 times
+// nearer along the mesh than its own side's (distance_along_mesh within side_reach). region (q) is
+// updated in place; returns how many points changed side.
+Eigen::Index side_from_mesh(const Eigen::Ref<const RowMatrixXd>& points, const MeshRings& rings,
+                            const std::vector<char>& ambiguous, const std::vector<int32_t>& opposite, double side_reach,
+                            std::vector<int32_t>& region);
+
+// The region vote, repeated rounds times: a point not trusted (not on the surface) takes the label
+// (in 1..n_labels-1) of a clear majority (at least twice its own label's votes) of itself and its
+// ring; unlabelled (0) neighbours do not vote. region (q) is updated in place.
+void vote_regions(const MeshRings& rings, const std::vector<char>& trusted, int32_t n_labels, int rounds,
+                  std::vector<int32_t>& region);
+
+// The connected pieces of the points' mesh (triangles, indices < q) with fewer than fraction of their
+// points within near_distance (distance, q) stay still: their weight (q) is set to 0. Returns their count.
+Eigen::Index still_pieces(const Eigen::Ref<const TriangleIndices>& triangles, const Eigen::Ref<const Eigen::VectorXd>& distance,
+                          double near_distance, double fraction, Eigen::Ref<Eigen::VectorXd> weight);
+
 // One opening of a surface (a mouth, an eye): its rim is the boundary loop of the surface nearest
 // corner_a and corner_b, split at those two corners into the upper rim (the arc holding the rim
 // vertex nearest upper_hint) and the lower rim.
