@@ -5,7 +5,7 @@ add_executable(facetensor_tests EXCLUDE_FROM_ALL
   test_io.cpp
   test_preprocess.cpp
   test_register.cpp
-  test_binding.cpp
+  test_synthesise.cpp
   test_rasterise.cpp
 )
 target_link_libraries(facetensor_tests PRIVATE facetensor_core doctest::doctest)

@@ -269,3 +269,75 @@ TEST_CASE("read_mesh: a missing file and a folder are FileErrors with the path")
     CHECK(std::string(e.what()).find("folder") != std::string::npos);
   }
 }
+
+// One case per reader file (read_obj.cpp, read_off.cpp, read_ply.cpp, read_stl.cpp; read_vrml.cpp above),
+// each on what only that format has, and the dispatch of read_mesh.cpp.
+
+TEST_CASE("read_obj.cpp: polygons, texture coordinates per corner, negative indices") {
+  TempDir dir;
+  const MeshArrays m = read_mesh(dir.write(
+      "uv.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\nf -4/-4 -2/-2 -1/-1\n"));
+  CHECK(m.V.rows() == 4);
+  CHECK(m.face_offsets == std::vector<int32_t>{0, 4, 7});
+  CHECK(m.face_indices == std::vector<int32_t>{0, 1, 2, 3, 0, 2, 3});
+  REQUIRE(m.uvs.size() == 14);
+  CHECK(m.uvs[4] == 1.0f);   // the third corner's u
+  CHECK(m.uvs[13] == 1.0f);  // the last corner's v
+  expect_input_error(dir.write("corner.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf /1 2 3\n"), {"line 4"});
+}
+
+TEST_CASE("read_off.cpp: the keyword's layouts and binary OFF") {
+  TempDir dir;
+  const MeshArrays c = read_mesh(dir.write("c.off", "COFF\n3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 255\n3 0 1 2\n"));
+  CHECK(c.V.rows() == 3);
+  CHECK(c.V.row(1) == Eigen::RowVector3d(1, 0, 0));
+  std::string b = "OFF BINARY\n";
+  for (int32_t v : {3, 1, 0}) append(b, v);
+  for (float v : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f}) append(b, v);
+  for (int32_t v : {3, 0, 2, 1}) append(b, v);
+  const MeshArrays m = read_mesh(dir.write("b.off", b));
+  CHECK(m.V.row(2) == Eigen::RowVector3d(0, 1, 0));
+  CHECK(m.face_indices == std::vector<int32_t>{0, 2, 1});
+  expect_input_error(dir.write("k.off", "4OFF\n"), {"is not [ST][C][N]OFF"});
+}
+
+TEST_CASE("read_ply.cpp: ASCII, little- and big-endian binary give the same mesh") {
+  TempDir dir;
+  std::string big = ply_header("binary_big_endian", 4, 2);
+  auto append_big = [&](auto value) {
+    char bytes[sizeof(value)];
+    std::memcpy(bytes, &value, sizeof(value));
+    for (size_t i = sizeof(value); i-- > 0;) big += bytes[i];
+  };
+  for (float v : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f, 1.f, 1.f, 0.f}) append_big(v);
+  for (const auto& f : {std::vector<int32_t>{0, 1, 2}, std::vector<int32_t>{1, 3, 2}}) {
+    big += char(3);
+    for (int32_t i : f) append_big(i);
+  }
+  const MeshArrays a = read_mesh(dir.write("a.ply", ply_ascii()));
+  for (const std::string& name : {std::string("le.ply"), std::string("be.ply")}) {
+    CAPTURE(name);
+    const MeshArrays m = read_mesh(dir.write(name, name == "le.ply" ? ply_binary() : big));
+    CHECK(m.V == a.V);
+    CHECK(m.face_indices == a.face_indices);
+    CHECK(m.face_offsets == a.face_offsets);
+  }
+  expect_input_error(dir.write("f.ply", replace(ply_ascii(), "ascii", "binary_middle_endian")), {"format"});
+}
+
+TEST_CASE("read_stl.cpp: ASCII and binary give the same triangle") {
+  TempDir dir;
+  const MeshArrays a = read_mesh(dir.write("a.stl", STL)), b = read_mesh(dir.write("b.stl", stl_binary()));
+  CHECK(a.V == b.V);
+  CHECK(a.face_indices == b.face_indices);
+  CHECK(a.face_offsets == std::vector<int32_t>{0, 3});
+}
+
+TEST_CASE("read_mesh.cpp: the dispatch by extension, whatever its case, and the one list of extensions") {
+  CHECK(mesh_extensions() == std::vector<std::string>{".obj", ".ply", ".off", ".stl", ".wrl", ".vrml"});
+  TempDir dir;
+  CHECK(read_mesh(dir.write("UPPER.OBJ", OBJ)).V.rows() == 4);
+  CHECK(read_mesh(dir.write("a.VRML", WRL)).V.rows() == 3);
+  expect_input_error(dir.write("a.xyz", OBJ), {"unsupported mesh format '.xyz'", "(readable: .obj, .ply, .off, .stl, .wrl, .vrml)"});
+  expect_input_error(dir.write("empty.off", ""), {"the file is empty"});
+}

@@ -1,4 +1,4 @@
-// register/: closest points on triangles, the kd-tree against brute force.
+// register/: closest points on triangles, the kd-tree against brute force, and non-rigid ICP's steps.
 #include <doctest/doctest.h>
 
 #include <Eigen/Geometry>
@@ -12,6 +12,7 @@
 #include "facetensor/core/errors.h"
 #include "facetensor/register/closest_point.h"
 #include "facetensor/register/nearest_neighbours.h"
+#include "facetensor/register/nonrigid_icp.h"
 
 using namespace facetensor;
 
@@ -185,4 +186,30 @@ TEST_CASE("NearestNeighbours (kd-tree): bad input throws InputError") {
   CHECK_THROWS_AS(nearest_neighbours(tree, RowMatrixXd::Zero(2, 3), 1, 1.0, -1), InputError);
   CHECK_THROWS_AS(nearest_neighbours(tree, nan.topRows(3), 1), InputError);
   CHECK_THROWS_AS(nearest_neighbours(NearestNeighbours(), RowMatrixXd::Zero(2, 3), 1), InputError);
+}
+
+// The steps of nonrigid_icp on their own.
+
+TEST_CASE("template_edges: each edge once as (larger, smaller), sorted; degenerate sides dropped") {
+  TriangleIndices F(3, 3);
+  F << 0, 1, 2, 2, 1, 3, 3, 3, 1;
+  CHECK(template_edges(F) == std::vector<std::pair<int, int>>{{1, 0}, {2, 0}, {2, 1}, {3, 1}, {3, 2}});
+}
+
+TEST_CASE("normalised_frame and deform_template: identity transforms give the template back") {
+  RowMatrixXd V(4, 3);
+  V << 1, 2, 3, 3, 2, 3, 1, 4, 3, 1, 2, 5;
+  const NormalisedFrame frame = normalised_frame(V);
+  CHECK((frame.centre - Eigen::RowVector3d(1.5, 2.5, 3.5)).norm() < 1e-12);
+  const RowMatrixXd Vn = (V.rowwise() - frame.centre) / frame.radius;
+  CHECK(std::sqrt(Vn.rowwise().squaredNorm().mean()) == doctest::Approx(1.0));
+  RowMatrixXd X(16, 3);
+  for (Eigen::Index i = 0; i < 4; ++i) X.block<4, 3>(4 * i, 0) << Eigen::Matrix3d::Identity(), Eigen::RowVector3d::Zero();
+  CHECK((deform_template(Vn, X, frame) - V).cwiseAbs().maxCoeff() < 1e-12);
+  // vertex 1's transform: a translation by (0, 0, 1) in normalised units, frame.radius in the original
+  X(4 * 1 + 3, 2) = 1;
+  const RowMatrixXd moved = deform_template(Vn, X, frame);
+  CHECK(moved(1, 2) == doctest::Approx(V(1, 2) + frame.radius));
+  CHECK((moved.row(0) - V.row(0)).norm() < 1e-12);
+  CHECK_THROWS_AS(normalised_frame(RowMatrixXd::Ones(3, 3)), InputError);
 }

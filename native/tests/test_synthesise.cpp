@@ -1,4 +1,5 @@
-// synthesise/surface_binding: the seam regions of an opening, and a point's side at a seam.
+// synthesise/surface_binding: the seam regions of an opening, a point's side at a seam, and the
+// binding's steps on their own (rings, distance along the mesh, the side rule, the vote, still pieces).
 #include <doctest/doctest.h>
 
 #include <vector>
@@ -194,4 +195,123 @@ TEST_CASE("bind_to_surface: where the lips are pressed together, a mesh that kee
 
   o.contact_distance = -1;
   CHECK_THROWS_AS(bind_to_surface(surface, P, s.T, label, opposite, o), InputError);
+}
+
+// The steps of bind_to_surface on their own.
+
+namespace {
+
+// A strip of n points along x (unit spacing) with triangles between two rows: row 0 at y = 0
+// (points 0..n-1), row 1 at y = 1 (points n..2n-1).
+struct Strip {
+  RowMatrixXd P;
+  TriangleIndices T;
+};
+
+Strip strip(int n) {
+  Strip s;
+  s.P.resize(2 * n, 3);
+  for (int i = 0; i < n; ++i) {
+    s.P.row(i) << double(i), 0.0, 0.0;
+    s.P.row(n + i) << double(i), 1.0, 0.0;
+  }
+  s.T.resize(2 * (n - 1), 3);
+  for (int i = 0; i + 1 < n; ++i) {
+    s.T.row(2 * i) << i, i + 1, n + i + 1;
+    s.T.row(2 * i + 1) << i, n + i + 1, n + i;
+  }
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("mesh_rings: each vertex's neighbours once, ascending") {
+  TriangleIndices T(2, 3);
+  T << 0, 1, 2, 2, 1, 3;
+  const MeshRings r = mesh_rings(T, 5);  // vertex 4: in no triangle
+  CHECK(r.offsets == std::vector<int32_t>{0, 2, 5, 8, 10, 10});
+  CHECK(r.neighbours == std::vector<int32_t>{1, 2, 0, 2, 3, 0, 1, 3, 1, 2});
+}
+
+TEST_CASE("distance_along_mesh: Dijkstra along the edges from the sources, within reach") {
+  const Strip s = strip(6);
+  const MeshRings rings = mesh_rings(s.T, s.P.rows());
+  std::vector<char> source(size_t(s.P.rows()), 0);
+  source[0] = 1;
+  const std::vector<double> d = distance_along_mesh(s.P, rings, source, 3.5);
+  CHECK(d[0] == 0);
+  CHECK(d[3] == doctest::Approx(3.0));
+  CHECK(d[6] == doctest::Approx(1.0));                // straight up
+  CHECK(d[7] == doctest::Approx(std::sqrt(2.0)));     // the diagonal edge 0-7
+  CHECK(std::isinf(d[5]));                            // 5 along: beyond reach
+  CHECK(std::isinf(distance_along_mesh(s.P, rings, std::vector<char>(source.size(), 0), 10)[3]));
+}
+
+TEST_CASE("side_from_mesh: an ambiguous point takes the other side only where its mesh keeps the sides apart") {
+  // Row 0 is side 1, row 1 side 2 (opposite each other). Point 2 (row 0) was put on side 2 by the
+  // fit and is ambiguous.
+  const Strip s = strip(8);
+  const Eigen::Index q = s.P.rows();
+  const std::vector<int32_t> opposite{-1, 2, 1};
+  std::vector<int32_t> region(static_cast<size_t>(q));
+  for (Eigen::Index r = 0; r < q; ++r) region[size_t(r)] = r < 8 ? 1 : 2;
+  std::vector<char> ambiguous(size_t(q), 0);
+  region[2] = 2;
+  ambiguous[2] = 1;
+
+  // Its own mesh joins it to clear points of side 2 (row 1 above it): the fit's side stays.
+  {
+    std::vector<int32_t> r = region;
+    CHECK(side_from_mesh(s.P, mesh_rings(s.T, q), ambiguous, opposite, 10.0, r) == 0);
+    CHECK(r == region);
+  }
+  // A mesh with no edges from it to side 2, and side 1's clear points next to it: side 1.
+  TriangleIndices T(2, 3);
+  T << 1, 2, 3, 2, 3, 4;  // row 0 only, around point 2
+  {
+    std::vector<int32_t> r = region;
+    const MeshRings rings = mesh_rings(T, q);
+    CHECK(side_from_mesh(s.P, rings, ambiguous, opposite, 10.0, r) == 1);
+    CHECK(r[2] == 1);
+    // Side 1's clear points out of reach: no evidence, the fit's side stays.
+    r = region;
+    CHECK(side_from_mesh(s.P, rings, ambiguous, opposite, 0.5, r) == 0);
+    CHECK(r[2] == 2);
+  }
+}
+
+TEST_CASE("vote_regions: an untrusted point takes a clear majority of its ring; a trusted one keeps its label") {
+  const Strip s = strip(4);
+  const Eigen::Index q = s.P.rows();
+  const MeshRings rings = mesh_rings(s.T, q);
+  std::vector<int32_t> region(size_t(q), 1);
+  region[1] = 2;  // one point of side 2 among side 1
+  std::vector<char> trusted(size_t(q), 0);
+  std::vector<int32_t> r = region;
+  vote_regions(rings, trusted, 3, 1, r);
+  CHECK(r[1] == 1);
+  trusted[1] = 1;
+  r = region;
+  vote_regions(rings, trusted, 3, 1, r);
+  CHECK(r[1] == 2);
+  // unlabelled points do not vote, and no rounds change nothing
+  r.assign(size_t(q), 0);
+  r[0] = 2;
+  vote_regions(rings, std::vector<char>(size_t(q), 0), 3, 2, r);
+  CHECK(r[1] == 2);
+  std::vector<int32_t> same = region;
+  vote_regions(rings, std::vector<char>(size_t(q), 0), 3, 0, same);
+  CHECK(same == region);
+}
+
+TEST_CASE("still_pieces: a piece with too few points near the surface stays still as a whole") {
+  TriangleIndices T(2, 3);
+  T << 0, 1, 2, 3, 4, 5;  // two pieces
+  Eigen::VectorXd distance(6), weight = Eigen::VectorXd::Ones(6);
+  distance << 0.1, 0.1, 5, 5, 5, 0.1;
+  CHECK(still_pieces(T, distance, 1.0, 0.5, weight) == 1);
+  CHECK(weight(0) == 1);
+  CHECK(weight(2) == 1);  // far, but its piece is mostly near
+  CHECK(weight(3) == 0);
+  CHECK(weight(5) == 0);  // near, but its piece is mostly far
 }
