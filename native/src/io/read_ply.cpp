@@ -1,6 +1,8 @@
 // PLY (ASCII and binary), checked in full before OpenMesh reads it.
 #include "read_common.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <sstream>
 #include <string>
@@ -159,6 +161,23 @@ PlyProp parse_ply_property(const PlyHeaderLine& line) {
   return pr;
 }
 
+// One header line into the header: its format, an element or a property of the last element.
+void add_ply_header_line(const PlyHeaderLine& line, PlyHeader& h) {
+  if (line.words.empty()) line.bad("an empty line");
+  const std::string& key = line.words[0];
+  if (line.number == 1 || key == "comment" || key == "obj_info" || key == "end_header") return;
+  if (key == "format") {
+    h.format = parse_ply_format(line);
+  } else if (key == "element") {
+    h.elements.push_back(parse_ply_element(line, h.elements));
+  } else if (key == "property") {
+    if (h.elements.empty()) line.bad("a property before any element");
+    h.elements.back().props.push_back(parse_ply_property(line));
+  } else {
+    line.bad("not a PLY header line (format, element, property, comment, obj_info, end_header)");
+  }
+}
+
 // The header: only PLY's own lines (OpenMesh's parser can loop forever on one it does not
 // expect), and a format this reader knows.
 PlyHeader parse_ply_header(const std::string& path) {
@@ -171,19 +190,7 @@ PlyHeader parse_ply_header(const std::string& path) {
     PlyHeaderLine line{path, ++h.lines, s, {}};
     std::istringstream f(line.text);
     for (std::string x; f >> x;) line.words.push_back(x);
-    if (line.words.empty()) line.bad("an empty line");
-    const std::string& key = line.words[0];
-    if (line.number == 1 || key == "comment" || key == "obj_info" || key == "end_header") continue;
-    if (key == "format") {
-      h.format = parse_ply_format(line);
-    } else if (key == "element") {
-      h.elements.push_back(parse_ply_element(line, h.elements));
-    } else if (key == "property") {
-      if (h.elements.empty()) line.bad("a property before any element");
-      h.elements.back().props.push_back(parse_ply_property(line));
-    } else {
-      line.bad("not a PLY header line (format, element, property, comment, obj_info, end_header)");
-    }
+    add_ply_header_line(line, h);
   }
   if (!h.ascii() && h.format != "binary_little_endian" && h.format != "binary_big_endian")
     throw InputError(path + ": the PLY header's format is '" + printable(h.format) +
@@ -312,33 +319,38 @@ struct AsciiPlyValues {
   }
 };
 
+// One property of element i of el: a finite coordinate, or a whole list length and its values (face
+// indices in range).
+void check_ascii_ply_property(AsciiPlyValues& values, const PlyElement& el, int64_t i, const PlyProp& pr,
+                              const Expected& ex) {
+  if (!pr.list) {
+    const double v = values.next(el, i, pr.name.c_str());
+    if (is_ply_coordinate(el, pr) && !std::isfinite(v))
+      throw InputError(values.at_line() + "vertex " + std::to_string(i) + " has a non-finite coordinate '" +
+                       values.shown() + "'");
+    return;
+  }
+  const double k = values.next(el, i, "list length");
+  if (k < 0 || k != std::floor(k) || k > 1e6)
+    throw InputError(values.at_line() + el.name + " " + std::to_string(i) + " has a list of length '" +
+                     values.shown() + "'");
+  const bool indices = is_ply_face_indices(el, pr);
+  for (int64_t j = 0; j < int64_t(k); ++j) {
+    const double v = values.next(el, i, pr.name.c_str());
+    if (indices && ex.vertices >= 0 && (v < 0 || v >= double(ex.vertices) || v != std::floor(v)))
+      throw InputError(values.at_line() + "face " + std::to_string(i) + " refers to vertex " + values.shown() +
+                       " but the file has " + std::to_string(ex.vertices) + " vertices (0 to " +
+                       std::to_string(ex.vertices - 1) + ")");
+  }
+}
+
 // ASCII PLY: the body token by token, as the header describes it: every coordinate finite,
 // every list length whole, every face index in range, and nothing after the last element.
 void check_ascii_ply_body(const std::string& path, const std::string& text, const PlyHeader& h, const Expected& ex) {
   AsciiPlyValues values{path, Tokens{text.data() + h.body, text.data() + text.size(), h.lines + 1}, {}};
   for (const auto& el : h.elements)
     for (int64_t i = 0; i < el.count; ++i)
-      for (const auto& pr : el.props) {
-        if (!pr.list) {
-          const double v = values.next(el, i, pr.name.c_str());
-          if (is_ply_coordinate(el, pr) && !std::isfinite(v))
-            throw InputError(values.at_line() + "vertex " + std::to_string(i) + " has a non-finite coordinate '" +
-                             values.shown() + "'");
-          continue;
-        }
-        const double k = values.next(el, i, "list length");
-        if (k < 0 || k != std::floor(k) || k > 1e6)
-          throw InputError(values.at_line() + el.name + " " + std::to_string(i) + " has a list of length '" +
-                           values.shown() + "'");
-        const bool indices = is_ply_face_indices(el, pr);
-        for (int64_t j = 0; j < int64_t(k); ++j) {
-          const double v = values.next(el, i, pr.name.c_str());
-          if (indices && ex.vertices >= 0 && (v < 0 || v >= double(ex.vertices) || v != std::floor(v)))
-            throw InputError(values.at_line() + "face " + std::to_string(i) + " refers to vertex " + values.shown() +
-                             " but the file has " + std::to_string(ex.vertices) + " vertices (0 to " +
-                             std::to_string(ex.vertices - 1) + ")");
-        }
-      }
+      for (const auto& pr : el.props) check_ascii_ply_property(values, el, i, pr, ex);
   std::string tok;
   if (values.tokens.next(tok))
     throw InputError(values.at_line() + "more data after the elements the header declares (wrong counts in the header?)");
