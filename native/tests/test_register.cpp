@@ -190,7 +190,7 @@ TEST_CASE("NearestNeighbours (kd-tree): bad input throws InputError") {
 
 // The steps of nonrigid_icp on their own.
 
-TEST_CASE("template_edges: each edge once as (larger, smaller), sorted; degenerate sides dropped") {
+TEST_CASE("template_edges: each edge once as (larger, smaller), sorted, degenerate sides dropped") {
   TriangleIndices F(3, 3);
   F << 0, 1, 2, 2, 1, 3, 3, 3, 1;
   CHECK(template_edges(F) == std::vector<std::pair<int, int>>{{1, 0}, {2, 0}, {2, 1}, {3, 1}, {3, 2}});

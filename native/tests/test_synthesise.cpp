@@ -280,7 +280,7 @@ TEST_CASE("side_from_mesh: an ambiguous point takes the other side only where it
   }
 }
 
-TEST_CASE("vote_regions: an untrusted point takes a clear majority of its ring; a trusted one keeps its label") {
+TEST_CASE("vote_regions: an untrusted point takes a clear majority of its ring, a trusted one keeps its label") {
   const Strip s = strip(4);
   const Eigen::Index q = s.P.rows();
   const MeshRings rings = mesh_rings(s.T, q);
