@@ -5,8 +5,7 @@ add_executable(facetensor_tests EXCLUDE_FROM_ALL
   test_io.cpp
   test_preprocess.cpp
   test_register.cpp
-  test_binding.cpp
-  test_rasterise.cpp
+  test_synthesise.cpp
   test_reconstruct.cpp
   test_model.cpp
 )

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from ..errors import InputError
 from ..units import UNITS
 from . import bu3dfe
-from .mesh import MESH_EXTENSIONS
+from .mesh import MESH_EXTENSIONS  # what read_mesh reads
 
 # Searched beside a scan, in this order: 3D point files the registration can use first, then
 # BU-3DFE's .bnd (83 points) and iBUG's 2D .pts, kept as the record's landmarks for other uses.

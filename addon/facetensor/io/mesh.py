@@ -16,6 +16,9 @@ import numpy as np
 from .. import _native
 from ..errors import InputError
 
+# The suffixes read_mesh reads, lower case with the dot; the native reader's dispatch table is their one home.
+MESH_EXTENSIONS: tuple[str, ...] = tuple(_native.io.mesh_extensions())
+
 
 @dataclass(frozen=True)
 class Mesh:
@@ -81,8 +84,6 @@ class Mesh:
             colors=None if self.colors is None else self.colors[:n_vertices].copy(),
         )
 
-
-MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl", ".wrl", ".vrml")  # what read_mesh reads
 
 def read_mesh(path: str | os.PathLike, triangulate: bool = False) -> Mesh:
     """Read an OBJ, PLY, OFF or STL file (PLY and STL through OpenMesh) or a VRML 2.0
