@@ -27,8 +27,10 @@ test: build
 
 JOBS ?= $(shell nproc)
 
-lint:  # ruff check with ruff.toml (pyflakes, pycodestyle, bugbear, import order)
+lint:  # ruff check with ruff.toml (pyflakes, pycodestyle, bugbear, import order, mccabe 10, pyupgrade, docstrings);
+       # lizard: no C++ function above cyclomatic complexity 15
 	$(PYTHON) -m ruff check .
+	$(PYTHON) -m lizard -C 15 -w native/src native/include native/python native/tests
 
 test-cpp:  # the C++ tests (native/tests, doctest) in ./build, through ctest
 	@echo "== native/tests (C++)"

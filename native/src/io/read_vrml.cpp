@@ -98,47 +98,51 @@ class Parser {
   }
 
   // --- tokenizer ---------------------------------------------------------
-  void advance() {
-    for (;;) {
-      while (p_ < e_) {
-        const char c = *p_;
-        if (c == '\n') { ++line_; ++p_; }
-        else if (c == ' ' || c == '\t' || c == '\r' || c == ',') ++p_;
-        else if (c == '#') { while (p_ < e_ && *p_ != '\n') ++p_; }
-        else break;
-      }
-      break;
+  static bool ends_word(char d) {
+    return d == ' ' || d == '\t' || d == '\n' || d == '\r' || d == ',' || d == '#' || d == '{' || d == '}' ||
+           d == '[' || d == ']' || d == '"';
+  }
+
+  // Blanks (space, tab, CR, comma), newlines (counted) and comments before the next token.
+  void skip_blanks() {
+    while (p_ < e_) {
+      const char c = *p_;
+      if (c == '\n') { ++line_; ++p_; }
+      else if (c == ' ' || c == '\t' || c == '\r' || c == ',') ++p_;
+      else if (c == '#') { while (p_ < e_ && *p_ != '\n') ++p_; }
+      else break;
     }
+  }
+
+  void read_string() {
+    cur_.kind = Tok::String;
+    ++p_;
+    while (p_ < e_ && *p_ != '"') {
+      if (*p_ == '\\' && p_ + 1 < e_) ++p_;
+      if (*p_ == '\n') ++line_;
+      ++p_;
+    }
+    if (p_ >= e_) fail(cur_.line, "a string that is never closed (truncated file?)");
+    ++p_;
+  }
+
+  void read_word() {
+    cur_.kind = Tok::Word;
+    while (p_ < e_ && !ends_word(*p_)) ++p_;
+  }
+
+  void advance() {
+    skip_blanks();
     cur_.line = line_;
     cur_.begin = p_;
     if (p_ >= e_) { cur_.kind = Tok::End; cur_.end = p_; return; }
-    const char c = *p_;
-    switch (c) {
+    switch (*p_) {
       case '{': cur_.kind = Tok::Open; ++p_; break;
       case '}': cur_.kind = Tok::Close; ++p_; break;
       case '[': cur_.kind = Tok::OpenList; ++p_; break;
       case ']': cur_.kind = Tok::CloseList; ++p_; break;
-      case '"': {
-        cur_.kind = Tok::String;
-        ++p_;
-        while (p_ < e_ && *p_ != '"') {
-          if (*p_ == '\\' && p_ + 1 < e_) ++p_;
-          if (*p_ == '\n') ++line_;
-          ++p_;
-        }
-        if (p_ >= e_) fail(cur_.line, "a string that is never closed (truncated file?)");
-        ++p_;
-        break;
-      }
-      default:
-        cur_.kind = Tok::Word;
-        while (p_ < e_) {
-          const char d = *p_;
-          if (d == ' ' || d == '\t' || d == '\n' || d == '\r' || d == ',' || d == '#' || d == '{' || d == '}' ||
-              d == '[' || d == ']' || d == '"')
-            break;
-          ++p_;
-        }
+      case '"': read_string(); break;
+      default: read_word();
     }
     cur_.end = p_;
   }
@@ -428,93 +432,122 @@ class Parser {
                            std::to_string(n));
   }
 
-  void indexed_face_set(int64_t line) {
-    ++n_ifs_;
+  // The fields of one IndexedFaceSet that make the mesh; the others are skipped.
+  struct FaceSetFields {
     ArrayPtr coord, tex, color;
     IndexList ci, ti, coli;
     bool per_vertex = true;
+  };
+  using Polygons = std::vector<std::pair<size_t, size_t>>;
+
+  FaceSetFields face_set_fields(int64_t line) {
+    FaceSetFields f;
     expect(Tok::Open, "'{'");
     while (cur_.kind != Tok::Close) {
       if (cur_.kind == Tok::End) fail(line, "IndexedFaceSet { is never closed (truncated file?)");
-      if (cur_.is("coord")) { advance(); coord = array_value("Coordinate"); }
-      else if (cur_.is("texCoord")) { advance(); tex = array_value("TextureCoordinate"); }
-      else if (cur_.is("color")) { advance(); color = array_value("Color"); }
-      else if (cur_.is("coordIndex")) { advance(); ci = IndexList(); indices("coordIndex", ci); }
-      else if (cur_.is("texCoordIndex")) { advance(); ti = IndexList(); indices("texCoordIndex", ti); }
-      else if (cur_.is("colorIndex")) { advance(); coli = IndexList(); indices("colorIndex", coli); }
-      else if (cur_.is("colorPerVertex")) { advance(); per_vertex = boolean("colorPerVertex"); }
+      if (cur_.is("coord")) { advance(); f.coord = array_value("Coordinate"); }
+      else if (cur_.is("texCoord")) { advance(); f.tex = array_value("TextureCoordinate"); }
+      else if (cur_.is("color")) { advance(); f.color = array_value("Color"); }
+      else if (cur_.is("coordIndex")) { advance(); f.ci = IndexList(); indices("coordIndex", f.ci); }
+      else if (cur_.is("texCoordIndex")) { advance(); f.ti = IndexList(); indices("texCoordIndex", f.ti); }
+      else if (cur_.is("colorIndex")) { advance(); f.coli = IndexList(); indices("colorIndex", f.coli); }
+      else if (cur_.is("colorPerVertex")) { advance(); f.per_vertex = boolean("colorPerVertex"); }
       else generic_value();
     }
     advance();
+    return f;
+  }
 
-    const size_t np = coord ? coord->values.size() / 3 : 0;
-    if (!coord && !ci.values.empty()) fail(line, "IndexedFaceSet has a coordIndex but no coord");
+  // The points and polygons, appended to the mesh (vertex numbers after the earlier sets').
+  Polygons add_faces(const FaceSetFields& f, size_t np, int64_t line) {
+    if (!f.coord && !f.ci.values.empty()) fail(line, "IndexedFaceSet has a coordIndex but no coord");
     const size_t base = points_.size() / 3;
     if (base + np > size_t(INT32_MAX)) fail(line, "too many vertices");
-    if (coord) points_.insert(points_.end(), coord->values.begin(), coord->values.end());
-
-    const auto faces = polygons(ci);
-    for (size_t f = 0; f < faces.size(); ++f) {
-      const auto [s, k] = faces[f];
+    if (f.coord) points_.insert(points_.end(), f.coord->values.begin(), f.coord->values.end());
+    const auto faces = polygons(f.ci);
+    for (size_t k_face = 0; k_face < faces.size(); ++k_face) {
+      const auto [s, k] = faces[k_face];
       if (k < 3)
-        fail(ci.lines[s], "face " + std::to_string(f) + " of the IndexedFaceSet has " + std::to_string(k) +
-                              " corner" + (k == 1 ? "" : "s") + ", fewer than 3");
+        fail(f.ci.lines[s], "face " + std::to_string(k_face) + " of the IndexedFaceSet has " + std::to_string(k) +
+                                " corner" + (k == 1 ? "" : "s") + ", fewer than 3");
       for (size_t i = s; i < s + k; ++i) {
-        check_range(ci, i, np, "coordIndex", "point");
-        indices_.push_back(int32_t(base + size_t(ci.values[i])));
+        check_range(f.ci, i, np, "coordIndex", "point");
+        indices_.push_back(int32_t(base + size_t(f.ci.values[i])));
       }
       offsets_.push_back(int32_t(indices_.size()));
     }
+    return faces;
+  }
 
-    // Texture coordinates, per corner.
-    const size_t nt = tex ? tex->values.size() / 2 : 0;
-    if (tex && !faces.empty()) {
-      const IndexList& tl = ti.present ? ti : ci;
-      const char* name = ti.present ? "texCoordIndex" : "coordIndex";
-      std::vector<std::pair<size_t, size_t>> tf;
-      if (ti.present) {
-        tf = polygons(ti);
-        same_layout(ti, "texCoordIndex", faces, tf);
-      } else {
-        tf = faces;
-      }
-      uvs_.reserve(indices_.size() * 2);
-      for (const auto& [s, k] : tf)
-        for (size_t i = s; i < s + k; ++i) {
-          check_range(tl, i, nt, name, "texture coordinate");
-          uvs_.push_back(float(tex->values[2 * size_t(tl.values[i])]));
-          uvs_.push_back(float(tex->values[2 * size_t(tl.values[i]) + 1]));
-        }
-    } else if (!faces.empty()) {
-      all_uv_ = false;
+  // Texture coordinates, per corner.
+  void add_uvs(const FaceSetFields& f, const Polygons& faces) {
+    const size_t nt = f.tex ? f.tex->values.size() / 2 : 0;
+    if (!f.tex || faces.empty()) {
+      if (!faces.empty()) all_uv_ = false;
+      return;
     }
-
-    // Colours, per vertex.
-    if (color && per_vertex) {
-      const size_t nc = color->values.size() / 3;
-      std::vector<float> c(np * 3, 0.f);
-      if (coli.present) {
-        const auto cf = polygons(coli);
-        same_layout(coli, "colorIndex", faces, cf);
-        for (size_t f = 0; f < faces.size(); ++f)
-          for (size_t j = 0; j < faces[f].second; ++j) {
-            const size_t i = cf[f].first + j;
-            check_range(coli, i, nc, "colorIndex", "colour");
-            const size_t v = size_t(ci.values[faces[f].first + j]);
-            for (int d = 0; d < 3; ++d) c[3 * v + d] = float(color->values[3 * size_t(coli.values[i]) + d]);
-          }
-      } else {
-        // One colour per point, in order; at least as many as the points the faces use.
-        for (size_t i = 0; i < ci.values.size(); ++i)
-          if (ci.values[i] >= 0 && size_t(ci.values[i]) >= nc)
-            fail(ci.lines[i], "coordIndex uses point " + std::to_string(ci.values[i]) + " but Color has only " +
-                                  std::to_string(nc) + " colours (colorPerVertex without colorIndex)");
-        for (size_t i = 0; i < std::min(np, nc) * 3; ++i) c[i] = float(color->values[i]);
-      }
-      colors_.insert(colors_.end(), c.begin(), c.end());
+    const IndexList& tl = f.ti.present ? f.ti : f.ci;
+    const char* name = f.ti.present ? "texCoordIndex" : "coordIndex";
+    Polygons tf;
+    if (f.ti.present) {
+      tf = polygons(f.ti);
+      same_layout(f.ti, "texCoordIndex", faces, tf);
     } else {
-      all_color_ = false;
+      tf = faces;
     }
+    uvs_.reserve(indices_.size() * 2);
+    for (const auto& [s, k] : tf)
+      for (size_t i = s; i < s + k; ++i) {
+        check_range(tl, i, nt, name, "texture coordinate");
+        uvs_.push_back(float(f.tex->values[2 * size_t(tl.values[i])]));
+        uvs_.push_back(float(f.tex->values[2 * size_t(tl.values[i]) + 1]));
+      }
+  }
+
+  // Colours per vertex through colorIndex, corner by corner.
+  void indexed_colours(const FaceSetFields& f, const Polygons& faces, size_t nc, std::vector<float>& c) const {
+    const auto cf = polygons(f.coli);
+    same_layout(f.coli, "colorIndex", faces, cf);
+    for (size_t k_face = 0; k_face < faces.size(); ++k_face)
+      for (size_t j = 0; j < faces[k_face].second; ++j) {
+        const size_t i = cf[k_face].first + j;
+        check_range(f.coli, i, nc, "colorIndex", "colour");
+        const size_t v = size_t(f.ci.values[faces[k_face].first + j]);
+        for (int d = 0; d < 3; ++d) c[3 * v + d] = float(f.color->values[3 * size_t(f.coli.values[i]) + d]);
+      }
+  }
+
+  // One colour per point, in order; at least as many as the points the faces use.
+  void ordered_colours(const FaceSetFields& f, size_t np, size_t nc, std::vector<float>& c) const {
+    for (size_t i = 0; i < f.ci.values.size(); ++i)
+      if (f.ci.values[i] >= 0 && size_t(f.ci.values[i]) >= nc)
+        fail(f.ci.lines[i], "coordIndex uses point " + std::to_string(f.ci.values[i]) + " but Color has only " +
+                                std::to_string(nc) + " colours (colorPerVertex without colorIndex)");
+    for (size_t i = 0; i < std::min(np, nc) * 3; ++i) c[i] = float(f.color->values[i]);
+  }
+
+  // Colours, per vertex.
+  void add_colours(const FaceSetFields& f, const Polygons& faces, size_t np) {
+    if (!f.color || !f.per_vertex) {
+      all_color_ = false;
+      return;
+    }
+    const size_t nc = f.color->values.size() / 3;
+    std::vector<float> c(np * 3, 0.f);
+    if (f.coli.present)
+      indexed_colours(f, faces, nc, c);
+    else
+      ordered_colours(f, np, nc, c);
+    colors_.insert(colors_.end(), c.begin(), c.end());
+  }
+
+  void indexed_face_set(int64_t line) {
+    ++n_ifs_;
+    const FaceSetFields f = face_set_fields(line);
+    const size_t np = f.coord ? f.coord->values.size() / 3 : 0;
+    const Polygons faces = add_faces(f, np, line);
+    add_uvs(f, faces);
+    add_colours(f, faces, np);
   }
 };
 

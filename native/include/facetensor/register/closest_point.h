@@ -79,6 +79,8 @@ Eigen::Vector3d closest_point_barycentric(const Eigen::Vector3d& p, const Eigen:
 template <class Vector>
 Eigen::Vector3d closest_point_barycentric_any(const Vector& p, const Vector& a, const Vector& b, const Vector& c) {
   // Voronoi regions of the vertices, then of the edges, else the face (Ericson, Real-Time Collision Detection).
+  // #lizard forgives: CCN 17 from the regions' && tests; one formula, and the innermost loop of every
+  // closest-point search (make lint's C++ limit is 15 otherwise).
   const Vector ab = b - a, ac = c - a, ap = p - a;
   const double d1 = ab.dot(ap), d2 = ac.dot(ap);
   if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
