@@ -192,7 +192,8 @@ def test_transition_styles_compose_with_the_expressions(ft, models):
 def test_all_transitions(ft, models):
     obj = artist_head_without_lookalike()
     controls = ft.controls.add_tensor_controls(obj, models.tensor, expressions=False, transitions="all")
-    assert len(controls) == 15 and {c.group for c in controls} == {"transition"}
+    assert len(controls) == 15 and {c.family for c in controls} == {"transition"}
+    assert controls[0].group == controls[0].family  # the 0.1.0 name still reads
     assert controls[0].property_name == "facetensor_anger_to_disgust"
     assert controls[-1].property_name == "facetensor_sadness_to_surprise"
     assert_python_free(obj, expected_count=15)
