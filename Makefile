@@ -9,17 +9,20 @@ OUT ?= out
 DEMO_SUBJECTS ?= 50
 DEMO_TRAIN ?= 40
 
-.PHONY: all deps build lint test test-cpp test-sanitize test-python test-bpy test-bpy313 test-blender demo bench clean
+.PHONY: all deps deps-py313 build lint test test-cpp test-sanitize test-python test-bpy test-bpy313 test-blender demo bench clean
 
 all: build
 
 deps:
 	@bash scripts/install_deps.sh
 
+deps-py313: deps  # the Python 3.13 venv the zip's second module is built for and bpy 5.2.3 is tested in
+	@bash scripts/install_deps.sh --py313
+
 # Python 3.13 (Blender 5.1+), a venv scripts/install_deps.sh makes from the machine's 3.13
 PY313 ?= $(CURDIR)/.venv-py313/bin/python
 
-build: deps
+build: deps-py313
 	$(PYTHON) build_addon.py --python $(PY313)
 
 test: build
@@ -117,7 +120,7 @@ test-bpy:  # the Blender tests on PyPI's bpy
 	@echo "== tests/blender in bpy $$($(PYTHON) -c 'import importlib.metadata as m; print(m.version("bpy"))')"
 	$(PYTHON) -m pytest tests/blender
 
-test-bpy313:  # the same tests in PyPI's bpy for Python 3.13 (Blender 5.2 LTS, numpy 2)
+test-bpy313: deps-py313  # the same tests in PyPI's bpy for Python 3.13 (Blender 5.2 LTS, numpy 2)
 	@echo "== tests/blender in bpy $$($(PY313) -c 'import importlib.metadata as m; print(m.version("bpy"))') (Python 3.13)"
 	$(PY313) -m pytest tests/blender
 

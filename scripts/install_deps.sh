@@ -3,6 +3,7 @@
 #   scripts/install_deps.sh           apt + pip packages for build, tests and demo
 #   scripts/install_deps.sh --bench   also the benchmark peers (requirements-bench.txt)
 #   scripts/install_deps.sh --fuzz    also atheris, for make fuzz (requirements-fuzz.txt)
+#   scripts/install_deps.sh --py313   also .venv-py313 (Blender 5.1+'s Python) for make build and test-bpy313
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
@@ -62,13 +63,15 @@ done
 # Python 3.13 beside the main Python: Blender 5.1+ embeds it. The module is built for it too and the
 # Blender tests run in PyPI's bpy for it (requirements-py313.txt), in a venv of the machine's 3.13.
 PY313_VENV=${PY313_VENV:-$PWD/.venv-py313}
-if [[ "${1:-}" != "--fuzz" && "${1:-}" != "--bench" ]]; then
-  if [ ! -x "$PY313_VENV/bin/python" ]; then
+if [[ "${1:-}" == "--py313" ]]; then
+  if ! "$PY313_VENV/bin/python" -m pip --version >/dev/null 2>&1; then  # none yet, or half made
+    rm -rf "$PY313_VENV"
     py313=""
     candidates=($(command -v python3.13 || true))  # a pyenv shim is there, and may not run: each is tried
     if command -v pyenv >/dev/null; then
       for v in $(pyenv versions --bare 2>/dev/null | grep -E '^3\.13(\.|$)' | sort -rV); do
-        candidates+=("$(pyenv prefix "$v")/bin/python3.13")
+        p=$(pyenv prefix "$v" 2>/dev/null) || continue  # a broken version: the next one
+        candidates+=("$p/bin/python3.13")
       done
     fi
     for c in "${candidates[@]}"; do

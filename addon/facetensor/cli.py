@@ -28,7 +28,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .controls.model_kinds import kind_of
+from .controls.model_kinds import describe
 from .data import facs
 from .errors import FileError, InputError
 from .io.landmarks import LANDMARK_SET_CHOICES
@@ -182,7 +182,7 @@ def info(argv: Sequence[str]) -> int:
     ap.add_argument("model")
     path = ap.parse_args(argv).model
     m = load_model(path)
-    first, *rest = kind_of(m).describe(m)
+    first, *rest = describe(m)
     print(f"{path}: {first}")
     for line in rest:
         print(line)

@@ -48,7 +48,8 @@ def toy(ft):
                                                 describe=lambda m: [f"toy model of {m.vertex_count} vertices"],
                                                 options=("name",)))
     yield ToyModel, entry
-    kinds._KINDS.pop(ToyModel.kind, None)
+    kinds._KINDS.pop(ToyModel.kind, None)  # the registry holds no test kind for the tests after
+    importlib.import_module(f"{ft.name}.model")._LOADABLE.pop(ToyModel.kind, None)
 
 
 def test_a_registered_kind_gets_its_controls_from_the_operator(ft, toy, tmp_path):

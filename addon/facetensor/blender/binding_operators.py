@@ -39,7 +39,8 @@ class FACETENSOR_OT_bind_head(OnMesh, bpy.types.Operator):
     def invoke(self, context, event):
         return context.window_manager.invoke_props_dialog(self)
 
-    @cancels_on_error(message=lambda op, context, e: f"binding {context.active_object.name} failed: {e}")
+    @cancels_on_error(message=lambda op, context, e: f"binding {getattr(context.active_object, 'name', None)} "
+                                                     f"failed: {e}")
     def execute(self, context):
         obj = context.active_object
         options = RegistrationOptions(threads=0, units=chosen_unit(self.units))

@@ -32,8 +32,8 @@ def check_correspondence(obj, model, min_similarity: float = 0.9):
     ``model`` is any model with ``vertex_count``, ``mean`` and ``source``
     (two-class, tensor, ASM, ``controls.carry.RestShape``).
     """
-    check_mesh(obj, "expression controls")
-    return _check_rest_shape(base_coordinates(obj), model, f"object {obj.name!r}", min_similarity)
+    check_mesh(obj, "controls")
+    return _check_rest_shape(base_coordinates(obj), model, f"object {obj.name!r}", min_similarity, path=obj.name)
 
 
 def placed(obj, specs: Sequence[ControlSpec], model) -> list[ControlSpec]:

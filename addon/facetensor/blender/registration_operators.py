@@ -72,6 +72,7 @@ class FACETENSOR_OT_register_subject(OnMesh, bpy.types.Operator):
                              description="Match the skin's colour as well as its shape between the neutral "
                                          "and each expression (every scan needs colours: Import Face Mesh "
                                          "keeps a file's vertex colours or an OBJ's texture as 'scan_colour')")
+    neutral_name: StringProperty(options={"HIDDEN", "SKIP_SAVE"}, description="The neutral scan, for the report")
     colour_weight: FloatProperty(name="Colour Weight", default=1.0, min=0.01, max=10.0,
                                  description="How much a colour difference counts against a distance, in "
                                              "centimetres per unit of colour (1: a full colour step weighs "
@@ -89,9 +90,10 @@ class FACETENSOR_OT_register_subject(OnMesh, bpy.types.Operator):
         row.enabled = self.use_colour
         row.prop(self, "colour_weight")
 
-    @cancels_on_error(message=lambda op, context, e: f"{op.bl_label} (neutral {context.active_object.name}): {e}")
+    @cancels_on_error(message=lambda op, context, e: f"{op.bl_label} (neutral {op.neutral_name}): {e}")
     def execute(self, context):
         neutral = context.active_object
+        self.neutral_name = neutral.name  # the report's, whatever is active when a scan fails
         scans = _person_scans(context)
         weight = self.colour_weight if self.use_colour else 0.0
         # bad input is refused before anything is made; a failure removes what was

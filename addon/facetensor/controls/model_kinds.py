@@ -45,8 +45,9 @@ class ModelKind:
     label: str  # for people: "two-class", "tensor", "ASM"
     specs: Callable[[object, ModelSource, ControlRequest], list[ControlSpec]]
     summary: Callable[[object], dict] = lambda model: {}  # what the file browser shows, beside the count
-    describe: Callable[[object], list[str]] = lambda model: []  # `info`'s lines after the first
+    describe: Callable[[object], list[str]] | None = None  # `info`'s lines (default: label, size, source)
     options: tuple[str, ...] = field(default=())  # the ControlRequest fields this kind reads
+    nothing: str = "nothing to add: the request selects no control of this model"  # when specs come out empty
 
     @property
     def kind(self) -> str:
@@ -92,10 +93,19 @@ def load_control_model(path):
 def model_specs(model, source: ModelSource | None = None, request: ControlRequest | None = None) \
         -> list[ControlSpec]:
     """The specs of any model kind, on the model's own topology; InputError if there are none."""
-    specs = kind_of(model).specs(model, source or model_source(model), request or ControlRequest())
+    entry = kind_of(model)
+    specs = entry.specs(model, source or model_source(model), request or ControlRequest())
     if not specs:
-        raise InputError("nothing to add: ask for expressions, transitions or modes")
+        raise InputError(entry.nothing)
     return specs
+
+
+def describe(model) -> list[str]:
+    """The lines ``python -m facetensor info`` prints of a model (its kind's, or label, size and source)."""
+    entry = kind_of(model)
+    if entry.describe is not None:
+        return entry.describe(model)
+    return [f"{entry.label} model, {model.vertex_count} vertices, from {getattr(model, 'source', '') or '?'}"]
 
 
 def summary_of(model) -> dict:
@@ -138,7 +148,9 @@ register_kind(ModelKind(
     TensorModel, "tensor",
     lambda m, source, r: tensor_control_specs(m, r.expressions, r.transitions, r.transition_style, source),
     summary=lambda m: {"classes": list(m.classes), "neutral": m.neutral, "levels": list(m.levels)},
-    describe=_describe_tensor, options=("expressions", "transitions", "transition_style")))
+    describe=_describe_tensor, options=("expressions", "transitions", "transition_style"),
+    nothing="nothing to add: ask for expressions, transitions or both"))
 register_kind(ModelKind(
     ShapeModel, "ASM", lambda m, source, r: asm_control_specs(m, r.asm_modes, r.name or "asm", source),
-    summary=lambda m: {"modes": int(m.modes.shape[0])}, describe=_describe_asm, options=("asm_modes", "name")))
+    summary=lambda m: {"modes": int(m.modes.shape[0])}, describe=_describe_asm, options=("asm_modes", "name"),
+    nothing="nothing to add: the model has no modes"))

@@ -136,7 +136,8 @@ def correspondence_similarity(rest: np.ndarray, mean: np.ndarray) -> float:
     return rest_frame(rest, mean)[0]
 
 
-def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: float = 0.9) -> np.ndarray:
+def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: float = 0.9,
+                         path: str | None = None) -> np.ndarray:
     """Raise unless the rest shape ``rest`` ((n, 3), of ``what``, e.g. "object 'Head'") can be in
     vertex correspondence with ``model`` (anything with ``vertex_count``, ``mean``, ``source``),
     in any rotation, scale and position; returns the 3 x 3 map of ``rest_frame`` from the
@@ -144,12 +145,12 @@ def check_correspondence(rest: np.ndarray, model, what: str, min_similarity: flo
     n = len(rest)
     if n != model.vertex_count:
         raise InputError(f"{what} has {n} vertices; the model ({model.source or 'file'}) was made for "
-                         f"{model.vertex_count}. {_what_to_do(n, model.vertex_count)}")
+                         f"{model.vertex_count}. {_what_to_do(n, model.vertex_count)}", path)
     sim, frame = rest_frame(rest, model.mean)
     if not sim >= min_similarity:
         raise InputError(f"{what} has the model's vertex count but not its vertex order "
                          f"(shape similarity {sim:.2f} < {min_similarity}); use a face on the model's "
-                         "template topology, its vertices in the template's order")
+                         "template topology, its vertices in the template's order", path)
     return frame
 
 
