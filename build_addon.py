@@ -69,9 +69,8 @@ def interpreter(python: str) -> dict:
     return json.loads(out.stdout)
 
 
-def build_native(build_dir: str, jobs: int, python: str = sys.executable) -> str:
-    """Build the module for ``python`` in ``build_dir``; returns the module's path."""
-    py = interpreter(python)
+def build_native(build_dir: str, jobs: int, py: dict) -> str:
+    """Build the module for the interpreter ``py`` (``interpreter``) in ``build_dir``; returns its path."""
     run(["cmake", "-S", ROOT, "-B", build_dir, "-DCMAKE_BUILD_TYPE=Release",
          f"-DPython_EXECUTABLE={py['executable']}", f"-Dpybind11_DIR={py['pybind11']}",
          # Debian's OpenMesh config predates CMake 4's minimum policy version.
@@ -145,11 +144,12 @@ def main() -> None:
                     help="also build for this interpreter (Blender 5.1+ embeds CPython 3.13); repeatable")
     args = ap.parse_args()
     v = version()
-    modules = [build_native(args.build_dir, args.jobs)]
+    modules = [build_native(args.build_dir, args.jobs, interpreter(sys.executable))]
     for python in args.python:
-        major, minor = interpreter(python)["version"]
+        py = interpreter(python)
+        major, minor = py["version"]
         if (major, minor) != sys.version_info[:2]:
-            modules.append(build_native(f"{args.build_dir}-cp{major}{minor}", args.jobs, python))
+            modules.append(build_native(f"{args.build_dir}-cp{major}{minor}", args.jobs, py))
     shipped = install_in_place(modules)
     print("in place:", ", ".join(shipped))
     if not args.no_zip:

@@ -257,12 +257,12 @@ def add_arkit_controls(obj, ict_model=None, names: Sequence[str] | None = None,
     model = load_ict() if ict_model is None else ict_model
     specs = arkit_specs(model, names)
     shape = RestShape(np.asarray(model.neutral.vertices, np.float64), "the ICT Face Model")
-    if not through_binding(obj, TOPOLOGY_SIZES):
-        n = len(obj.data.vertices)
-        if n not in TOPOLOGY_SIZES:
-            raise InputError(f"object {obj.name!r} has {n} vertices, not the ICT topology: bind it first "
-                             "(facetensor > Own Head > Bind Head)", path=obj.name)
+    n = len(obj.data.vertices)
+    if n in TOPOLOGY_SIZES:  # the ICT topology itself: its first n vertices (placed checks their order)
         specs, shape = first_vertices(specs, n), RestShape(shape.mean[:n], shape.source)
+    elif not through_binding(obj, TOPOLOGY_SIZES):
+        raise InputError(f"object {obj.name!r} has {n} vertices, not the ICT topology: bind it first "
+                         "(facetensor > Own Head > Bind Head)", path=obj.name)
     return add_controls(obj, placed(obj, specs, shape), replace)
 
 

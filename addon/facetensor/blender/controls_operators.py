@@ -124,9 +124,9 @@ def _draw_summary(box, summary: dict, obj) -> None:
         box.label(text=", ".join(summary["classes"]))
     if "modes" in summary:
         box.label(text=f"{summary['modes']} shape modes")
-    n = len(obj.data.vertices) if obj is not None else summary["vertex_count"]
-    if n != summary["vertex_count"] and not through_binding(obj, (summary["vertex_count"],)):
-        box.label(text=f"{obj.name} has {n:,} vertices", icon="ERROR")
+    n = summary["vertex_count"]
+    if obj is not None and len(obj.data.vertices) != n and not through_binding(obj, (n,)):
+        box.label(text=f"{obj.name} has {len(obj.data.vertices):,} vertices", icon="ERROR")
 
 
 def _draw_tensor_choices(op, box) -> None:

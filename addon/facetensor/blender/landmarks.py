@@ -152,7 +152,6 @@ def _add_bound_landmark_transfer(obj, source_neutral, source_expression, name: s
     """Landmark transfer onto a bound head: the field is made on the ICT template (its neutral,
     cm) from sources on the ICT topology (objects, files or arrays), then carried through the
     binding."""
-    binding.read_binding(obj)  # refused before any work if the binding is unusable
     template = binding.template_of(obj)
     base = template.mesh.vertices.astype(np.float64)
     indices = np.array(landmark_indices(landmarks), np.int64)
